@@ -1,0 +1,56 @@
+"""The VSVIO/VIFT ``.mat`` IMU of a KITTI odometry sequence.
+
+A MATLAB 5 file with variable ``imu_data_interp``: float64 ``[N, 6]``, columns
+``[ax, ay, az, wx, wy, wz]`` (m/s^2 with gravity, rad/s) in the vehicle frame (x forward, y left,
+z up), resampled to exactly 100 Hz on the odometry frames: ``N = (frames - 1) * 10 + 1`` and frame
+i is row ``10 * i``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import scipy.io
+from numpy.typing import NDArray
+
+from xirvio_ros.errors import XirvioError
+
+VARIABLE = "imu_data_interp"
+SAMPLES_PER_FRAME = 10
+
+
+def expected_rows(frames: int) -> int:
+    """Rows of a VSVIO IMU for a sequence of ``frames`` images."""
+    return (frames - 1) * SAMPLES_PER_FRAME + 1
+
+
+def read_vsvio_imu(path: str | Path, frames: int | None = None) -> NDArray[np.float64]:
+    """Read ``imu_data_interp`` ``[N, 6]``; with ``frames`` also check ``N`` against it.
+
+    Raises:
+        XirvioError: on a missing or unreadable file, a missing variable, a wrong shape, or a row
+            count that does not match the frames.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise XirvioError(f"{p}: IMU .mat file not found")
+    try:
+        content = scipy.io.loadmat(p)
+    except (ValueError, OSError, TypeError) as exc:
+        raise XirvioError(f"{p}: not a readable MATLAB file ({exc})") from exc
+    if VARIABLE not in content:
+        found = ", ".join(k for k in content if not k.startswith("__")) or "none"
+        raise XirvioError(f"{p}: variable {VARIABLE!r} not found (variables: {found})")
+    imu = np.asarray(content[VARIABLE], dtype=np.float64)
+    if imu.ndim != 2 or imu.shape[1] != 6:
+        raise XirvioError(f"{p}: {VARIABLE} has shape {imu.shape}, expected (N, 6)")
+    if frames is not None and imu.shape[0] != expected_rows(frames):
+        raise XirvioError(f"{p}: {imu.shape[0]} IMU rows for {frames} frames; expected "
+                          f"(frames - 1) * 10 + 1 = {expected_rows(frames)}")
+    return imu
+
+
+def write_vsvio_imu(path: str | Path, imu: NDArray[np.float64]) -> None:
+    """Write ``[N, 6]`` as ``imu_data_interp`` (inverse of :func:`read_vsvio_imu`)."""
+    scipy.io.savemat(Path(path), {VARIABLE: np.asarray(imu, dtype=np.float64)})

@@ -1,0 +1,92 @@
+"""The KITTI odometry layout: ``sequences/XX/{image_0..3, times.txt, calib.txt}``, ``poses/XX.txt``
+and, as VSVIO distributes it, ``imus/XX.mat``.
+
+``read_odometry_sequence(root, "05")`` returns a validated :class:`OdometrySequence`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.kitti.calib import OdometryCalib, read_odometry_calib
+from xirvio_ros.kitti.poses import PoseFile, read_poses
+from xirvio_ros.kitti.timestamps import read_times_ns
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+
+
+def list_images(folder: Path) -> list[Path]:
+    """Image files of ``folder`` sorted by name (KITTI names are zero-padded frame numbers)."""
+    return sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+
+
+@dataclass(frozen=True)
+class OdometrySequence:
+    """One validated odometry sequence.
+
+    Attributes:
+        root: Dataset root (holds ``sequences/`` and ``poses/``).
+        name: Sequence name, e.g. ``"05"``.
+        t_ns: ``[N]`` int64 image times from the sequence start (``times.txt``), nanoseconds.
+        images: Image paths per camera index present (0..3), each of length N.
+        calib: The sequence's ``calib.txt``.
+        poses: Ground truth from ``poses/XX.txt`` when present (N poses).
+        imu_mat: ``imus/XX.mat`` when present (read it with ``read_vsvio_imu``).
+    """
+
+    root: Path
+    name: str
+    t_ns: NDArray[np.int64]
+    images: dict[int, list[Path]]
+    calib: OdometryCalib
+    poses: PoseFile | None
+    imu_mat: Path | None
+
+    @property
+    def frames(self) -> int:
+        """Number of frames."""
+        return int(self.t_ns.size)
+
+
+def _read_cameras(seq_dir: Path, frames: int) -> dict[int, list[Path]]:
+    images = {}
+    for cam in range(4):
+        folder = seq_dir / f"image_{cam}"
+        if not folder.is_dir():
+            continue
+        paths = list_images(folder)
+        if len(paths) != frames:
+            raise XirvioError(f"{folder}: {len(paths)} images but {frames} lines in times.txt; "
+                              "each image needs one time")
+        images[cam] = paths
+    if not images:
+        raise XirvioError(f"{seq_dir}: no image_0 .. image_3 folder")
+    return images
+
+
+def read_odometry_sequence(root: str | Path, name: str) -> OdometrySequence:
+    """Read and validate sequence ``name`` under the odometry dataset ``root``.
+
+    Raises:
+        XirvioError: on missing folders or files, counts that differ between images, times and
+            poses, or malformed files (file and line named).
+    """
+    base = Path(root)
+    seq_dir = base / "sequences" / name
+    if not seq_dir.is_dir():
+        raise XirvioError(f"{seq_dir}: sequence folder not found (expected ROOT/sequences/{name}/)")
+    t_ns = np.array(read_times_ns(seq_dir / "times.txt"), dtype=np.int64)
+    images = _read_cameras(seq_dir, t_ns.size)
+    calib = read_odometry_calib(seq_dir / "calib.txt")
+    pose_path = base / "poses" / f"{name}.txt"
+    poses = read_poses(pose_path) if pose_path.is_file() else None
+    if poses is not None and not poses.indexed and poses.frame_index.size != t_ns.size:
+        raise XirvioError(f"{pose_path}: {poses.frame_index.size} poses for {t_ns.size} frames; expected one "
+                          "pose per line of times.txt")
+    imu_path = base / "imus" / f"{name}.mat"
+    return OdometrySequence(base, name, t_ns, images, calib, poses, imu_path if imu_path.is_file() else None)

@@ -1,0 +1,98 @@
+"""KITTI pose files, in both formats.
+
+A line holds either 12 numbers (a row-major 3x4 pose, one line per frame) or a frame index followed
+by 12 numbers (results that skip frames). Poses are ``T_w_cam``: the camera (x right, y down,
+z forward) in the first camera's frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from xirvio_ros.errors import XirvioError, at_line
+from xirvio_ros.geometry import kitti_row_from_matrix, matrix_from_kitti_row
+
+
+@dataclass(frozen=True)
+class PoseFile:
+    """Poses read from one KITTI pose file.
+
+    Attributes:
+        frame_index: ``[N]`` int64 frame numbers (0..N-1 for the 12-number format).
+        poses_w_cam: ``[N, 4, 4]`` camera poses in the world (first camera) frame.
+        indexed: True when the file used the "index + 12 numbers" format.
+    """
+
+    frame_index: NDArray[np.int64]
+    poses_w_cam: NDArray[np.float64]
+    indexed: bool
+
+
+def _parse_pose_line(path: Path, line_no: int, line: str) -> tuple[int | None, list[float]]:
+    fields = line.split()
+    try:
+        values = [float(f) for f in fields]
+    except ValueError as exc:
+        raise at_line(path, line_no, f"expected 12 numbers (or an index and 12), got {line.strip()!r}") from exc
+    if len(values) == 12:
+        return None, values
+    if len(values) == 13 and values[0] == int(values[0]) and values[0] >= 0:
+        return int(values[0]), values[1:]
+    raise at_line(path, line_no, f"expected 12 numbers (or a frame index and 12), got {len(values)} numbers")
+
+
+def _check_rotation(path: Path, line_no: int, pose: NDArray[np.float64]) -> None:
+    if not np.all(np.isfinite(pose)):
+        raise at_line(path, line_no, "pose has NaN or infinite values")
+    rot = pose[:3, :3]
+    if np.abs(rot @ rot.T - np.eye(3)).max() > 1e-2 or np.linalg.det(rot) < 0:
+        raise at_line(path, line_no, "the 3x3 part is not a rotation (expected an orthonormal, right-handed "
+                                     "matrix in the first nine numbers of the row-major 3x4 pose)")
+
+
+def read_poses(path: str | Path) -> PoseFile:
+    """Read a KITTI pose file in either format.
+
+    Raises:
+        XirvioError: on a missing or empty file, a line of the wrong length, mixed formats, a matrix
+            that is not a rotation, or frame indices that do not increase.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise XirvioError(f"{p}: pose file not found")
+    indices: list[int] = []
+    rows: list[list[float]] = []
+    indexed: bool | None = None
+    for line_no, line in enumerate(p.read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        index, values = _parse_pose_line(p, line_no, line)
+        if indexed is None:
+            indexed = index is not None
+        elif indexed != (index is not None):
+            raise at_line(p, line_no, "mixes the 12-number and the 'index + 12 numbers' formats")
+        idx = index if index is not None else len(rows)
+        if indices and idx <= indices[-1]:
+            raise at_line(p, line_no, f"frame index {idx} does not increase (previous {indices[-1]})")
+        pose = matrix_from_kitti_row(np.array(values))
+        _check_rotation(p, line_no, pose)
+        indices.append(idx)
+        rows.append(values)
+    if not rows:
+        raise XirvioError(f"{p}: no poses in the file")
+    return PoseFile(np.array(indices, dtype=np.int64), matrix_from_kitti_row(np.array(rows)), bool(indexed))
+
+
+def write_poses(path: str | Path, poses_w_cam: NDArray[np.float64],
+                frame_index: NDArray[np.int64] | None = None) -> None:
+    """Write poses ``[N, 4, 4]``; with ``frame_index`` in the "index + 12 numbers" format."""
+    rows = kitti_row_from_matrix(poses_w_cam)
+    lines = []
+    for i, row in enumerate(rows):
+        text = " ".join(f"{v:.9e}" for v in row)
+        lines.append(f"{int(frame_index[i])} {text}" if frame_index is not None else text)
+    Path(path).write_text("\n".join(lines) + "\n")
