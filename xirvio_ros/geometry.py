@@ -53,17 +53,45 @@ def quat_xyzw_from_matrix(rot: ArrayLike) -> Array:
     q = np.zeros(r.shape[:-2] + (4,))
     # Each branch divides by the largest of the four diagonal combinations (numerically safe).
     s = np.sqrt(np.maximum(1.0 + trace, 1e-300)) * 2.0
-    qw = np.stack([0.25 * s, (r[..., 2, 1] - r[..., 1, 2]) / s, (r[..., 0, 2] - r[..., 2, 0]) / s,
-                   (r[..., 1, 0] - r[..., 0, 1]) / s], axis=-1)
+    qw = np.stack(
+        [
+            0.25 * s,
+            (r[..., 2, 1] - r[..., 1, 2]) / s,
+            (r[..., 0, 2] - r[..., 2, 0]) / s,
+            (r[..., 1, 0] - r[..., 0, 1]) / s,
+        ],
+        axis=-1,
+    )
     s = np.sqrt(np.maximum(1.0 + m00 - m11 - m22, 1e-300)) * 2.0
-    qx = np.stack([(r[..., 2, 1] - r[..., 1, 2]) / s, 0.25 * s, (r[..., 0, 1] + r[..., 1, 0]) / s,
-                   (r[..., 0, 2] + r[..., 2, 0]) / s], axis=-1)
+    qx = np.stack(
+        [
+            (r[..., 2, 1] - r[..., 1, 2]) / s,
+            0.25 * s,
+            (r[..., 0, 1] + r[..., 1, 0]) / s,
+            (r[..., 0, 2] + r[..., 2, 0]) / s,
+        ],
+        axis=-1,
+    )
     s = np.sqrt(np.maximum(1.0 - m00 + m11 - m22, 1e-300)) * 2.0
-    qy = np.stack([(r[..., 0, 2] - r[..., 2, 0]) / s, (r[..., 0, 1] + r[..., 1, 0]) / s, 0.25 * s,
-                   (r[..., 1, 2] + r[..., 2, 1]) / s], axis=-1)
+    qy = np.stack(
+        [
+            (r[..., 0, 2] - r[..., 2, 0]) / s,
+            (r[..., 0, 1] + r[..., 1, 0]) / s,
+            0.25 * s,
+            (r[..., 1, 2] + r[..., 2, 1]) / s,
+        ],
+        axis=-1,
+    )
     s = np.sqrt(np.maximum(1.0 - m00 - m11 + m22, 1e-300)) * 2.0
-    qz = np.stack([(r[..., 1, 0] - r[..., 0, 1]) / s, (r[..., 0, 2] + r[..., 2, 0]) / s,
-                   (r[..., 1, 2] + r[..., 2, 1]) / s, 0.25 * s], axis=-1)
+    qz = np.stack(
+        [
+            (r[..., 1, 0] - r[..., 0, 1]) / s,
+            (r[..., 0, 2] + r[..., 2, 0]) / s,
+            (r[..., 1, 2] + r[..., 2, 1]) / s,
+            0.25 * s,
+        ],
+        axis=-1,
+    )
     for idx, branch in enumerate((qw, qx, qy, qz)):
         q = np.where((pick == idx)[..., None], branch, q)
     wxyz = q
@@ -101,7 +129,7 @@ def so3_log(rot: ArrayLike) -> Array:
 
 
 def make_pose(rot: ArrayLike, trans: ArrayLike) -> Array:
-    """Assemble poses ``[..., 4, 4]`` from rotations ``[..., 3, 3]`` and translations ``[..., 3]``."""
+    """Poses ``[..., 4, 4]`` from rotations ``[..., 3, 3]`` and translations ``[..., 3]``."""
     r = np.asarray(rot, dtype=np.float64)
     t = np.asarray(trans, dtype=np.float64)
     shape = np.broadcast_shapes(r.shape[:-2], t.shape[:-1])
@@ -180,17 +208,23 @@ def accumulate_relative(rel_poses: ArrayLike, start: ArrayLike | None = None) ->
 
 def _rot_x(a: Array) -> Array:
     c, s, o, z = np.cos(a), np.sin(a), np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+    return np.stack(
+        [np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2
+    )
 
 
 def _rot_y(a: Array) -> Array:
     c, s, o, z = np.cos(a), np.sin(a), np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+    return np.stack(
+        [np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2
+    )
 
 
 def _rot_z(a: Array) -> Array:
     c, s, o, z = np.cos(a), np.sin(a), np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+    return np.stack(
+        [np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2
+    )
 
 
 def matrix_from_euler_zyx(euler_xyz: ArrayLike) -> Array:
@@ -209,7 +243,9 @@ def euler_zyx_from_matrix(rot: ArrayLike) -> Array:
     locked = cy < 1e-9
     ry = np.arctan2(-r[..., 2, 0], cy)
     rx = np.where(locked, 0.0, np.arctan2(r[..., 2, 1], r[..., 2, 2]))
-    rz = np.where(locked, np.arctan2(-r[..., 0, 1], r[..., 1, 1]), np.arctan2(r[..., 1, 0], r[..., 0, 0]))
+    rz = np.where(
+        locked, np.arctan2(-r[..., 0, 1], r[..., 1, 1]), np.arctan2(r[..., 1, 0], r[..., 0, 0])
+    )
     return np.stack([rx, ry, rz], axis=-1)
 
 

@@ -50,7 +50,9 @@ def read_calib_file(path: str | Path) -> tuple[dict[str, Array], dict[str, int]]
     return values, lines
 
 
-def _take(path: Path, values: dict[str, Array], lines: dict[str, int], key: str, count: int) -> Array:
+def _take(
+    path: Path, values: dict[str, Array], lines: dict[str, int], key: str, count: int
+) -> Array:
     if key not in values:
         raise XirvioError(f"{path}: missing '{key}:' ({count} numbers expected)")
     if values[key].size != count:
@@ -84,7 +86,9 @@ def read_odometry_calib(path: str | Path) -> OdometryCalib:
 
 def write_odometry_calib(path: str | Path, calib: OdometryCalib) -> None:
     """Write an odometry ``calib.txt`` (inverse of :func:`read_odometry_calib`)."""
-    rows = [f"P{i}: " + " ".join(f"{v:.12e}" for v in calib.projections[i].ravel()) for i in range(4)]
+    rows = [
+        f"P{i}: " + " ".join(f"{v:.12e}" for v in calib.projections[i].ravel()) for i in range(4)
+    ]
     if calib.t_cam0_velo is not None:
         rows.append("Tr: " + " ".join(f"{v:.12e}" for v in calib.t_cam0_velo[:3].ravel()))
     Path(path).write_text("\n".join(rows) + "\n")
@@ -120,27 +124,44 @@ def read_cam_to_cam(path: str | Path) -> list[CameraCalib]:
     values, lines = read_calib_file(p)
     cams = []
     for i in range(4):
+
         def take(name: str, count: int, i: int = i) -> Array:
             return _take(p, values, lines, f"{name}_{i:02d}", count)
+
         size, size_rect = take("S", 2), take("S_rect", 2)
-        cams.append(CameraCalib(
-            size_wh=(int(size[0]), int(size[1])), k=take("K", 9).reshape(3, 3), distortion=take("D", 5),
-            r_cam_cam0=take("R", 9).reshape(3, 3), t_cam_cam0=take("T", 3),
-            size_rect_wh=(int(size_rect[0]), int(size_rect[1])), r_rect=take("R_rect", 9).reshape(3, 3),
-            p_rect=take("P_rect", 12).reshape(3, 4)))
+        cams.append(
+            CameraCalib(
+                size_wh=(int(size[0]), int(size[1])),
+                k=take("K", 9).reshape(3, 3),
+                distortion=take("D", 5),
+                r_cam_cam0=take("R", 9).reshape(3, 3),
+                t_cam_cam0=take("T", 3),
+                size_rect_wh=(int(size_rect[0]), int(size_rect[1])),
+                r_rect=take("R_rect", 9).reshape(3, 3),
+                p_rect=take("P_rect", 12).reshape(3, 4),
+            )
+        )
     return cams
 
 
 def write_cam_to_cam(path: str | Path, cams: list[CameraCalib]) -> None:
     """Write a ``calib_cam_to_cam.txt`` (inverse of :func:`read_cam_to_cam`)."""
+
     def fmt(a: Array | tuple[int, int]) -> str:
         return " ".join(f"{v:.12e}" for v in np.asarray(a, dtype=np.float64).ravel())
+
     rows = ["calib_time: synthetic", "corner_dist: 0.000000e+00"]
     for i, c in enumerate(cams):
-        rows += [f"S_{i:02d}: {fmt(c.size_wh)}", f"K_{i:02d}: {fmt(c.k)}", f"D_{i:02d}: {fmt(c.distortion)}",
-                 f"R_{i:02d}: {fmt(c.r_cam_cam0)}", f"T_{i:02d}: {fmt(c.t_cam_cam0)}",
-                 f"S_rect_{i:02d}: {fmt(c.size_rect_wh)}", f"R_rect_{i:02d}: {fmt(c.r_rect)}",
-                 f"P_rect_{i:02d}: {fmt(c.p_rect)}"]
+        rows += [
+            f"S_{i:02d}: {fmt(c.size_wh)}",
+            f"K_{i:02d}: {fmt(c.k)}",
+            f"D_{i:02d}: {fmt(c.distortion)}",
+            f"R_{i:02d}: {fmt(c.r_cam_cam0)}",
+            f"T_{i:02d}: {fmt(c.t_cam_cam0)}",
+            f"S_rect_{i:02d}: {fmt(c.size_rect_wh)}",
+            f"R_rect_{i:02d}: {fmt(c.r_rect)}",
+            f"P_rect_{i:02d}: {fmt(c.p_rect)}",
+        ]
     Path(path).write_text("\n".join(rows) + "\n")
 
 
@@ -167,7 +188,7 @@ def write_rigid(path: str | Path, pose: Array) -> None:
 
 
 def t_rectcam_cam0unrect(cams: list[CameraCalib], camera: int) -> Array:
-    """``[4, 4]`` from unrectified camera 0 to rectified camera ``camera`` (the KITTI devkit chain).
+    """``[4, 4]`` from unrectified camera 0 to rectified camera ``camera`` (devkit chain).
 
     The rectified cameras share ``R_rect_00``; camera i is displaced along x by
     ``P_rect_0i[0, 3] / P_rect_0i[0, 0]``.

@@ -46,8 +46,10 @@ def read_vsvio_imu(path: str | Path, frames: int | None = None) -> NDArray[np.fl
     if imu.ndim != 2 or imu.shape[1] != 6:
         raise XirvioError(f"{p}: {VARIABLE} has shape {imu.shape}, expected (N, 6)")
     if frames is not None and imu.shape[0] != expected_rows(frames):
-        raise XirvioError(f"{p}: {imu.shape[0]} IMU rows for {frames} frames; expected "
-                          f"(frames - 1) * 10 + 1 = {expected_rows(frames)}")
+        raise XirvioError(
+            f"{p}: {imu.shape[0]} IMU rows for {frames} frames; expected "
+            f"(frames - 1) * 10 + 1 = {expected_rows(frames)}"
+        )
     return imu
 
 

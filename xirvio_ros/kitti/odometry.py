@@ -1,5 +1,7 @@
-"""The KITTI odometry layout: ``sequences/XX/{image_0..3, times.txt, calib.txt}``, ``poses/XX.txt``
-and, as VSVIO distributes it, ``imus/XX.mat``.
+"""The KITTI odometry layout.
+
+``sequences/XX/{image_0..3, times.txt, calib.txt}``, ``poses/XX.txt`` and, as VSVIO distributes
+it, ``imus/XX.mat``.
 
 ``read_odometry_sequence(root, "05")`` returns a validated :class:`OdometrySequence`.
 """
@@ -61,8 +63,10 @@ def _read_cameras(seq_dir: Path, frames: int) -> dict[int, list[Path]]:
             continue
         paths = list_images(folder)
         if len(paths) != frames:
-            raise XirvioError(f"{folder}: {len(paths)} images but {frames} lines in times.txt; "
-                              "each image needs one time")
+            raise XirvioError(
+                f"{folder}: {len(paths)} images but {frames} lines in times.txt; "
+                "each image needs one time"
+            )
         images[cam] = paths
     if not images:
         raise XirvioError(f"{seq_dir}: no image_0 .. image_3 folder")
@@ -79,14 +83,20 @@ def read_odometry_sequence(root: str | Path, name: str) -> OdometrySequence:
     base = Path(root)
     seq_dir = base / "sequences" / name
     if not seq_dir.is_dir():
-        raise XirvioError(f"{seq_dir}: sequence folder not found (expected ROOT/sequences/{name}/)")
+        raise XirvioError(
+            f"{seq_dir}: sequence folder not found (expected ROOT/sequences/{name}/)"
+        )
     t_ns = np.array(read_times_ns(seq_dir / "times.txt"), dtype=np.int64)
     images = _read_cameras(seq_dir, t_ns.size)
     calib = read_odometry_calib(seq_dir / "calib.txt")
     pose_path = base / "poses" / f"{name}.txt"
     poses = read_poses(pose_path) if pose_path.is_file() else None
     if poses is not None and not poses.indexed and poses.frame_index.size != t_ns.size:
-        raise XirvioError(f"{pose_path}: {poses.frame_index.size} poses for {t_ns.size} frames; expected one "
-                          "pose per line of times.txt")
+        raise XirvioError(
+            f"{pose_path}: {poses.frame_index.size} poses for {t_ns.size} frames; expected one "
+            "pose per line of times.txt"
+        )
     imu_path = base / "imus" / f"{name}.mat"
-    return OdometrySequence(base, name, t_ns, images, calib, poses, imu_path if imu_path.is_file() else None)
+    return OdometrySequence(
+        base, name, t_ns, images, calib, poses, imu_path if imu_path.is_file() else None
+    )

@@ -1,5 +1,6 @@
-"""OXTS RT3003 packets of a KITTI raw drive (``oxts/data/*.txt``, ``timestamps.txt``,
-``dataformat.txt``): the 10 Hz synced ones and the 100 Hz ones of an extract drive alike.
+"""OXTS RT3003 packets of a KITTI raw drive, synced (10 Hz) or extract (100 Hz).
+
+A drive's ``oxts/`` holds ``data/*.txt``, ``timestamps.txt`` and ``dataformat.txt``.
 
 Each packet has the 30 fields of :data:`OXTS_FIELDS`, in that order, with the units given there.
 Body axes are x forward, y left, z up; accelerations include gravity (specific force).
@@ -16,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from xirvio_ros.errors import XirvioError, at_line
+from xirvio_ros.geometry import make_pose, matrix_from_euler_zyx
 from xirvio_ros.kitti.timestamps import read_utc_stamps, write_utc_stamps
 
 #: The 30 OXTS fields in file order, with their units and meaning.
@@ -71,11 +73,13 @@ class OxtsData:
     def field(self, name: str) -> NDArray[np.float64]:
         """Column ``name`` (one of :data:`FIELD_NAMES`) as ``[N]``."""
         if name not in FIELD_INDEX:
-            raise XirvioError(f"unknown OXTS field {name!r}; expected one of {', '.join(FIELD_NAMES)}")
+            raise XirvioError(
+                f"unknown OXTS field {name!r}; expected one of {', '.join(FIELD_NAMES)}"
+            )
         return self.values[:, FIELD_INDEX[name]]
 
     def imu_samples(self) -> NDArray[np.float64]:
-        """``[N, 6]`` IMU samples ``[ax, ay, az, wx, wy, wz]`` (m/s^2 with gravity, rad/s; body)."""
+        """``[N, 6]`` IMU samples ``[ax, ay, az, wx, wy, wz]`` (m/s^2 with gravity, rad/s)."""
         return self.values[:, [FIELD_INDEX[n] for n in ("ax", "ay", "az", "wx", "wy", "wz")]]
 
 
@@ -113,8 +117,8 @@ def read_oxts(folder: str | Path) -> OxtsData:
     """Read an ``oxts/`` folder: ``timestamps.txt``, ``dataformat.txt`` and ``data/*.txt``.
 
     Raises:
-        XirvioError: on missing files, a packet count that differs from the stamp count, a malformed
-            packet (file named) or stamps that go backwards.
+        XirvioError: on missing files, a packet count that differs from the stamp count, a
+            malformed packet (file named) or stamps that go backwards.
     """
     root = Path(folder)
     if not root.is_dir():
@@ -123,8 +127,10 @@ def read_oxts(folder: str | Path) -> OxtsData:
     check_dataformat(root / "dataformat.txt")
     files = sorted((root / "data").glob("*.txt"))
     if len(files) != len(stamps):
-        raise XirvioError(f"{root}: {len(files)} packets in data/ but {len(stamps)} lines in timestamps.txt; "
-                          "each packet needs one timestamp")
+        raise XirvioError(
+            f"{root}: {len(files)} packets in data/ but {len(stamps)} lines in timestamps.txt; "
+            "each packet needs one timestamp"
+        )
     values = np.stack([_read_packet(f) for f in files])
     return OxtsData(np.array(stamps, dtype=np.int64), values)
 
@@ -138,5 +144,49 @@ def write_oxts(folder: str | Path, data: OxtsData) -> None:
     (root / "dataformat.txt").write_text(fmt)
     int_cols = {FIELD_INDEX[n] for n in ("navstat", "numsats", "posmode", "velmode", "orimode")}
     for i, row in enumerate(data.values):
-        text = " ".join(str(int(v)) if j in int_cols else repr(float(v)) for j, v in enumerate(row))
+        text = " ".join(
+            str(int(v)) if j in int_cols else repr(float(v)) for j, v in enumerate(row)
+        )
         (root / "data" / f"{i:010d}.txt").write_text(text + "\n")
+
+
+EARTH_RADIUS_M = 6378137.0
+
+
+def mercator_scale(lat0_deg: float) -> float:
+    """KITTI's Mercator scale for a drive whose first latitude is ``lat0_deg``."""
+    return float(np.cos(np.deg2rad(lat0_deg)))
+
+
+def latlon_to_mercator(
+    lat_deg: NDArray[np.float64], lon_deg: NDArray[np.float64], scale: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Mercator metres (east, north) as the KITTI devkit computes them."""
+    mx = scale * np.deg2rad(lon_deg) * EARTH_RADIUS_M
+    my = scale * EARTH_RADIUS_M * np.log(np.tan(np.deg2rad(90.0 + lat_deg) / 2.0))
+    return mx, my
+
+
+def mercator_to_latlon(
+    mx: NDArray[np.float64], my: NDArray[np.float64], scale: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Inverse of :func:`latlon_to_mercator`."""
+    lon = np.rad2deg(mx / (scale * EARTH_RADIUS_M))
+    lat = np.rad2deg(2.0 * np.arctan(np.exp(my / (scale * EARTH_RADIUS_M)))) - 90.0
+    return lat, lon
+
+
+def oxts_poses_enu(data: OxtsData) -> NDArray[np.float64]:
+    """``[N, 4, 4]`` IMU poses in a local east-north-up frame at the first packet (devkit method).
+
+    Position from Mercator-projected lat/lon and altitude; orientation
+    ``Rz(yaw) Ry(pitch) Rx(roll)``.
+    """
+    lat, lon, alt = data.field("lat"), data.field("lon"), data.field("alt")
+    scale = mercator_scale(float(lat[0]))
+    mx, my = latlon_to_mercator(lat, lon, scale)
+    pos = np.stack([mx - mx[0], my - my[0], alt - alt[0]], axis=-1)
+    rot = matrix_from_euler_zyx(
+        np.stack([data.field("roll"), data.field("pitch"), data.field("yaw")], axis=-1)
+    )
+    return make_pose(rot, pos)

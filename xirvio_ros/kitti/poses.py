@@ -37,12 +37,16 @@ def _parse_pose_line(path: Path, line_no: int, line: str) -> tuple[int | None, l
     try:
         values = [float(f) for f in fields]
     except ValueError as exc:
-        raise at_line(path, line_no, f"expected 12 numbers (or an index and 12), got {line.strip()!r}") from exc
+        raise at_line(
+            path, line_no, f"expected 12 numbers (or an index and 12), got {line.strip()!r}"
+        ) from exc
     if len(values) == 12:
         return None, values
     if len(values) == 13 and values[0] == int(values[0]) and values[0] >= 0:
         return int(values[0]), values[1:]
-    raise at_line(path, line_no, f"expected 12 numbers (or a frame index and 12), got {len(values)} numbers")
+    raise at_line(
+        path, line_no, f"expected 12 numbers (or a frame index and 12), got {len(values)} numbers"
+    )
 
 
 def _check_rotation(path: Path, line_no: int, pose: NDArray[np.float64]) -> None:
@@ -50,16 +54,20 @@ def _check_rotation(path: Path, line_no: int, pose: NDArray[np.float64]) -> None
         raise at_line(path, line_no, "pose has NaN or infinite values")
     rot = pose[:3, :3]
     if np.abs(rot @ rot.T - np.eye(3)).max() > 1e-2 or np.linalg.det(rot) < 0:
-        raise at_line(path, line_no, "the 3x3 part is not a rotation (expected an orthonormal, right-handed "
-                                     "matrix in the first nine numbers of the row-major 3x4 pose)")
+        raise at_line(
+            path,
+            line_no,
+            "the 3x3 part is not a rotation (expected an orthonormal, right-handed "
+            "matrix in the first nine numbers of the row-major 3x4 pose)",
+        )
 
 
 def read_poses(path: str | Path) -> PoseFile:
     """Read a KITTI pose file in either format.
 
     Raises:
-        XirvioError: on a missing or empty file, a line of the wrong length, mixed formats, a matrix
-            that is not a rotation, or frame indices that do not increase.
+        XirvioError: on a missing or empty file, a line of the wrong length, mixed formats, a
+            matrix that is not a rotation, or frame indices that do not increase.
     """
     p = Path(path)
     if not p.is_file():
@@ -77,18 +85,25 @@ def read_poses(path: str | Path) -> PoseFile:
             raise at_line(p, line_no, "mixes the 12-number and the 'index + 12 numbers' formats")
         idx = index if index is not None else len(rows)
         if indices and idx <= indices[-1]:
-            raise at_line(p, line_no, f"frame index {idx} does not increase (previous {indices[-1]})")
+            raise at_line(
+                p, line_no, f"frame index {idx} does not increase (previous {indices[-1]})"
+            )
         pose = matrix_from_kitti_row(np.array(values))
         _check_rotation(p, line_no, pose)
         indices.append(idx)
         rows.append(values)
     if not rows:
         raise XirvioError(f"{p}: no poses in the file")
-    return PoseFile(np.array(indices, dtype=np.int64), matrix_from_kitti_row(np.array(rows)), bool(indexed))
+    return PoseFile(
+        np.array(indices, dtype=np.int64), matrix_from_kitti_row(np.array(rows)), bool(indexed)
+    )
 
 
-def write_poses(path: str | Path, poses_w_cam: NDArray[np.float64],
-                frame_index: NDArray[np.int64] | None = None) -> None:
+def write_poses(
+    path: str | Path,
+    poses_w_cam: NDArray[np.float64],
+    frame_index: NDArray[np.int64] | None = None,
+) -> None:
     """Write poses ``[N, 4, 4]``; with ``frame_index`` in the "index + 12 numbers" format."""
     rows = kitti_row_from_matrix(poses_w_cam)
     lines = []

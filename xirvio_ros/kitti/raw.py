@@ -1,5 +1,7 @@
-"""The KITTI raw layout: ``DATE/DATE_drive_NNNN_{sync,extract}/`` with ``image_0X/data`` +
-``timestamps.txt`` per camera and ``oxts/``, and the day's three calibration files in ``DATE/``.
+"""The KITTI raw layout.
+
+``DATE/DATE_drive_NNNN_{sync,extract}/`` with ``image_0X/data`` + ``timestamps.txt`` per
+camera and ``oxts/``, and the day's three calibration files in ``DATE/``.
 
 The camera-to-IMU extrinsic is the devkit's chain
 ``T_rectcam_imu = T_rectcam_cam0unrect @ T_cam0unrect_velo @ T_velo_imu``.
@@ -62,7 +64,9 @@ class RawDrive:
 
     def t_cam_imu(self, camera: int) -> NDArray[np.float64]:
         """``[4, 4]`` IMU pose in the rectified frame of ``camera`` (maps IMU points to camera)."""
-        return t_rectcam_cam0unrect(self.cam_calib, camera) @ self.t_cam0unrect_velo @ self.t_velo_imu
+        return (
+            t_rectcam_cam0unrect(self.cam_calib, camera) @ self.t_cam0unrect_velo @ self.t_velo_imu
+        )
 
 
 def _read_camera(folder: Path) -> CameraStream:
@@ -72,8 +76,10 @@ def _read_camera(folder: Path) -> CameraStream:
     paths = list_images(data)
     stamps = read_utc_stamps(folder / "timestamps.txt")
     if len(paths) != len(stamps):
-        raise XirvioError(f"{folder}: {len(paths)} images in data/ but {len(stamps)} lines in timestamps.txt; "
-                          "each image needs one timestamp")
+        raise XirvioError(
+            f"{folder}: {len(paths)} images in data/ but {len(stamps)} lines in timestamps.txt; "
+            "each image needs one timestamp"
+        )
     return CameraStream(paths, np.array(stamps, dtype=np.int64))
 
 
@@ -89,13 +95,28 @@ def read_raw_drive(drive_dir: str | Path) -> RawDrive:
         raise XirvioError(f"{folder}: drive folder not found")
     match = _DRIVE.match(folder.name)
     if match is None:
-        raise XirvioError(f"{folder}: expected a folder named like 2011_09_26_drive_0001_sync (or _extract)")
+        raise XirvioError(
+            f"{folder}: expected a folder named like 2011_09_26_drive_0001_sync (or _extract)"
+        )
     date, drive, kind = match.groups()
     day = folder.parent
-    cameras = {cam: _read_camera(folder / f"image_{cam:02d}")
-               for cam in range(4) if (folder / f"image_{cam:02d}").is_dir()}
+    cameras = {
+        cam: _read_camera(folder / f"image_{cam:02d}")
+        for cam in range(4)
+        if (folder / f"image_{cam:02d}").is_dir()
+    }
     oxts = read_oxts(folder / "oxts")
     sibling = day / f"{date}_drive_{drive}_extract" / "oxts"
     oxts_100 = oxts if kind == "extract" else (read_oxts(sibling) if sibling.is_dir() else None)
-    return RawDrive(folder, date, drive, kind, cameras, oxts, oxts_100, read_cam_to_cam(day / "calib_cam_to_cam.txt"),
-                    read_rigid(day / "calib_imu_to_velo.txt"), read_rigid(day / "calib_velo_to_cam.txt"))
+    return RawDrive(
+        folder,
+        date,
+        drive,
+        kind,
+        cameras,
+        oxts,
+        oxts_100,
+        read_cam_to_cam(day / "calib_cam_to_cam.txt"),
+        read_rigid(day / "calib_imu_to_velo.txt"),
+        read_rigid(day / "calib_velo_to_cam.txt"),
+    )

@@ -26,7 +26,9 @@ def parse_utc_stamp(text: str) -> int:
     """
     match = _STAMP.match(text.strip())
     if match is None:
-        raise XirvioError(f"expected a stamp like '2011-09-26 13:02:25.967790592', got {text.strip()!r}")
+        raise XirvioError(
+            f"expected a stamp like '2011-09-26 13:02:25.967790592', got {text.strip()!r}"
+        )
     year, month, day, hour, minute, sec = (int(g) for g in match.groups()[:6])
     frac = (match.group(7) or "").ljust(9, "0")
     try:
@@ -68,8 +70,12 @@ def _read_lines(path: Path) -> list[str]:
 def _check_increasing(path: Path, stamps: list[int]) -> None:
     for i in range(1, len(stamps)):
         if stamps[i] <= stamps[i - 1]:
-            raise at_line(path, i + 1, f"stamp does not increase (previous line is {stamps[i - 1]} ns, "
-                                       f"this one {stamps[i]} ns); timestamps must be strictly increasing")
+            raise at_line(
+                path,
+                i + 1,
+                f"stamp does not increase (previous line is {stamps[i - 1]} ns, "
+                f"this one {stamps[i]} ns); timestamps must be strictly increasing",
+            )
 
 
 def read_utc_stamps(path: str | Path, *, strict_order: bool = True) -> list[int]:
@@ -119,4 +125,6 @@ def read_times_ns(path: str | Path) -> list[int]:
 
 def write_times_ns(path: str | Path, stamps_ns: list[int]) -> None:
     """Write an odometry ``times.txt``; exact to the nanosecond (9 decimals, not KITTI's %e)."""
-    Path(path).write_text("".join(f"{t // 1_000_000_000}.{t % 1_000_000_000:09d}\n" for t in stamps_ns))
+    Path(path).write_text(
+        "".join(f"{t // 1_000_000_000}.{t % 1_000_000_000:09d}\n" for t in stamps_ns)
+    )

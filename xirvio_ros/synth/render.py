@@ -52,7 +52,7 @@ class Renderer:
         """Precompute the per-pixel ray directions of ``camera``."""
         self.world = world
         self.camera = camera
-        v, u = np.mgrid[0:camera.height, 0:camera.width].astype(np.float64)
+        v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
         k = camera.k
         self._xn = (u - k[0, 2]) / k[0, 0]  # [H, W] normalised image x
         self._yn = (v - k[1, 2]) / k[1, 1]  # [H, W] normalised image y
@@ -60,7 +60,7 @@ class Renderer:
         self._grid = np.stack([world.ground_y, world.ground_dy_dx, world.ground_dy_dz], axis=-1)
 
     def render(self, pose_w_cam: Array) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
-        """Render the view from ``pose_w_cam`` ``[4, 4]``: RGB ``[H, W, 3]`` and depth ``[H, W]``."""
+        """Render the view from ``pose_w_cam`` ``[4, 4]``: RGB ``[H, W, 3]``, depth ``[H, W]``."""
         rot, origin = pose_w_cam[:3, :3], pose_w_cam[:3, 3]
         # World ray directions with unit camera z, so the ray parameter t is the depth.
         d = [rot[i, 0] * self._xn + rot[i, 1] * self._yn + rot[i, 2] for i in range(3)]
@@ -78,10 +78,19 @@ class Renderer:
         ox, oz = self.world.ground_origin_xz
         map_x = ((x - ox) / GROUND_CELL_M).astype(np.float32)
         map_y = ((z - oz) / GROUND_CELL_M).astype(np.float32)
-        return cv2.remap(self._grid, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return cv2.remap(
+            self._grid, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
 
-    def _ground(self, origin: Array, d: list[Array], depth: Array, surf: NDArray[np.int32],
-                tex_u: Array, tex_v: Array) -> None:
+    def _ground(
+        self,
+        origin: Array,
+        d: list[Array],
+        depth: Array,
+        surf: NDArray[np.int32],
+        tex_u: Array,
+        tex_v: Array,
+    ) -> None:
         down = d[1] > 1e-4
         g0 = float(self.world.ground_at(np.array(origin[0]), np.array(origin[2])))
         t = np.where(down, (g0 - origin[1]) / np.where(down, d[1], 1.0), np.inf)
@@ -129,8 +138,16 @@ class Renderer:
         v0, v1 = max(int(np.floor(v.min())), 0), min(int(np.ceil(v.max())) + 1, self.camera.height)
         return (v0, v1, u0, u1) if u0 < u1 and v0 < v1 else None
 
-    def _walls(self, rot: Array, origin: Array, d: list[Array], depth: Array, surf: NDArray[np.int32],
-               tex_u: Array, tex_v: Array) -> None:
+    def _walls(
+        self,
+        rot: Array,
+        origin: Array,
+        d: list[Array],
+        depth: Array,
+        surf: NDArray[np.int32],
+        tex_u: Array,
+        tex_v: Array,
+    ) -> None:
         walls = self.world.walls
         for i, v0, v1, u0, u1 in self._wall_boxes(rot, origin):
             box = (slice(v0, v1), slice(u0, u1))
@@ -151,8 +168,9 @@ class Renderer:
             tex_u[box][hit] = s[hit] * length + walls.tex_offset[i, 0]
             tex_v[box][hit] = walls.base_y[i] - y[hit] + walls.tex_offset[i, 1]
 
-    def _shade(self, d: list[Array], depth: Array, surf: NDArray[np.int32], tex_u: Array,
-               tex_v: Array) -> NDArray[np.uint8]:
+    def _shade(
+        self, d: list[Array], depth: Array, surf: NDArray[np.int32], tex_u: Array, tex_v: Array
+    ) -> NDArray[np.uint8]:
         world, f = self.world, self.camera.k[0, 0]
         rgb = np.zeros(depth.shape + (3,), dtype=np.float32)
         rng_m = depth * self._ray_norm  # [H, W] range along the ray
@@ -164,8 +182,9 @@ class Renderer:
         rgb[sky] = sky_rgb * fade + HAZE_RGB * (1 - fade)
         ground = surf == 1
         grazing = np.maximum(d[1][ground] / self._ray_norm[ground], 0.02)
-        rgb[ground] = sample(world.ground_tex, tex_u[ground], tex_v[ground],
-                             rng_m[ground] / f / np.sqrt(grazing))
+        rgb[ground] = sample(
+            world.ground_tex, tex_u[ground], tex_v[ground], rng_m[ground] / f / np.sqrt(grazing)
+        )
         wall = surf >= 2
         ids = surf[wall] - 2
         colour = sample(world.facade_tex, tex_u[wall], tex_v[wall], rng_m[wall] / f * 1.3)

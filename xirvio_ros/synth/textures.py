@@ -2,7 +2,7 @@
 
 Textures are tiles of ``[N, N, 3]`` uint8 that wrap seamlessly (noise is shaped in the Fourier
 domain, so it is periodic by construction). Each tile carries its pyramid: level l has texels of
-``texel_m * 2**l`` metres (or radians, for the sky), made by 2x2 box averaging, which keeps the wrap.
+``texel_m * 2**l`` metres (radians, for the sky), made by 2x2 box averaging, which keeps the wrap.
 """
 
 from __future__ import annotations
@@ -34,7 +34,9 @@ class Texture:
         return self.levels[0].shape[1] * self.texel
 
 
-def periodic_noise(rng: np.random.Generator, size: int, slope: float, min_period_px: float = 2.0) -> NDArray[np.float32]:
+def periodic_noise(
+    rng: np.random.Generator, size: int, slope: float, min_period_px: float = 2.0
+) -> NDArray[np.float32]:
     """Fractal noise ``[size, size]`` in [0, 1] with amplitude ``~ 1 / f**slope``, periodic."""
     white = rng.standard_normal((size, size))
     fy = np.fft.fftfreq(size)[:, None]
@@ -51,7 +53,11 @@ def _pyramid(tile: U8, texel: float) -> Texture:
     levels = [tile]
     while levels[-1].shape[0] > 4:
         prev = levels[-1]
-        levels.append(cv2.resize(prev, (prev.shape[1] // 2, prev.shape[0] // 2), interpolation=cv2.INTER_AREA))
+        levels.append(
+            cv2.resize(
+                prev, (prev.shape[1] // 2, prev.shape[0] // 2), interpolation=cv2.INTER_AREA
+            )
+        )
     return Texture(levels, texel)
 
 
@@ -70,7 +76,11 @@ def ground_texture(rng: np.random.Generator, size: int = 1024, texel_m: float = 
 
 def facade_texture(rng: np.random.Generator, size: int = 1024, texel_m: float = 0.04) -> Texture:
     """Plaster noise with a grid of windows (8 across and 6 up per tile), tinted per wall later."""
-    plaster = 0.55 + 0.35 * (periodic_noise(rng, size, 1.3) - 0.5) + 0.25 * (periodic_noise(rng, size, 2.2) - 0.5)
+    plaster = (
+        0.55
+        + 0.35 * (periodic_noise(rng, size, 1.3) - 0.5)
+        + 0.25 * (periodic_noise(rng, size, 2.2) - 0.5)
+    )
     v, u = np.mgrid[0:size, 0:size]
     cell_u, cell_v = size // 8, size // 6
     in_u = (u % cell_u) > cell_u * 0.3
@@ -91,7 +101,9 @@ def sky_texture(rng: np.random.Generator, size: int = 1024) -> Texture:
     return _pyramid(_to_u8(rgb), 2.0 * np.pi / (4 * size))
 
 
-def _remap_flat(tex: U8, map_x: NDArray[np.float32], map_y: NDArray[np.float32]) -> NDArray[np.float32]:
+def _remap_flat(
+    tex: U8, map_x: NDArray[np.float32], map_y: NDArray[np.float32]
+) -> NDArray[np.float32]:
     """``cv2.remap`` of 1-D maps (folded into rows: OpenCV limits each side to 32767)."""
     n = map_x.size
     cols = 1024
@@ -103,13 +115,18 @@ def _remap_flat(tex: U8, map_x: NDArray[np.float32], map_y: NDArray[np.float32])
     return out.reshape(rows * cols, -1)[:n].astype(np.float32)
 
 
-def sample(texture: Texture, u: NDArray[np.float64], v: NDArray[np.float64],
-           footprint: NDArray[np.float64]) -> NDArray[np.float32]:
+def sample(
+    texture: Texture,
+    u: NDArray[np.float64],
+    v: NDArray[np.float64],
+    footprint: NDArray[np.float64],
+) -> NDArray[np.float32]:
     """Trilinear lookup: colours ``[P, 3]`` in [0, 1] at surface coordinates ``(u, v)``.
 
     Args:
         texture: The texture.
-        u, v: ``[P]`` surface coordinates (same units as ``texture.texel``).
+        u: ``[P]`` first surface coordinate (same units as ``texture.texel``).
+        v: ``[P]`` second surface coordinate.
         footprint: ``[P]`` size of a pixel on the surface; picks and blends two pyramid levels.
     """
     top = len(texture.levels) - 1

@@ -65,7 +65,7 @@ def _speed_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[np.fl
     i = 0
     while i < n:
         length = int(rng.uniform(3.0, 9.0) / dt)
-        target[i:i + length] = 0.0 if rng.random() < 0.12 else rng.uniform(3.0, 14.0)
+        target[i : i + length] = 0.0 if rng.random() < 0.12 else rng.uniform(3.0, 14.0)
         i += length
     target[: int(1.0 / dt)] = target[int(1.0 / dt)] if n > int(1.0 / dt) else target[0]
     speed = np.empty(n)
@@ -81,7 +81,9 @@ def _curvature_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[n
     i = 0
     while i < n:
         length = int(rng.uniform(2.0, 7.0) / dt)
-        kappa[i:i + length] = 0.0 if rng.random() < 0.5 else rng.uniform(-1.0, 1.0) / rng.uniform(12.0, 60.0)
+        kappa[i : i + length] = (
+            0.0 if rng.random() < 0.5 else rng.uniform(-1.0, 1.0) / rng.uniform(12.0, 60.0)
+        )
         i += length
     return gaussian_filter1d(kappa, 0.8 / dt, mode="nearest")
 
@@ -97,26 +99,34 @@ def procedural_trajectory(frames: int, seed: int = 0) -> Trajectory:
     n, dt = _samples(frames), 1.0 / IMU_RATE_HZ
     speed = _speed_profile(rng, n, dt)
     kappa = _curvature_profile(rng, n, dt)
-    grade = gaussian_filter1d(rng.uniform(-0.03, 0.03, size=n // 400 + 2).repeat(400)[:n], 1.5 / dt, mode="nearest")
+    grade = gaussian_filter1d(
+        rng.uniform(-0.03, 0.03, size=n // 400 + 2).repeat(400)[:n], 1.5 / dt, mode="nearest"
+    )
     heading = np.concatenate([[0.0], np.cumsum(speed[:-1] * kappa[:-1] * dt)])
     pitch_up = np.arctan(grade)
     # Camera axes: yaw about up (-y), then pitch about x (nose up = forward towards -y).
-    rot = Rotation.from_rotvec(np.outer(-heading, [0.0, 1.0, 0.0])).as_matrix() @ Rotation.from_rotvec(
-        np.outer(pitch_up, [1.0, 0.0, 0.0])).as_matrix()
+    rot = (
+        Rotation.from_rotvec(np.outer(-heading, [0.0, 1.0, 0.0])).as_matrix()
+        @ Rotation.from_rotvec(np.outer(pitch_up, [1.0, 0.0, 0.0])).as_matrix()
+    )
     forward = rot[:, :, 2]
-    pos = np.concatenate([np.zeros((1, 3)), np.cumsum(forward[:-1] * (speed[:-1] * dt)[:, None], axis=0)])
+    pos = np.concatenate(
+        [np.zeros((1, 3)), np.cumsum(forward[:-1] * (speed[:-1] * dt)[:, None], axis=0)]
+    )
     return Trajectory(np.arange(n, dtype=np.int64) * SAMPLE_NS, make_pose(rot, pos))
 
 
 def trajectory_from_poses(poses_w_cam: NDArray[np.float64]) -> Trajectory:
-    """A dense trajectory through KITTI frame poses ``[F, 4, 4]`` (10 Hz); frames are kept exactly."""
+    """A dense trajectory through KITTI frame poses ``[F, 4, 4]`` (10 Hz), keeping them exactly."""
     frames = poses_w_cam.shape[0]
     if frames < 2:
         raise XirvioError(f"a trajectory needs at least 2 poses, got {frames}")
     t_frames = np.arange(frames) * FRAME_EVERY
     t_dense = np.arange(_samples(frames))
     pos = CubicSpline(t_frames, poses_w_cam[:, :3, 3])(t_dense)
-    rots = RotationSpline(t_frames, Rotation.from_matrix(poses_w_cam[:, :3, :3]))(t_dense).as_matrix()
+    rots = RotationSpline(t_frames, Rotation.from_matrix(poses_w_cam[:, :3, :3]))(
+        t_dense
+    ).as_matrix()
     dense = make_pose(rots, pos)
     dense[::FRAME_EVERY] = poses_w_cam
     return Trajectory(t_dense.astype(np.int64) * SAMPLE_NS, dense)

@@ -83,27 +83,32 @@ class World:
         return ground_lookup(self.ground_origin_xz, self.ground_y, x, z)
 
 
-def ground_lookup(origin_xz: tuple[float, float], grid: NDArray[np.float32], x: Array, z: Array) -> Array:
-    """Bilinear lookup of a ground grid (node ``[0, 0]`` at ``origin_xz``) at world ``x``, ``z``."""
+def ground_lookup(
+    origin_xz: tuple[float, float], grid: NDArray[np.float32], x: Array, z: Array
+) -> Array:
+    """Bilinear lookup of a ground grid (node ``[0, 0]`` at ``origin_xz``) at world x, z."""
     gx = (np.asarray(x, dtype=np.float64) - origin_xz[0]) / GROUND_CELL_M
     gz = (np.asarray(z, dtype=np.float64) - origin_xz[1]) / GROUND_CELL_M
     nz, nx = grid.shape
     gx, gz = np.clip(gx, 0, nx - 1.001), np.clip(gz, 0, nz - 1.001)
     ix, iz = gx.astype(int), gz.astype(int)
     fx, fz = gx - ix, gz - iz
-    return ((grid[iz, ix] * (1 - fx) + grid[iz, ix + 1] * fx) * (1 - fz)
-            + (grid[iz + 1, ix] * (1 - fx) + grid[iz + 1, ix + 1] * fx) * fz)
+    return (grid[iz, ix] * (1 - fx) + grid[iz, ix + 1] * fx) * (1 - fz) + (
+        grid[iz + 1, ix] * (1 - fx) + grid[iz + 1, ix + 1] * fx
+    ) * fz
 
 
 def _ground(path: Array) -> tuple[tuple[float, float], NDArray[np.float32]]:
     lo = path[:, [0, 2]].min(axis=0) - GROUND_MARGIN_M
     hi = path[:, [0, 2]].max(axis=0) + GROUND_MARGIN_M
-    nx, nz = (np.ceil((hi - lo) / GROUND_CELL_M).astype(int) + 1)
+    nx, nz = np.ceil((hi - lo) / GROUND_CELL_M).astype(int) + 1
     xs, zs = lo[0] + np.arange(nx) * GROUND_CELL_M, lo[1] + np.arange(nz) * GROUND_CELL_M
     grid = np.stack(np.meshgrid(xs, zs), axis=-1).reshape(-1, 2)
     _, nearest = cKDTree(path[:, [0, 2]]).query(grid)
     height = (path[nearest, 1] + CAMERA_HEIGHT_M).reshape(nz, nx)
-    return (float(lo[0]), float(lo[1])), gaussian_filter(height, 3.0, mode="nearest").astype(np.float32)
+    return (float(lo[0]), float(lo[1])), gaussian_filter(height, 3.0, mode="nearest").astype(
+        np.float32
+    )
 
 
 def _arc_length_points(path: Array, step_m: float) -> tuple[Array, Array]:
@@ -119,7 +124,7 @@ def _arc_length_points(path: Array, step_m: float) -> tuple[Array, Array]:
     pts = np.stack([np.interp(grid, s, xz[:, 0]), np.interp(grid, s, xz[:, 1])], axis=-1)
     tangent = np.gradient(pts, axis=0)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
-    # Seen from above (from -y) x turns into z counter-clockwise, so left is the tangent turned +90 deg.
+    # Seen from above (from -y) x turns into z counter-clockwise: left is the tangent turned +90.
     left = np.stack([-tangent[:, 1], tangent[:, 0]], axis=-1)
     return pts, left
 
@@ -154,8 +159,11 @@ def _buildings(rng: np.random.Generator, path: Array) -> list[tuple[Array, Array
     return quads
 
 
-def _walls(rng: np.random.Generator, quads: list[tuple[Array, Array, float]],
-           ground_y_at: Callable[[Array, Array], Array]) -> Walls:
+def _walls(
+    rng: np.random.Generator,
+    quads: list[tuple[Array, Array, float]],
+    ground_y_at: Callable[[Array, Array], Array],
+) -> Walls:
     m = len(quads)
     p0 = np.array([q[0] for q in quads]).reshape(m, 2)
     p1 = np.array([q[1] for q in quads]).reshape(m, 2)
@@ -163,7 +171,9 @@ def _walls(rng: np.random.Generator, quads: list[tuple[Array, Array, float]],
     mid = (p0 + p1) / 2
     base = ground_y_at(mid[:, 0], mid[:, 1]) if m else np.empty(0)
     edge = p1 - p0
-    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=-1) / np.maximum(np.linalg.norm(edge, axis=1, keepdims=True), 1e-9)
+    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=-1) / np.maximum(
+        np.linalg.norm(edge, axis=1, keepdims=True), 1e-9
+    )
     sun = np.array([0.6, 0.8])
     shade = (0.55 + 0.45 * np.abs(normal @ sun)).astype(np.float32)
     tint = rng.uniform(0.55, 1.0, size=(m, 3)).astype(np.float32)
@@ -176,6 +186,9 @@ def build_world(path_positions: Array, seed: int = 0) -> World:
     origin, ground_y = _ground(path_positions)
     dy_dz, dy_dx = np.gradient(ground_y.astype(np.float64), GROUND_CELL_M)
     textures = ground_texture(rng), facade_texture(rng), sky_texture(rng)
-    walls = _walls(rng, _buildings(rng, path_positions),
-                   lambda x, z: ground_lookup(origin, ground_y, x, z))
-    return World(origin, ground_y, dy_dx.astype(np.float32), dy_dz.astype(np.float32), walls, *textures)
+    walls = _walls(
+        rng, _buildings(rng, path_positions), lambda x, z: ground_lookup(origin, ground_y, x, z)
+    )
+    return World(
+        origin, ground_y, dy_dx.astype(np.float32), dy_dz.astype(np.float32), walls, *textures
+    )

@@ -1,0 +1,167 @@
+"""The ``xirvio`` command: a thin parser over library functions.
+
+Each subcommand calls one library function; a :class:`XirvioError` becomes one line on stderr and
+exit status 1, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from xirvio_ros import __version__
+from xirvio_ros.errors import XirvioError
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """Parse ``HxW`` (e.g. ``256x512``) into ``(height, width)``."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.isdigit() for p in parts):
+        raise XirvioError(f"size {text!r}: expected HEIGHTxWIDTH such as 256x512")
+    return int(parts[0]), int(parts[1])
+
+
+def _add_synth(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "synth",
+        help="write a synthetic KITTI-format sequence",
+        description="Render a synthetic world along a procedural or KITTI trajectory and write "
+        "it in the KITTI odometry or raw layout.",
+    )
+    p.add_argument(
+        "--frames", type=int, default=100, help="number of images at 10 Hz (default 100)"
+    )
+    p.add_argument(
+        "--out", type=Path, required=True, help="output folder (created whole, or not at all)"
+    )
+    p.add_argument("--size", default="256x512", help="image size HxW (default 256x512)")
+    p.add_argument("--seed", type=int, default=0, help="seed of path, world, noise (default 0)")
+    p.add_argument(
+        "--layout",
+        choices=("odometry", "raw"),
+        default="odometry",
+        help="KITTI layout (default odometry)",
+    )
+    p.add_argument("--sequence", default="00", help="odometry sequence name (default 00)")
+    p.add_argument("--date", default="2011_09_26", help="raw-layout date YYYY_MM_DD")
+    p.add_argument("--drive", default="0001", help="raw-layout four-digit drive number")
+    p.add_argument("--trajectory", type=Path, help="drive along this KITTI pose file")
+    p.add_argument("--imu", type=Path, help="the VSVIO .mat IMU of --trajectory (else simulated)")
+    p.add_argument("--first-frame", type=int, default=0, help="first frame of --trajectory to use")
+    p.add_argument(
+        "--degrade",
+        action="append",
+        default=[],
+        metavar="KIND:START-END[:STRENGTH]",
+        help="degradation by frame range (repeatable): dark, blur, blackout, frozen, occluder, "
+        "imu_spike, imu_dropout",
+    )
+    p.add_argument(
+        "--random-degradations", type=int, default=0, help="number of extra random degradations"
+    )
+    p.add_argument("--gray", action="store_true", help="also write the grayscale camera 0")
+    p.add_argument(
+        "--depth", action="store_true", help="also write depth PNGs (KITTI depth format)"
+    )
+    p.add_argument("--start", help="UTC stamp of the first frame, 'YYYY-MM-DD HH:MM:SS[.f]'")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run_synth)
+
+
+def _run_synth(args: argparse.Namespace) -> int:
+    from xirvio_ros.kitti.timestamps import parse_utc_stamp
+    from xirvio_ros.synth.degrade import parse_degradation
+    from xirvio_ros.synth.sequence import DEFAULT_START_NS, SynthConfig, synthesize
+
+    height, width = parse_size(args.size)
+    cfg = SynthConfig(
+        frames=args.frames,
+        height=height,
+        width=width,
+        seed=args.seed,
+        layout=args.layout,
+        sequence=args.sequence,
+        date=args.date,
+        drive=args.drive,
+        trajectory=args.trajectory,
+        imu_mat=args.imu,
+        first_frame=args.first_frame,
+        degradations=tuple(parse_degradation(d) for d in args.degrade),
+        random_degradations=args.random_degradations,
+        gray=args.gray,
+        depth=args.depth,
+        start_ns=parse_utc_stamp(args.start) if args.start else DEFAULT_START_NS,
+    )
+    summary = synthesize(cfg, args.out, overwrite=args.overwrite, progress=not args.quiet)
+    print("\n".join(summary.lines()))
+    return 0
+
+
+def _add_bench(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmarks that print measured rates")
+    p.add_argument("what", choices=("synth",), help="synth: render-and-write rate on one core")
+    p.add_argument("--frames", type=int, default=50, help="frames to time (default 50)")
+    p.add_argument("--size", default="256x512", help="image size HxW (default 256x512)")
+    p.set_defaults(func=_run_bench)
+
+
+def _run_bench(args: argparse.Namespace) -> int:
+    import cv2
+
+    from xirvio_ros.synth.sequence import SynthConfig, synthesize
+
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    cv2.setNumThreads(1)
+    height, width = parse_size(args.size)
+    with tempfile.TemporaryDirectory() as tmp:
+        began = time.perf_counter()
+        summary = synthesize(
+            SynthConfig(frames=args.frames, height=height, width=width),
+            Path(tmp) / "seq",
+            progress=False,
+        )
+        total = time.perf_counter() - began
+    print(
+        f"bench synth: {args.frames} frames at {height}x{width} on one core: "
+        f"{args.frames / total:.1f} frames/s (world build, render, PNG write, IMU; "
+        f"{summary.walls} walls)"
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``xirvio`` argument parser."""
+    parser = argparse.ArgumentParser(
+        prog="xirvio", description="XIRVIO visual-inertial odometry tools"
+    )
+    parser.add_argument("--version", action="version", version=f"xirvio {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_synth(sub)
+    _add_bench(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``xirvio``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except XirvioError as exc:
+        print(f"xirvio {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(
+            f"xirvio {args.command}: interrupted; nothing half-written was left", file=sys.stderr
+        )
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,288 @@
+"""``xirvio synth``: render a synthetic sequence and write it in a KITTI layout.
+
+The result reads back through :mod:`xirvio_ros.kitti` like real KITTI. The same config and seed
+give the same bytes. Output goes to a temporary folder renamed when complete (see
+:func:`xirvio_ros.fsutil.atomic_dir`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.fsutil import atomic_dir
+from xirvio_ros.kitti.calib import write_cam_to_cam, write_odometry_calib, write_rigid
+from xirvio_ros.kitti.imu_mat import read_vsvio_imu, write_vsvio_imu
+from xirvio_ros.kitti.oxts import write_oxts
+from xirvio_ros.kitti.poses import read_poses, write_poses
+from xirvio_ros.kitti.timestamps import parse_utc_stamp, write_times_ns, write_utc_stamps
+from xirvio_ros.synth import writer
+from xirvio_ros.synth.degrade import (
+    SIDECAR,
+    Degradation,
+    degrade_image,
+    degrade_imu,
+    random_degradations,
+    write_sidecar,
+)
+from xirvio_ros.synth.imu import T_CAM_IMU, T_VELO_IMU, ImuNoise, imu_motion, simulate_imu
+from xirvio_ros.synth.oxts_synth import oxts_from_motion
+from xirvio_ros.synth.render import Renderer, kitti_like_camera
+from xirvio_ros.synth.trajectory import (
+    FRAME_EVERY,
+    Trajectory,
+    procedural_trajectory,
+    trajectory_from_poses,
+)
+from xirvio_ros.synth.world import build_world
+
+#: Start of a synthetic drive when none is given: the UTC date and hour of KITTI's first raw drive.
+DEFAULT_START_NS = parse_utc_stamp("2011-09-26 12:00:00")
+LAYOUTS = ("odometry", "raw")
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    """What to synthesise.
+
+    Attributes:
+        frames: Number of images (10 Hz).
+        height, width: Image size in pixels.
+        seed: Seed of the path, the world, the noise and the degradations.
+        layout: ``"odometry"`` or ``"raw"``.
+        sequence: Odometry sequence name.
+        date, drive: Raw-layout date (``YYYY_MM_DD``) and four-digit drive number.
+        trajectory: A KITTI pose file to drive along instead of a procedural path.
+        imu_mat: The VSVIO ``.mat`` IMU of that trajectory (else the IMU is simulated).
+        first_frame: First frame of ``trajectory`` (and of ``imu_mat``) to use.
+        degradations: Degradations by frame range.
+        random_degradations: Number of extra random degradations.
+        gray: Also write the grayscale camera 0.
+        depth: Also write per-pixel depth (odometry layout).
+        start_ns: UTC stamp of the first frame.
+        noise: IMU noise model of the simulated IMU.
+    """
+
+    frames: int = 100
+    height: int = 256
+    width: int = 512
+    seed: int = 0
+    layout: str = "odometry"
+    sequence: str = "00"
+    date: str = "2011_09_26"
+    drive: str = "0001"
+    trajectory: Path | None = None
+    imu_mat: Path | None = None
+    first_frame: int = 0
+    degradations: tuple[Degradation, ...] = ()
+    random_degradations: int = 0
+    gray: bool = False
+    depth: bool = False
+    start_ns: int = DEFAULT_START_NS
+    noise: ImuNoise = field(default_factory=ImuNoise)
+
+
+@dataclass(frozen=True)
+class SynthSummary:
+    """What :func:`synthesize` wrote, for the printed summary."""
+
+    out: Path
+    layout: str
+    frames: int
+    size_hw: tuple[int, int]
+    duration_s: float
+    distance_m: float
+    max_speed_mps: float
+    imu_source: str
+    degradations: int
+    walls: int
+    seconds: float
+
+    def lines(self) -> list[str]:
+        """Human-readable summary lines."""
+        return [
+            f"wrote {self.layout} layout to {self.out}",
+            f"  frames      {self.frames} at {self.size_hw[0]}x{self.size_hw[1]}, "
+            f"{self.duration_s:.1f} s at 10 Hz",
+            f"  path        {self.distance_m:.1f} m, top speed {self.max_speed_mps:.1f} m/s",
+            f"  imu         100 Hz, {self.imu_source}",
+            f"  world       {self.walls} building walls, {self.degradations} degradations",
+            f"  took        {self.seconds:.1f} s "
+            f"({self.frames / max(self.seconds, 1e-9):.1f} frames/s)",
+        ]
+
+
+def _validate(cfg: SynthConfig) -> None:
+    if cfg.frames < 2:
+        raise XirvioError(f"--frames must be at least 2, got {cfg.frames}")
+    if cfg.height < 16 or cfg.width < 16:
+        raise XirvioError(f"--size must be at least 16x16, got {cfg.height}x{cfg.width}")
+    if cfg.layout not in LAYOUTS:
+        raise XirvioError(f"layout {cfg.layout!r}: expected one of {', '.join(LAYOUTS)}")
+    if cfg.imu_mat is not None and cfg.trajectory is None:
+        raise XirvioError("--imu needs --trajectory: a real IMU only fits its own trajectory")
+    for deg in cfg.degradations:
+        if deg.end_frame >= cfg.frames:
+            raise XirvioError(
+                f"degradation {deg.kind}:{deg.start_frame}-{deg.end_frame} ends past the last "
+                f"frame "
+                f"({cfg.frames - 1})"
+            )
+
+
+def _trajectory(cfg: SynthConfig) -> tuple[Trajectory, NDArray[np.float64] | None]:
+    if cfg.trajectory is None:
+        return procedural_trajectory(cfg.frames, cfg.seed), None
+    poses = read_poses(cfg.trajectory)
+    last = cfg.first_frame + cfg.frames
+    if poses.indexed or poses.poses_w_cam.shape[0] < last:
+        raise XirvioError(
+            f"{cfg.trajectory}: need frames {cfg.first_frame}..{last - 1} as 12-number lines, "
+            f"the file has {poses.poses_w_cam.shape[0]}"
+            f"{' (indexed format)' if poses.indexed else ''}"
+        )
+    sel = poses.poses_w_cam[cfg.first_frame : last]
+    sel = np.linalg.inv(sel[0]) @ sel  # the first frame defines the world
+    imu = None
+    if cfg.imu_mat is not None:
+        full = read_vsvio_imu(cfg.imu_mat, poses.poses_w_cam.shape[0])
+        imu = full[cfg.first_frame * FRAME_EVERY : (last - 1) * FRAME_EVERY + 1]
+    return trajectory_from_poses(sel), imu
+
+
+class _Layout:
+    """Paths and per-layout files of one output."""
+
+    def __init__(self, cfg: SynthConfig, root: Path) -> None:
+        self.cfg = cfg
+        if cfg.layout == "odometry":
+            self.seq_dir = root / "sequences" / cfg.sequence
+            cams = {2: self.seq_dir / "image_2"} | (
+                {0: self.seq_dir / "image_0"} if cfg.gray else {}
+            )
+            self.name_fmt = "{:06d}.png"
+        else:
+            self.day = root / cfg.date
+            self.seq_dir = self.day / f"{cfg.date}_drive_{cfg.drive}_sync"
+            cams = {2: self.seq_dir / "image_02" / "data"} | (
+                {0: self.seq_dir / "image_00" / "data"} if cfg.gray else {}
+            )
+            self.name_fmt = "{:010d}.png"
+        self.cams = cams
+        self.depth_dir = self.seq_dir / "depth" if cfg.depth else None
+        for folder in [*cams.values(), *([self.depth_dir] if self.depth_dir else [])]:
+            folder.mkdir(parents=True)
+
+    def write_frame(self, index: int, rgb: NDArray[np.uint8], depth: NDArray[np.float32]) -> None:
+        name = self.name_fmt.format(index)
+        writer.write_png(self.cams[2] / name, rgb)
+        if 0 in self.cams:
+            writer.write_png(self.cams[0] / name, writer.gray(rgb))
+        if self.depth_dir is not None:
+            writer.write_depth_png(self.depth_dir / name, depth)
+
+
+def _write_odometry(
+    lay: _Layout,
+    root: Path,
+    traj: Trajectory,
+    k: NDArray[np.float64],
+    imu: NDArray[np.float64],
+    keep: NDArray[np.bool_],
+) -> None:
+    cfg = lay.cfg
+    write_times_ns(lay.seq_dir / "times.txt", [int(t) for t in traj.frame_t_ns])
+    write_odometry_calib(
+        lay.seq_dir / "calib.txt", writer.odometry_calib(k, T_CAM_IMU, T_VELO_IMU)
+    )
+    (root / "poses").mkdir()
+    write_poses(root / "poses" / f"{cfg.sequence}.txt", traj.frame_poses)
+    (root / "imus").mkdir()
+    write_vsvio_imu(root / "imus" / f"{cfg.sequence}.mat", np.where(keep[:, None], imu, np.nan))
+
+
+def _write_raw(
+    lay: _Layout,
+    traj: Trajectory,
+    k: NDArray[np.float64],
+    imu: NDArray[np.float64],
+    keep: NDArray[np.bool_],
+) -> None:
+    cfg = lay.cfg
+    stamps = cfg.start_ns + traj.t_ns
+    frame_stamps = [int(t) for t in stamps[::FRAME_EVERY]]
+    for cam_dir in lay.cams.values():
+        write_utc_stamps(cam_dir.parent / "timestamps.txt", frame_stamps)
+    write_cam_to_cam(lay.day / "calib_cam_to_cam.txt", writer.cam_to_cam(k, cfg.width, cfg.height))
+    write_rigid(lay.day / "calib_imu_to_velo.txt", T_VELO_IMU)
+    write_rigid(lay.day / "calib_velo_to_cam.txt", T_CAM_IMU @ np.linalg.inv(T_VELO_IMU))
+    motion = imu_motion(traj)
+    oxts = oxts_from_motion(stamps, motion, imu)
+    write_oxts(
+        lay.seq_dir / "oxts", type(oxts)(oxts.t_ns[::FRAME_EVERY], oxts.values[::FRAME_EVERY])
+    )
+    write_oxts(
+        lay.day / f"{cfg.date}_drive_{cfg.drive}_extract" / "oxts",
+        type(oxts)(oxts.t_ns[keep], oxts.values[keep]),
+    )
+
+
+def synthesize(
+    cfg: SynthConfig, out: str | Path, overwrite: bool = False, progress: bool = True
+) -> SynthSummary:
+    """Render ``cfg`` and write it under ``out``.
+
+    Raises:
+        XirvioError: on a bad config, unreadable trajectory or IMU, or an existing ``out`` without
+            ``overwrite``.
+    """
+    _validate(cfg)
+    began = time.perf_counter()
+    traj, real_imu = _trajectory(cfg)
+    world = build_world(traj.poses_w_cam[:, :3, 3], cfg.seed)
+    camera = kitti_like_camera(cfg.height, cfg.width)
+    renderer = Renderer(world, camera)
+    degs = list(cfg.degradations) + random_degradations(
+        np.random.default_rng([cfg.seed, 99]), cfg.frames, cfg.random_degradations
+    )
+    with atomic_dir(out, overwrite) as root:
+        lay = _Layout(cfg, root)
+        last_clean = None
+        for i in tqdm(range(cfg.frames), desc="synth", unit="frame", disable=not progress):
+            rgb, depth = renderer.render(traj.frame_poses[i])
+            shown = degrade_image(degs, i, rgb, last_clean, cfg.seed)
+            if shown is rgb:
+                last_clean = rgb
+            lay.write_frame(i, shown, depth)
+        imu = (
+            real_imu
+            if real_imu is not None
+            else simulate_imu(imu_motion(traj), cfg.noise, cfg.seed)
+        )
+        imu, keep = degrade_imu(degs, imu, cfg.seed)
+        if cfg.layout == "odometry":
+            _write_odometry(lay, root, traj, camera.k, imu, keep)
+        else:
+            _write_raw(lay, traj, camera.k, imu, keep)
+        write_sidecar(lay.seq_dir / SIDECAR, degs, cfg.frames)
+    pos = traj.poses_w_cam[:, :3, 3]
+    speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / 0.01
+    return SynthSummary(
+        Path(out),
+        cfg.layout,
+        cfg.frames,
+        (cfg.height, cfg.width),
+        (cfg.frames - 1) / 10.0,
+        float(speed.sum() * 0.01),
+        float(speed.max()),
+        f"real ({cfg.imu_mat})" if real_imu is not None else "simulated",
+        len(degs),
+        world.walls.count,
+        time.perf_counter() - began,
+    )
