@@ -28,8 +28,11 @@ def synth_odometry(tmp_path_factory) -> Path:
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     out = tmp_path_factory.mktemp("synth") / "odo"
-    synthesize(SynthConfig(frames=12, height=64, width=128, seed=3, gray=True, depth=True), out,
-               progress=False)
+    synthesize(
+        SynthConfig(frames=12, height=64, width=128, seed=3, gray=True, depth=True),
+        out,
+        progress=False,
+    )
     return out
 
 
@@ -39,6 +42,7 @@ def synth_raw(tmp_path_factory) -> Path:
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     out = tmp_path_factory.mktemp("synth") / "raw"
-    synthesize(SynthConfig(frames=12, height=64, width=128, seed=4, layout="raw"), out,
-               progress=False)
+    synthesize(
+        SynthConfig(frames=12, height=64, width=128, seed=4, layout="raw"), out, progress=False
+    )
     return out / "2011_09_26" / "2011_09_26_drive_0001_sync"

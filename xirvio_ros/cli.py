@@ -116,18 +116,23 @@ def _run_bench(args: argparse.Namespace) -> int:
 
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-    cv2.setNumThreads(1)
+    pinned = hasattr(os, "sched_setaffinity")
+    cores = os.sched_getaffinity(0) if pinned else set()
+    threads = cv2.getNumThreads()
     height, width = parse_size(args.size)
-    with tempfile.TemporaryDirectory() as tmp:
-        began = time.perf_counter()
-        summary = synthesize(
-            SynthConfig(frames=args.frames, height=height, width=width),
-            Path(tmp) / "seq",
-            progress=False,
-        )
-        total = time.perf_counter() - began
+    try:
+        if pinned:
+            os.sched_setaffinity(0, {min(cores)})
+        cv2.setNumThreads(1)
+        with tempfile.TemporaryDirectory() as tmp:
+            began = time.perf_counter()
+            cfg = SynthConfig(frames=args.frames, height=height, width=width)
+            summary = synthesize(cfg, Path(tmp) / "seq", progress=False)
+            total = time.perf_counter() - began
+    finally:
+        if pinned:
+            os.sched_setaffinity(0, cores)
+        cv2.setNumThreads(threads)
     print(
         f"bench synth: {args.frames} frames at {height}x{width} on one core: "
         f"{args.frames / total:.1f} frames/s (world build, render, PNG write, IMU; "

@@ -25,7 +25,9 @@ def test_round_trip_and_errors(tmp_path):
     with pytest.raises(XirvioError, match=r"31 IMU rows for 5 frames; expected .* = 41"):
         read_vsvio_imu(tmp_path / "a.mat", 5)
     scipy.io.savemat(tmp_path / "b.mat", {"other": imu})
-    with pytest.raises(XirvioError, match=r"variable 'imu_data_interp' not found \(variables: other\)"):
+    with pytest.raises(
+        XirvioError, match=r"variable 'imu_data_interp' not found \(variables: other\)"
+    ):
         read_vsvio_imu(tmp_path / "b.mat")
     scipy.io.savemat(tmp_path / "c.mat", {"imu_data_interp": imu[:, :5]})
     with pytest.raises(XirvioError, match=r"expected \(N, 6\)"):

@@ -44,7 +44,10 @@ def test_write_read_round_trip(tmp_path, indexed):
         ("1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 x 0 0 1 0\n", r"p.txt:2: expected 12 numbers"),
         ("1 0 0 0 0 1 0 0 0 0 1 0\n3 1 0 0 0 0 1 0 0 0 0 1 0\n", r"p.txt:2: mixes"),
         ("2 0 0 0 0 1 0 0 0 0 1 0\n", r"p.txt:1: the 3x3 part is not a rotation"),
-        ("5 1 0 0 0 0 1 0 0 0 0 1 0\n4 1 0 0 0 0 1 0 0 0 0 1 0\n", r"p.txt:2: frame index 4 does not"),
+        (
+            "5 1 0 0 0 0 1 0 0 0 0 1 0\n4 1 0 0 0 0 1 0 0 0 0 1 0\n",
+            r"p.txt:2: frame index 4 does not",
+        ),
         ("", "no poses"),
     ],
 )

@@ -27,7 +27,9 @@ def test_real_oxts_all_fields(raw_drive):
     oxts = read_raw_drive(raw_drive).oxts
     assert oxts.values.shape == (108, 30) and len(OXTS_FIELDS) == 30
     assert all(unit for _, unit, _ in OXTS_FIELDS)
-    first = [float(v) for v in (raw_drive / "oxts" / "data" / "0000000000.txt").read_text().split()]
+    first = [
+        float(v) for v in (raw_drive / "oxts" / "data" / "0000000000.txt").read_text().split()
+    ]
     assert np.array_equal(oxts.values[0], first)
     assert oxts.field("lat")[0] == 49.015003823272 and oxts.field("az")[0] == 10.209865300506
     assert oxts.field("orimode")[0] == 6
@@ -76,7 +78,9 @@ def test_oxts_count_mismatch_and_bad_dataformat(raw_drive, tmp_path):
         read_oxts(oxts)
     fmt = oxts / "dataformat.txt"
     fmt.write_text(fmt.read_text().replace("yaw:", "heading:"))
-    with pytest.raises(XirvioError, match=r"dataformat.txt:6: expected field 'yaw', got 'heading'"):
+    with pytest.raises(
+        XirvioError, match=r"dataformat.txt:6: expected field 'yaw', got 'heading'"
+    ):
         read_oxts(oxts)
 
 

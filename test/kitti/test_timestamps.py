@@ -16,7 +16,9 @@ def test_seconds_parse_exactly():
     assert ts.parse_seconds_ns("4.540000000e+02") == 454 * 10**9
 
 
-@pytest.mark.parametrize("bad", ["2011-09-26", "2011-13-26 13:02:25.1", "yesterday", "2011-09-26 25:00:00"])
+@pytest.mark.parametrize(
+    "bad", ["2011-09-26", "2011-13-26 13:02:25.1", "yesterday", "2011-09-26 25:00:00"]
+)
 def test_bad_stamp_is_a_clear_error(bad):
     with pytest.raises(XirvioError, match="stamp"):
         ts.parse_utc_stamp(bad)
