@@ -16,8 +16,8 @@ $(STAMP): requirements.txt requirements-dev.txt setup.py
 setup: $(STAMP)
 
 demo: setup
-	$(VENV)/bin/xirvio synth --frames 60 --out $(DEMO_OUT)/synth --seed 0 --gray --overwrite \
-		--degrade dark:20-25 --degrade imu_spike:40-44
+	$(VENV)/bin/xirvio synth --frames 80 --out $(DEMO_OUT)/synth --seed 1 --gray --overwrite \
+		--degrade dark:30-35 --degrade imu_spike:50-54
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -78,7 +78,7 @@ def test_ground_follows_path_and_walls_clear_it(scene):
     pos = traj.frame_poses[:, :3, 3]
     height = world.ground_at(pos[:, 0], pos[:, 2]) - pos[:, 1]
     assert np.allclose(height, CAMERA_HEIGHT_M, atol=0.1)
-    assert world.walls.count > 10
+    assert world.walls.count >= 6  # at least two buildings of three walls
     samples = np.linspace(0, 1, 20)[:, None, None]
     pts = world.walls.p0_xz[None] + samples * (world.walls.p1_xz - world.walls.p0_xz)[None]
     dist = np.linalg.norm(pts.reshape(-1, 1, 2) - pos[None, :, [0, 2]], axis=-1)

@@ -1,7 +1,8 @@
 """OXTS packets consistent with a synthetic motion, for the raw-layout writer.
 
 The world frame (x right, y down, z forward) is placed in a local east-north-up frame whose origin
-sits at ``ORIGIN_LAT_LON_ALT`` (Karlsruhe, where KITTI drove) and whose first forward direction is
+(the first IMU position) sits at ``ORIGIN_LAT_LON_ALT`` (Karlsruhe, where KITTI drove) and
+whose first forward direction is
 ``heading0_rad`` (0 = east, counter-clockwise positive, as OXTS yaw). Positions go to lat/lon
 through KITTI's Mercator projection, so :func:`xirvio_ros.kitti.oxts.oxts_poses_enu` recovers the
 IMU path exactly.
@@ -48,7 +49,8 @@ def oxts_from_motion(
 ) -> OxtsData:
     """Packets ``[N, 30]`` at ``t_ns`` (UTC) from the exact motion and IMU readings ``[N, 6]``."""
     rot_enu_w = r_enu_w(heading0_rad)
-    pos = motion.poses_w_imu[:, :3, 3] @ rot_enu_w.T
+    # The first packet sits exactly at the origin, so the devkit's Mercator scale is ours.
+    pos = (motion.poses_w_imu[:, :3, 3] - motion.poses_w_imu[0, :3, 3]) @ rot_enu_w.T
     rot = rot_enu_w @ motion.poses_w_imu[:, :3, :3]  # [N, 3, 3] body -> ENU
     rpy = euler_zyx_from_matrix(rot)
     # The level frame: ENU turned by the heading only (forward, left, up parallel to the ground).

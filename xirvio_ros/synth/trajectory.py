@@ -65,7 +65,8 @@ def _speed_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[np.fl
     i = 0
     while i < n:
         length = int(rng.uniform(3.0, 9.0) / dt)
-        target[i : i + length] = 0.0 if rng.random() < 0.12 else rng.uniform(3.0, 14.0)
+        stop = i > 0 and rng.random() < 0.12  # never start with a stop
+        target[i : i + length] = 0.0 if stop else rng.uniform(3.0, 14.0)
         i += length
     target[: int(1.0 / dt)] = target[int(1.0 / dt)] if n > int(1.0 / dt) else target[0]
     speed = np.empty(n)
