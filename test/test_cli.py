@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 import subprocess
 import sys
 
@@ -11,62 +25,62 @@ from xirvio_ros.kitti.raw import read_raw_drive
 def test_synth_raw_layout_and_summary(tmp_path, capsys):
     rc = main(
         [
-            "synth",
-            "--frames",
-            "4",
-            "--size",
-            "32x64",
-            "--layout",
-            "raw",
-            "--gray",
-            "--out",
-            str(tmp_path / "r"),
-            "--quiet",
-            "--start",
-            "2012-01-02 03:04:05.5",
+            'synth',
+            '--frames',
+            '4',
+            '--size',
+            '32x64',
+            '--layout',
+            'raw',
+            '--gray',
+            '--out',
+            str(tmp_path / 'r'),
+            '--quiet',
+            '--start',
+            '2012-01-02 03:04:05.5',
         ]
     )
     assert rc == 0
     out = capsys.readouterr().out
-    assert "wrote raw layout" in out and "frames      4 at 32x64" in out
-    drive = read_raw_drive(tmp_path / "r/2011_09_26/2011_09_26_drive_0001_sync")
+    assert 'wrote raw layout' in out and 'frames      4 at 32x64' in out
+    drive = read_raw_drive(tmp_path / 'r/2011_09_26/2011_09_26_drive_0001_sync')
     assert set(drive.cameras) == {0, 2}
     assert drive.cameras[2].t_ns[0] % 10**9 == 500_000_000
 
 
 @pytest.mark.parametrize(
-    ("args", "message"),
+    ('args', 'message'),
     [
-        (["--size", "big"], "expected HEIGHTxWIDTH"),
-        (["--frames", "1"], "--frames must be at least 2"),
-        (["--degrade", "fog:1-2"], "expected KIND:START-END"),
-        (["--trajectory", "missing.txt"], "pose file not found"),
-        (["--start", "noon"], "expected a stamp like"),
+        (['--size', 'big'], 'expected HEIGHTxWIDTH'),
+        (['--frames', '1'], '--frames must be at least 2'),
+        (['--degrade', 'fog:1-2'], 'expected KIND:START-END'),
+        (['--trajectory', 'missing.txt'], 'pose file not found'),
+        (['--start', 'noon'], 'expected a stamp like'),
     ],
 )
 def test_bad_input_exits_1_with_one_line(tmp_path, capsys, args, message):
-    rc = main(["synth", "--out", str(tmp_path / "o"), "--quiet", *args])
+    rc = main(['synth', '--out', str(tmp_path / 'o'), '--quiet', *args])
     err = capsys.readouterr().err
     assert rc == 1 and message in err and len(err.strip().splitlines()) == 1
-    assert not (tmp_path / "o").exists()
+    assert not (tmp_path / 'o').exists()
 
 
 def test_bench_synth_prints_a_rate(capsys):
-    assert main(["bench", "synth", "--frames", "3", "--size", "32x64"]) == 0
-    assert "frames/s" in capsys.readouterr().out
+    assert main(['bench', 'synth', '--frames', '3', '--size', '32x64']) == 0
+    assert 'frames/s' in capsys.readouterr().out
 
 
 def test_parse_size():
-    assert parse_size("256x512") == (256, 512)
+    assert parse_size('256x512') == (256, 512)
     with pytest.raises(XirvioError):
-        parse_size("256")
+        parse_size('256')
 
 
 def test_module_help_runs():
     out = subprocess.run(
-        [sys.executable, "-m", "xirvio_ros.cli", "synth", "--help"],
+        [sys.executable, '-m', 'xirvio_ros.cli', 'synth', '--help'],
         capture_output=True,
         text=True,
         check=True,
     ).stdout
-    assert "--trajectory" in out and "--degrade" in out
+    assert '--trajectory' in out and '--degrade' in out

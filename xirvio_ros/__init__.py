@@ -1,7 +1,21 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """xirvio_ros: XIRVIO visual-inertial odometry as a ROS 2 Jazzy package.
 
 The package is split by concern (see ``DESIGN.md`` of the project): ``geometry`` and ``kitti``
 are pure libraries, ``synth`` writes synthetic KITTI-format data, and only ``node`` imports rclpy.
 """
 
-__version__ = "0.1.0"
+__version__ = '0.1.0'

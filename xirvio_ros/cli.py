@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The ``xirvio`` command: a thin parser over library functions.
 
 Each subcommand calls one library function; a :class:`XirvioError` becomes one line on stderr and
@@ -20,57 +34,57 @@ from xirvio_ros.errors import XirvioError
 
 def parse_size(text: str) -> tuple[int, int]:
     """Parse ``HxW`` (e.g. ``256x512``) into ``(height, width)``."""
-    parts = text.lower().split("x")
+    parts = text.lower().split('x')
     if len(parts) != 2 or not all(p.isdigit() for p in parts):
-        raise XirvioError(f"size {text!r}: expected HEIGHTxWIDTH such as 256x512")
+        raise XirvioError(f'size {text!r}: expected HEIGHTxWIDTH such as 256x512')
     return int(parts[0]), int(parts[1])
 
 
 def _add_synth(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "synth",
-        help="write a synthetic KITTI-format sequence",
-        description="Render a synthetic world along a procedural or KITTI trajectory and write "
-        "it in the KITTI odometry or raw layout.",
+        'synth',
+        help='write a synthetic KITTI-format sequence',
+        description='Render a synthetic world along a procedural or KITTI trajectory and write '
+        'it in the KITTI odometry or raw layout.',
     )
     p.add_argument(
-        "--frames", type=int, default=100, help="number of images at 10 Hz (default 100)"
+        '--frames', type=int, default=100, help='number of images at 10 Hz (default 100)'
     )
     p.add_argument(
-        "--out", type=Path, required=True, help="output folder (created whole, or not at all)"
+        '--out', type=Path, required=True, help='output folder (created whole, or not at all)'
     )
-    p.add_argument("--size", default="256x512", help="image size HxW (default 256x512)")
-    p.add_argument("--seed", type=int, default=0, help="seed of path, world, noise (default 0)")
+    p.add_argument('--size', default='256x512', help='image size HxW (default 256x512)')
+    p.add_argument('--seed', type=int, default=0, help='seed of path, world, noise (default 0)')
     p.add_argument(
-        "--layout",
-        choices=("odometry", "raw"),
-        default="odometry",
-        help="KITTI layout (default odometry)",
+        '--layout',
+        choices=('odometry', 'raw'),
+        default='odometry',
+        help='KITTI layout (default odometry)',
     )
-    p.add_argument("--sequence", default="00", help="odometry sequence name (default 00)")
-    p.add_argument("--date", default="2011_09_26", help="raw-layout date YYYY_MM_DD")
-    p.add_argument("--drive", default="0001", help="raw-layout four-digit drive number")
-    p.add_argument("--trajectory", type=Path, help="drive along this KITTI pose file")
-    p.add_argument("--imu", type=Path, help="the VSVIO .mat IMU of --trajectory (else simulated)")
-    p.add_argument("--first-frame", type=int, default=0, help="first frame of --trajectory to use")
+    p.add_argument('--sequence', default='00', help='odometry sequence name (default 00)')
+    p.add_argument('--date', default='2011_09_26', help='raw-layout date YYYY_MM_DD')
+    p.add_argument('--drive', default='0001', help='raw-layout four-digit drive number')
+    p.add_argument('--trajectory', type=Path, help='drive along this KITTI pose file')
+    p.add_argument('--imu', type=Path, help='the VSVIO .mat IMU of --trajectory (else simulated)')
+    p.add_argument('--first-frame', type=int, default=0, help='first frame of --trajectory to use')
     p.add_argument(
-        "--degrade",
-        action="append",
+        '--degrade',
+        action='append',
         default=[],
-        metavar="KIND:START-END[:STRENGTH]",
-        help="degradation by frame range (repeatable): dark, blur, blackout, frozen, occluder, "
-        "imu_spike, imu_dropout",
+        metavar='KIND:START-END[:STRENGTH]',
+        help='degradation by frame range (repeatable): dark, blur, blackout, frozen, occluder, '
+        'imu_spike, imu_dropout',
     )
     p.add_argument(
-        "--random-degradations", type=int, default=0, help="number of extra random degradations"
+        '--random-degradations', type=int, default=0, help='number of extra random degradations'
     )
-    p.add_argument("--gray", action="store_true", help="also write the grayscale camera 0")
+    p.add_argument('--gray', action='store_true', help='also write the grayscale camera 0')
     p.add_argument(
-        "--depth", action="store_true", help="also write depth PNGs (KITTI depth format)"
+        '--depth', action='store_true', help='also write depth PNGs (KITTI depth format)'
     )
-    p.add_argument("--start", help="UTC stamp of the first frame, 'YYYY-MM-DD HH:MM:SS[.f]'")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument('--start', help="UTC stamp of the first frame, 'YYYY-MM-DD HH:MM:SS[.f]'")
+    p.add_argument('--overwrite', action='store_true', help='replace an existing --out')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=_run_synth)
 
 
@@ -99,15 +113,15 @@ def _run_synth(args: argparse.Namespace) -> int:
         start_ns=parse_utc_stamp(args.start) if args.start else DEFAULT_START_NS,
     )
     summary = synthesize(cfg, args.out, overwrite=args.overwrite, progress=not args.quiet)
-    print("\n".join(summary.lines()))
+    print('\n'.join(summary.lines()))
     return 0
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="benchmarks that print measured rates")
-    p.add_argument("what", choices=("synth",), help="synth: render-and-write rate on one core")
-    p.add_argument("--frames", type=int, default=50, help="frames to time (default 50)")
-    p.add_argument("--size", default="256x512", help="image size HxW (default 256x512)")
+    p = sub.add_parser('bench', help='benchmarks that print measured rates')
+    p.add_argument('what', choices=('synth',), help='synth: render-and-write rate on one core')
+    p.add_argument('--frames', type=int, default=50, help='frames to time (default 50)')
+    p.add_argument('--size', default='256x512', help='image size HxW (default 256x512)')
     p.set_defaults(func=_run_bench)
 
 
@@ -116,7 +130,7 @@ def _run_bench(args: argparse.Namespace) -> int:
 
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
-    pinned = hasattr(os, "sched_setaffinity")
+    pinned = hasattr(os, 'sched_setaffinity')
     cores = os.sched_getaffinity(0) if pinned else set()
     threads = cv2.getNumThreads()
     height, width = parse_size(args.size)
@@ -127,16 +141,16 @@ def _run_bench(args: argparse.Namespace) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             began = time.perf_counter()
             cfg = SynthConfig(frames=args.frames, height=height, width=width)
-            summary = synthesize(cfg, Path(tmp) / "seq", progress=False)
+            summary = synthesize(cfg, Path(tmp) / 'seq', progress=False)
             total = time.perf_counter() - began
     finally:
         if pinned:
             os.sched_setaffinity(0, cores)
         cv2.setNumThreads(threads)
     print(
-        f"bench synth: {args.frames} frames at {height}x{width} on one core: "
-        f"{args.frames / total:.1f} frames/s (world build, render, PNG write, IMU; "
-        f"{summary.walls} walls)"
+        f'bench synth: {args.frames} frames at {height}x{width} on one core: '
+        f'{args.frames / total:.1f} frames/s (world build, render, PNG write, IMU; '
+        f'{summary.walls} walls)'
     )
     return 0
 
@@ -144,10 +158,10 @@ def _run_bench(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The ``xirvio`` argument parser."""
     parser = argparse.ArgumentParser(
-        prog="xirvio", description="XIRVIO visual-inertial odometry tools"
+        prog='xirvio', description='XIRVIO visual-inertial odometry tools'
     )
-    parser.add_argument("--version", action="version", version=f"xirvio {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument('--version', action='version', version=f'xirvio {__version__}')
+    sub = parser.add_subparsers(dest='command', required=True)
     _add_synth(sub)
     _add_bench(sub)
     return parser
@@ -159,14 +173,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except XirvioError as exc:
-        print(f"xirvio {args.command}: error: {exc}", file=sys.stderr)
+        print(f'xirvio {args.command}: error: {exc}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(
-            f"xirvio {args.command}: interrupted; nothing half-written was left", file=sys.stderr
+            f'xirvio {args.command}: interrupted; nothing half-written was left', file=sys.stderr
         )
         return 130
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

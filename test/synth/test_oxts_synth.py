@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 import numpy as np
 
 from xirvio_ros.geometry import make_pose
@@ -19,7 +33,7 @@ def test_oxts_pose_recovers_the_imu_path():
     assert np.abs(poses[:, :3, 3] - expected[:, :3, 3]).max() < 1e-5
     assert np.abs(poses[:, :3, :3] - expected[:, :3, :3]).max() < 1e-9
     speed = np.linalg.norm(motion.vel_w_mps, axis=1)
-    vf, vl = oxts.values[:, FIELD_INDEX["vf"]], oxts.values[:, FIELD_INDEX["vl"]]
+    vf, vl = oxts.values[:, FIELD_INDEX['vf']], oxts.values[:, FIELD_INDEX['vl']]
     assert np.allclose(np.hypot(vf, vl), speed, atol=0.05)  # gentle slopes
     assert np.array_equal(oxts.imu_samples(), imu)
 

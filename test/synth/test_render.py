@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 import cv2
 import numpy as np
 import pytest
@@ -8,7 +22,7 @@ from xirvio_ros.synth.trajectory import procedural_trajectory
 from xirvio_ros.synth.world import CAMERA_HEIGHT_M, ROAD_CLEARANCE_M, build_world
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def scene():
     traj = procedural_trajectory(60, seed=3)
     world = build_world(traj.poses_w_cam[:, :3, 3], seed=3)
@@ -33,7 +47,7 @@ def exact_flow(k, depth_a, pose_a, pose_b, depth_b):
     return np.stack([u2 - u, v2 - v], axis=-1), visible
 
 
-@pytest.mark.parametrize("frame", [8, 25, 45])
+@pytest.mark.parametrize('frame', [8, 25, 45])
 def test_dis_flow_matches_exact_flow(scene, frame):
     traj, _, renderer = scene
     pose_a, pose_b = traj.frame_poses[frame], traj.frame_poses[frame + 1]
@@ -47,7 +61,7 @@ def test_dis_flow_matches_exact_flow(scene, frame):
     textured = visible & (grad > 20)
     assert textured.mean() > 0.15
     moving = np.linalg.norm(expected, axis=-1)[textured]
-    assert np.median(moving) > 1.0, "the pair must move for the test to mean anything"
+    assert np.median(moving) > 1.0, 'the pair must move for the test to mean anything'
     epe = np.linalg.norm(flow - expected, axis=-1)[textured]
     assert np.median(epe) < 1.0
 

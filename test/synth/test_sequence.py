@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 import os
 import signal
 import subprocess
@@ -16,106 +30,106 @@ from xirvio_ros.synth.degrade import Degradation, read_sidecar
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
 from xirvio_ros.synth.writer import read_depth_png
 
-SMALL = {"height": 48, "width": 96}
+SMALL = {'height': 48, 'width': 96}
 
 
 def test_odometry_layout_reads_back(synth_odometry):
-    seq = read_odometry_sequence(synth_odometry, "00")
+    seq = read_odometry_sequence(synth_odometry, '00')
     imu = read_vsvio_imu(seq.imu_mat, seq.frames)
     assert imu.shape == (111, 6) and np.isfinite(imu).all()
     assert 9.0 < imu[:, 2].mean() < 10.6
-    depth = read_depth_png(synth_odometry / "sequences" / "00" / "depth" / "000000.png")
+    depth = read_depth_png(synth_odometry / 'sequences' / '00' / 'depth' / '000000.png')
     assert depth.shape == (64, 128) and np.isinf(depth[0]).any() and np.isfinite(depth[-1]).all()
-    degs, frames = read_sidecar(synth_odometry / "sequences" / "00" / "degradations.json")
+    degs, frames = read_sidecar(synth_odometry / 'sequences' / '00' / 'degradations.json')
     assert degs == [] and frames == 12
 
 
 def test_same_seed_same_bytes(tmp_path):
     cfg = SynthConfig(frames=4, seed=9, **SMALL)
-    synthesize(cfg, tmp_path / "a", progress=False)
-    synthesize(cfg, tmp_path / "b", progress=False)
-    for rel in ("sequences/00/image_2/000003.png", "poses/00.txt", "sequences/00/times.txt"):
-        assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes()
+    synthesize(cfg, tmp_path / 'a', progress=False)
+    synthesize(cfg, tmp_path / 'b', progress=False)
+    for rel in ('sequences/00/image_2/000003.png', 'poses/00.txt', 'sequences/00/times.txt'):
+        assert (tmp_path / 'a' / rel).read_bytes() == (tmp_path / 'b' / rel).read_bytes()
     assert np.array_equal(
-        read_vsvio_imu(tmp_path / "a/imus/00.mat"), read_vsvio_imu(tmp_path / "b/imus/00.mat")
+        read_vsvio_imu(tmp_path / 'a/imus/00.mat'), read_vsvio_imu(tmp_path / 'b/imus/00.mat')
     )
-    synthesize(SynthConfig(frames=4, seed=10, **SMALL), tmp_path / "c", progress=False)
-    assert (tmp_path / "a/poses/00.txt").read_bytes() != (tmp_path / "c/poses/00.txt").read_bytes()
+    synthesize(SynthConfig(frames=4, seed=10, **SMALL), tmp_path / 'c', progress=False)
+    assert (tmp_path / 'a/poses/00.txt').read_bytes() != (tmp_path / 'c/poses/00.txt').read_bytes()
 
 
 def test_kitti_trajectory_with_real_imu(kitti_data, tmp_path):
     cfg = SynthConfig(
         frames=6,
         first_frame=50,
-        trajectory=kitti_data / "poses" / "07.txt",
-        imu_mat=kitti_data / "imus" / "07.mat",
-        sequence="07",
+        trajectory=kitti_data / 'poses' / '07.txt',
+        imu_mat=kitti_data / 'imus' / '07.mat',
+        sequence='07',
         **SMALL,
     )
-    summary = synthesize(cfg, tmp_path / "k07", progress=False)
-    assert summary.imu_source.startswith("real")
-    real = read_vsvio_imu(kitti_data / "imus" / "07.mat")[500:551]
-    assert np.array_equal(read_vsvio_imu(tmp_path / "k07/imus/07.mat", 6), real)
-    gt = read_poses(kitti_data / "poses" / "07.txt").poses_w_cam[50:56]
-    written = read_poses(tmp_path / "k07/poses/07.txt").poses_w_cam
+    summary = synthesize(cfg, tmp_path / 'k07', progress=False)
+    assert summary.imu_source.startswith('real')
+    real = read_vsvio_imu(kitti_data / 'imus' / '07.mat')[500:551]
+    assert np.array_equal(read_vsvio_imu(tmp_path / 'k07/imus/07.mat', 6), real)
+    gt = read_poses(kitti_data / 'poses' / '07.txt').poses_w_cam[50:56]
+    written = read_poses(tmp_path / 'k07/poses/07.txt').poses_w_cam
     assert np.allclose(written, np.linalg.inv(gt[0]) @ gt, atol=1e-8)
 
 
 def test_degradations_are_recorded_and_dropouts_are_nan(tmp_path):
-    degs = (Degradation("blackout", 1, 2), Degradation("imu_dropout", 3, 3))
-    synthesize(SynthConfig(frames=5, degradations=degs, **SMALL), tmp_path / "d", progress=False)
-    back, _ = read_sidecar(tmp_path / "d/sequences/00/degradations.json")
+    degs = (Degradation('blackout', 1, 2), Degradation('imu_dropout', 3, 3))
+    synthesize(SynthConfig(frames=5, degradations=degs, **SMALL), tmp_path / 'd', progress=False)
+    back, _ = read_sidecar(tmp_path / 'd/sequences/00/degradations.json')
     assert tuple(back) == degs
-    imu = read_vsvio_imu(tmp_path / "d/imus/00.mat", 5)
+    imu = read_vsvio_imu(tmp_path / 'd/imus/00.mat', 5)
     assert np.array_equal(np.nonzero(np.isnan(imu[:, 0]))[0], [30])
     import cv2
 
-    black = cv2.imread(str(tmp_path / "d/sequences/00/image_2/000001.png"))
+    black = cv2.imread(str(tmp_path / 'd/sequences/00/image_2/000001.png'))
     assert black.max() == 0
 
 
 def test_bad_config_and_existing_output(tmp_path):
-    synthesize(SynthConfig(frames=2, **SMALL), tmp_path / "x", progress=False)
-    with pytest.raises(XirvioError, match="already exists; pass --overwrite"):
-        synthesize(SynthConfig(frames=2, **SMALL), tmp_path / "x", progress=False)
-    synthesize(SynthConfig(frames=3, **SMALL), tmp_path / "x", overwrite=True, progress=False)
-    assert read_odometry_sequence(tmp_path / "x", "00").frames == 3
-    with pytest.raises(XirvioError, match="--imu needs --trajectory"):
-        synthesize(SynthConfig(frames=2, imu_mat=Path("a.mat"), **SMALL), tmp_path / "y")
-    with pytest.raises(XirvioError, match="ends past the last frame"):
+    synthesize(SynthConfig(frames=2, **SMALL), tmp_path / 'x', progress=False)
+    with pytest.raises(XirvioError, match='already exists; pass --overwrite'):
+        synthesize(SynthConfig(frames=2, **SMALL), tmp_path / 'x', progress=False)
+    synthesize(SynthConfig(frames=3, **SMALL), tmp_path / 'x', overwrite=True, progress=False)
+    assert read_odometry_sequence(tmp_path / 'x', '00').frames == 3
+    with pytest.raises(XirvioError, match='--imu needs --trajectory'):
+        synthesize(SynthConfig(frames=2, imu_mat=Path('a.mat'), **SMALL), tmp_path / 'y')
+    with pytest.raises(XirvioError, match='ends past the last frame'):
         synthesize(
-            SynthConfig(frames=2, degradations=(Degradation("dark", 0, 5),), **SMALL),
-            tmp_path / "y",
+            SynthConfig(frames=2, degradations=(Degradation('dark', 0, 5),), **SMALL),
+            tmp_path / 'y',
         )
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["x"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['x']
 
 
 def test_ctrl_c_leaves_nothing(tmp_path):
-    out = tmp_path / "big"
+    out = tmp_path / 'big'
     proc = subprocess.Popen(
         [
             sys.executable,
-            "-m",
-            "xirvio_ros.cli",
-            "synth",
-            "--frames",
-            "400",
-            "--size",
-            "64x128",
-            "--out",
+            '-m',
+            'xirvio_ros.cli',
+            'synth',
+            '--frames',
+            '400',
+            '--size',
+            '64x128',
+            '--out',
             str(out),
-            "--quiet",
+            '--quiet',
         ],
         stderr=subprocess.PIPE,
         text=True,
     )
     deadline = time.time() + 60
     while (
-        not list(tmp_path.glob(".big.partial-*/sequences/00/image_2/*.png"))
+        not list(tmp_path.glob('.big.partial-*/sequences/00/image_2/*.png'))
         and time.time() < deadline
     ):
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    assert proc.returncode == 130 and 'interrupted' in err and 'Traceback' not in err
     assert os.listdir(tmp_path) == []

@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """KITTI calibration files: odometry ``calib.txt`` and the raw drive's three ``calib_*.txt``.
 
 All are ``key: numbers`` lines. :func:`read_calib_file` reads any of them into a dict; the typed
@@ -16,7 +30,7 @@ from xirvio_ros.errors import XirvioError, at_line
 from xirvio_ros.geometry import make_pose
 
 Array = NDArray[np.float64]
-_TEXT_KEYS = ("calib_time",)
+_TEXT_KEYS = ('calib_time',)
 
 
 def read_calib_file(path: str | Path) -> tuple[dict[str, Array], dict[str, int]]:
@@ -30,13 +44,13 @@ def read_calib_file(path: str | Path) -> tuple[dict[str, Array], dict[str, int]]
     """
     p = Path(path)
     if not p.is_file():
-        raise XirvioError(f"{p}: calibration file not found")
+        raise XirvioError(f'{p}: calibration file not found')
     values: dict[str, Array] = {}
     lines: dict[str, int] = {}
     for line_no, line in enumerate(p.read_text().splitlines(), start=1):
         if not line.strip():
             continue
-        key, sep, rest = line.partition(":")
+        key, sep, rest = line.partition(':')
         if not sep or not key.strip():
             raise at_line(p, line_no, f"expected 'key: numbers', got {line.strip()!r}")
         key = key.strip()
@@ -45,7 +59,7 @@ def read_calib_file(path: str | Path) -> tuple[dict[str, Array], dict[str, int]]
         try:
             values[key] = np.array([float(v) for v in rest.split()], dtype=np.float64)
         except ValueError as exc:
-            raise at_line(p, line_no, f"{key}: expected numbers, got {rest.strip()!r}") from exc
+            raise at_line(p, line_no, f'{key}: expected numbers, got {rest.strip()!r}') from exc
         lines[key] = line_no
     return values, lines
 
@@ -56,7 +70,7 @@ def _take(
     if key not in values:
         raise XirvioError(f"{path}: missing '{key}:' ({count} numbers expected)")
     if values[key].size != count:
-        raise at_line(path, lines[key], f"{key}: expected {count} numbers, got {values[key].size}")
+        raise at_line(path, lines[key], f'{key}: expected {count} numbers, got {values[key].size}')
     return values[key]
 
 
@@ -77,21 +91,21 @@ def read_odometry_calib(path: str | Path) -> OdometryCalib:
     """Read an odometry ``calib.txt`` (``P0``..``P3``, optional ``Tr``)."""
     p = Path(path)
     values, lines = read_calib_file(p)
-    proj = np.stack([_take(p, values, lines, f"P{i}", 12).reshape(3, 4) for i in range(4)])
+    proj = np.stack([_take(p, values, lines, f'P{i}', 12).reshape(3, 4) for i in range(4)])
     t_velo = None
-    if "Tr" in values:
-        t_velo = np.vstack([_take(p, values, lines, "Tr", 12).reshape(3, 4), [0, 0, 0, 1]])
+    if 'Tr' in values:
+        t_velo = np.vstack([_take(p, values, lines, 'Tr', 12).reshape(3, 4), [0, 0, 0, 1]])
     return OdometryCalib(proj, t_velo)
 
 
 def write_odometry_calib(path: str | Path, calib: OdometryCalib) -> None:
     """Write an odometry ``calib.txt`` (inverse of :func:`read_odometry_calib`)."""
     rows = [
-        f"P{i}: " + " ".join(f"{v:.12e}" for v in calib.projections[i].ravel()) for i in range(4)
+        f'P{i}: ' + ' '.join(f'{v:.12e}' for v in calib.projections[i].ravel()) for i in range(4)
     ]
     if calib.t_cam0_velo is not None:
-        rows.append("Tr: " + " ".join(f"{v:.12e}" for v in calib.t_cam0_velo[:3].ravel()))
-    Path(path).write_text("\n".join(rows) + "\n")
+        rows.append('Tr: ' + ' '.join(f'{v:.12e}' for v in calib.t_cam0_velo[:3].ravel()))
+    Path(path).write_text('\n'.join(rows) + '\n')
 
 
 @dataclass(frozen=True)
@@ -126,19 +140,19 @@ def read_cam_to_cam(path: str | Path) -> list[CameraCalib]:
     for i in range(4):
 
         def take(name: str, count: int, i: int = i) -> Array:
-            return _take(p, values, lines, f"{name}_{i:02d}", count)
+            return _take(p, values, lines, f'{name}_{i:02d}', count)
 
-        size, size_rect = take("S", 2), take("S_rect", 2)
+        size, size_rect = take('S', 2), take('S_rect', 2)
         cams.append(
             CameraCalib(
                 size_wh=(int(size[0]), int(size[1])),
-                k=take("K", 9).reshape(3, 3),
-                distortion=take("D", 5),
-                r_cam_cam0=take("R", 9).reshape(3, 3),
-                t_cam_cam0=take("T", 3),
+                k=take('K', 9).reshape(3, 3),
+                distortion=take('D', 5),
+                r_cam_cam0=take('R', 9).reshape(3, 3),
+                t_cam_cam0=take('T', 3),
                 size_rect_wh=(int(size_rect[0]), int(size_rect[1])),
-                r_rect=take("R_rect", 9).reshape(3, 3),
-                p_rect=take("P_rect", 12).reshape(3, 4),
+                r_rect=take('R_rect', 9).reshape(3, 3),
+                p_rect=take('P_rect', 12).reshape(3, 4),
             )
         )
     return cams
@@ -148,21 +162,21 @@ def write_cam_to_cam(path: str | Path, cams: list[CameraCalib]) -> None:
     """Write a ``calib_cam_to_cam.txt`` (inverse of :func:`read_cam_to_cam`)."""
 
     def fmt(a: Array | tuple[int, int]) -> str:
-        return " ".join(f"{v:.12e}" for v in np.asarray(a, dtype=np.float64).ravel())
+        return ' '.join(f'{v:.12e}' for v in np.asarray(a, dtype=np.float64).ravel())
 
-    rows = ["calib_time: synthetic", "corner_dist: 0.000000e+00"]
+    rows = ['calib_time: synthetic', 'corner_dist: 0.000000e+00']
     for i, c in enumerate(cams):
         rows += [
-            f"S_{i:02d}: {fmt(c.size_wh)}",
-            f"K_{i:02d}: {fmt(c.k)}",
-            f"D_{i:02d}: {fmt(c.distortion)}",
-            f"R_{i:02d}: {fmt(c.r_cam_cam0)}",
-            f"T_{i:02d}: {fmt(c.t_cam_cam0)}",
-            f"S_rect_{i:02d}: {fmt(c.size_rect_wh)}",
-            f"R_rect_{i:02d}: {fmt(c.r_rect)}",
-            f"P_rect_{i:02d}: {fmt(c.p_rect)}",
+            f'S_{i:02d}: {fmt(c.size_wh)}',
+            f'K_{i:02d}: {fmt(c.k)}',
+            f'D_{i:02d}: {fmt(c.distortion)}',
+            f'R_{i:02d}: {fmt(c.r_cam_cam0)}',
+            f'T_{i:02d}: {fmt(c.t_cam_cam0)}',
+            f'S_rect_{i:02d}: {fmt(c.size_rect_wh)}',
+            f'R_rect_{i:02d}: {fmt(c.r_rect)}',
+            f'P_rect_{i:02d}: {fmt(c.p_rect)}',
         ]
-    Path(path).write_text("\n".join(rows) + "\n")
+    Path(path).write_text('\n'.join(rows) + '\n')
 
 
 def read_rigid(path: str | Path) -> Array:
@@ -174,17 +188,17 @@ def read_rigid(path: str | Path) -> Array:
     """
     p = Path(path)
     values, lines = read_calib_file(p)
-    rot = _take(p, values, lines, "R", 9).reshape(3, 3)
+    rot = _take(p, values, lines, 'R', 9).reshape(3, 3)
     if np.abs(rot @ rot.T - np.eye(3)).max() > 1e-3:
-        raise at_line(p, lines["R"], "R: the nine numbers are not a rotation matrix (row-major)")
-    return make_pose(rot, _take(p, values, lines, "T", 3))
+        raise at_line(p, lines['R'], 'R: the nine numbers are not a rotation matrix (row-major)')
+    return make_pose(rot, _take(p, values, lines, 'T', 3))
 
 
 def write_rigid(path: str | Path, pose: Array) -> None:
     """Write ``R:``/``T:`` (inverse of :func:`read_rigid`)."""
-    rot = " ".join(f"{v:.12e}" for v in pose[:3, :3].ravel())
-    trans = " ".join(f"{v:.12e}" for v in pose[:3, 3])
-    Path(path).write_text(f"calib_time: synthetic\nR: {rot}\nT: {trans}\n")
+    rot = ' '.join(f'{v:.12e}' for v in pose[:3, :3].ravel())
+    trans = ' '.join(f'{v:.12e}' for v in pose[:3, 3])
+    Path(path).write_text(f'calib_time: synthetic\nR: {rot}\nT: {trans}\n')
 
 
 def t_rectcam_cam0unrect(cams: list[CameraCalib], camera: int) -> Array:

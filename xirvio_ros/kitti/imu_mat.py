@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The VSVIO/VIFT ``.mat`` IMU of a KITTI odometry sequence.
 
 A MATLAB 5 file with variable ``imu_data_interp``: float64 ``[N, 6]``, columns
@@ -16,7 +30,7 @@ from numpy.typing import NDArray
 
 from xirvio_ros.errors import XirvioError
 
-VARIABLE = "imu_data_interp"
+VARIABLE = 'imu_data_interp'
 SAMPLES_PER_FRAME = 10
 
 
@@ -34,21 +48,21 @@ def read_vsvio_imu(path: str | Path, frames: int | None = None) -> NDArray[np.fl
     """
     p = Path(path)
     if not p.is_file():
-        raise XirvioError(f"{p}: IMU .mat file not found")
+        raise XirvioError(f'{p}: IMU .mat file not found')
     try:
         content = scipy.io.loadmat(p)
     except (ValueError, OSError, TypeError, IndexError, NotImplementedError) as exc:
-        raise XirvioError(f"{p}: not a readable MATLAB file ({exc})") from exc
+        raise XirvioError(f'{p}: not a readable MATLAB file ({exc})') from exc
     if VARIABLE not in content:
-        found = ", ".join(k for k in content if not k.startswith("__")) or "none"
-        raise XirvioError(f"{p}: variable {VARIABLE!r} not found (variables: {found})")
+        found = ', '.join(k for k in content if not k.startswith('__')) or 'none'
+        raise XirvioError(f'{p}: variable {VARIABLE!r} not found (variables: {found})')
     imu = np.asarray(content[VARIABLE], dtype=np.float64)
     if imu.ndim != 2 or imu.shape[1] != 6:
-        raise XirvioError(f"{p}: {VARIABLE} has shape {imu.shape}, expected (N, 6)")
+        raise XirvioError(f'{p}: {VARIABLE} has shape {imu.shape}, expected (N, 6)')
     if frames is not None and imu.shape[0] != expected_rows(frames):
         raise XirvioError(
-            f"{p}: {imu.shape[0]} IMU rows for {frames} frames; expected "
-            f"(frames - 1) * 10 + 1 = {expected_rows(frames)}"
+            f'{p}: {imu.shape[0]} IMU rows for {frames} frames; expected '
+            f'(frames - 1) * 10 + 1 = {expected_rows(frames)}'
         )
     return imu
 

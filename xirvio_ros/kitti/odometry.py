@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The KITTI odometry layout.
 
 ``sequences/XX/{image_0..3, times.txt, calib.txt}``, ``poses/XX.txt`` and, as VSVIO distributes
@@ -19,7 +33,7 @@ from xirvio_ros.kitti.calib import OdometryCalib, read_odometry_calib
 from xirvio_ros.kitti.poses import PoseFile, read_poses
 from xirvio_ros.kitti.timestamps import read_times_ns
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg')
 
 
 def list_images(folder: Path) -> list[Path]:
@@ -58,18 +72,18 @@ class OdometrySequence:
 def _read_cameras(seq_dir: Path, frames: int) -> dict[int, list[Path]]:
     images = {}
     for cam in range(4):
-        folder = seq_dir / f"image_{cam}"
+        folder = seq_dir / f'image_{cam}'
         if not folder.is_dir():
             continue
         paths = list_images(folder)
         if len(paths) != frames:
             raise XirvioError(
-                f"{folder}: {len(paths)} images but {frames} lines in times.txt; "
-                "each image needs one time"
+                f'{folder}: {len(paths)} images but {frames} lines in times.txt; '
+                'each image needs one time'
             )
         images[cam] = paths
     if not images:
-        raise XirvioError(f"{seq_dir}: no image_0 .. image_3 folder")
+        raise XirvioError(f'{seq_dir}: no image_0 .. image_3 folder')
     return images
 
 
@@ -81,22 +95,22 @@ def read_odometry_sequence(root: str | Path, name: str) -> OdometrySequence:
             poses, or malformed files (file and line named).
     """
     base = Path(root)
-    seq_dir = base / "sequences" / name
+    seq_dir = base / 'sequences' / name
     if not seq_dir.is_dir():
         raise XirvioError(
-            f"{seq_dir}: sequence folder not found (expected ROOT/sequences/{name}/)"
+            f'{seq_dir}: sequence folder not found (expected ROOT/sequences/{name}/)'
         )
-    t_ns = np.array(read_times_ns(seq_dir / "times.txt"), dtype=np.int64)
+    t_ns = np.array(read_times_ns(seq_dir / 'times.txt'), dtype=np.int64)
     images = _read_cameras(seq_dir, t_ns.size)
-    calib = read_odometry_calib(seq_dir / "calib.txt")
-    pose_path = base / "poses" / f"{name}.txt"
+    calib = read_odometry_calib(seq_dir / 'calib.txt')
+    pose_path = base / 'poses' / f'{name}.txt'
     poses = read_poses(pose_path) if pose_path.is_file() else None
     if poses is not None and not poses.indexed and poses.frame_index.size != t_ns.size:
         raise XirvioError(
-            f"{pose_path}: {poses.frame_index.size} poses for {t_ns.size} frames; expected one "
-            "pose per line of times.txt"
+            f'{pose_path}: {poses.frame_index.size} poses for {t_ns.size} frames; expected one '
+            'pose per line of times.txt'
         )
-    imu_path = base / "imus" / f"{name}.mat"
+    imu_path = base / 'imus' / f'{name}.mat'
     return OdometrySequence(
         base, name, t_ns, images, calib, poses, imu_path if imu_path.is_file() else None
     )

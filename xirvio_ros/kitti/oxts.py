@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """OXTS RT3003 packets of a KITTI raw drive, synced (10 Hz) or extract (100 Hz).
 
 A drive's ``oxts/`` holds ``data/*.txt``, ``timestamps.txt`` and ``dataformat.txt``.
@@ -22,40 +36,40 @@ from xirvio_ros.kitti.timestamps import read_utc_stamps, write_utc_stamps
 
 #: The 30 OXTS fields in file order, with their units and meaning.
 OXTS_FIELDS: tuple[tuple[str, str, str], ...] = (
-    ("lat", "deg", "latitude of the oxts-unit"),
-    ("lon", "deg", "longitude of the oxts-unit"),
-    ("alt", "m", "altitude of the oxts-unit"),
-    ("roll", "rad", "roll angle, 0 = level, positive = left side up"),
-    ("pitch", "rad", "pitch angle, 0 = level, positive = front down"),
-    ("yaw", "rad", "heading, 0 = east, positive = counter clockwise"),
-    ("vn", "m/s", "velocity towards north"),
-    ("ve", "m/s", "velocity towards east"),
-    ("vf", "m/s", "forward velocity, parallel to earth-surface"),
-    ("vl", "m/s", "leftward velocity, parallel to earth-surface"),
-    ("vu", "m/s", "upward velocity, perpendicular to earth-surface"),
-    ("ax", "m/s^2", "acceleration in x, vehicle front"),
-    ("ay", "m/s^2", "acceleration in y, vehicle left"),
-    ("az", "m/s^2", "acceleration in z, vehicle top"),
-    ("af", "m/s^2", "forward acceleration"),
-    ("al", "m/s^2", "leftward acceleration"),
-    ("au", "m/s^2", "upward acceleration"),
-    ("wx", "rad/s", "angular rate around x"),
-    ("wy", "rad/s", "angular rate around y"),
-    ("wz", "rad/s", "angular rate around z"),
-    ("wf", "rad/s", "angular rate around forward axis"),
-    ("wl", "rad/s", "angular rate around leftward axis"),
-    ("wu", "rad/s", "angular rate around upward axis"),
-    ("pos_accuracy", "m", "position accuracy, north/east"),
-    ("vel_accuracy", "m/s", "velocity accuracy, north/east"),
-    ("navstat", "-", "navigation status"),
-    ("numsats", "-", "number of satellites tracked by the primary GPS receiver"),
-    ("posmode", "-", "position mode of the primary GPS receiver"),
-    ("velmode", "-", "velocity mode of the primary GPS receiver"),
-    ("orimode", "-", "orientation mode of the primary GPS receiver"),
+    ('lat', 'deg', 'latitude of the oxts-unit'),
+    ('lon', 'deg', 'longitude of the oxts-unit'),
+    ('alt', 'm', 'altitude of the oxts-unit'),
+    ('roll', 'rad', 'roll angle, 0 = level, positive = left side up'),
+    ('pitch', 'rad', 'pitch angle, 0 = level, positive = front down'),
+    ('yaw', 'rad', 'heading, 0 = east, positive = counter clockwise'),
+    ('vn', 'm/s', 'velocity towards north'),
+    ('ve', 'm/s', 'velocity towards east'),
+    ('vf', 'm/s', 'forward velocity, parallel to earth-surface'),
+    ('vl', 'm/s', 'leftward velocity, parallel to earth-surface'),
+    ('vu', 'm/s', 'upward velocity, perpendicular to earth-surface'),
+    ('ax', 'm/s^2', 'acceleration in x, vehicle front'),
+    ('ay', 'm/s^2', 'acceleration in y, vehicle left'),
+    ('az', 'm/s^2', 'acceleration in z, vehicle top'),
+    ('af', 'm/s^2', 'forward acceleration'),
+    ('al', 'm/s^2', 'leftward acceleration'),
+    ('au', 'm/s^2', 'upward acceleration'),
+    ('wx', 'rad/s', 'angular rate around x'),
+    ('wy', 'rad/s', 'angular rate around y'),
+    ('wz', 'rad/s', 'angular rate around z'),
+    ('wf', 'rad/s', 'angular rate around forward axis'),
+    ('wl', 'rad/s', 'angular rate around leftward axis'),
+    ('wu', 'rad/s', 'angular rate around upward axis'),
+    ('pos_accuracy', 'm', 'position accuracy, north/east'),
+    ('vel_accuracy', 'm/s', 'velocity accuracy, north/east'),
+    ('navstat', '-', 'navigation status'),
+    ('numsats', '-', 'number of satellites tracked by the primary GPS receiver'),
+    ('posmode', '-', 'position mode of the primary GPS receiver'),
+    ('velmode', '-', 'velocity mode of the primary GPS receiver'),
+    ('orimode', '-', 'orientation mode of the primary GPS receiver'),
 )
 FIELD_NAMES: tuple[str, ...] = tuple(f[0] for f in OXTS_FIELDS)
 FIELD_INDEX: dict[str, int] = {name: i for i, name in enumerate(FIELD_NAMES)}
-_KNOWN_TYPOS = {13: "ay"}
+_KNOWN_TYPOS = {13: 'ay'}
 
 
 @dataclass(frozen=True)
@@ -74,13 +88,13 @@ class OxtsData:
         """Column ``name`` (one of :data:`FIELD_NAMES`) as ``[N]``."""
         if name not in FIELD_INDEX:
             raise XirvioError(
-                f"unknown OXTS field {name!r}; expected one of {', '.join(FIELD_NAMES)}"
+                f'unknown OXTS field {name!r}; expected one of {", ".join(FIELD_NAMES)}'
             )
         return self.values[:, FIELD_INDEX[name]]
 
     def imu_samples(self) -> NDArray[np.float64]:
         """``[N, 6]`` IMU samples ``[ax, ay, az, wx, wy, wz]`` (m/s^2 with gravity, rad/s)."""
-        return self.values[:, [FIELD_INDEX[n] for n in ("ax", "ay", "az", "wx", "wy", "wz")]]
+        return self.values[:, [FIELD_INDEX[n] for n in ('ax', 'ay', 'az', 'wx', 'wy', 'wz')]]
 
 
 def check_dataformat(path: str | Path) -> None:
@@ -91,25 +105,25 @@ def check_dataformat(path: str | Path) -> None:
     """
     p = Path(path)
     if not p.is_file():
-        raise XirvioError(f"{p}: file not found (expected the OXTS dataformat.txt)")
-    names = [line.split(":")[0].strip() for line in p.read_text().splitlines() if line.strip()]
+        raise XirvioError(f'{p}: file not found (expected the OXTS dataformat.txt)')
+    names = [line.split(':')[0].strip() for line in p.read_text().splitlines() if line.strip()]
     if len(names) != len(FIELD_NAMES):
-        raise XirvioError(f"{p}: expected {len(FIELD_NAMES)} OXTS fields, found {len(names)}")
+        raise XirvioError(f'{p}: expected {len(FIELD_NAMES)} OXTS fields, found {len(names)}')
     for i, name in enumerate(names):
         if name != FIELD_NAMES[i] and _KNOWN_TYPOS.get(i) != name:
-            raise at_line(p, i + 1, f"expected field {FIELD_NAMES[i]!r}, got {name!r}")
+            raise at_line(p, i + 1, f'expected field {FIELD_NAMES[i]!r}, got {name!r}')
 
 
 def _read_packet(path: Path) -> NDArray[np.float64]:
     lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
     if len(lines) != 1:
-        raise XirvioError(f"{path}: expected one line of 30 numbers, found {len(lines)} lines")
+        raise XirvioError(f'{path}: expected one line of 30 numbers, found {len(lines)} lines')
     try:
         values = np.array([float(v) for v in lines[0].split()], dtype=np.float64)
     except ValueError as exc:
-        raise at_line(path, 1, f"expected 30 numbers, got a non-number ({exc})") from exc
+        raise at_line(path, 1, f'expected 30 numbers, got a non-number ({exc})') from exc
     if values.size != len(FIELD_NAMES):
-        raise at_line(path, 1, f"expected {len(FIELD_NAMES)} numbers, got {values.size}")
+        raise at_line(path, 1, f'expected {len(FIELD_NAMES)} numbers, got {values.size}')
     return values
 
 
@@ -122,14 +136,14 @@ def read_oxts(folder: str | Path) -> OxtsData:
     """
     root = Path(folder)
     if not root.is_dir():
-        raise XirvioError(f"{root}: OXTS folder not found")
-    stamps = read_utc_stamps(root / "timestamps.txt")
-    check_dataformat(root / "dataformat.txt")
-    files = sorted((root / "data").glob("*.txt"))
+        raise XirvioError(f'{root}: OXTS folder not found')
+    stamps = read_utc_stamps(root / 'timestamps.txt')
+    check_dataformat(root / 'dataformat.txt')
+    files = sorted((root / 'data').glob('*.txt'))
     if len(files) != len(stamps):
         raise XirvioError(
-            f"{root}: {len(files)} packets in data/ but {len(stamps)} lines in timestamps.txt; "
-            "each packet needs one timestamp"
+            f'{root}: {len(files)} packets in data/ but {len(stamps)} lines in timestamps.txt; '
+            'each packet needs one timestamp'
         )
     values = np.stack([_read_packet(f) for f in files])
     return OxtsData(np.array(stamps, dtype=np.int64), values)
@@ -138,16 +152,16 @@ def read_oxts(folder: str | Path) -> OxtsData:
 def write_oxts(folder: str | Path, data: OxtsData) -> None:
     """Write an ``oxts/`` folder in KITTI's layout (inverse of :func:`read_oxts`)."""
     root = Path(folder)
-    (root / "data").mkdir(parents=True, exist_ok=True)
-    write_utc_stamps(root / "timestamps.txt", [int(t) for t in data.t_ns])
-    fmt = "".join(f"{name}: {desc} ({unit})\n" for name, unit, desc in OXTS_FIELDS)
-    (root / "dataformat.txt").write_text(fmt)
-    int_cols = {FIELD_INDEX[n] for n in ("navstat", "numsats", "posmode", "velmode", "orimode")}
+    (root / 'data').mkdir(parents=True, exist_ok=True)
+    write_utc_stamps(root / 'timestamps.txt', [int(t) for t in data.t_ns])
+    fmt = ''.join(f'{name}: {desc} ({unit})\n' for name, unit, desc in OXTS_FIELDS)
+    (root / 'dataformat.txt').write_text(fmt)
+    int_cols = {FIELD_INDEX[n] for n in ('navstat', 'numsats', 'posmode', 'velmode', 'orimode')}
     for i, row in enumerate(data.values):
-        text = " ".join(
+        text = ' '.join(
             str(int(v)) if j in int_cols else repr(float(v)) for j, v in enumerate(row)
         )
-        (root / "data" / f"{i:010d}.txt").write_text(text + "\n")
+        (root / 'data' / f'{i:010d}.txt').write_text(text + '\n')
 
 
 EARTH_RADIUS_M = 6378137.0
@@ -182,11 +196,11 @@ def oxts_poses_enu(data: OxtsData) -> NDArray[np.float64]:
     Position from Mercator-projected lat/lon and altitude; orientation
     ``Rz(yaw) Ry(pitch) Rx(roll)``.
     """
-    lat, lon, alt = data.field("lat"), data.field("lon"), data.field("alt")
+    lat, lon, alt = data.field('lat'), data.field('lon'), data.field('alt')
     scale = mercator_scale(float(lat[0]))
     mx, my = latlon_to_mercator(lat, lon, scale)
     pos = np.stack([mx - mx[0], my - my[0], alt - alt[0]], axis=-1)
     rot = matrix_from_euler_zyx(
-        np.stack([data.field("roll"), data.field("pitch"), data.field("yaw")], axis=-1)
+        np.stack([data.field('roll'), data.field('pitch'), data.field('yaw')], axis=-1)
     )
     return make_pose(rot, pos)

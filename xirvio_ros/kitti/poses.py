@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """KITTI pose files, in both formats.
 
 A line holds either 12 numbers (a row-major 3x4 pose, one line per frame) or a frame index followed
@@ -38,27 +52,27 @@ def _parse_pose_line(path: Path, line_no: int, line: str) -> tuple[int | None, l
         values = [float(f) for f in fields]
     except ValueError as exc:
         raise at_line(
-            path, line_no, f"expected 12 numbers (or an index and 12), got {line.strip()!r}"
+            path, line_no, f'expected 12 numbers (or an index and 12), got {line.strip()!r}'
         ) from exc
     if len(values) == 12:
         return None, values
     if len(values) == 13 and values[0] == int(values[0]) and values[0] >= 0:
         return int(values[0]), values[1:]
     raise at_line(
-        path, line_no, f"expected 12 numbers (or a frame index and 12), got {len(values)} numbers"
+        path, line_no, f'expected 12 numbers (or a frame index and 12), got {len(values)} numbers'
     )
 
 
 def _check_rotation(path: Path, line_no: int, pose: NDArray[np.float64]) -> None:
     if not np.all(np.isfinite(pose)):
-        raise at_line(path, line_no, "pose has NaN or infinite values")
+        raise at_line(path, line_no, 'pose has NaN or infinite values')
     rot = pose[:3, :3]
     if np.abs(rot @ rot.T - np.eye(3)).max() > 1e-2 or np.linalg.det(rot) < 0:
         raise at_line(
             path,
             line_no,
-            "the 3x3 part is not a rotation (expected an orthonormal, right-handed "
-            "matrix in the first nine numbers of the row-major 3x4 pose)",
+            'the 3x3 part is not a rotation (expected an orthonormal, right-handed '
+            'matrix in the first nine numbers of the row-major 3x4 pose)',
         )
 
 
@@ -71,7 +85,7 @@ def read_poses(path: str | Path) -> PoseFile:
     """
     p = Path(path)
     if not p.is_file():
-        raise XirvioError(f"{p}: pose file not found")
+        raise XirvioError(f'{p}: pose file not found')
     indices: list[int] = []
     rows: list[list[float]] = []
     indexed: bool | None = None
@@ -86,14 +100,14 @@ def read_poses(path: str | Path) -> PoseFile:
         idx = index if index is not None else len(rows)
         if indices and idx <= indices[-1]:
             raise at_line(
-                p, line_no, f"frame index {idx} does not increase (previous {indices[-1]})"
+                p, line_no, f'frame index {idx} does not increase (previous {indices[-1]})'
             )
         pose = matrix_from_kitti_row(np.array(values))
         _check_rotation(p, line_no, pose)
         indices.append(idx)
         rows.append(values)
     if not rows:
-        raise XirvioError(f"{p}: no poses in the file")
+        raise XirvioError(f'{p}: no poses in the file')
     return PoseFile(
         np.array(indices, dtype=np.int64), matrix_from_kitti_row(np.array(rows)), bool(indexed)
     )
@@ -108,6 +122,6 @@ def write_poses(
     rows = kitti_row_from_matrix(poses_w_cam)
     lines = []
     for i, row in enumerate(rows):
-        text = " ".join(f"{v:.9e}" for v in row)
-        lines.append(f"{int(frame_index[i])} {text}" if frame_index is not None else text)
-    Path(path).write_text("\n".join(lines) + "\n")
+        text = ' '.join(f'{v:.9e}' for v in row)
+        lines.append(f'{int(frame_index[i])} {text}' if frame_index is not None else text)
+    Path(path).write_text('\n'.join(lines) + '\n')

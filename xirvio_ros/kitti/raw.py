@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The KITTI raw layout.
 
 ``DATE/DATE_drive_NNNN_{sync,extract}/`` with ``image_0X/data`` + ``timestamps.txt`` per
@@ -22,7 +36,7 @@ from xirvio_ros.kitti.odometry import list_images
 from xirvio_ros.kitti.oxts import OxtsData, read_oxts
 from xirvio_ros.kitti.timestamps import read_utc_stamps
 
-_DRIVE = re.compile(r"^(\d{4}_\d{2}_\d{2})_drive_(\d{4})_(sync|extract)$")
+_DRIVE = re.compile(r'^(\d{4}_\d{2}_\d{2})_drive_(\d{4})_(sync|extract)$')
 
 
 @dataclass(frozen=True)
@@ -70,15 +84,15 @@ class RawDrive:
 
 
 def _read_camera(folder: Path) -> CameraStream:
-    data = folder / "data"
+    data = folder / 'data'
     if not data.is_dir():
-        raise XirvioError(f"{data}: image folder not found")
+        raise XirvioError(f'{data}: image folder not found')
     paths = list_images(data)
-    stamps = read_utc_stamps(folder / "timestamps.txt")
+    stamps = read_utc_stamps(folder / 'timestamps.txt')
     if len(paths) != len(stamps):
         raise XirvioError(
-            f"{folder}: {len(paths)} images in data/ but {len(stamps)} lines in timestamps.txt; "
-            "each image needs one timestamp"
+            f'{folder}: {len(paths)} images in data/ but {len(stamps)} lines in timestamps.txt; '
+            'each image needs one timestamp'
         )
     return CameraStream(paths, np.array(stamps, dtype=np.int64))
 
@@ -92,22 +106,22 @@ def read_raw_drive(drive_dir: str | Path) -> RawDrive:
     """
     folder = Path(drive_dir)
     if not folder.is_dir():
-        raise XirvioError(f"{folder}: drive folder not found")
+        raise XirvioError(f'{folder}: drive folder not found')
     match = _DRIVE.match(folder.name)
     if match is None:
         raise XirvioError(
-            f"{folder}: expected a folder named like 2011_09_26_drive_0001_sync (or _extract)"
+            f'{folder}: expected a folder named like 2011_09_26_drive_0001_sync (or _extract)'
         )
     date, drive, kind = match.groups()
     day = folder.parent
     cameras = {
-        cam: _read_camera(folder / f"image_{cam:02d}")
+        cam: _read_camera(folder / f'image_{cam:02d}')
         for cam in range(4)
-        if (folder / f"image_{cam:02d}").is_dir()
+        if (folder / f'image_{cam:02d}').is_dir()
     }
-    oxts = read_oxts(folder / "oxts")
-    sibling = day / f"{date}_drive_{drive}_extract" / "oxts"
-    oxts_100 = oxts if kind == "extract" else (read_oxts(sibling) if sibling.is_dir() else None)
+    oxts = read_oxts(folder / 'oxts')
+    sibling = day / f'{date}_drive_{drive}_extract' / 'oxts'
+    oxts_100 = oxts if kind == 'extract' else (read_oxts(sibling) if sibling.is_dir() else None)
     return RawDrive(
         folder,
         date,
@@ -116,7 +130,7 @@ def read_raw_drive(drive_dir: str | Path) -> RawDrive:
         cameras,
         oxts,
         oxts_100,
-        read_cam_to_cam(day / "calib_cam_to_cam.txt"),
-        read_rigid(day / "calib_imu_to_velo.txt"),
-        read_rigid(day / "calib_velo_to_cam.txt"),
+        read_cam_to_cam(day / 'calib_cam_to_cam.txt'),
+        read_rigid(day / 'calib_imu_to_velo.txt'),
+        read_rigid(day / 'calib_velo_to_cam.txt'),
     )

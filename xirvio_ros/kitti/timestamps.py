@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """KITTI timestamps as integer nanoseconds.
 
 Raw-layout ``timestamps.txt`` lines look like ``2011-09-26 13:02:25.967790592`` (UTC, 9 decimals);
@@ -15,7 +29,7 @@ from pathlib import Path
 
 from xirvio_ros.errors import XirvioError, at_line
 
-_STAMP = re.compile(r"^(\d{4})-(\d{2})-(\d{2}) (\d{2}):(\d{2}):(\d{2})(?:\.(\d{1,9}))?$")
+_STAMP = re.compile(r'^(\d{4})-(\d{2})-(\d{2}) (\d{2}):(\d{2}):(\d{2})(?:\.(\d{1,9}))?$')
 
 
 def parse_utc_stamp(text: str) -> int:
@@ -30,21 +44,21 @@ def parse_utc_stamp(text: str) -> int:
             f"expected a stamp like '2011-09-26 13:02:25.967790592', got {text.strip()!r}"
         )
     year, month, day, hour, minute, sec = (int(g) for g in match.groups()[:6])
-    frac = (match.group(7) or "").ljust(9, "0")
+    frac = (match.group(7) or '').ljust(9, '0')
     try:
         seconds = calendar.timegm((year, month, day, hour, minute, sec, 0, 0, 0))
         time.gmtime(seconds)
     except (ValueError, OverflowError) as exc:
-        raise XirvioError(f"stamp {text.strip()!r} is not a valid date: {exc}") from exc
+        raise XirvioError(f'stamp {text.strip()!r} is not a valid date: {exc}') from exc
     if not (1 <= month <= 12 and 1 <= day <= 31 and hour < 24 and minute < 60 and sec < 61):
-        raise XirvioError(f"stamp {text.strip()!r} is not a valid date and time")
+        raise XirvioError(f'stamp {text.strip()!r} is not a valid date and time')
     return seconds * 1_000_000_000 + int(frac)
 
 
 def format_utc_stamp(t_ns: int) -> str:
     """Format nanoseconds since the epoch as KITTI's ``YYYY-MM-DD HH:MM:SS.fffffffff`` (UTC)."""
     seconds, frac = divmod(int(t_ns), 1_000_000_000)
-    return time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(seconds)) + f".{frac:09d}"
+    return time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(seconds)) + f'.{frac:09d}'
 
 
 def parse_seconds_ns(text: str) -> int:
@@ -52,15 +66,15 @@ def parse_seconds_ns(text: str) -> int:
     try:
         value = Decimal(text.strip())
     except InvalidOperation as exc:
-        raise XirvioError(f"expected a number of seconds, got {text.strip()!r}") from exc
+        raise XirvioError(f'expected a number of seconds, got {text.strip()!r}') from exc
     if not value.is_finite():
-        raise XirvioError(f"expected a finite number of seconds, got {text.strip()!r}")
+        raise XirvioError(f'expected a finite number of seconds, got {text.strip()!r}')
     return int((value * 1_000_000_000).to_integral_value())
 
 
 def _read_lines(path: Path) -> list[str]:
     if not path.is_file():
-        raise XirvioError(f"{path}: file not found")
+        raise XirvioError(f'{path}: file not found')
     lines = path.read_text().splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
@@ -73,8 +87,8 @@ def _check_increasing(path: Path, stamps: list[int]) -> None:
             raise at_line(
                 path,
                 i + 1,
-                f"stamp does not increase (previous line is {stamps[i - 1]} ns, "
-                f"this one {stamps[i]} ns); timestamps must be strictly increasing",
+                f'stamp does not increase (previous line is {stamps[i - 1]} ns, '
+                f'this one {stamps[i]} ns); timestamps must be strictly increasing',
             )
 
 
@@ -97,7 +111,7 @@ def read_utc_stamps(path: str | Path, *, strict_order: bool = True) -> list[int]
         except XirvioError as exc:
             raise at_line(p, i + 1, str(exc)) from exc
     if not stamps:
-        raise XirvioError(f"{p}: no timestamps in the file")
+        raise XirvioError(f'{p}: no timestamps in the file')
     if strict_order:
         _check_increasing(p, stamps)
     return stamps
@@ -105,7 +119,7 @@ def read_utc_stamps(path: str | Path, *, strict_order: bool = True) -> list[int]
 
 def write_utc_stamps(path: str | Path, stamps_ns: list[int]) -> None:
     """Write a raw-layout ``timestamps.txt`` (inverse of :func:`read_utc_stamps`)."""
-    Path(path).write_text("".join(format_utc_stamp(t) + "\n" for t in stamps_ns))
+    Path(path).write_text(''.join(format_utc_stamp(t) + '\n' for t in stamps_ns))
 
 
 def read_times_ns(path: str | Path) -> list[int]:
@@ -118,7 +132,7 @@ def read_times_ns(path: str | Path) -> list[int]:
         except XirvioError as exc:
             raise at_line(p, i + 1, str(exc)) from exc
     if not stamps:
-        raise XirvioError(f"{p}: no times in the file")
+        raise XirvioError(f'{p}: no times in the file')
     _check_increasing(p, stamps)
     return stamps
 
@@ -126,5 +140,5 @@ def read_times_ns(path: str | Path) -> list[int]:
 def write_times_ns(path: str | Path, stamps_ns: list[int]) -> None:
     """Write an odometry ``times.txt``; exact to the nanosecond (9 decimals, not KITTI's %e)."""
     Path(path).write_text(
-        "".join(f"{t // 1_000_000_000}.{t % 1_000_000_000:09d}\n" for t in stamps_ns)
+        ''.join(f'{t // 1_000_000_000}.{t % 1_000_000_000:09d}\n' for t in stamps_ns)
     )

@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Degradations by frame range, and the sidecar file that records them.
 
 Camera kinds: ``dark`` (under-exposure plus sensor noise), ``blur`` (linear motion blur),
@@ -21,9 +35,9 @@ from numpy.typing import NDArray
 
 from xirvio_ros.errors import XirvioError
 
-CAMERA_KINDS = ("dark", "blur", "blackout", "frozen", "occluder")
-IMU_KINDS = ("imu_spike", "imu_dropout")
-SIDECAR = "degradations.json"
+CAMERA_KINDS = ('dark', 'blur', 'blackout', 'frozen', 'occluder')
+IMU_KINDS = ('imu_spike', 'imu_dropout')
+SIDECAR = 'degradations.json'
 SIDECAR_VERSION = 1
 
 
@@ -39,7 +53,7 @@ class Degradation:
     @property
     def modality(self) -> str:
         """``"camera"`` or ``"imu"``."""
-        return "imu" if self.kind in IMU_KINDS else "camera"
+        return 'imu' if self.kind in IMU_KINDS else 'camera'
 
     def covers(self, frame: int) -> bool:
         """Whether ``frame`` is in the range."""
@@ -48,28 +62,28 @@ class Degradation:
 
 def parse_degradation(text: str) -> Degradation:
     """Parse ``KIND:START-END[:STRENGTH]``, e.g. ``dark:20-30`` or ``blur:5-9:0.5``."""
-    parts = text.split(":")
-    kinds = ", ".join(CAMERA_KINDS + IMU_KINDS)
-    usage = f"expected KIND:START-END[:STRENGTH] with KIND one of {kinds}"
-    if len(parts) not in (2, 3) or parts[0] not in CAMERA_KINDS + IMU_KINDS or "-" not in parts[1]:
-        raise XirvioError(f"degradation {text!r}: {usage}")
+    parts = text.split(':')
+    kinds = ', '.join(CAMERA_KINDS + IMU_KINDS)
+    usage = f'expected KIND:START-END[:STRENGTH] with KIND one of {kinds}'
+    if len(parts) not in (2, 3) or parts[0] not in CAMERA_KINDS + IMU_KINDS or '-' not in parts[1]:
+        raise XirvioError(f'degradation {text!r}: {usage}')
     try:
-        start, end = (int(v) for v in parts[1].split("-", 1))
+        start, end = (int(v) for v in parts[1].split('-', 1))
         strength = float(parts[2]) if len(parts) == 3 else 1.0
     except ValueError as exc:
-        raise XirvioError(f"degradation {text!r}: {usage}") from exc
+        raise XirvioError(f'degradation {text!r}: {usage}') from exc
     return _checked(Degradation(parts[0], start, end, strength), text)
 
 
 def _checked(deg: Degradation, where: str) -> Degradation:
     if deg.kind not in CAMERA_KINDS + IMU_KINDS:
-        raise XirvioError(f"{where}: unknown degradation kind {deg.kind!r}")
+        raise XirvioError(f'{where}: unknown degradation kind {deg.kind!r}')
     if not (0 <= deg.start_frame <= deg.end_frame):
         raise XirvioError(
-            f"{where}: frame range {deg.start_frame}-{deg.end_frame} must have 0 <= start <= end"
+            f'{where}: frame range {deg.start_frame}-{deg.end_frame} must have 0 <= start <= end'
         )
     if not (0.0 < deg.strength <= 1.0):
-        raise XirvioError(f"{where}: strength {deg.strength} must be in (0, 1]")
+        raise XirvioError(f'{where}: strength {deg.strength} must be in (0, 1]')
     return deg
 
 
@@ -100,7 +114,7 @@ def degrade_image(
 ) -> NDArray[np.uint8]:
     """Apply the camera degradations covering ``frame`` to ``rgb`` ``[H, W, 3]``."""
     out = rgb
-    for deg in (d for d in degs if d.modality == "camera" and d.covers(frame)):
+    for deg in (d for d in degs if d.modality == 'camera' and d.covers(frame)):
         rng = np.random.default_rng([seed, frame, CAMERA_KINDS.index(deg.kind)])
         out = _APPLY[deg.kind](out, deg, last_clean, rng)
     return out
@@ -166,11 +180,11 @@ def _occluder(
 
 
 _APPLY = {
-    "dark": _dark,
-    "blur": _blur,
-    "blackout": _blackout,
-    "frozen": _frozen,
-    "occluder": _occluder,
+    'dark': _dark,
+    'blur': _blur,
+    'blackout': _blackout,
+    'frozen': _frozen,
+    'occluder': _occluder,
 }
 
 
@@ -184,10 +198,10 @@ def degrade_imu(
     """
     out = imu.copy()
     keep = np.ones(imu.shape[0], dtype=bool)
-    for deg in (d for d in degs if d.modality == "imu"):
+    for deg in (d for d in degs if d.modality == 'imu'):
         lo = deg.start_frame * samples_per_frame
         hi = min(deg.end_frame * samples_per_frame, imu.shape[0] - 1)
-        if deg.kind == "imu_dropout":
+        if deg.kind == 'imu_dropout':
             keep[lo : hi + 1] = False
             continue
         rng = np.random.default_rng([seed, deg.start_frame, 7])
@@ -203,11 +217,11 @@ def degrade_imu(
 def write_sidecar(path: str | Path, degs: list[Degradation], frames: int) -> None:
     """Write ``degradations.json``."""
     doc = {
-        "version": SIDECAR_VERSION,
-        "frames": frames,
-        "degradations": [{**asdict(d), "modality": d.modality} for d in degs],
+        'version': SIDECAR_VERSION,
+        'frames': frames,
+        'degradations': [{**asdict(d), 'modality': d.modality} for d in degs],
     }
-    Path(path).write_text(json.dumps(doc, indent=2) + "\n")
+    Path(path).write_text(json.dumps(doc, indent=2) + '\n')
 
 
 def read_sidecar(path: str | Path) -> tuple[list[Degradation], int]:
@@ -218,15 +232,15 @@ def read_sidecar(path: str | Path) -> tuple[list[Degradation], int]:
         degs = [
             _checked(
                 Degradation(
-                    d["kind"], int(d["start_frame"]), int(d["end_frame"]), float(d["strength"])
+                    d['kind'], int(d['start_frame']), int(d['end_frame']), float(d['strength'])
                 ),
                 str(p),
             )
-            for d in doc["degradations"]
+            for d in doc['degradations']
         ]
-        return degs, int(doc["frames"])
+        return degs, int(doc['frames'])
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise XirvioError(f"{p}: not a valid degradations sidecar ({exc})") from exc
+        raise XirvioError(f'{p}: not a valid degradations sidecar ({exc})') from exc
 
 
 def degraded_frames(

@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """IMU simulation along a synthetic trajectory, and the synthetic camera-IMU rig.
 
 Samples are ``[ax, ay, az, wx, wy, wz]`` at 100 Hz in the IMU frame (x forward, y left, z up):
@@ -74,7 +88,7 @@ class ImuMotion:
     def specific_force(self) -> NDArray[np.float64]:
         """``[N, 3]`` accelerometer reading in the IMU frame: ``R_w_imu^T (a_w - g_w)``."""
         rot = self.poses_w_imu[:, :3, :3]
-        return np.einsum("nji,nj->ni", rot, self.accel_w_mps2 - GRAVITY_W)
+        return np.einsum('nji,nj->ni', rot, self.accel_w_mps2 - GRAVITY_W)
 
 
 def imu_motion(traj: Trajectory, t_cam_imu: NDArray[np.float64] = T_CAM_IMU) -> ImuMotion:

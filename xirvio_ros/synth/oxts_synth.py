@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """OXTS packets consistent with a synthetic motion, for the raw-layout writer.
 
 The world frame (x right, y down, z forward) is placed in a local east-north-up frame whose origin
@@ -29,13 +43,13 @@ ORIGIN_LAT_LON_ALT = (49.011, 8.4243, 115.0)
 #: World axes (x right, y down, z forward) in ENU for heading 0: forward east, right south.
 R_ENU_W0 = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 _STATUS = {
-    "pos_accuracy": 0.02,
-    "vel_accuracy": 0.01,
-    "navstat": 4,
-    "numsats": 10,
-    "posmode": 5,
-    "velmode": 5,
-    "orimode": 6,
+    'pos_accuracy': 0.02,
+    'vel_accuracy': 0.01,
+    'navstat': 4,
+    'numsats': 10,
+    'posmode': 5,
+    'velmode': 5,
+    'orimode': 6,
 }
 
 
@@ -67,13 +81,13 @@ def oxts_from_motion(
         for j, name in enumerate(names.split()):
             values[:, FIELD_INDEX[name]] = cols[:, j] if cols.ndim == 2 else cols
 
-    put("lat lon alt", np.stack([lat, lon, alt0 + pos[:, 2]], axis=-1))
-    put("roll pitch yaw", rpy)
-    put("vn ve vu", vel[:, [1, 0, 2]])
-    put("vf vl", np.einsum("nij,nj->ni", to_level, vel)[:, :2])
-    put("ax ay az wx wy wz", imu)
-    put("af al au", np.einsum("nij,njk,nk->ni", to_level, rot, imu[:, :3]))
-    put("wf wl wu", np.einsum("nij,njk,nk->ni", to_level, rot, imu[:, 3:]))
+    put('lat lon alt', np.stack([lat, lon, alt0 + pos[:, 2]], axis=-1))
+    put('roll pitch yaw', rpy)
+    put('vn ve vu', vel[:, [1, 0, 2]])
+    put('vf vl', np.einsum('nij,nj->ni', to_level, vel)[:, :2])
+    put('ax ay az wx wy wz', imu)
+    put('af al au', np.einsum('nij,njk,nk->ni', to_level, rot, imu[:, :3]))
+    put('wf wl wu', np.einsum('nij,njk,nk->ni', to_level, rot, imu[:, 3:]))
     for name, value in _STATUS.items():
         values[:, FIELD_INDEX[name]] = value
     return OxtsData(np.asarray(t_ns, dtype=np.int64), values)

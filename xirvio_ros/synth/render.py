@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Ray-casting renderer of the synthetic world (numpy + OpenCV, no GL).
 
 ``Renderer(world, camera).render(T_w_cam)`` returns an RGB image ``[H, W, 3]`` uint8 and the depth
@@ -155,7 +169,7 @@ class Renderer:
             ex, ez = walls.p1_xz[i] - walls.p0_xz[i]
             wx, wz = walls.p0_xz[i][0] - origin[0], walls.p0_xz[i][1] - origin[2]
             det = ex * dz - dx * ez
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide='ignore', invalid='ignore'):
                 t = (ex * wz - wx * ez) / det
                 s = (dx * wz - dz * wx) / det
             y = origin[1] + t * dy

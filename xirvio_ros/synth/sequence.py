@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """``xirvio synth``: render a synthetic sequence and write it in a KITTI layout.
 
 The result reads back through :mod:`xirvio_ros.kitti` like real KITTI. The same config and seed
@@ -43,8 +57,8 @@ from xirvio_ros.synth.trajectory import (
 from xirvio_ros.synth.world import build_world
 
 #: Start of a synthetic drive when none is given: the UTC date and hour of KITTI's first raw drive.
-DEFAULT_START_NS = parse_utc_stamp("2011-09-26 12:00:00")
-LAYOUTS = ("odometry", "raw")
+DEFAULT_START_NS = parse_utc_stamp('2011-09-26 12:00:00')
+LAYOUTS = ('odometry', 'raw')
 
 
 @dataclass(frozen=True)
@@ -73,10 +87,10 @@ class SynthConfig:
     height: int = 256
     width: int = 512
     seed: int = 0
-    layout: str = "odometry"
-    sequence: str = "00"
-    date: str = "2011_09_26"
-    drive: str = "0001"
+    layout: str = 'odometry'
+    sequence: str = '00'
+    date: str = '2011_09_26'
+    drive: str = '0001'
     trajectory: Path | None = None
     imu_mat: Path | None = None
     first_frame: int = 0
@@ -107,32 +121,32 @@ class SynthSummary:
     def lines(self) -> list[str]:
         """Human-readable summary lines."""
         return [
-            f"wrote {self.layout} layout to {self.out}",
-            f"  frames      {self.frames} at {self.size_hw[0]}x{self.size_hw[1]}, "
-            f"{self.duration_s:.1f} s at 10 Hz",
-            f"  path        {self.distance_m:.1f} m, top speed {self.max_speed_mps:.1f} m/s",
-            f"  imu         100 Hz, {self.imu_source}",
-            f"  world       {self.walls} building walls, {self.degradations} degradations",
-            f"  took        {self.seconds:.1f} s "
-            f"({self.frames / max(self.seconds, 1e-9):.1f} frames/s)",
+            f'wrote {self.layout} layout to {self.out}',
+            f'  frames      {self.frames} at {self.size_hw[0]}x{self.size_hw[1]}, '
+            f'{self.duration_s:.1f} s at 10 Hz',
+            f'  path        {self.distance_m:.1f} m, top speed {self.max_speed_mps:.1f} m/s',
+            f'  imu         100 Hz, {self.imu_source}',
+            f'  world       {self.walls} building walls, {self.degradations} degradations',
+            f'  took        {self.seconds:.1f} s '
+            f'({self.frames / max(self.seconds, 1e-9):.1f} frames/s)',
         ]
 
 
 def _validate(cfg: SynthConfig) -> None:
     if cfg.frames < 2:
-        raise XirvioError(f"--frames must be at least 2, got {cfg.frames}")
+        raise XirvioError(f'--frames must be at least 2, got {cfg.frames}')
     if cfg.height < 16 or cfg.width < 16:
-        raise XirvioError(f"--size must be at least 16x16, got {cfg.height}x{cfg.width}")
+        raise XirvioError(f'--size must be at least 16x16, got {cfg.height}x{cfg.width}')
     if cfg.layout not in LAYOUTS:
-        raise XirvioError(f"layout {cfg.layout!r}: expected one of {', '.join(LAYOUTS)}")
+        raise XirvioError(f'layout {cfg.layout!r}: expected one of {", ".join(LAYOUTS)}')
     if cfg.imu_mat is not None and cfg.trajectory is None:
-        raise XirvioError("--imu needs --trajectory: a real IMU only fits its own trajectory")
+        raise XirvioError('--imu needs --trajectory: a real IMU only fits its own trajectory')
     for deg in cfg.degradations:
         if deg.end_frame >= cfg.frames:
             raise XirvioError(
-                f"degradation {deg.kind}:{deg.start_frame}-{deg.end_frame} ends past the last "
-                f"frame "
-                f"({cfg.frames - 1})"
+                f'degradation {deg.kind}:{deg.start_frame}-{deg.end_frame} ends past the last '
+                f'frame '
+                f'({cfg.frames - 1})'
             )
 
 
@@ -143,9 +157,9 @@ def _trajectory(cfg: SynthConfig) -> tuple[Trajectory, NDArray[np.float64] | Non
     last = cfg.first_frame + cfg.frames
     if poses.indexed or poses.poses_w_cam.shape[0] < last:
         raise XirvioError(
-            f"{cfg.trajectory}: need frames {cfg.first_frame}..{last - 1} as 12-number lines, "
-            f"the file has {poses.poses_w_cam.shape[0]}"
-            f"{' (indexed format)' if poses.indexed else ''}"
+            f'{cfg.trajectory}: need frames {cfg.first_frame}..{last - 1} as 12-number lines, '
+            f'the file has {poses.poses_w_cam.shape[0]}'
+            f'{" (indexed format)" if poses.indexed else ""}'
         )
     sel = poses.poses_w_cam[cfg.first_frame : last]
     sel = np.linalg.inv(sel[0]) @ sel  # the first frame defines the world
@@ -161,21 +175,21 @@ class _Layout:
 
     def __init__(self, cfg: SynthConfig, root: Path) -> None:
         self.cfg = cfg
-        if cfg.layout == "odometry":
-            self.seq_dir = root / "sequences" / cfg.sequence
-            cams = {2: self.seq_dir / "image_2"} | (
-                {0: self.seq_dir / "image_0"} if cfg.gray else {}
+        if cfg.layout == 'odometry':
+            self.seq_dir = root / 'sequences' / cfg.sequence
+            cams = {2: self.seq_dir / 'image_2'} | (
+                {0: self.seq_dir / 'image_0'} if cfg.gray else {}
             )
-            self.name_fmt = "{:06d}.png"
+            self.name_fmt = '{:06d}.png'
         else:
             self.day = root / cfg.date
-            self.seq_dir = self.day / f"{cfg.date}_drive_{cfg.drive}_sync"
-            cams = {2: self.seq_dir / "image_02" / "data"} | (
-                {0: self.seq_dir / "image_00" / "data"} if cfg.gray else {}
+            self.seq_dir = self.day / f'{cfg.date}_drive_{cfg.drive}_sync'
+            cams = {2: self.seq_dir / 'image_02' / 'data'} | (
+                {0: self.seq_dir / 'image_00' / 'data'} if cfg.gray else {}
             )
-            self.name_fmt = "{:010d}.png"
+            self.name_fmt = '{:010d}.png'
         self.cams = cams
-        self.depth_dir = self.seq_dir / "depth" if cfg.depth else None
+        self.depth_dir = self.seq_dir / 'depth' if cfg.depth else None
         for folder in [*cams.values(), *([self.depth_dir] if self.depth_dir else [])]:
             folder.mkdir(parents=True)
 
@@ -197,14 +211,14 @@ def _write_odometry(
     keep: NDArray[np.bool_],
 ) -> None:
     cfg = lay.cfg
-    write_times_ns(lay.seq_dir / "times.txt", [int(t) for t in traj.frame_t_ns])
+    write_times_ns(lay.seq_dir / 'times.txt', [int(t) for t in traj.frame_t_ns])
     write_odometry_calib(
-        lay.seq_dir / "calib.txt", writer.odometry_calib(k, T_CAM_IMU, T_VELO_IMU)
+        lay.seq_dir / 'calib.txt', writer.odometry_calib(k, T_CAM_IMU, T_VELO_IMU)
     )
-    (root / "poses").mkdir()
-    write_poses(root / "poses" / f"{cfg.sequence}.txt", traj.frame_poses)
-    (root / "imus").mkdir()
-    write_vsvio_imu(root / "imus" / f"{cfg.sequence}.mat", np.where(keep[:, None], imu, np.nan))
+    (root / 'poses').mkdir()
+    write_poses(root / 'poses' / f'{cfg.sequence}.txt', traj.frame_poses)
+    (root / 'imus').mkdir()
+    write_vsvio_imu(root / 'imus' / f'{cfg.sequence}.mat', np.where(keep[:, None], imu, np.nan))
 
 
 def _write_raw(
@@ -218,17 +232,17 @@ def _write_raw(
     stamps = cfg.start_ns + traj.t_ns
     frame_stamps = [int(t) for t in stamps[::FRAME_EVERY]]
     for cam_dir in lay.cams.values():
-        write_utc_stamps(cam_dir.parent / "timestamps.txt", frame_stamps)
-    write_cam_to_cam(lay.day / "calib_cam_to_cam.txt", writer.cam_to_cam(k, cfg.width, cfg.height))
-    write_rigid(lay.day / "calib_imu_to_velo.txt", T_VELO_IMU)
-    write_rigid(lay.day / "calib_velo_to_cam.txt", T_CAM_IMU @ np.linalg.inv(T_VELO_IMU))
+        write_utc_stamps(cam_dir.parent / 'timestamps.txt', frame_stamps)
+    write_cam_to_cam(lay.day / 'calib_cam_to_cam.txt', writer.cam_to_cam(k, cfg.width, cfg.height))
+    write_rigid(lay.day / 'calib_imu_to_velo.txt', T_VELO_IMU)
+    write_rigid(lay.day / 'calib_velo_to_cam.txt', T_CAM_IMU @ np.linalg.inv(T_VELO_IMU))
     motion = imu_motion(traj)
     oxts = oxts_from_motion(stamps, motion, imu)
     write_oxts(
-        lay.seq_dir / "oxts", type(oxts)(oxts.t_ns[::FRAME_EVERY], oxts.values[::FRAME_EVERY])
+        lay.seq_dir / 'oxts', type(oxts)(oxts.t_ns[::FRAME_EVERY], oxts.values[::FRAME_EVERY])
     )
     write_oxts(
-        lay.day / f"{cfg.date}_drive_{cfg.drive}_extract" / "oxts",
+        lay.day / f'{cfg.date}_drive_{cfg.drive}_extract' / 'oxts',
         type(oxts)(oxts.t_ns[keep], oxts.values[keep]),
     )
 
@@ -254,7 +268,7 @@ def synthesize(
     with atomic_dir(out, overwrite) as root:
         lay = _Layout(cfg, root)
         last_clean = None
-        for i in tqdm(range(cfg.frames), desc="synth", unit="frame", disable=not progress):
+        for i in tqdm(range(cfg.frames), desc='synth', unit='frame', disable=not progress):
             rgb, depth = renderer.render(traj.frame_poses[i])
             shown = degrade_image(degs, i, rgb, last_clean, cfg.seed)
             if shown is rgb:
@@ -266,7 +280,7 @@ def synthesize(
             else simulate_imu(imu_motion(traj), cfg.noise, cfg.seed)
         )
         imu, keep = degrade_imu(degs, imu, cfg.seed)
-        if cfg.layout == "odometry":
+        if cfg.layout == 'odometry':
             _write_odometry(lay, root, traj, camera.k, imu, keep)
         else:
             _write_raw(lay, traj, camera.k, imu, keep)
@@ -281,7 +295,7 @@ def synthesize(
         (cfg.frames - 1) / 10.0,
         float(speed.sum() * 0.01),
         float(speed.max()),
-        f"real ({cfg.imu_mat})" if real_imu is not None else "simulated",
+        f'real ({cfg.imu_mat})' if real_imu is not None else 'simulated',
         len(degs),
         world.walls.count,
         time.perf_counter() - began,

@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Camera trajectories for the synthetic world, sampled at the IMU rate (100 Hz).
 
 World frame: KITTI's, the first camera's frame (x right, y down, z forward); "up" is ``-y``.
@@ -73,7 +87,7 @@ def _speed_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[np.fl
     speed[0] = target[0]
     for k in range(1, n):
         speed[k] = speed[k - 1] + np.clip(target[k] - speed[k - 1], -2.5 * dt, 2.0 * dt)
-    return np.clip(gaussian_filter1d(speed, 0.4 / dt, mode="nearest"), 0.0, 15.0)
+    return np.clip(gaussian_filter1d(speed, 0.4 / dt, mode='nearest'), 0.0, 15.0)
 
 
 def _curvature_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[np.float64]:
@@ -86,7 +100,7 @@ def _curvature_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[n
             0.0 if rng.random() < 0.5 else rng.uniform(-1.0, 1.0) / rng.uniform(12.0, 60.0)
         )
         i += length
-    return gaussian_filter1d(kappa, 0.8 / dt, mode="nearest")
+    return gaussian_filter1d(kappa, 0.8 / dt, mode='nearest')
 
 
 def procedural_trajectory(frames: int, seed: int = 0) -> Trajectory:
@@ -95,13 +109,13 @@ def procedural_trajectory(frames: int, seed: int = 0) -> Trajectory:
     The camera sits level (no roll) and pitches with the road grade (up to about 3 %).
     """
     if frames < 2:
-        raise XirvioError(f"a trajectory needs at least 2 frames, got {frames}")
+        raise XirvioError(f'a trajectory needs at least 2 frames, got {frames}')
     rng = np.random.default_rng(seed)
     n, dt = _samples(frames), 1.0 / IMU_RATE_HZ
     speed = _speed_profile(rng, n, dt)
     kappa = _curvature_profile(rng, n, dt)
     grade = gaussian_filter1d(
-        rng.uniform(-0.03, 0.03, size=n // 400 + 2).repeat(400)[:n], 1.5 / dt, mode="nearest"
+        rng.uniform(-0.03, 0.03, size=n // 400 + 2).repeat(400)[:n], 1.5 / dt, mode='nearest'
     )
     heading = np.concatenate([[0.0], np.cumsum(speed[:-1] * kappa[:-1] * dt)])
     pitch_up = np.arctan(grade)
@@ -121,7 +135,7 @@ def trajectory_from_poses(poses_w_cam: NDArray[np.float64]) -> Trajectory:
     """A dense trajectory through KITTI frame poses ``[F, 4, 4]`` (10 Hz), keeping them exactly."""
     frames = poses_w_cam.shape[0]
     if frames < 2:
-        raise XirvioError(f"a trajectory needs at least 2 poses, got {frames}")
+        raise XirvioError(f'a trajectory needs at least 2 poses, got {frames}')
     t_frames = np.arange(frames) * FRAME_EVERY
     t_dense = np.arange(_samples(frames))
     pos = CubicSpline(t_frames, poses_w_cam[:, :3, 3])(t_dense)

@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The static synthetic world built around a trajectory.
 
 - Ground: a height field ``y = g(x, z)`` on a 2 m grid that follows the path's height (camera
@@ -106,7 +120,7 @@ def _ground(path: Array) -> tuple[tuple[float, float], NDArray[np.float32]]:
     grid = np.stack(np.meshgrid(xs, zs), axis=-1).reshape(-1, 2)
     _, nearest = cKDTree(path[:, [0, 2]]).query(grid)
     height = (path[nearest, 1] + CAMERA_HEIGHT_M).reshape(nz, nx)
-    return (float(lo[0]), float(lo[1])), gaussian_filter(height, 3.0, mode="nearest").astype(
+    return (float(lo[0]), float(lo[1])), gaussian_filter(height, 3.0, mode='nearest').astype(
         np.float32
     )
 

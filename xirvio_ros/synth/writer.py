@@ -1,3 +1,17 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Writers of synthetic sequences in the KITTI odometry and raw layouts.
 
 Odometry layout (``ROOT`` = the output folder)::
@@ -76,7 +90,7 @@ def write_png(path: Path, rgb: NDArray[np.uint8]) -> None:
     """Write an RGB ``[H, W, 3]`` or gray ``[H, W]`` image as PNG."""
     img = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR) if rgb.ndim == 3 else rgb
     if not cv2.imwrite(str(path), img):
-        raise XirvioError(f"{path}: could not write the PNG (is the disk full?)")
+        raise XirvioError(f'{path}: could not write the PNG (is the disk full?)')
 
 
 def write_depth_png(path: Path, depth_m: NDArray[np.float32]) -> None:
@@ -86,14 +100,14 @@ def write_depth_png(path: Path, depth_m: NDArray[np.float32]) -> None:
         np.uint16
     )
     if not cv2.imwrite(str(path), value):
-        raise XirvioError(f"{path}: could not write the depth PNG")
+        raise XirvioError(f'{path}: could not write the depth PNG')
 
 
 def read_depth_png(path: str | Path) -> NDArray[np.float32]:
     """Read a KITTI-format depth PNG into metres (``inf`` where the file stores 0)."""
     value = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if value is None or value.dtype != np.uint16 or value.ndim != 2:
-        raise XirvioError(f"{path}: expected a 16-bit single-channel depth PNG")
+        raise XirvioError(f'{path}: expected a 16-bit single-channel depth PNG')
     return np.where(value > 0, value.astype(np.float32) / DEPTH_SCALE, np.inf).astype(np.float32)
 
 
