@@ -59,6 +59,22 @@ def kitti_like_camera(height: int, width: int) -> Camera:
     return Camera(k, height, width)
 
 
+@dataclass(frozen=True)
+class _Hits:
+    """Per-pixel ray hits of one frame, ``[H, W]`` each (a z-buffer with surface coordinates)."""
+
+    depth: Array  # camera z of the nearest hit, inf for the sky
+    surf: NDArray[np.int32]  # 0 sky, 1 ground, 2 + i wall i
+    tex_u: Array  # surface coordinates of the hit, metres
+    tex_v: Array
+
+    @staticmethod
+    def empty(shape: tuple[int, ...]) -> _Hits:
+        return _Hits(
+            np.full(shape, np.inf), np.zeros(shape, np.int32), np.zeros(shape), np.zeros(shape)
+        )
+
+
 class Renderer:
     """Renders one world through one camera."""
 
@@ -78,14 +94,10 @@ class Renderer:
         rot, origin = pose_w_cam[:3, :3], pose_w_cam[:3, 3]
         # World ray directions with unit camera z, so the ray parameter t is the depth.
         d = [rot[i, 0] * self._xn + rot[i, 1] * self._yn + rot[i, 2] for i in range(3)]
-        depth = np.full(self._xn.shape, np.inf)
-        surf = np.zeros(self._xn.shape, dtype=np.int32)  # 0 sky, 1 ground, 2 + i wall i
-        tex_u = np.zeros(self._xn.shape)
-        tex_v = np.zeros(self._xn.shape)
-        self._ground(origin, d, depth, surf, tex_u, tex_v)
-        self._walls(rot, origin, d, depth, surf, tex_u, tex_v)
-        rgb = self._shade(d, depth, surf, tex_u, tex_v)
-        return rgb, depth.astype(np.float32)
+        hits = _Hits.empty(self._xn.shape)
+        self._ground(origin, d, hits)
+        self._walls(rot, origin, d, hits)
+        return self._shade(d, hits), hits.depth.astype(np.float32)
 
     def _ground_lookup(self, x: Array, z: Array) -> NDArray[np.float32]:
         """``[..., 3]`` ground y and its two slopes at world points (bilinear, via cv2.remap)."""
@@ -96,15 +108,7 @@ class Renderer:
             self._grid, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
         )
 
-    def _ground(
-        self,
-        origin: Array,
-        d: list[Array],
-        depth: Array,
-        surf: NDArray[np.int32],
-        tex_u: Array,
-        tex_v: Array,
-    ) -> None:
+    def _ground(self, origin: Array, d: list[Array], hits: _Hits) -> None:
         down = d[1] > 1e-4
         g0 = float(self.world.ground_at(np.array(origin[0]), np.array(origin[2])))
         t = np.where(down, (g0 - origin[1]) / np.where(down, d[1], 1.0), np.inf)
@@ -116,10 +120,10 @@ class Renderer:
             slope = d[1] - g[..., 1] * d[0] - g[..., 2] * d[2]
             t = np.clip(t - f / np.maximum(slope, 1e-4), NEAR_M, MAX_RANGE_M)
         hit = down & (t < MAX_RANGE_M) & (np.abs(f) < 0.05)
-        depth[hit] = t[hit]
-        surf[hit] = 1
-        tex_u[hit] = origin[0] + t[hit] * d[0][hit]
-        tex_v[hit] = origin[2] + t[hit] * d[2][hit]
+        hits.depth[hit] = t[hit]
+        hits.surf[hit] = 1
+        hits.tex_u[hit] = origin[0] + t[hit] * d[0][hit]
+        hits.tex_v[hit] = origin[2] + t[hit] * d[2][hit]
 
     def _wall_boxes(self, rot: Array, origin: Array) -> list[tuple[int, int, int, int, int]]:
         """Pixel boxes ``(i, v0, v1, u0, u1)`` of the walls in view (near-plane clipped)."""
@@ -152,16 +156,7 @@ class Renderer:
         v0, v1 = max(int(np.floor(v.min())), 0), min(int(np.ceil(v.max())) + 1, self.camera.height)
         return (v0, v1, u0, u1) if u0 < u1 and v0 < v1 else None
 
-    def _walls(
-        self,
-        rot: Array,
-        origin: Array,
-        d: list[Array],
-        depth: Array,
-        surf: NDArray[np.int32],
-        tex_u: Array,
-        tex_v: Array,
-    ) -> None:
+    def _walls(self, rot: Array, origin: Array, d: list[Array], hits: _Hits) -> None:
         walls = self.world.walls
         for i, v0, v1, u0, u1 in self._wall_boxes(rot, origin):
             box = (slice(v0, v1), slice(u0, u1))
@@ -173,21 +168,22 @@ class Renderer:
                 t = (ex * wz - wx * ez) / det
                 s = (dx * wz - dz * wx) / det
             y = origin[1] + t * dy
-            hit = (s >= 0) & (s <= 1) & (t > NEAR_M) & (y >= walls.top_y[i]) & (t < depth[box])
+            hit = (
+                (s >= 0) & (s <= 1) & (t > NEAR_M) & (y >= walls.top_y[i]) & (t < hits.depth[box])
+            )
             if not hit.any():
                 continue
-            depth[box][hit] = t[hit]
-            surf[box][hit] = 2 + i
+            hits.depth[box][hit] = t[hit]
+            hits.surf[box][hit] = 2 + i
             length = float(np.hypot(ex, ez))
-            tex_u[box][hit] = s[hit] * length + walls.tex_offset[i, 0]
-            tex_v[box][hit] = walls.base_y[i] - y[hit] + walls.tex_offset[i, 1]
+            hits.tex_u[box][hit] = s[hit] * length + walls.tex_offset[i, 0]
+            hits.tex_v[box][hit] = walls.base_y[i] - y[hit] + walls.tex_offset[i, 1]
 
-    def _shade(
-        self, d: list[Array], depth: Array, surf: NDArray[np.int32], tex_u: Array, tex_v: Array
-    ) -> NDArray[np.uint8]:
+    def _shade(self, d: list[Array], hits: _Hits) -> NDArray[np.uint8]:
         world, f = self.world, self.camera.k[0, 0]
-        rgb = np.zeros(depth.shape + (3,), dtype=np.float32)
-        rng_m = depth * self._ray_norm  # [H, W] range along the ray
+        surf, tex_u, tex_v = hits.surf, hits.tex_u, hits.tex_v
+        rgb = np.zeros(hits.depth.shape + (3,), dtype=np.float32)
+        rng_m = hits.depth * self._ray_norm  # [H, W] range along the ray
         sky = surf == 0
         horiz = np.hypot(d[0][sky], d[2][sky])
         azimuth, elevation = np.arctan2(d[0][sky], d[2][sky]), np.arctan2(-d[1][sky], horiz)
