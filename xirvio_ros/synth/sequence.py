@@ -45,7 +45,14 @@ from xirvio_ros.synth.degrade import (
     random_degradations,
     write_sidecar,
 )
-from xirvio_ros.synth.imu import T_CAM_IMU, T_VELO_IMU, ImuNoise, imu_motion, simulate_imu
+from xirvio_ros.synth.imu import (
+    T_CAM_IMU,
+    T_VELO_IMU,
+    ImuMotion,
+    ImuNoise,
+    imu_motion,
+    simulate_imu,
+)
 from xirvio_ros.synth.oxts_synth import oxts_from_motion
 from xirvio_ros.synth.render import Renderer, kitti_like_camera
 from xirvio_ros.synth.trajectory import (
@@ -224,6 +231,7 @@ def _write_odometry(
 def _write_raw(
     lay: _Layout,
     traj: Trajectory,
+    motion: ImuMotion,
     k: NDArray[np.float64],
     imu: NDArray[np.float64],
     keep: NDArray[np.bool_],
@@ -236,7 +244,6 @@ def _write_raw(
     write_cam_to_cam(lay.day / 'calib_cam_to_cam.txt', writer.cam_to_cam(k, cfg.width, cfg.height))
     write_rigid(lay.day / 'calib_imu_to_velo.txt', T_VELO_IMU)
     write_rigid(lay.day / 'calib_velo_to_cam.txt', T_CAM_IMU @ np.linalg.inv(T_VELO_IMU))
-    motion = imu_motion(traj)
     oxts = oxts_from_motion(stamps, motion, imu)
     write_oxts(
         lay.seq_dir / 'oxts', type(oxts)(oxts.t_ns[::FRAME_EVERY], oxts.values[::FRAME_EVERY])
@@ -274,16 +281,13 @@ def synthesize(
             if shown is rgb:
                 last_clean = rgb
             lay.write_frame(i, shown, depth)
-        imu = (
-            real_imu
-            if real_imu is not None
-            else simulate_imu(imu_motion(traj), cfg.noise, cfg.seed)
-        )
+        motion = imu_motion(traj)  # one spline fit serves the IMU and the OXTS packets
+        imu = real_imu if real_imu is not None else simulate_imu(motion, cfg.noise, cfg.seed)
         imu, keep = degrade_imu(degs, imu, cfg.seed)
         if cfg.layout == 'odometry':
             _write_odometry(lay, root, traj, camera.k, imu, keep)
         else:
-            _write_raw(lay, traj, camera.k, imu, keep)
+            _write_raw(lay, traj, motion, camera.k, imu, keep)
         write_sidecar(lay.seq_dir / SIDECAR, degs, cfg.frames)
     pos = traj.poses_w_cam[:, :3, 3]
     speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / 0.01

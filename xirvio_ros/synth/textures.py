@@ -42,11 +42,6 @@ class Texture:
     levels: list[U8]
     texel: float
 
-    @property
-    def period(self) -> float:
-        """Tile size in surface units."""
-        return self.levels[0].shape[1] * self.texel
-
 
 def periodic_noise(
     rng: np.random.Generator, size: int, slope: float, min_period_px: float = 2.0
