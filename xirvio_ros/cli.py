@@ -89,9 +89,9 @@ def _add_synth(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_synth(args: argparse.Namespace) -> int:
-    from xirvio_ros.kitti.timestamps import parse_utc_stamp
+    from xirvio_ros.kitti.timestamps import DEFAULT_START_NS, parse_utc_stamp
     from xirvio_ros.synth.degrade import parse_degradation
-    from xirvio_ros.synth.sequence import DEFAULT_START_NS, SynthConfig, synthesize
+    from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     height, width = parse_size(args.size)
     cfg = SynthConfig(
@@ -113,6 +113,83 @@ def _run_synth(args: argparse.Namespace) -> int:
         start_ns=parse_utc_stamp(args.start) if args.start else DEFAULT_START_NS,
     )
     summary = synthesize(cfg, args.out, overwrite=args.overwrite, progress=not args.quiet)
+    print('\n'.join(summary.lines()))
+    return 0
+
+
+def parse_frame_range(text: str) -> tuple[int | None, int | None]:
+    """Parse ``START:STOP`` (Python slice; either may be empty, STOP exclusive)."""
+    start, sep, stop = text.partition(':')
+    try:
+        if not sep:
+            raise ValueError(text)
+        return (int(start) if start else None, int(stop) if stop else None)
+    except ValueError as exc:
+        raise XirvioError(
+            f'frame range {text!r}: expected START:STOP such as 0:100 or 50: (STOP exclusive)'
+        ) from exc
+
+
+def _add_kitti2bag(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'kitti2bag',
+        help='convert KITTI (raw, odometry or synth) to a ROS 2 Jazzy bag',
+        description='Convert a KITTI raw drive, an odometry sequence or a synthetic sequence to '
+        'a rosbag2 (Jazzy) with images, camera info, IMU, ground truth and static TF.',
+    )
+    p.add_argument(
+        'source',
+        type=Path,
+        help='raw drive folder (DATE_drive_NNNN_sync), odometry root or sequences/XX folder',
+    )
+    p.add_argument('-o', '--out', type=Path, required=True, help='bag folder to create')
+    p.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='default mcap')
+    p.add_argument('--compress', action='store_true', help='zstd chunk compression (mcap)')
+    p.add_argument(
+        '--camera',
+        type=int,
+        choices=range(4),
+        help='KITTI camera: 0, 1 gray; 2, 3 colour (default 2 if present, else 0)',
+    )
+    p.add_argument('--resize', metavar='HxW', help='downscale images, e.g. 256x512')
+    p.add_argument('--frames', metavar='START:STOP', help='frame range, Python slice (e.g. 0:100)')
+    p.add_argument('--sequence', help='odometry sequence when the root holds several')
+    p.add_argument(
+        '--raw-root', type=Path, help='KITTI raw root: odometry stamps and OXTS from the raw drive'
+    )
+    p.add_argument('--imu-calib', type=Path, help="an odometry sequence's calib_imu_to_velo.txt")
+    p.add_argument(
+        '--start',
+        help="UTC start of an odometry times.txt, 'YYYY-MM-DD HH:MM:SS[.f]' "
+        '(default 2011-09-26 12:00:00)',
+    )
+    p.add_argument('--overwrite', action='store_true', help='replace an existing bag')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=_run_kitti2bag)
+
+
+def _run_kitti2bag(args: argparse.Namespace) -> int:
+    from xirvio_ros.bag.kitti2bag import BagOptions, convert
+    from xirvio_ros.bag.sources import open_source, select_frames
+    from xirvio_ros.kitti.timestamps import parse_utc_stamp
+
+    options = BagOptions(
+        storage=args.storage,
+        compress=args.compress,
+        resize_hw=parse_size(args.resize) if args.resize else None,
+    )
+    options.check()
+    first, stop = parse_frame_range(args.frames) if args.frames else (None, None)
+    source = open_source(
+        args.source,
+        camera=args.camera,
+        sequence=args.sequence,
+        raw_root=args.raw_root,
+        imu_calib=args.imu_calib,
+        start_ns=parse_utc_stamp(args.start) if args.start else None,
+    )
+    source = select_frames(source, first, stop)
+    summary = convert(source, args.out, options, args.overwrite, progress=not args.quiet)
     print('\n'.join(summary.lines()))
     return 0
 
@@ -163,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--version', action='version', version=f'xirvio {__version__}')
     sub = parser.add_subparsers(dest='command', required=True)
     _add_synth(sub)
+    _add_kitti2bag(sub)
     _add_bench(sub)
     return parser
 

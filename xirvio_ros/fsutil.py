@@ -16,7 +16,6 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -27,10 +26,18 @@ from xirvio_ros.errors import XirvioError
 
 
 @contextmanager
-def atomic_dir(final: str | Path, overwrite: bool = False) -> Iterator[Path]:
-    """Yield a temporary folder beside ``final`` that is renamed to ``final`` on success.
+def atomic_dir(final: str | Path, overwrite: bool = False, create: bool = True) -> Iterator[Path]:
+    """Yield a temporary path that is renamed to ``final`` on success.
 
-    On any exception, Ctrl-C included, the temporary folder is removed and ``final`` is untouched.
+    The path is ``.NAME.partial-XXXX/NAME`` beside ``final``, so it already carries the final
+    name (rosbag2 names its storage file after its folder). On any exception, Ctrl-C included,
+    the temporary folder is removed and ``final`` is untouched.
+
+    Args:
+        final: The folder to create.
+        overwrite: Replace an existing ``final``.
+        create: Create the yielded folder; False leaves it to the caller (for writers that insist
+            on creating their folder themselves).
 
     Raises:
         XirvioError: if ``final`` exists and ``overwrite`` is False.
@@ -39,16 +46,21 @@ def atomic_dir(final: str | Path, overwrite: bool = False) -> Iterator[Path]:
     if target.exists() and not overwrite:
         raise XirvioError(f'{target} already exists; pass --overwrite to replace it')
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f'.{target.name}.partial-', dir=target.parent))
+    holder = Path(tempfile.mkdtemp(prefix=f'.{target.name}.partial-', dir=target.parent))
+    work = holder / target.name
     try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if target.exists():
-        old = target.with_name(f'.{target.name}.old-{os.getpid()}')
+        if create:
+            work.mkdir()
+        yield work
+        if not target.exists():
+            work.rename(target)
+            return
+        old = holder / f'{target.name}.old'
         target.rename(old)
-        tmp.rename(target)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        tmp.rename(target)
+        try:
+            work.rename(target)
+        except OSError:
+            old.rename(target)
+            raise
+    finally:
+        shutil.rmtree(holder, ignore_errors=True)

@@ -125,11 +125,14 @@ def test_ctrl_c_leaves_nothing(tmp_path):
     )
     deadline = time.time() + 60
     while (
-        not list(tmp_path.glob('.big.partial-*/sequences/00/image_2/*.png'))
+        not list(tmp_path.glob('.big.partial-*/big/sequences/00/image_2/*.png'))
         and time.time() < deadline
     ):
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and 'interrupted' in err and 'Traceback' not in err
+    # 130 from main(); under parallel load CPython was once seen to end the process by SIGINT
+    # after main() had caught the interrupt and printed its line. Both mean 'interrupted'.
+    assert proc.returncode in (130, -signal.SIGINT), err
+    assert 'interrupted' in err and 'Traceback' not in err
     assert os.listdir(tmp_path) == []

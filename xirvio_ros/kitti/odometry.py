@@ -29,11 +29,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.kitti.calib import OdometryCalib, read_odometry_calib
+from xirvio_ros.kitti.calib import OdometryCalib, read_odometry_calib, read_rigid
 from xirvio_ros.kitti.poses import PoseFile, read_poses
 from xirvio_ros.kitti.timestamps import read_times_ns
 
 IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg')
+#: This project's addition to the layout: the raw day's IMU-to-velodyne transform beside
+#: ``calib.txt`` (odometry ``calib.txt`` stops at the velodyne), in the raw rigid format.
+IMU_CALIB_NAME = 'calib_imu_to_velo.txt'
 
 
 def list_images(folder: Path) -> list[Path]:
@@ -53,6 +56,7 @@ class OdometrySequence:
         calib: The sequence's ``calib.txt``.
         poses: Ground truth from ``poses/XX.txt`` when present (N poses).
         imu_mat: ``imus/XX.mat`` when present (read it with ``read_vsvio_imu``).
+        t_velo_imu: ``[4, 4]`` from ``sequences/XX/calib_imu_to_velo.txt`` when present.
     """
 
     root: Path
@@ -62,6 +66,7 @@ class OdometrySequence:
     calib: OdometryCalib
     poses: PoseFile | None
     imu_mat: Path | None
+    t_velo_imu: NDArray[np.float64] | None = None
 
     @property
     def frames(self) -> int:
@@ -111,6 +116,14 @@ def read_odometry_sequence(root: str | Path, name: str) -> OdometrySequence:
             'pose per line of times.txt'
         )
     imu_path = base / 'imus' / f'{name}.mat'
+    imu_calib = seq_dir / IMU_CALIB_NAME
     return OdometrySequence(
-        base, name, t_ns, images, calib, poses, imu_path if imu_path.is_file() else None
+        base,
+        name,
+        t_ns,
+        images,
+        calib,
+        poses,
+        imu_path if imu_path.is_file() else None,
+        read_rigid(imu_calib) if imu_calib.is_file() else None,
     )

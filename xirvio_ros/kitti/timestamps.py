@@ -55,6 +55,11 @@ def parse_utc_stamp(text: str) -> int:
     return seconds * 1_000_000_000 + int(frac)
 
 
+#: Start time given to odometry-layout sequences, whose ``times.txt`` is relative, when nothing
+#: better is known (the synthetic writer and ``kitti2bag`` agree on it).
+DEFAULT_START_NS = parse_utc_stamp('2011-09-26 12:00:00')
+
+
 def format_utc_stamp(t_ns: int) -> str:
     """Format nanoseconds since the epoch as KITTI's ``YYYY-MM-DD HH:MM:SS.fffffffff`` (UTC)."""
     seconds, frac = divmod(int(t_ns), 1_000_000_000)

@@ -33,9 +33,10 @@ from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
 from xirvio_ros.kitti.calib import write_cam_to_cam, write_odometry_calib, write_rigid
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, write_vsvio_imu
+from xirvio_ros.kitti.odometry import IMU_CALIB_NAME
 from xirvio_ros.kitti.oxts import write_oxts
 from xirvio_ros.kitti.poses import read_poses, write_poses
-from xirvio_ros.kitti.timestamps import parse_utc_stamp, write_times_ns, write_utc_stamps
+from xirvio_ros.kitti.timestamps import DEFAULT_START_NS, write_times_ns, write_utc_stamps
 from xirvio_ros.synth import writer
 from xirvio_ros.synth.degrade import (
     SIDECAR,
@@ -64,7 +65,6 @@ from xirvio_ros.synth.trajectory import (
 from xirvio_ros.synth.world import build_world
 
 #: Start of a synthetic drive when none is given: the UTC date and hour of KITTI's first raw drive.
-DEFAULT_START_NS = parse_utc_stamp('2011-09-26 12:00:00')
 LAYOUTS = ('odometry', 'raw')
 
 
@@ -222,6 +222,7 @@ def _write_odometry(
     write_odometry_calib(
         lay.seq_dir / 'calib.txt', writer.odometry_calib(k, T_CAM_IMU, T_VELO_IMU)
     )
+    write_rigid(lay.seq_dir / IMU_CALIB_NAME, T_VELO_IMU)
     (root / 'poses').mkdir()
     write_poses(root / 'poses' / f'{cfg.sequence}.txt', traj.frame_poses)
     (root / 'imus').mkdir()

@@ -1,0 +1,345 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""KITTI to a ROS 2 Jazzy rosbag2: :func:`convert`, behind ``xirvio kitti2bag``.
+
+Topics (``NAME`` is the camera's name, e.g. ``camera_color_left``):
+
+- ``/kitti/NAME/image_raw`` (``sensor_msgs/Image``, mono8 or rgb8) and
+  ``/kitti/NAME/camera_info`` (``sensor_msgs/CameraInfo``, same stamp) per frame;
+- ``/kitti/oxts/imu`` (``sensor_msgs/Imu``, frame ``imu_link``) at the source's IMU rate;
+- ``/kitti/ground_truth/odom`` (``nav_msgs/Odometry``, ``odom`` -> ``base_link``) when the source
+  has ground truth; the twist is the constant body twist since the previous pose (for the
+  first pose, towards the next one); covariances are zero;
+- ``/tf_static`` (``base_link`` -> camera optical frame, ``base_link`` -> ``imu_link``) once, at
+  the first image's stamp, recorded with transient-local QoS.
+
+Messages are written in stamp order (log time = header stamp). The bag is built in a temporary
+folder and renamed when complete.
+"""
+
+from __future__ import annotations
+
+import heapq
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from tqdm import tqdm
+
+from xirvio_ros.bag import messages as m
+from xirvio_ros.bag.sources import CAMERA_NAMES, KittiSource
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.fsutil import atomic_dir
+from xirvio_ros.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
+
+BASE_FRAME = 'base_link'
+IMU_FRAME = 'imu_link'
+ODOM_FRAME = 'odom'
+IMU_TOPIC = '/kitti/oxts/imu'
+TRUTH_TOPIC = '/kitti/ground_truth/odom'
+TF_STATIC_TOPIC = '/tf_static'
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+
+
+def camera_topics(camera: int) -> tuple[str, str]:
+    """The image and camera-info topics of KITTI camera ``camera``."""
+    name = CAMERA_NAMES[camera]
+    return f'/kitti/{name}/image_raw', f'/kitti/{name}/camera_info'
+
+
+def camera_frame(camera: int) -> str:
+    """The optical frame id of KITTI camera ``camera``."""
+    return f'{CAMERA_NAMES[camera]}_optical_frame'
+
+
+@dataclass(frozen=True)
+class BagOptions:
+    """How to write the bag.
+
+    Attributes:
+        storage: ``mcap`` (Jazzy's default) or ``sqlite3``.
+        compress: zstd chunk compression (mcap only).
+        resize_hw: Downscale images to (height, width); the projection is scaled with them.
+    """
+
+    storage: str = 'mcap'
+    compress: bool = False
+    resize_hw: tuple[int, int] | None = None
+
+    def check(self) -> None:
+        """Raise :class:`XirvioError` on a combination the writer cannot do."""
+        if self.storage not in STORAGES:
+            raise XirvioError(f'storage {self.storage!r}: expected mcap or sqlite3')
+        if self.compress and self.storage != 'mcap':
+            raise XirvioError('zstd compression needs --storage mcap (sqlite3 bags have none)')
+        if self.resize_hw is not None and min(self.resize_hw) < 8:
+            raise XirvioError(f'resize to {self.resize_hw}: images must be at least 8x8')
+
+
+@dataclass(frozen=True)
+class TopicCount:
+    """Messages of one topic."""
+
+    topic: str
+    msgtype: str
+    count: int
+    rate_hz: float
+
+
+@dataclass(frozen=True)
+class BagSummary:
+    """What :func:`convert` wrote."""
+
+    path: Path
+    source: str
+    imu_origin: str
+    storage: str
+    size_hw: tuple[int, int]
+    topics: list[TopicCount]
+    duration_s: float
+    bytes: int
+    seconds: float
+
+    def lines(self) -> list[str]:
+        """A human-readable report."""
+        frames = self.topics[0].count
+        out = [
+            f'wrote {self.path} ({self.storage}, {self.bytes / 1e6:.1f} MB) from {self.source}',
+            f'  {frames} frames at {self.size_hw[0]}x{self.size_hw[1]} over {self.duration_s:.2f} '
+            f's; converted in {self.seconds:.1f} s ({frames / max(self.seconds, 1e-9):.1f} '
+            'frames/s)',
+            f'  IMU: {self.imu_origin}',
+        ]
+        width = max(len(t.topic) for t in self.topics)
+        out += [
+            f'  {t.topic:<{width}}  {t.count:>6}  {t.rate_hz:7.2f} Hz  {t.msgtype}'
+            for t in self.topics
+        ]
+        return out
+
+
+def read_image(path: Path, channels: int) -> NDArray[np.uint8]:
+    """Decode ``path`` as ``[H, W]`` (channels 1) or RGB ``[H, W, 3]`` (channels 3) uint8.
+
+    Raises:
+        XirvioError: on an unreadable file or a channel count other than expected.
+    """
+    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if raw is None:
+        raise XirvioError(f'{path}: not a readable image (corrupt or truncated file?)')
+    if raw.dtype != np.uint8:
+        raise XirvioError(f'{path}: {raw.dtype} pixels; KITTI images are 8-bit')
+    got = 1 if raw.ndim == 2 else raw.shape[2]
+    if got != channels:
+        kind = 'grayscale' if channels == 1 else 'colour'
+        raise XirvioError(
+            f'{path}: {got} channels, but this is a {kind} camera ({channels} expected)'
+        )
+    return raw if channels == 1 else cv2.cvtColor(raw, cv2.COLOR_BGR2RGB)
+
+
+def scaled_projection(
+    projection: NDArray[np.float64], from_hw: tuple[int, int], to_hw: tuple[int, int]
+) -> NDArray[np.float64]:
+    """The projection of an image resized from ``from_hw`` to ``to_hw``.
+
+    Pixel centres stay pixel centres: ``u' = (u + 0.5) * sx - 0.5``.
+    """
+    sy, sx = to_hw[0] / from_hw[0], to_hw[1] / from_hw[1]
+    scale = np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
+    return scale @ projection
+
+
+class _Connections:
+    """The bag's connections, by topic."""
+
+    def __init__(self, writer: Writer, source: KittiSource) -> None:
+        image_topic, info_topic = camera_topics(source.frames.camera)
+        plan = [(image_topic, m.IMAGE), (info_topic, m.CAMERA_INFO), (IMU_TOPIC, m.IMU)]
+        if source.truth is not None:
+            plan.append((TRUTH_TOPIC, m.ODOMETRY))
+        self.by_topic: dict[str, Any] = {
+            topic: writer.add_connection(
+                topic, msgtype, typestore=m.TYPESTORE, offered_qos_profiles=[m.QOS_DEFAULT]
+            )
+            for topic, msgtype in plan
+        }
+        self.by_topic[TF_STATIC_TOPIC] = writer.add_connection(
+            TF_STATIC_TOPIC,
+            m.TF_MESSAGE,
+            typestore=m.TYPESTORE,
+            offered_qos_profiles=[m.QOS_TF_STATIC],
+        )
+        self.image_topic, self.info_topic = image_topic, info_topic
+
+
+def _imu_events(source: KittiSource) -> Iterator[tuple[int, int, str, Any]]:
+    imu = source.imu
+    quats = None if imu.rot_enu_imu is None else quat_xyzw_from_matrix(imu.rot_enu_imu)
+    for i, t in enumerate(imu.t_ns.tolist()):
+        quat = None if quats is None else quats[i]
+        yield t, 1, IMU_TOPIC, m.imu(t, IMU_FRAME, imu.samples[i], quat)
+
+
+def truth_twists(t_ns: NDArray[np.int64], t_odom_base: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``[G, 6]`` body twists: since the previous pose, and towards the next for the first."""
+    if t_ns.size < 2:
+        return np.zeros((t_ns.size, 6))
+    dt_s = np.diff(t_ns).astype(np.float64) * 1e-9
+    rel = se3_inverse(t_odom_base[:-1]) @ t_odom_base[1:]
+    twists = se3_log(rel) / dt_s[:, None]
+    return np.concatenate([twists[:1], twists])
+
+
+def _truth_events(source: KittiSource) -> Iterator[tuple[int, int, str, Any]]:
+    truth = source.truth
+    if truth is None or truth.t_ns.size == 0:
+        return
+    twists = truth_twists(truth.t_ns, truth.t_odom_base)
+    quats = quat_xyzw_from_matrix(truth.t_odom_base[:, :3, :3])
+    for i, t in enumerate(truth.t_ns.tolist()):
+        msg = m.odometry(
+            t, ODOM_FRAME, BASE_FRAME, truth.t_odom_base[i], twists[i], quat_xyzw=quats[i]
+        )
+        yield t, 2, TRUTH_TOPIC, msg
+
+
+def _frame_events(
+    source: KittiSource, resize_hw: tuple[int, int] | None, shape: list[tuple[int, int]]
+) -> Iterator[tuple[int, int, str, Any]]:
+    f = source.frames
+    frame_id = camera_frame(f.camera)
+    image_topic, info_topic = camera_topics(f.camera)
+    for t, path in zip(f.t_ns, f.paths, strict=True):
+        pixels = read_image(path, f.channels)
+        hw = (pixels.shape[0], pixels.shape[1])
+        if not shape:
+            shape.append(hw)
+        if hw != shape[0]:
+            raise XirvioError(f'{path}: {hw[0]}x{hw[1]} pixels, the first image has {shape[0]}')
+        projection = f.projection
+        if resize_hw is not None and resize_hw != hw:
+            pixels = cv2.resize(pixels, (resize_hw[1], resize_hw[0]), interpolation=cv2.INTER_AREA)
+            projection = scaled_projection(projection, hw, resize_hw)
+        out_hw = (pixels.shape[0], pixels.shape[1])
+        yield int(t), 0, image_topic, m.image(int(t), frame_id, pixels)
+        yield int(t), 0, info_topic, m.camera_info(int(t), frame_id, out_hw, projection)
+
+
+def _static_tf(source: KittiSource) -> Any:
+    t0 = int(source.frames.t_ns[0])
+    return m.tf_message(
+        [
+            m.transform(t0, BASE_FRAME, camera_frame(source.frames.camera), source.t_base_cam),
+            m.transform(t0, BASE_FRAME, IMU_FRAME, source.t_base_imu),
+        ]
+    )
+
+
+def _bag_bytes(path: Path) -> int:
+    return sum(p.stat().st_size for p in path.rglob('*') if p.is_file())
+
+
+def convert(
+    source: KittiSource,
+    out: str | Path,
+    options: BagOptions = BagOptions(),
+    overwrite: bool = False,
+    progress: bool = True,
+) -> BagSummary:
+    """Write ``source`` as a rosbag2 at ``out``.
+
+    Raises:
+        XirvioError: on bad options, an existing ``out`` without ``overwrite``, or a bad image.
+    """
+    options.check()
+    began = time.perf_counter()
+    counts: dict[str, int] = {}
+    shape: list[tuple[int, int]] = []
+    final = Path(out)
+    with atomic_dir(final, overwrite, create=False) as work:
+        writer = Writer(work, version=9, storage_plugin=STORAGES[options.storage])
+        if options.compress:
+            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        with writer:
+            conns = _Connections(writer, source)
+            t0 = int(source.frames.t_ns[0])
+            tf_msg = m.serialize(_static_tf(source), m.TF_MESSAGE)
+            writer.write(conns.by_topic[TF_STATIC_TOPIC], t0, tf_msg)
+            counts[TF_STATIC_TOPIC] = 1
+            streams = heapq.merge(
+                _frame_events(source, options.resize_hw, shape),
+                _imu_events(source),
+                _truth_events(source),
+                key=lambda e: (e[0], e[1]),
+            )
+            bar = tqdm(
+                total=source.frames.t_ns.size,
+                unit='frame',
+                desc='kitti2bag',
+                disable=not progress,
+                leave=False,
+            )
+            with bar:
+                for t_ns, _, topic, msg in streams:
+                    writer.write(conns.by_topic[topic], t_ns, m.serialize(msg, msg.__msgtype__))
+                    counts[topic] = counts.get(topic, 0) + 1
+                    if topic == conns.image_topic:
+                        bar.update(1)
+        size = _bag_bytes(work)
+    return _summary(source, final, options, shape, counts, size, time.perf_counter() - began)
+
+
+def _summary(
+    source: KittiSource,
+    path: Path,
+    options: BagOptions,
+    shape: list[tuple[int, int]],
+    counts: dict[str, int],
+    size: int,
+    seconds: float,
+) -> BagSummary:
+    image_topic, info_topic = camera_topics(source.frames.camera)
+    span = (int(source.frames.t_ns[-1]) - int(source.frames.t_ns[0])) * 1e-9
+    types = {
+        image_topic: m.IMAGE,
+        info_topic: m.CAMERA_INFO,
+        IMU_TOPIC: m.IMU,
+        TRUTH_TOPIC: m.ODOMETRY,
+        TF_STATIC_TOPIC: m.TF_MESSAGE,
+    }
+    topics = [
+        TopicCount(t, types[t], counts[t], (counts[t] - 1) / span if t != TF_STATIC_TOPIC else 0)
+        for t in types
+        if t in counts
+    ]
+    storage = options.storage + (' + zstd' if options.compress else '')
+    return BagSummary(
+        path,
+        source.description,
+        f'{source.imu.origin}, {source.imu.rate_hz():.0f} Hz',
+        storage,
+        options.resize_hw or shape[0],
+        topics,
+        span,
+        size,
+        seconds,
+    )

@@ -1,0 +1,94 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Reading rosbag2 bags in log-time order with ``rosbags`` (Jazzy type store)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.interfaces import Qos
+
+from xirvio_ros.bag.messages import TYPESTORE
+from xirvio_ros.errors import XirvioError
+
+
+@dataclass(frozen=True)
+class BagTopic:
+    """One topic of a bag: type, message count and the QoS its publishers offered."""
+
+    name: str
+    msgtype: str
+    count: int
+    qos: list[Qos]
+
+
+def _open(path: Path) -> AnyReader:
+    if not (path / 'metadata.yaml').is_file():
+        raise XirvioError(f'{path}: not a rosbag2 folder (no metadata.yaml)')
+    try:
+        reader = AnyReader([path], default_typestore=TYPESTORE)
+        reader.open()
+    except (AnyReaderError, OSError, ValueError) as exc:
+        raise XirvioError(f'{path}: unreadable bag ({exc})') from exc
+    return reader
+
+
+def bag_topics(path: str | Path) -> dict[str, BagTopic]:
+    """The topics of the bag at ``path``."""
+    reader = _open(Path(path))
+    try:
+        out: dict[str, BagTopic] = {}
+        for conn in reader.connections:
+            qos = list(getattr(conn.ext, 'offered_qos_profiles', []))
+            prev = out.get(conn.topic)
+            count = conn.msgcount + (prev.count if prev else 0)
+            out[conn.topic] = BagTopic(conn.topic, conn.msgtype, count, qos)
+        return out
+    finally:
+        reader.close()
+
+
+def iter_messages(path: str | Path, topics: Sequence[str] = ()) -> Iterator[tuple[str, int, Any]]:
+    """Yield ``(topic, log_time_ns, message)`` in log-time order (only ``topics`` if given).
+
+    Raises:
+        XirvioError: on a folder that is not a readable bag, or a topic it does not have.
+    """
+    bag = Path(path)
+    reader = _open(bag)
+    try:
+        have = {c.topic for c in reader.connections}
+        missing = [t for t in topics if t not in have]
+        if missing:
+            raise XirvioError(
+                f'{bag}: no topic {", ".join(missing)} (topics: {", ".join(sorted(have))})'
+            )
+        conns = [c for c in reader.connections if not topics or c.topic in topics]
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            yield conn.topic, int(t_ns), reader.deserialize(raw, conn.msgtype)
+    finally:
+        reader.close()
+
+
+def read_topics(path: str | Path, topics: Sequence[str] = ()) -> dict[str, list[tuple[int, Any]]]:
+    """All messages per topic as ``(log_time_ns, message)`` lists (for small bags and tests)."""
+    out: dict[str, list[tuple[int, Any]]] = {t: [] for t in topics}
+    for topic, t_ns, msg in iter_messages(path, topics):
+        out.setdefault(topic, []).append((t_ns, msg))
+    return out
