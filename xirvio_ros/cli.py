@@ -196,13 +196,47 @@ def _run_kitti2bag(args: argparse.Namespace) -> int:
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser('bench', help='benchmarks that print measured rates')
-    p.add_argument('what', choices=('synth',), help='synth: render-and-write rate on one core')
+    p.add_argument(
+        'what',
+        choices=('synth', 'convert'),
+        help='synth: render-and-write rate on one core; convert: kitti2bag rate beside the '
+        'rate of only decoding the same images',
+    )
     p.add_argument('--frames', type=int, default=50, help='frames to time (default 50)')
     p.add_argument('--size', default='256x512', help='image size HxW (default 256x512)')
+    p.add_argument(
+        '--source',
+        type=Path,
+        help='convert: a KITTI source (default: a synthetic raw drive of --frames at --size)',
+    )
+    p.add_argument('--repeats', type=int, default=3, help='convert: best of this many runs')
     p.set_defaults(func=_run_bench)
 
 
 def _run_bench(args: argparse.Namespace) -> int:
+    if args.what == 'convert':
+        return _run_bench_convert(args)
+    return _run_bench_synth(args)
+
+
+def _run_bench_convert(args: argparse.Namespace) -> int:
+    from xirvio_ros.bag.bench import bench_convert
+    from xirvio_ros.synth.sequence import SynthConfig, synthesize
+
+    if args.source is not None:
+        print('\n'.join(bench_convert(args.source, args.repeats).lines()))
+        return 0
+    height, width = parse_size(args.size)
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = SynthConfig(frames=args.frames, height=height, width=width, layout='raw')
+        synthesize(cfg, Path(tmp) / 'raw', progress=False)
+        drive = Path(tmp) / 'raw' / cfg.date / f'{cfg.date}_drive_{cfg.drive}_sync'
+        print(f'source: a synthetic raw drive ({args.frames} colour frames at {args.size})')
+        print('\n'.join(bench_convert(drive, args.repeats).lines()))
+    return 0
+
+
+def _run_bench_synth(args: argparse.Namespace) -> int:
     import cv2
 
     from xirvio_ros.synth.sequence import SynthConfig, synthesize

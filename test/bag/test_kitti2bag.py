@@ -267,3 +267,13 @@ def test_odometry_through_raw_root(synth_odometry, tmp_path):
     convert(source, out, progress=False)
     stamps = [t for t, _ in read_topics(out, [camera_topics(2)[0]])[camera_topics(2)[0]]]
     assert stamps == list(drive.cameras[2].t_ns)
+
+
+def test_bench_convert_reports_each_storage(synth_raw):
+    from xirvio_ros.bag.bench import bench_convert
+
+    result = bench_convert(synth_raw, repeats=1)
+    assert result.frames == 12 and result.size_hw == (64, 128)
+    assert set(result.convert_fps) == {'mcap', 'sqlite3', 'mcap + zstd'}
+    assert result.decode_fps > 0 and all(v > 0 for v in result.convert_fps.values())
+    assert 'ratio' in result.lines()[2]

@@ -32,8 +32,11 @@ folder and renamed when complete.
 from __future__ import annotations
 
 import heapq
+import itertools
 import time
+from collections import deque
 from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,6 +59,8 @@ ODOM_FRAME = 'odom'
 IMU_TOPIC = '/kitti/oxts/imu'
 TRUTH_TOPIC = '/kitti/ground_truth/odom'
 TF_STATIC_TOPIC = '/tf_static'
+#: Frames decoded ahead of the writer.
+DECODE_AHEAD = 4
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 
@@ -129,10 +134,9 @@ class BagSummary:
             f'  IMU: {self.imu_origin}',
         ]
         width = max(len(t.topic) for t in self.topics)
-        out += [
-            f'  {t.topic:<{width}}  {t.count:>6}  {t.rate_hz:7.2f} Hz  {t.msgtype}'
-            for t in self.topics
-        ]
+        for t in self.topics:
+            rate = f'{t.rate_hz:7.2f} Hz' if t.count > 1 else '   once   '
+            out.append(f'  {t.topic:<{width}}  {t.count:>6}  {rate}  {t.msgtype}')
         return out
 
 
@@ -222,26 +226,56 @@ def _truth_events(source: KittiSource) -> Iterator[tuple[int, int, str, Any]]:
         yield t, 2, TRUTH_TOPIC, msg
 
 
+def _decoded(
+    paths: list[Path], channels: int, resize_hw: tuple[int, int] | None
+) -> Iterator[tuple[Path, NDArray[np.uint8], tuple[int, int]]]:
+    """``(path, pixels, decoded size)`` in order; one thread decodes ahead of the writer.
+
+    OpenCV releases the GIL while it decodes and resizes, so on two cores the decoding of the
+    next frames overlaps the serialising and writing of this one.
+    """
+
+    def load(path: Path) -> tuple[Path, NDArray[np.uint8], tuple[int, int]]:
+        pixels = read_image(path, channels)
+        hw = (pixels.shape[0], pixels.shape[1])
+        if resize_hw is not None and resize_hw != hw:
+            size_wh = (resize_hw[1], resize_hw[0])
+            pixels = cv2.resize(pixels, size_wh, interpolation=cv2.INTER_AREA)
+        return path, pixels, hw
+
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='kitti2bag-decode')
+    pending: deque[Future[tuple[Path, NDArray[np.uint8], tuple[int, int]]]] = deque()
+    todo = iter(paths)
+    try:
+        for path in itertools.islice(todo, DECODE_AHEAD):
+            pending.append(pool.submit(load, path))
+        while pending:
+            result = pending.popleft().result()
+            for path in itertools.islice(todo, 1):
+                pending.append(pool.submit(load, path))
+            yield result
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 def _frame_events(
     source: KittiSource, resize_hw: tuple[int, int] | None, shape: list[tuple[int, int]]
 ) -> Iterator[tuple[int, int, str, Any]]:
     f = source.frames
     frame_id = camera_frame(f.camera)
     image_topic, info_topic = camera_topics(f.camera)
-    for t, path in zip(f.t_ns, f.paths, strict=True):
-        pixels = read_image(path, f.channels)
-        hw = (pixels.shape[0], pixels.shape[1])
+    decoded = _decoded(f.paths, f.channels, resize_hw)
+    for t, (path, pixels, hw) in zip(f.t_ns.tolist(), decoded, strict=True):
         if not shape:
             shape.append(hw)
         if hw != shape[0]:
             raise XirvioError(f'{path}: {hw[0]}x{hw[1]} pixels, the first image has {shape[0]}')
         projection = f.projection
         if resize_hw is not None and resize_hw != hw:
-            pixels = cv2.resize(pixels, (resize_hw[1], resize_hw[0]), interpolation=cv2.INTER_AREA)
             projection = scaled_projection(projection, hw, resize_hw)
         out_hw = (pixels.shape[0], pixels.shape[1])
-        yield int(t), 0, image_topic, m.image(int(t), frame_id, pixels)
-        yield int(t), 0, info_topic, m.camera_info(int(t), frame_id, out_hw, projection)
+        yield t, 0, image_topic, m.image(t, frame_id, pixels)
+        yield t, 0, info_topic, m.camera_info(t, frame_id, out_hw, projection)
 
 
 def _static_tf(source: KittiSource) -> Any:
@@ -279,6 +313,8 @@ def convert(
         writer = Writer(work, version=9, storage_plugin=STORAGES[options.storage])
         if options.compress:
             writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        writer.set_custom_data('xirvio.source', source.description)
+        writer.set_custom_data('xirvio.imu', f'{source.imu.origin}, {source.imu.rate_hz():.0f} Hz')
         with writer:
             conns = _Connections(writer, source)
             t0 = int(source.frames.t_ns[0])

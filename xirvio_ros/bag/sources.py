@@ -155,7 +155,7 @@ def _from_raw(drive: RawDrive, camera: int | None) -> KittiSource:
     cam = _choose_camera(list(drive.cameras), camera, drive.drive_dir)
     stream = drive.cameras[cam]
     if drive.oxts_100hz is not None:
-        oxts, origin = drive.oxts_100hz, 'OXTS of the extract drive (100 Hz)'
+        oxts, origin = drive.oxts_100hz, 'OXTS of the extract drive'
     else:
         oxts, origin = drive.oxts, f'OXTS of the {drive.kind} drive'
     frames = Frames(cam, stream.t_ns, stream.paths, drive.cam_calib[cam].p_rect)
@@ -177,7 +177,7 @@ def _mat_imu(seq: OdometrySequence, frame_t_ns: NDArray[np.int64]) -> ImuStream:
     nxt = np.minimum(k + 1, frame_t_ns.size - 1)
     t_ns = frame_t_ns[k] + (frame_t_ns[nxt] - frame_t_ns[k]) * j // SAMPLES_PER_FRAME
     ok = np.isfinite(imu).all(axis=1)
-    return ImuStream(t_ns[ok], imu[ok], None, f'{seq.imu_mat.name} (VSVIO .mat, 100 Hz)')
+    return ImuStream(t_ns[ok], imu[ok], None, f'imus/{seq.imu_mat.name} (VSVIO .mat)')
 
 
 def _find_raw_drive(raw_root: Path, seq_name: str) -> tuple[RawDrive, int, int]:
