@@ -192,3 +192,8 @@ def test_ctrl_c_leaves_no_bag(synth_odometry, tmp_path):
     assert proc.returncode in (130, -signal.SIGINT), err
     assert 'interrupted' in err and 'Traceback' not in err
     assert os.listdir(out_dir) == []
+
+
+def test_extract_drive_without_images(capsys, tmp_path, raw_copy):
+    extract = raw_copy.parent / raw_copy.name.replace('_sync', '_extract')
+    _fails(capsys, tmp_path, extract, 'no camera images')

@@ -141,6 +141,8 @@ def _oxts_truth(oxts: OxtsData) -> GroundTruth:
 
 
 def _choose_camera(present: list[int], camera: int | None, where: Path) -> int:
+    if not present:
+        raise XirvioError(f'{where}: no camera images (expected image_00 .. image_03 folders)')
     if camera is None:
         for cam in _PREFERRED_CAMERAS:
             if cam in present:
