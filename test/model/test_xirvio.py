@@ -1,0 +1,180 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""XIRVIO model components: shapes, the shifted softplus, accumulation, selection, scripting."""
+
+import pytest
+import torch
+
+from xirvio_ros.model.config import XirvioConfig, preset, xirvio_l, xirvio_m, xirvio_s
+from xirvio_ros.model.critic import Critic
+from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder, RaftBackend
+from xirvio_ros.model.policy import PolicyEncoder, shifted_softplus
+from xirvio_ros.model.transformer import PoseTransformer
+from xirvio_ros.model.xirvio import Xirvio, parameter_counts
+
+B, S, K = 2, 3, 11
+
+
+@pytest.fixture(scope='module')
+def tiny():
+    torch.manual_seed(0)
+    return Xirvio(preset('tiny')).eval()
+
+
+def test_presets_match_paper_table():
+    rows = [(c.feature_width, c.encoder_layers, c.transformer_layers, c.critic_layers,
+             c.hidden_width, c.dropout) for c in (xirvio_s(), xirvio_m(), xirvio_l())]  # fmt: skip
+    assert rows == [(256, 4, 4, 4, 512, 0.1), (384, 6, 4, 4, 768, 0.1), (512, 8, 4, 4, 1024, 0.1)]
+    cfg = xirvio_s()
+    assert (cfg.window_frames, cfg.imu_samples, cfg.image_hw, cfg.iterations) == (
+        4,
+        11,
+        (256, 512),
+        16,
+    )
+
+
+def test_config_roundtrip_and_checks():
+    cfg = preset('tiny').with_(iterations=5, imu_mean=(0.1, 0, 9.8, 0, 0, 0))
+    assert XirvioConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(Exception, match='divisible'):
+        preset('tiny').with_(heads=5)
+    with pytest.raises(Exception, match='unknown keys'):
+        XirvioConfig.from_dict({**cfg.to_dict(), 'colour': 1})
+
+
+@pytest.mark.parametrize('variant', ['tiny', 's'])
+def test_component_shapes(variant):
+    cfg = preset(variant)
+    n = cfg.feature_width
+    assert FlowEncoder(cfg)(torch.randn(B, 2, 64, 128)).shape == (B, n)
+    assert ImuEncoder(cfg)(torch.randn(B, 3, K)).shape == (B, n)
+    assert PolicyEncoder(cfg)(torch.randn(B, S, 3 * n)).shape == (B, 3, S)
+    poses = PoseTransformer(cfg)(
+        torch.randn(B, S, 3 * n), torch.randn(B, S, 2 * n), torch.randn(B, S, 16), 3
+    )
+    assert poses.shape == (B, 3, S, 6)
+    critic = Critic(cfg)
+    assert critic(
+        torch.randn(B, S, 6), torch.randn(B, S, 3 * n), torch.randn(B, S, 2 * n)
+    ).shape == (B,)
+    assert critic.score_iterations(
+        poses, torch.randn(B, S, 3 * n), torch.randn(B, S, 2 * n)
+    ).shape == (
+        B,
+        3,
+    )
+
+
+def test_infer_shapes(tiny):
+    pose, cov, weights, scores, selected = tiny.infer(
+        torch.randn(B, S, 32), torch.randn(B, S, K, 6), 5, 4
+    )
+    assert pose.shape == (B, S, 6) and cov.shape == (B, S, 6, 6)
+    assert weights.shape == (B, 3, S) and scores.shape == (B, 5) and selected.shape == (B,)
+    assert torch.all(weights > 0)
+    sym = cov - cov.transpose(-1, -2)
+    assert torch.allclose(sym, torch.zeros_like(sym))
+    assert torch.all(torch.linalg.eigvalsh(cov) > -1e-9)
+
+
+@pytest.mark.parametrize('beta', [0.1, 0.5, 1.0, 3.0, 10.0])
+def test_shifted_softplus_is_one_at_zero(beta):
+    x = torch.linspace(-3, 20, 101)
+    y = shifted_softplus(x, beta)
+    assert shifted_softplus(torch.zeros(1), beta).item() == pytest.approx(1.0, rel=1e-6)
+    assert torch.all(y > 0) and torch.all(y[1:] >= y[:-1])
+
+
+def test_untrained_policy_weights_are_one(tiny):
+    weights = tiny.policy(torch.randn(B, S, 96))
+    assert torch.allclose(weights, torch.ones_like(weights))
+
+
+def test_pose_is_sum_of_deltas(tiny):
+    deltas = []
+    scale = tiny.transformer.scale()
+    hook = tiny.transformer.head.register_forward_hook(lambda m, i, o: deltas.append(o / scale))
+    try:
+        z = tiny.noise(B, torch.device('cpu'))
+        poses, *_ = tiny.generate(torch.randn(B, S, 32), torch.randn(B, S, K, 6), 6, z)
+    finally:
+        hook.remove()
+    assert len(deltas) == 6
+    cumulative = torch.cumsum(torch.stack(deltas, dim=1), dim=1)
+    torch.testing.assert_close(poses, cumulative, rtol=1e-5, atol=1e-6)
+
+
+def test_selection_takes_best_critic_iteration(tiny):
+    torch.manual_seed(3)
+    vis, imu = torch.randn(B, S, 32), torch.randn(B, S, K, 6)
+    # Make the iterations differ noticeably so that the critic's choice matters.
+    with torch.no_grad():
+        tiny.transformer.head.weight.normal_(std=0.5)
+        torch.manual_seed(7)
+        pose, _, _, scores, selected = tiny.infer(vis, imu, 8, 1)
+        torch.manual_seed(7)
+        z = tiny.noise(B, torch.device('cpu'))
+        poses, _, enc, cond = tiny.generate(vis, imu, 8, z)
+        expected_scores = tiny.critic.score_iterations(poses, enc, cond)
+    torch.testing.assert_close(scores, expected_scores)
+    best = expected_scores.argmax(dim=1)
+    assert torch.equal(selected, best)
+    torch.testing.assert_close(pose, poses[torch.arange(B), best])
+    assert not torch.allclose(poses[:, 0], poses[:, -1])
+
+
+@pytest.mark.parametrize('iterations', [1, 2, 7, 16, 20])
+def test_trained_for_16_runs_any_count(tiny, iterations):
+    _, _, _, scores, selected = tiny.infer(
+        torch.randn(1, S, 32), torch.randn(1, S, K, 6), iterations, 1
+    )
+    assert scores.shape == (1, iterations) and 0 <= int(selected) < iterations
+
+
+@pytest.mark.parametrize('variant', ['tiny', 's'])
+@pytest.mark.parametrize('iterations', [1, 4, 16])
+def test_eager_and_scripted_agree(variant, iterations):
+    torch.manual_seed(0)
+    model = Xirvio(preset(variant)).eval()
+    scripted = torch.jit.script(model)
+    n = model.feature_width
+    flow = torch.randn(2, 2, 64, 128) * 5
+    vis, imu = torch.randn(2, S, n), torch.randn(2, S, K, 6)
+    torch.testing.assert_close(
+        scripted.encode_flow(flow), model.encode_flow(flow), atol=1e-5, rtol=0
+    )
+    torch.manual_seed(1)
+    eager = model.infer(vis, imu, iterations, 2)
+    torch.manual_seed(1)
+    script = scripted.infer(vis, imu, iterations, 2)
+    for a, b in zip(eager, script, strict=True):
+        torch.testing.assert_close(b, a, atol=1e-5, rtol=0)
+
+
+def test_parameter_counts_grow_with_variant():
+    totals = [parameter_counts(Xirvio(preset(v)))['total'] for v in ('tiny', 's', 'm')]
+    assert totals == sorted(totals) and totals[1] > 1_000_000
+
+
+def test_raft_backend_random_weights_shapes():
+    cfg = preset('tiny').with_(flow_backend='raft_small', image_hw=(128, 256))
+    raft = RaftBackend(cfg, weights=None)
+    img = torch.randint(0, 255, (1, 3, 48, 96), dtype=torch.uint8)
+    with torch.no_grad():
+        flow = raft(img, img)
+    assert flow.shape == (1, 2, 128, 256)
+    assert not any(p.requires_grad for p in raft.parameters())
+    assert not raft.train().training

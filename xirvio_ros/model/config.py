@@ -1,0 +1,190 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""One frozen configuration per variant: all the model sees, and what every checkpoint stores.
+
+The S/M/L presets are the paper's table I: vector width N_C 256/384/512, conditional (feature)
+encoder layers 4/6/8, generator and critic layers 4, hidden widths 512/768/1024, dropout 0.1.
+``tiny`` is this project's variant for tests, the demo and CPU training.
+
+Decisions the paper leaves open (also in the README):
+
+- ``transformer_layers`` counts the layers of the G_T encoder and, again, of its decoder; the
+  critic has ``critic_layers`` encoder layers. The attention width is N_C, the feed-forward width
+  the hidden width, with ``heads`` heads.
+- The flow field (pixels at ``image_hw``) is resized to ``flow_input_hw`` and divided by
+  ``flow_scale_px`` before the 2-D ResNet.
+- IMU samples are normalised with ``imu_mean`` and ``imu_std`` (set from the training data).
+- Poses enter the decoder and critic as ``[t, r * rotation_scale]`` and each iteration's delta is
+  predicted in those units, so translation (metres) and rotation (radians) have similar size.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+from xirvio_ros.errors import XirvioError
+
+MODALITIES = ('flow', 'imu_rotation', 'imu_translation')
+VARIANTS = ('tiny', 's', 'm', 'l')
+
+
+@dataclass(frozen=True)
+class XirvioConfig:
+    """Hyper-parameters of one XIRVIO model.
+
+    Attributes:
+        variant: ``tiny``, ``s``, ``m`` or ``l``.
+        feature_width: N_C, the width of each modality's encoding and of attention.
+        encoder_layers: Residual blocks in each feature encoder (flow, accel, gyro).
+        transformer_layers: G_T encoder layers, and as many decoder layers.
+        critic_layers: Critic encoder layers.
+        hidden_width: Feed-forward width of G_T and the critic.
+        heads: Attention heads.
+        dropout: Dropout in the transformer and critic.
+        noise_width: Width of the noise vector z per step.
+        iterations: I, refinement iterations the model is trained with.
+        window_frames: W, frames per window (S = W - 1 steps).
+        imu_samples: K, IMU samples per step.
+        image_hw: Model image size (height, width); flow is in pixels at this size.
+        flow_input_hw: Size the flow field is resized to before the 2-D ResNet.
+        flow_scale_px: Flow is divided by this before the ResNet.
+        flow_backend: ``dis`` (OpenCV DIS, outside the network) or ``raft_small``.
+        raft_updates: RAFT's ``num_flow_updates`` (the paper: 6).
+        softplus_beta: Softness of the shifted softplus of the policy.
+        rotation_scale: Rotation (rad) is multiplied by this where poses enter the networks.
+        imu_mean: Per-channel mean of ``[ax, ay, az, wx, wy, wz]``.
+        imu_std: Per-channel standard deviation.
+    """
+
+    variant: str
+    feature_width: int
+    encoder_layers: int
+    transformer_layers: int
+    critic_layers: int
+    hidden_width: int
+    heads: int
+    dropout: float
+    noise_width: int = 16
+    iterations: int = 16
+    window_frames: int = 4
+    imu_samples: int = 11
+    image_hw: tuple[int, int] = (256, 512)
+    flow_input_hw: tuple[int, int] = (64, 128)
+    flow_scale_px: float = 8.0
+    flow_backend: str = 'dis'
+    raft_updates: int = 6
+    softplus_beta: float = 1.0
+    rotation_scale: float = 10.0
+    imu_mean: tuple[float, ...] = (0.0, 0.0, 9.81, 0.0, 0.0, 0.0)
+    imu_std: tuple[float, ...] = (1.0, 1.0, 1.0, 0.05, 0.05, 0.05)
+    modalities: tuple[str, ...] = field(default=MODALITIES)
+
+    @property
+    def steps(self) -> int:
+        """S, relative poses per window."""
+        return self.window_frames - 1
+
+    def check(self) -> None:
+        """Raise :class:`XirvioError` on an inconsistent configuration."""
+        if self.variant not in VARIANTS:
+            raise XirvioError(f'variant {self.variant!r}: expected one of {", ".join(VARIANTS)}')
+        if self.feature_width % self.heads:
+            raise XirvioError(
+                f'feature width {self.feature_width} is not divisible by {self.heads} heads'
+            )
+        if self.flow_backend not in ('dis', 'raft_small'):
+            raise XirvioError(f'flow backend {self.flow_backend!r}: expected dis or raft_small')
+        if self.iterations < 1 or self.window_frames < 2 or self.imu_samples < 2:
+            raise XirvioError('iterations >= 1, window_frames >= 2 and imu_samples >= 2 needed')
+        if len(self.imu_mean) != 6 or len(self.imu_std) != 6 or min(self.imu_std) <= 0:
+            raise XirvioError('imu_mean and imu_std need 6 values each, std > 0')
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain types, for checkpoints and JSON."""
+        return json.loads(json.dumps(asdict(self)))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> XirvioConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise XirvioError(f'model config: unknown keys {", ".join(unknown)}')
+        tuples = {k: tuple(v) for k, v in data.items() if isinstance(v, list)}
+        cfg = cls(**{**data, **tuples})
+        cfg.check()
+        return cfg
+
+    def with_(self, **changes: Any) -> XirvioConfig:
+        """A copy with ``changes`` applied and checked."""
+        cfg = replace(self, **changes)
+        cfg.check()
+        return cfg
+
+
+def _config(
+    variant: str,
+    feature_width: int,
+    encoder_layers: int,
+    transformer_layers: int,
+    critic_layers: int,
+    hidden_width: int,
+    heads: int,
+    dropout: float,
+) -> XirvioConfig:
+    cfg = XirvioConfig(
+        variant=variant,
+        feature_width=feature_width,
+        encoder_layers=encoder_layers,
+        transformer_layers=transformer_layers,
+        critic_layers=critic_layers,
+        hidden_width=hidden_width,
+        heads=heads,
+        dropout=dropout,
+    )
+    cfg.check()
+    return cfg
+
+
+def xirvio_tiny() -> XirvioConfig:
+    """Tests, the demo and CPU training: N_C 32, 2 encoder layers, 1+1 G_T layers."""
+    return _config('tiny', 32, 2, 1, 1, 64, 4, 0.1)
+
+
+def xirvio_s() -> XirvioConfig:
+    """XIRVIO-S (paper table I): N_C 256, encoder layers 4, G_T/C 4 layers, hidden 512."""
+    return _config('s', 256, 4, 4, 4, 512, 8, 0.1)
+
+
+def xirvio_m() -> XirvioConfig:
+    """XIRVIO-M (paper table I): N_C 384, encoder layers 6, G_T/C 4 layers, hidden 768."""
+    return _config('m', 384, 6, 4, 4, 768, 8, 0.1)
+
+
+def xirvio_l() -> XirvioConfig:
+    """XIRVIO-L (paper table I): N_C 512, encoder layers 8, G_T/C 4 layers, hidden 1024."""
+    return _config('l', 512, 8, 4, 4, 1024, 8, 0.1)
+
+
+PRESETS = {'tiny': xirvio_tiny, 's': xirvio_s, 'm': xirvio_m, 'l': xirvio_l}
+
+
+def preset(variant: str) -> XirvioConfig:
+    """The preset of ``variant`` (``tiny``, ``s``, ``m``, ``l``)."""
+    if variant not in PRESETS:
+        raise XirvioError(f'variant {variant!r}: expected one of {", ".join(PRESETS)}')
+    return PRESETS[variant]()

@@ -1,0 +1,142 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""XIRVIO: generator (G_E, G_P, G_T) and critic, with critic-guided selection (paper alg. 2).
+
+The network starts from flow fields (the frozen flow backend runs outside it, so flows can be
+cached) and IMU windows:
+
+- ``encode_flow(flow [B, 2, H, W]) -> [B, N_C]``: one encoding per frame pair.
+- ``generate(visual [B, S, N_C], imu [B, S, K, 6], iterations, z [B, S, Z])`` ->
+  poses ``[B, I, S, 6]``, weights ``[B, C, S]``, encodings ``[B, S, C N_C]`` and IMU condition
+  ``[B, S, 2 N_C]`` (training uses these).
+- ``infer(visual, imu, iterations, samples)`` -> pose ``[B, S, 6]``, covariance ``[B, S, 6, 6]``,
+  weights ``[B, C, S]``, critic scores ``[B, I]``, selected iteration ``[B]``.
+
+Monte-Carlo: the batch is repeated for ``samples`` noise draws; each draw's poses are scored by
+the critic and the best-scored iteration of that draw is kept. The returned pose is the mean of
+the kept poses and the covariance their spread (unbiased; zero for one sample). The returned
+scores are averaged over draws and ``selected`` is their argmax.
+"""
+
+import torch
+from torch import Tensor, nn
+
+from xirvio_ros.model.config import XirvioConfig
+from xirvio_ros.model.critic import Critic
+from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder
+from xirvio_ros.model.policy import PolicyEncoder, apply_weights
+from xirvio_ros.model.transformer import PoseTransformer
+
+
+class Xirvio(nn.Module):
+    """The XIRVIO network of one :class:`XirvioConfig`."""
+
+    feature_width: int
+    steps: int
+    imu_samples: int
+    noise_width: int
+
+    def __init__(self, cfg: XirvioConfig) -> None:
+        """Build every component from ``cfg`` (nothing else)."""
+        super().__init__()
+        cfg.check()
+        self.feature_width = cfg.feature_width
+        self.steps = cfg.steps
+        self.imu_samples = cfg.imu_samples
+        self.noise_width = cfg.noise_width
+        self.flow_encoder = FlowEncoder(cfg)
+        self.gyro_encoder = ImuEncoder(cfg)
+        self.accel_encoder = ImuEncoder(cfg)
+        self.policy = PolicyEncoder(cfg)
+        self.transformer = PoseTransformer(cfg)
+        self.critic = Critic(cfg)
+        self.register_buffer('imu_mean', torch.tensor(cfg.imu_mean, dtype=torch.float32))
+        self.register_buffer('imu_std', torch.tensor(cfg.imu_std, dtype=torch.float32))
+
+    @torch.jit.export
+    def encode_flow(self, flow: Tensor) -> Tensor:
+        """Visual encodings ``[B, N_C]`` of flow fields ``[B, 2, H, W]`` (pixels at image_hw)."""
+        return self.flow_encoder(flow)
+
+    @torch.jit.export
+    def encode_imu(self, imu: Tensor) -> tuple[Tensor, Tensor]:
+        """Gyro and accel encodings ``[B, S, N_C]`` each of IMU windows ``[B, S, K, 6]``."""
+        b, s, k = imu.shape[0], imu.shape[1], imu.shape[2]
+        x = (imu - self.imu_mean) / self.imu_std
+        acc = x[..., :3].reshape(b * s, k, 3).transpose(1, 2)  # [B S, 3, K]
+        gyr = x[..., 3:].reshape(b * s, k, 3).transpose(1, 2)  # [B S, 3, K]
+        gyro = self.gyro_encoder(gyr).view(b, s, -1)  # [B, S, N_C]
+        accel = self.accel_encoder(acc).view(b, s, -1)  # [B, S, N_C]
+        return gyro, accel
+
+    @torch.jit.export
+    def noise(self, batch: int, device: torch.device) -> Tensor:
+        """A draw of z ~ N(0, 1): ``[B, S, Z]``."""
+        return torch.randn(batch, self.steps, self.noise_width, device=device)
+
+    @torch.jit.export
+    def generate(
+        self, visual: Tensor, imu: Tensor, iterations: int, z: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Poses ``[B, I, S, 6]``, weights ``[B, C, S]``, encodings and IMU condition."""
+        gyro, accel = self.encode_imu(imu)
+        parts = [visual, gyro, accel]  # flow, imu_rotation, imu_translation
+        encodings = torch.cat(parts, dim=-1)  # [B, S, C N_C]
+        weights = self.policy(encodings)  # [B, C, S]
+        cond = torch.cat([gyro, accel], dim=-1)  # [B, S, 2 N_C]
+        poses = self.transformer(apply_weights(parts, weights), cond, z, iterations)
+        return poses, weights, encodings, cond
+
+    @torch.jit.export
+    def infer(
+        self, visual: Tensor, imu: Tensor, iterations: int, samples: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Critic-selected poses with Monte-Carlo mean and covariance (see the module doc)."""
+        b, m = visual.shape[0], max(samples, 1)
+        iterations = max(iterations, 1)
+        vis = visual.repeat(m, 1, 1)  # [M B, S, N_C]
+        imus = imu.repeat(m, 1, 1, 1)  # [M B, S, K, 6]
+        z = self.noise(m * b, visual.device)
+        poses, weights, encodings, cond = self.generate(vis, imus, iterations, z)
+        scores = self.critic.score_iterations(poses, encodings, cond)  # [M B, I]
+        best = scores.argmax(dim=1)  # [M B]
+        kept = poses[torch.arange(m * b, device=poses.device), best]  # [M B, S, 6]
+        kept = kept.view(m, b, self.steps, 6)
+        mean = kept.mean(dim=0)  # [B, S, 6]
+        centred = kept - mean.unsqueeze(0)
+        cov = torch.einsum('mbsi,mbsj->bsij', centred, centred) / float(max(m - 1, 1))
+        weights = weights.view(m, b, weights.shape[1], weights.shape[2]).mean(dim=0)
+        scores = scores.view(m, b, iterations).mean(dim=0)  # [B, I]
+        return mean, cov, weights, scores, scores.argmax(dim=1)
+
+    def forward(
+        self, visual: Tensor, imu: Tensor, iterations: int, samples: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Same as :meth:`infer`."""
+        return self.infer(visual, imu, iterations, samples)
+
+
+def parameter_counts(model: Xirvio) -> dict[str, int]:
+    """Trainable parameters per component and in total."""
+    parts = {
+        'flow_encoder': model.flow_encoder,
+        'imu_encoders': nn.ModuleList([model.gyro_encoder, model.accel_encoder]),
+        'policy': model.policy,
+        'transformer': model.transformer,
+        'critic': model.critic,
+    }
+    counts = {k: sum(p.numel() for p in v.parameters()) for k, v in parts.items()}
+    counts['total'] = sum(counts.values())
+    return counts
