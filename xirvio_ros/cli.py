@@ -194,6 +194,94 @@ def _run_kitti2bag(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_model_info(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser('model-info', help='parameter counts of the XIRVIO variants')
+    p.add_argument('--variant', choices=('tiny', 's', 'm', 'l'), help='one variant (default all)')
+    p.set_defaults(func=_run_model_info)
+
+
+def _run_model_info(args: argparse.Namespace) -> int:
+    from xirvio_ros.model.config import preset
+    from xirvio_ros.model.xirvio import Xirvio, parameter_counts
+
+    variants = [args.variant] if args.variant else ['tiny', 's', 'm', 'l']
+    heads = ('N_C', 'enc', 'G_T', 'C', 'hidden', 'flow enc', 'IMU enc', 'policy', 'G_T', 'critic')
+    widths = (5, 5, 5, 4, 8, 11, 10, 10, 11, 11)
+    print(
+        'variant '
+        + ''.join(f'{h:>{w}}' for h, w in zip(heads, widths, strict=True))
+        + '       total'
+    )
+    for v in variants:
+        cfg = preset(v)
+        n = parameter_counts(Xirvio(cfg))
+        print(
+            f'{v:<8}{cfg.feature_width:>5}{cfg.encoder_layers:>5}{cfg.transformer_layers:>5}'
+            f'{cfg.critic_layers:>4}{cfg.hidden_width:>8}{n["flow_encoder"]:>11,}'
+            f'{n["imu_encoders"]:>10,}{n["policy"]:>10,}{n["transformer"]:>11,}'
+            f'{n["critic"]:>11,}{n["total"]:>12,}'
+        )
+    return 0
+
+
+def _add_train(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'train',
+        help='train XIRVIO on KITTI-format data',
+        description='Train XIRVIO (paper defaults) on odometry-layout roots; run under torchrun '
+        'for several processes.',
+    )
+    p.add_argument('--data', type=Path, nargs='+', required=True, help='odometry-layout roots')
+    p.add_argument('--seqs', nargs='*', default=[], help='only these sequence names')
+    p.add_argument('--variant', choices=('tiny', 's', 'm', 'l'), default='tiny')
+    p.add_argument('--flow', choices=('dis', 'raft_small'), default='dis', help='flow backend')
+    p.add_argument('--dis-preset', default='medium', help='ultrafast, fast or medium')
+    p.add_argument('--flow-size', default='64x128', help='flow grid fed to the ResNet')
+    p.add_argument('--out', type=Path, required=True, help='run folder (ckpt.pt, log.csv)')
+    p.add_argument('--iterations', type=int, default=16, help='I (default 16)')
+    p.add_argument('--batch', type=int, default=64, help='global batch (default 64)')
+    p.add_argument('--lr', type=float, default=1e-4)
+    p.add_argument('--dropout', type=float, help="override the variant's dropout")
+    p.add_argument('--epochs', type=int, default=10)
+    p.add_argument('--max-steps', type=int, help='stop after this many steps')
+    p.add_argument('--minutes', type=float, help='stop after this much wall time')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--checkpoint-every', type=int, default=100, help='steps between checkpoints')
+    p.add_argument('--cache', type=Path, help='flow cache folder (default ~/.cache/xirvio/flows)')
+    p.add_argument('--resume', action='store_true', help='continue the run in --out')
+    p.add_argument('--quiet', action='store_true', help='no progress bars')
+    p.set_defaults(func=_run_train)
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    from xirvio_ros.train.loop import TrainConfig, train
+
+    cfg = TrainConfig(
+        data=args.data,
+        out=args.out,
+        variant=args.variant,
+        flow=args.flow,
+        dis_preset=args.dis_preset,
+        flow_hw=parse_size(args.flow_size),
+        iterations=args.iterations,
+        dropout=args.dropout,
+        batch=args.batch,
+        lr=args.lr,
+        seed=args.seed,
+        epochs=args.epochs,
+        max_steps=args.max_steps,
+        minutes=args.minutes,
+        checkpoint_every=args.checkpoint_every,
+        cache_dir=args.cache,
+        progress=not args.quiet,
+        sequences=list(args.seqs),
+    )
+    summary = train(cfg, resume=args.resume)
+    if int(os.environ.get('RANK', '0')) == 0:
+        print('\n'.join(summary.lines()))
+    return 0
+
+
 def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser('bench', help='benchmarks that print measured rates')
     p.add_argument(
@@ -275,6 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True)
     _add_synth(sub)
     _add_kitti2bag(sub)
+    _add_model_info(sub)
+    _add_train(sub)
     _add_bench(sub)
     return parser
 

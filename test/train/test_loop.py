@@ -1,0 +1,138 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Training: windows, flow cache, exact resume, the CSV log and two gloo processes."""
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from xirvio_ros.cli import main
+from xirvio_ros.geometry import matrix_from_pose6, relative_poses
+from xirvio_ros.kitti.poses import read_poses
+from xirvio_ros.train.flowcache import FlowSettings, cached_flows
+from xirvio_ros.train.loop import LOG_FIELDS, TrainConfig, model_from_checkpoint, train
+from xirvio_ros.train.windows import WindowSet, load_sequence
+
+
+def _cfg(data: Path, out: Path, cache: Path, **kw) -> TrainConfig:
+    base = {
+        'batch': 4,
+        'iterations': 3,
+        'progress': False,
+        'cache_dir': cache,
+        'checkpoint_every': 1,
+    }
+    return TrainConfig(data=[data], out=out, **{**base, **kw})
+
+
+def test_windows_match_poses_and_imu(synth_odometry, tmp_path):
+    settings = FlowSettings(out_hw=(16, 32))
+    seq = load_sequence(synth_odometry, '00', settings, cache_dir=tmp_path, progress=False)
+    assert seq.flows.shape == (11, 2, 16, 32) and seq.imu.shape == (11, 11, 6)
+    poses = read_poses(synth_odometry / 'poses' / '00.txt').poses_w_cam
+    np.testing.assert_allclose(matrix_from_pose6(seq.targets), relative_poses(poses), atol=1e-5)
+    # The .mat is 100 Hz on the frames: step k's 11 samples are rows 10k..10k+10.
+    from xirvio_ros.kitti.imu_mat import read_vsvio_imu
+
+    mat = read_vsvio_imu(synth_odometry / 'imus' / '00.mat')
+    np.testing.assert_allclose(seq.imu[4], mat[40:51], rtol=1e-6, atol=1e-6)
+    windows = WindowSet([seq])
+    assert len(windows) == 9
+    flows, imu, target = windows.batch(np.array([0, 8]))
+    assert flows.shape == (2, 3, 2, 16, 32) and imu.shape == (2, 3, 11, 6)
+    torch.testing.assert_close(target[1], torch.from_numpy(seq.targets[8:11]))
+
+
+def test_flow_cache_reuses_and_keys(synth_odometry, tmp_path):
+    paths = sorted((synth_odometry / 'sequences' / '00' / 'image_2').glob('*.png'))[:4]
+    a = cached_flows(paths, FlowSettings(out_hw=(16, 32)), tmp_path, progress=False)
+    assert len(list(tmp_path.glob('*.npy'))) == 1
+    b = cached_flows(paths, FlowSettings(out_hw=(16, 32)), tmp_path, progress=False)
+    np.testing.assert_array_equal(a, b)
+    assert len(list(tmp_path.glob('*.npy'))) == 1
+    cached_flows(paths, FlowSettings(preset='fast', out_hw=(16, 32)), tmp_path, progress=False)
+    assert len(list(tmp_path.glob('*.npy'))) == 2
+    # Flow is in pixels of the model's 256x512 image: the scene moves forward, so flow is not 0.
+    assert float(np.abs(np.asarray(a, dtype=np.float32)).mean()) > 0.1
+
+
+def test_resume_is_exact(synth_odometry, tmp_path):
+    straight = tmp_path / 'straight'
+    train(_cfg(synth_odometry, straight, tmp_path / 'c', max_steps=4))
+    split = tmp_path / 'split'
+    train(_cfg(synth_odometry, split, tmp_path / 'c', max_steps=2))
+    train(_cfg(synth_odometry, split, tmp_path / 'c', max_steps=4), resume=True)
+    a, _ = model_from_checkpoint(straight / 'ckpt.pt')
+    b, ckpt = model_from_checkpoint(split / 'ckpt.pt')
+    assert ckpt['state']['step'] == 4
+    for (name, pa), pb in zip(a.state_dict().items(), b.state_dict().values(), strict=True):
+        torch.testing.assert_close(pa, pb, rtol=0, atol=0, msg=name)
+    rows = list(csv.DictReader((split / 'log.csv').open()))
+    assert [int(r['step']) for r in rows] == [0, 1, 2, 3]
+    assert set(rows[0]) == set(LOG_FIELDS)
+    straight_rows = list(csv.DictReader((straight / 'log.csv').open()))
+    assert [r['loss_g'] for r in rows] == [r['loss_g'] for r in straight_rows]
+
+
+def test_training_lowers_pose_loss(synth_odometry, tmp_path):
+    out = tmp_path / 'run'
+    train(_cfg(synth_odometry, out, tmp_path / 'c', max_steps=40, lr=3e-3, batch=8))
+    rows = list(csv.DictReader((out / 'log.csv').open()))
+    first = np.mean([float(r['loss_pose']) for r in rows[:5]])
+    last = np.mean([float(r['loss_pose']) for r in rows[-5:]])
+    assert last < 0.5 * first
+
+
+def test_existing_run_needs_resume(synth_odometry, tmp_path, capsys):
+    args = ['train', '--data', str(synth_odometry), '--out', str(tmp_path / 'r'), '--quiet']
+    args += [
+        '--max-steps',
+        '1',
+        '--batch',
+        '2',
+        '--iterations',
+        '2',
+        '--cache',
+        str(tmp_path / 'c'),
+    ]
+    assert main(args) == 0
+    assert main(args) == 1
+    assert '--resume' in capsys.readouterr().err
+
+
+def _gloo_run(data: Path, out: Path, cache: Path, nproc: int) -> list[float]:
+    cmd = [sys.executable, '-m', 'torch.distributed.run', '--nproc_per_node', str(nproc)]
+    cmd += ['--master_port', str(29500 + os.getpid() % 1000 + nproc), '-m', 'xirvio_ros.cli']
+    cmd += ['train', '--data', str(data), '--out', str(out), '--quiet', '--max-steps', '5']
+    cmd += ['--batch', '4', '--iterations', '3', '--dropout', '0', '--cache', str(cache)]
+    env = {**os.environ, 'OMP_NUM_THREADS': '1'}
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return [float(r['loss_g']) for r in csv.DictReader((out / 'log.csv').open())]
+
+
+@pytest.mark.slow
+def test_two_gloo_processes_match_one(synth_odometry, tmp_path):
+    cache = tmp_path / 'c'
+    one = _gloo_run(synth_odometry, tmp_path / 'one', cache, 1)
+    two = _gloo_run(synth_odometry, tmp_path / 'two', cache, 2)
+    assert len(one) == len(two) == 5
+    np.testing.assert_allclose(two, one, rtol=1e-4)

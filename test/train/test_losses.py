@@ -1,0 +1,88 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Losses against small hand computations."""
+
+import math
+
+import pytest
+import torch
+
+from xirvio_ros.train.losses import adversarial_loss, critic_loss, iteration_weights, pose_losses
+
+
+def test_iteration_weights_by_hand():
+    # I = 2, gamma = 0.5: integral_0^2 0.5^x dx = (1 - 0.25) / ln 2.
+    lam = iteration_weights(2, 0.5)
+    integral = 0.75 / math.log(2)
+    torch.testing.assert_close(lam, torch.tensor([0.5 / integral, 1.0 / integral]))
+    lam16 = iteration_weights(16, 0.8)
+    assert lam16.shape == (16,) and torch.all(lam16[1:] > lam16[:-1])
+    assert lam16[-1].item() == pytest.approx(-math.log(0.8) / (1 - 0.8**16))
+
+
+def test_pose_loss_split_by_hand():
+    target = torch.zeros(1, 1, 6)
+    poses = torch.zeros(1, 2, 1, 6)
+    poses[0, 0, 0] = torch.tensor([1.0, 0, 0, 0.1, 0, 0])  # iteration 1
+    poses[0, 1, 0] = torch.tensor([0.0, 2.0, 0, 0, 0, 0.3])  # iteration 2
+    lam = torch.tensor([0.25, 0.75])
+    loss_t, loss_r = pose_losses(poses, target, lam)
+    # Means over the 3 components: it1 t = 1/3, r = 0.01/3; it2 t = 4/3, r = 0.09/3.
+    assert loss_t.item() == pytest.approx(0.25 * 1 / 3 + 0.75 * 4 / 3)
+    assert loss_r.item() == pytest.approx(0.25 * 0.01 / 3 + 0.75 * 0.09 / 3)
+
+
+def test_adversarial_loss_by_hand():
+    scores = torch.tensor([[1.0, 2.0], [3.0, -1.0]])
+    lam = torch.tensor([0.5, 1.0])
+    # -mean(0.5 + 2, 1.5 - 1) = -(2.5 + 0.5) / 2
+    assert adversarial_loss(scores, lam).item() == pytest.approx(-1.5)
+
+
+def _sum_critic(poses, features, cond):
+    """A linear critic C(x) = sum(x): its gradient is all ones, so GP is known."""
+    return poses.sum(dim=(1, 2)) + 0.0 * features.sum(dim=(1, 2)) + 0.0 * cond.sum(dim=(1, 2))
+
+
+def test_critic_loss_weighting_and_penalty_by_hand():
+    real = torch.zeros(1, 3, 6)
+    fake = torch.zeros(1, 2, 3, 6)
+    fake[0, 0] = 0.1  # iteration 1: every component off by 0.1
+    fake[0, 1] = 0.2  # iteration 2: off by 0.2
+    feats, cond = torch.zeros(1, 3, 4), torch.zeros(1, 3, 2)
+    terms = critic_loss(
+        _sum_critic, fake, real, feats, cond, psi=10.0, eps=torch.tensor([0.3, 0.7])
+    )
+    w = torch.tensor([0.01, 0.04])  # mean squared error per sample
+    c_fake = torch.tensor([0.1 * 18, 0.2 * 18])  # sum over 3 steps x 6
+    penalty = (math.sqrt(18) - 1.0) ** 2  # |grad| = sqrt(18) everywhere
+    expected = (w * c_fake).mean().item() - 0.0 + 10.0 * penalty
+    assert terms.loss.item() == pytest.approx(expected, rel=1e-6)
+    assert terms.penalty.item() == pytest.approx(penalty, rel=1e-6)
+    assert terms.weight.item() == pytest.approx(0.025)
+
+
+def test_critic_penalty_uses_interpolates():
+    # A quadratic critic sum(x^2): grad = 2x, evaluated between real and fake.
+    def quad(poses, features, cond):
+        return (poses**2).sum(dim=(1, 2))
+
+    real = torch.zeros(1, 1, 6)
+    fake = torch.ones(1, 1, 1, 6)
+    terms = critic_loss(
+        quad, fake, real, torch.zeros(1, 1, 1), torch.zeros(1, 1, 1), 1.0, torch.tensor([0.25])
+    )
+    x = 0.75  # eps * real + (1 - eps) * fake
+    assert terms.penalty.item() == pytest.approx((2 * x * math.sqrt(6) - 1) ** 2, rel=1e-6)

@@ -1,0 +1,79 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""IMU resampling shared by training and the runtime, so that both see the same K samples.
+
+A step from frame time ``t0`` to ``t1`` gets K samples linearly interpolated at
+``t0 + j (t1 - t0) / (K - 1)``, j = 0..K-1 (both ends included; neighbouring steps share the
+boundary sample). Samples are ``[ax, ay, az, wx, wy, wz]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from xirvio_ros.errors import XirvioError
+
+
+def step_times_ns(t0_ns: int, t1_ns: int, k: int) -> NDArray[np.int64]:
+    """The K sample times of the step ``[t0, t1]`` (int ns)."""
+    j = np.arange(k, dtype=np.int64)
+    return t0_ns + (t1_ns - t0_ns) * j // (k - 1)
+
+
+def resample_step(
+    t_ns: NDArray[np.int64], samples: NDArray[np.float64], t0_ns: int, t1_ns: int, k: int
+) -> tuple[NDArray[np.float32], int]:
+    """K samples ``[K, 6]`` on ``[t0, t1]``, and the longest gap (ns) the step spans.
+
+    Args:
+        t_ns: ``[M]`` increasing IMU stamps (finite samples only).
+        samples: ``[M, 6]``.
+        t0_ns: The step's first frame time.
+        t1_ns: The step's second frame time.
+        k: Samples per step.
+
+    Raises:
+        XirvioError: when the IMU does not cover ``[t0, t1]``.
+    """
+    if t_ns.size < 2 or t_ns[0] > t0_ns or t_ns[-1] < t1_ns:
+        raise XirvioError(
+            f'IMU does not cover the step {t0_ns}..{t1_ns} ns '
+            f'(IMU spans {t_ns[0] if t_ns.size else "-"}..{t_ns[-1] if t_ns.size else "-"} ns)'
+        )
+    times = step_times_ns(t0_ns, t1_ns, k)
+    lo = max(int(np.searchsorted(t_ns, t0_ns, side='right')) - 1, 0)
+    hi = min(int(np.searchsorted(t_ns, t1_ns, side='left')) + 1, t_ns.size)
+    t_sec = (t_ns[lo:hi] - t0_ns).astype(np.float64)
+    x = (times - t0_ns).astype(np.float64)
+    out = np.stack([np.interp(x, t_sec, samples[lo:hi, c]) for c in range(6)], axis=-1)
+    gap = int(np.max(np.diff(t_ns[lo:hi]))) if hi - lo > 1 else 0
+    return out.astype(np.float32), gap
+
+
+def resample_steps(
+    t_ns: NDArray[np.int64], samples: NDArray[np.float64], frame_t_ns: NDArray[np.int64], k: int
+) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
+    """``[N-1, K, 6]`` samples for every step between ``N`` frames, and each step's longest gap.
+
+    Non-finite IMU rows (dropouts) are left out first, so that their neighbours bridge them.
+    """
+    ok = np.isfinite(samples).all(axis=1)
+    t, s = t_ns[ok], samples[ok]
+    steps = [
+        resample_step(t, s, int(a), int(b), k)
+        for a, b in zip(frame_t_ns[:-1], frame_t_ns[1:], strict=True)
+    ]
+    return np.stack([x for x, _ in steps]), np.array([g for _, g in steps], dtype=np.int64)

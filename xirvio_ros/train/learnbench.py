@@ -1,0 +1,121 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The learning benchmark's data: the synthetic world along real KITTI trajectories, real IMU.
+
+Training: ``chunks`` contiguous pieces of ``chunk_frames`` frames, spread evenly along each of
+KITTI 00, 01, 02, 06, 08 and 09 (frames subsampled as a CPU allows), each with random
+degradations. Evaluation: the whole of 05, 07 and 10, clean; and 07 again with degradations (for
+the policy-weight analysis). Every piece is an odometry-layout root ``OUT/{train,test}/NAME``
+(sequence named after its KITTI sequence), rendered at ``size`` with the KITTI pose file and the
+VSVIO ``.mat`` IMU of ``../shared/data``-style folders (``KITTI/poses/XX.txt``,
+``KITTI/imus/XX.mat``). Existing roots are kept, so a second call costs nothing.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.kitti.poses import read_poses
+from xirvio_ros.synth.sequence import SynthConfig, synthesize
+
+TRAIN_SEQUENCES = ('00', '01', '02', '06', '08', '09')
+TEST_SEQUENCES = ('05', '07', '10')
+DEGRADED_TEST = '07'
+
+
+@dataclass(frozen=True)
+class LearningData:
+    """The roots of the benchmark's pieces."""
+
+    train: list[Path]
+    test: list[Path]
+    test_degraded: list[Path]
+
+
+def _job(args: tuple[SynthConfig, Path]) -> Path:
+    cfg, root = args
+    if not root.is_dir():
+        synthesize(cfg, root, progress=False)
+    return root
+
+
+def plan_learning_data(
+    kitti: Path,
+    out: Path,
+    size_hw: tuple[int, int] = (128, 256),
+    chunks: int = 3,
+    chunk_frames: int = 250,
+    train_degradations: int = 4,
+    test_degradations: int = 10,
+) -> tuple[list[tuple[SynthConfig, Path]], LearningData]:
+    """The synthesis jobs and the roots they produce."""
+    jobs: list[tuple[SynthConfig, Path]] = []
+    train, test, degraded = [], [], []
+    for seq in TRAIN_SEQUENCES + TEST_SEQUENCES:
+        poses_path, imu_path = kitti / 'poses' / f'{seq}.txt', kitti / 'imus' / f'{seq}.mat'
+        if not poses_path.is_file() or not imu_path.is_file():
+            raise XirvioError(f'{kitti}: needs poses/{seq}.txt and imus/{seq}.mat')
+        frames = read_poses(poses_path).poses_w_cam.shape[0]
+        base = {
+            'height': size_hw[0],
+            'width': size_hw[1],
+            'sequence': seq,
+            'trajectory': poses_path,
+            'imu_mat': imu_path,
+        }
+        if seq in TRAIN_SEQUENCES:
+            firsts = np.linspace(0, frames - chunk_frames, chunks).astype(int)
+            for c, first in enumerate(firsts):
+                cfg = SynthConfig(
+                    frames=chunk_frames,
+                    first_frame=int(first),
+                    seed=100 + 10 * int(seq) + c,
+                    random_degradations=train_degradations,
+                    **base,
+                )
+                root = out / 'train' / f'{seq}_{c}'
+                jobs.append((cfg, root))
+                train.append(root)
+            continue
+        root = out / 'test' / seq
+        jobs.append((SynthConfig(frames=frames, seed=200 + int(seq), **base), root))
+        test.append(root)
+        if seq == DEGRADED_TEST:
+            cfg = SynthConfig(
+                frames=frames,
+                seed=200 + int(seq),
+                random_degradations=test_degradations,
+                **base,
+            )
+            root = out / 'test_degraded' / seq
+            jobs.append((cfg, root))
+            degraded.append(root)
+    return jobs, LearningData(train, test, degraded)
+
+
+def render_learning_data(kitti: Path, out: Path, workers: int = 2, **plan: object) -> LearningData:
+    """Render (or reuse) every piece of :func:`plan_learning_data`, ``workers`` at a time."""
+    jobs, data = plan_learning_data(kitti, out, **plan)  # type: ignore[arg-type]
+    todo = [j for j in jobs if not j[1].is_dir()]
+    if todo:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for root in pool.map(_job, sorted(todo, key=lambda j: -j[0].frames)):
+                print(f'rendered {root}', flush=True)
+    return data

@@ -1,0 +1,446 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The training loop behind ``xirvio train``: 2 critic steps, then 1 generator step, a batch.
+
+Paper defaults (table I, DESIGN.md): AdamW lr 1e-4 for both networks, betas (0.5, 0.9), weight
+decay 1e-3, ReduceLROnPlateau (patience 10, factor 0.5) stepped once per epoch on that epoch's
+mean pose loss, batch 64, seed 0, alpha 100, beta 10, gamma 0.8, I = 16, psi 10.
+
+- The critic steps use the generator's poses of this batch, computed once without gradients.
+- The adversarial term reaches the generator through its poses only (encodings detached).
+- Noise z and the gradient-penalty factors come from a generator seeded by (seed, step) for the
+  whole global batch; each rank takes its slice. Together with the data order (a permutation per
+  epoch seeded by (seed, epoch)) and the saved torch RNG (dropout), a resumed run continues
+  exactly, and N ranks compute what one process computes on the same global batch.
+- Several processes (``torchrun``): every rank holds the whole model, takes its share of each
+  global batch, and gradients are averaged across ranks after each backward pass (the
+  all-reduce that DistributedDataParallel performs, done explicitly because the critic's
+  gradient penalty needs a double backward over several critic passes, which DDP's reducer does
+  not support). Backend gloo on CPU, nccl on GPU. Rank 0 writes the log and checkpoints.
+
+Outputs in the run folder: ``ckpt.pt`` (latest, resumable), ``log.csv`` (every loss term per
+step), TensorBoard events when ``tensorboard`` is installed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from tqdm import tqdm
+
+from xirvio_ros import __version__
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.model.config import XirvioConfig, preset
+from xirvio_ros.model.xirvio import Xirvio
+from xirvio_ros.train.flowcache import FlowSettings
+from xirvio_ros.train.losses import (
+    adversarial_loss,
+    critic_loss,
+    iteration_weights,
+    pose_losses,
+)
+from xirvio_ros.train.windows import WindowSet, list_sequences, load_sequence
+
+CKPT_FORMAT = 1
+LOG_FIELDS = (
+    'step', 'epoch', 'lr', 'loss_g', 'loss_pose', 'loss_t', 'loss_r', 'loss_adv',
+    'loss_c', 'critic_real', 'critic_fake', 'penalty', 'critic_weight', 'seconds',
+)  # fmt: skip
+
+
+@dataclass
+class TrainConfig:
+    """One training run (paper defaults; see the module doc)."""
+
+    data: list[Path]
+    out: Path
+    variant: str = 'tiny'
+    flow: str = 'dis'
+    dis_preset: str = 'medium'
+    flow_hw: tuple[int, int] = (64, 128)
+    iterations: int = 16
+    dropout: float | None = None
+    batch: int = 64
+    lr: float = 1e-4
+    betas: tuple[float, float] = (0.5, 0.9)
+    weight_decay: float = 1e-3
+    alpha: float = 100.0
+    beta: float = 10.0
+    gamma: float = 0.8
+    psi: float = 10.0
+    critic_steps: int = 2
+    patience: int = 10
+    factor: float = 0.5
+    seed: int = 0
+    epochs: int = 10
+    max_steps: int | None = None
+    minutes: float | None = None
+    checkpoint_every: int = 100
+    cache_dir: Path | None = None
+    progress: bool = True
+    sequences: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain types (paths as strings) for the checkpoint."""
+        return json.loads(json.dumps(asdict(self), default=str))
+
+
+@dataclass
+class _State:
+    step: int = 0
+    epoch: int = 0
+    epoch_pose: list[float] = field(default_factory=list)
+
+
+def _world() -> tuple[int, int]:
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def _init_distributed() -> None:
+    if int(os.environ.get('WORLD_SIZE', '1')) > 1 and not dist.is_initialized():
+        dist.init_process_group('nccl' if torch.cuda.is_available() else 'gloo')
+
+
+def _average_grads(params: list[torch.nn.Parameter]) -> None:
+    _, world = _world()
+    if world == 1:
+        return
+    for p in params:
+        if p.grad is not None:
+            dist.all_reduce(p.grad, op=dist.ReduceOp.SUM)
+            p.grad /= world
+
+
+def load_data(cfg: TrainConfig) -> WindowSet:
+    """Every sequence of every ``cfg.data`` root (or only ``cfg.sequences``) as windows."""
+    settings = FlowSettings(cfg.flow, cfg.dis_preset, cfg.flow_hw)
+    seqs = []
+    for root in cfg.data:
+        names = list_sequences(Path(root))
+        if cfg.sequences:
+            names = [n for n in names if n in cfg.sequences]
+        seqs += [
+            load_sequence(Path(root), n, settings, cache_dir=cfg.cache_dir, progress=cfg.progress)
+            for n in names
+        ]
+    if not seqs:
+        raise XirvioError(
+            f'no sequence with poses and imus/*.mat under {", ".join(map(str, cfg.data))}'
+        )
+    return WindowSet(seqs)
+
+
+def model_config(cfg: TrainConfig, data: WindowSet) -> XirvioConfig:
+    """The model configuration of a new run: the preset with the data's IMU statistics."""
+    mean, std = data.imu_statistics()
+    changes: dict[str, Any] = {
+        'iterations': cfg.iterations,
+        'imu_mean': mean,
+        'imu_std': std,
+        'flow_backend': cfg.flow,
+        'flow_input_hw': cfg.flow_hw,
+    }
+    if cfg.dropout is not None:
+        changes['dropout'] = cfg.dropout
+    return preset(cfg.variant).with_(**changes)
+
+
+class Trainer:
+    """Holds the model, optimisers, schedulers and the loop state of one run."""
+
+    def __init__(self, cfg: TrainConfig, data: WindowSet, model_cfg: XirvioConfig) -> None:
+        """Build everything for a fresh run (``resume`` loads a checkpoint over it)."""
+        self.cfg = cfg
+        self.data = data
+        self.model_cfg = model_cfg
+        torch.manual_seed(cfg.seed)
+        self.model = Xirvio(model_cfg)
+        self.critic_params = list(self.model.critic.parameters())
+        critic_ids = {id(p) for p in self.critic_params}
+        self.gen_params = [p for p in self.model.parameters() if id(p) not in critic_ids]
+        opt = {'lr': cfg.lr, 'betas': cfg.betas, 'weight_decay': cfg.weight_decay}
+        self.opt_g = torch.optim.AdamW(self.gen_params, **opt)
+        self.opt_c = torch.optim.AdamW(self.critic_params, **opt)
+        sched = {'patience': cfg.patience, 'factor': cfg.factor}
+        self.sched_g = torch.optim.lr_scheduler.ReduceLROnPlateau(self.opt_g, **sched)
+        self.sched_c = torch.optim.lr_scheduler.ReduceLROnPlateau(self.opt_c, **sched)
+        self.lam = iteration_weights(model_cfg.iterations, cfg.gamma)
+        self.state = _State()
+        rank, world = _world()
+        if world > 1:
+            for p in self.model.parameters():
+                dist.broadcast(p.data, 0)
+        self.rank, self.world = rank, world
+
+    @property
+    def steps_per_epoch(self) -> int:
+        """Global batches per epoch (the last partial batch is dropped)."""
+        return max(len(self.data) // self.cfg.batch, 1)
+
+    def _batch_indices(self, step: int) -> np.ndarray:
+        epoch, pos = divmod(step, self.steps_per_epoch)
+        order = np.random.default_rng([self.cfg.seed, epoch]).permutation(len(self.data))
+        if len(order) < self.cfg.batch:
+            order = np.resize(order, self.cfg.batch)
+        return order[pos * self.cfg.batch : (pos + 1) * self.cfg.batch]
+
+    def _draws(self, step: int, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
+        gen = torch.Generator().manual_seed(self.cfg.seed * 1_000_003 + step)
+        z = torch.randn(batch, self.model_cfg.steps, self.model_cfg.noise_width, generator=gen)
+        eps = torch.rand(self.cfg.critic_steps, batch * self.model_cfg.iterations, generator=gen)
+        return z, eps
+
+    def train_step(self) -> dict[str, float]:
+        """One global batch: critic steps, then a generator step. Returns the logged terms."""
+        cfg, step = self.cfg, self.state.step
+        idx = self._batch_indices(step)
+        z, eps = self._draws(step, len(idx))
+        mine = slice(self.rank, None, self.world)
+        flows, imu, target = self.data.batch(idx[mine])
+        z = z[mine]
+        iterations = self.model_cfg.iterations
+        eps = eps.view(cfg.critic_steps, len(idx), iterations)[:, mine].reshape(
+            cfg.critic_steps, -1
+        )
+        self.model.train()
+        b, s = flows.shape[:2]
+
+        def generate() -> tuple[torch.Tensor, ...]:
+            visual = self.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)  # [B, S, N_C]
+            return self.model.generate(visual, imu, iterations, z)
+
+        with torch.no_grad():
+            fake, _, enc, cond = generate()
+        for k in range(cfg.critic_steps):
+            terms = critic_loss(self.model.critic, fake, target, enc, cond, cfg.psi, eps[k])
+            self.opt_c.zero_grad(set_to_none=True)
+            terms.loss.backward()
+            _average_grads(self.critic_params)
+            self.opt_c.step()
+        poses, _, enc, cond = generate()
+        loss_t, loss_r = pose_losses(poses, target, self.lam.to(poses.dtype))
+        loss_pose = loss_t + cfg.beta * loss_r
+        scores = self.model.critic.score_iterations(poses, enc.detach(), cond.detach())
+        loss_adv = adversarial_loss(scores, self.lam)
+        loss_g = cfg.alpha * loss_pose + loss_adv
+        self.opt_g.zero_grad(set_to_none=True)
+        self.opt_c.zero_grad(set_to_none=True)
+        loss_g.backward()
+        _average_grads(self.gen_params)
+        self.opt_g.step()
+        self.opt_c.zero_grad(set_to_none=True)
+        out = {
+            'loss_g': loss_g, 'loss_pose': loss_pose, 'loss_t': loss_t, 'loss_r': loss_r,
+            'loss_adv': loss_adv, 'loss_c': terms.loss, 'critic_real': terms.real,
+            'critic_fake': terms.fake, 'penalty': terms.penalty, 'critic_weight': terms.weight,
+        }  # fmt: skip
+        values = torch.stack([v.detach().float() for v in out.values()])
+        if self.world > 1:
+            dist.all_reduce(values)
+            values /= self.world
+        return dict(zip(out, values.tolist(), strict=True))
+
+    def end_step(self, pose_loss: float) -> None:
+        """Advance the step; at an epoch's end step the schedulers on its mean pose loss."""
+        self.state.epoch_pose.append(pose_loss)
+        self.state.step += 1
+        if self.state.step % self.steps_per_epoch == 0:
+            mean = float(np.mean(self.state.epoch_pose))
+            self.sched_g.step(mean)
+            self.sched_c.step(mean)
+            self.state.epoch += 1
+            self.state.epoch_pose = []
+
+    def checkpoint(self) -> dict[str, Any]:
+        """Everything a resumed run needs."""
+        return {
+            'format': CKPT_FORMAT,
+            'package_version': __version__,
+            'config': self.model_cfg.to_dict(),
+            'train': self.cfg.to_dict(),
+            'data': [s.name for s in self.data.sequences],
+            'windows': len(self.data),
+            'model': self.model.state_dict(),
+            'opt_g': self.opt_g.state_dict(),
+            'opt_c': self.opt_c.state_dict(),
+            'sched_g': self.sched_g.state_dict(),
+            'sched_c': self.sched_c.state_dict(),
+            'state': asdict(self.state),
+            'rng_torch': torch.get_rng_state(),
+        }
+
+    def save(self, path: Path) -> None:
+        """Write the checkpoint atomically (rank 0 only)."""
+        if self.rank != 0:
+            return
+        tmp = path.with_name(f'.{path.name}.tmp')
+        torch.save(self.checkpoint(), tmp)
+        tmp.replace(path)
+
+    def load(self, ckpt: dict[str, Any]) -> None:
+        """Restore a checkpoint written by :meth:`save`."""
+        self.model.load_state_dict(ckpt['model'])
+        self.opt_g.load_state_dict(ckpt['opt_g'])
+        self.opt_c.load_state_dict(ckpt['opt_c'])
+        self.sched_g.load_state_dict(ckpt['sched_g'])
+        self.sched_c.load_state_dict(ckpt['sched_c'])
+        self.state = _State(**ckpt['state'])
+        torch.set_rng_state(ckpt['rng_torch'])
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Load a checkpoint file, with a clear error for anything else."""
+    p = Path(path)
+    if not p.is_file():
+        raise XirvioError(f'{p}: checkpoint not found')
+    try:
+        ckpt = torch.load(p, map_location='cpu', weights_only=False)
+    except Exception as exc:  # torch raises many types for a bad file
+        raise XirvioError(f'{p}: not a readable checkpoint ({exc})') from exc
+    if not isinstance(ckpt, dict) or ckpt.get('format') != CKPT_FORMAT:
+        raise XirvioError(f'{p}: not an xirvio checkpoint (format {CKPT_FORMAT})')
+    return ckpt
+
+
+def model_from_checkpoint(path: str | Path) -> tuple[Xirvio, dict[str, Any]]:
+    """The trained model (eval mode) and its checkpoint dict."""
+    ckpt = read_checkpoint(path)
+    model = Xirvio(XirvioConfig.from_dict(ckpt['config']))
+    model.load_state_dict(ckpt['model'])
+    return model.eval(), ckpt
+
+
+class _Log:
+    def __init__(self, out: Path, enabled: bool) -> None:
+        self.enabled = enabled
+        self.path = out / 'log.csv'
+        self.tb = None
+        if not enabled:
+            return
+        new = not self.path.is_file()
+        self.file = self.path.open('a', newline='')
+        self.writer = csv.DictWriter(self.file, fieldnames=LOG_FIELDS)
+        if new:
+            self.writer.writeheader()
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self.tb = SummaryWriter(str(out / 'tensorboard'))
+        except ImportError:
+            self.tb = None
+
+    def write(self, row: dict[str, float]) -> None:
+        if not self.enabled:
+            return
+        self.writer.writerow({k: row[k] for k in LOG_FIELDS})
+        self.file.flush()
+        if self.tb is not None:
+            for k in LOG_FIELDS[2:-1]:
+                self.tb.add_scalar(k, row[k], int(row['step']))
+
+    def close(self) -> None:
+        if self.enabled:
+            self.file.close()
+            if self.tb is not None:
+                self.tb.close()
+
+
+@dataclass(frozen=True)
+class TrainSummary:
+    """What a run did."""
+
+    out: Path
+    steps: int
+    windows: int
+    seconds: float
+    last: dict[str, float]
+
+    def lines(self) -> list[str]:
+        """Human-readable report."""
+        rate = self.seconds / max(self.steps, 1)
+        return [
+            f'trained {self.steps} steps on {self.windows} windows in {self.seconds:.0f} s '
+            f'({rate:.2f} s/step); checkpoint {self.out / "ckpt.pt"}',
+            '  last step: '
+            + ', '.join(f'{k} {self.last[k]:.4g}' for k in ('loss_pose', 'loss_adv', 'loss_c')),
+        ]
+
+
+def _stop_step(cfg: TrainConfig, trainer: Trainer) -> int:
+    total = cfg.epochs * trainer.steps_per_epoch
+    return min(total, cfg.max_steps) if cfg.max_steps is not None else total
+
+
+def train(cfg: TrainConfig, resume: bool = False) -> TrainSummary:
+    """Train (or, with ``resume``, continue) the run in ``cfg.out``."""
+    _init_distributed()
+    rank, _ = _world()
+    out = Path(cfg.out)
+    ckpt_path = out / 'ckpt.pt'
+    if ckpt_path.exists() and not resume:
+        raise XirvioError(f'{ckpt_path} exists; pass --resume to continue, or another --out')
+    out.mkdir(parents=True, exist_ok=True)
+    data = load_data(cfg)
+    if resume:
+        ckpt = read_checkpoint(ckpt_path)
+        trainer = Trainer(cfg, data, XirvioConfig.from_dict(ckpt['config']))
+        trainer.load(ckpt)
+    else:
+        trainer = Trainer(cfg, data, model_config(cfg, data))
+    log = _Log(out, rank == 0)
+    began = time.perf_counter()
+    stop = _stop_step(cfg, trainer)
+    deadline = began + cfg.minutes * 60 if cfg.minutes else math.inf
+    bar = tqdm(
+        total=stop,
+        initial=trainer.state.step,
+        desc='train',
+        unit='step',
+        disable=not cfg.progress or rank != 0,
+    )
+    row: dict[str, float] = {}
+    try:
+        while trainer.state.step < stop and time.perf_counter() < deadline:
+            terms = trainer.train_step()
+            row = {
+                'step': trainer.state.step,
+                'epoch': trainer.state.epoch,
+                'lr': trainer.opt_g.param_groups[0]['lr'],
+                **terms,
+                'seconds': time.perf_counter() - began,
+            }
+            log.write(row)
+            trainer.end_step(terms['loss_pose'])
+            bar.update(1)
+            bar.set_postfix(pose=f'{terms["loss_pose"]:.4f}', critic=f'{terms["loss_c"]:.3f}')
+            if trainer.state.step % cfg.checkpoint_every == 0:
+                trainer.save(ckpt_path)
+    finally:
+        bar.close()
+        log.close()
+    trainer.save(ckpt_path)
+    return TrainSummary(out, trainer.state.step, len(data), time.perf_counter() - began, row)

@@ -1,0 +1,113 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""XIRVIO losses (paper III-C with DESIGN.md's signs).
+
+Shapes: generator poses ``[B, I, S, 6]``, targets ``[B, S, 6]``, critic scores ``[B, I]``.
+
+- Iteration weights ``lambda_i = gamma^(I - i) / integral_0^I gamma^x dx`` for i = 1..I (later
+  iterations weigh more; the integral is ``(1 - gamma^I) / -ln(gamma)``).
+- ``L_t = sum_i lambda_i mean((y_t - y_hat_t,i)^2)``, ``L_r`` likewise on the rotation,
+  ``L_pose = L_t + beta L_r``.
+- ``L_adv = -mean_b sum_i lambda_i C(x, y_hat_i)`` and ``L_G = alpha L_pose + L_adv``.
+- Critic: every one of the B x I iterations is a sample:
+  ``L_C = mean(w C(y_hat)) - mean(C(y)) + psi GP`` with ``w = mean((y - y_hat)^2)`` per sample
+  (over steps and the 6 components, detached) and the WGAN-GP penalty
+  ``GP = mean((||grad_x C(x)||_2 - 1)^2)`` at ``x = eps y + (1 - eps) y_hat``, eps ~ U(0, 1)
+  per sample, the gradient taken with respect to the pose input.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+from torch.nn.attention import SDPBackend, sdpa_kernel
+
+CriticFn = Callable[[Tensor, Tensor, Tensor], Tensor]
+
+
+def iteration_weights(iterations: int, gamma: float) -> Tensor:
+    """``[I]`` weights ``gamma^(I - i) / integral_0^I gamma^x dx``, i = 1..I."""
+    integral = (1.0 - gamma**iterations) / -math.log(gamma)
+    exponents = torch.arange(iterations - 1, -1, -1, dtype=torch.float32)
+    return gamma**exponents / integral
+
+
+def pose_losses(poses: Tensor, target: Tensor, lam: Tensor) -> tuple[Tensor, Tensor]:
+    """``(L_t, L_r)`` of poses ``[B, I, S, 6]`` against ``target`` ``[B, S, 6]``."""
+    err2 = (poses - target.unsqueeze(1)) ** 2  # [B, I, S, 6]
+    per_t = err2[..., :3].mean(dim=(0, 2, 3))  # [I]
+    per_r = err2[..., 3:].mean(dim=(0, 2, 3))  # [I]
+    return (lam * per_t).sum(), (lam * per_r).sum()
+
+
+def adversarial_loss(scores: Tensor, lam: Tensor) -> Tensor:
+    """``L_adv = -mean_b sum_i lambda_i C_bi`` for scores ``[B, I]``."""
+    return -(scores * lam).sum(dim=1).mean()
+
+
+@dataclass(frozen=True)
+class CriticTerms:
+    """The parts of one critic loss."""
+
+    loss: Tensor
+    real: Tensor
+    fake: Tensor
+    penalty: Tensor
+    weight: Tensor
+
+
+def critic_loss(
+    critic: CriticFn,
+    fake: Tensor,
+    real: Tensor,
+    features: Tensor,
+    cond: Tensor,
+    psi: float,
+    eps: Tensor | None = None,
+) -> CriticTerms:
+    """The critic loss of the module doc.
+
+    Args:
+        critic: ``critic(poses [N, S, 6], features [N, S, F], cond [N, S, D]) -> [N]``.
+        fake: Generator poses ``[B, I, S, 6]`` (detached).
+        real: Ground truth ``[B, S, 6]``.
+        features: Encodings ``[B, S, F]`` (detached).
+        cond: IMU condition ``[B, S, D]`` (detached).
+        psi: Gradient-penalty weight.
+        eps: ``[B I]`` interpolation factors in [0, 1]; uniform random when None.
+    """
+    b, i, s, d = fake.shape
+    fake_flat = fake.reshape(b * i, s, d)  # [B I, S, 6]
+    real_rep = real.unsqueeze(1).expand(b, i, s, d).reshape(b * i, s, d)
+    feats = features.unsqueeze(1).expand(b, i, s, features.shape[-1]).reshape(b * i, s, -1)
+    conds = cond.unsqueeze(1).expand(b, i, s, cond.shape[-1]).reshape(b * i, s, -1)
+    weight = ((real_rep - fake_flat) ** 2).mean(dim=(1, 2)).detach()  # [B I]
+    c_fake = critic(fake_flat, feats, conds)
+    c_real = critic(real, features, cond)
+    if eps is None:
+        eps = torch.rand(b * i, device=fake.device, dtype=fake.dtype)
+    e = eps.view(b * i, 1, 1)
+    mixed = (e * real_rep + (1.0 - e) * fake_flat).detach().requires_grad_(True)
+    # The penalty needs a double backward, which the fused attention kernels lack.
+    with sdpa_kernel(SDPBackend.MATH):
+        c_mixed = critic(mixed, feats, conds)
+        (grad,) = torch.autograd.grad(c_mixed.sum(), mixed, create_graph=True)
+    penalty = ((grad.flatten(1).norm(dim=1) - 1.0) ** 2).mean()
+    loss = (weight * c_fake).mean() - c_real.mean() + psi * penalty
+    return CriticTerms(loss, c_real.mean(), c_fake.mean(), penalty, weight.mean())

@@ -1,0 +1,181 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Training windows of W = 4 frames from KITTI odometry-layout data (KITTI or synthetic).
+
+For each sequence (``ROOT/sequences/XX`` with ``poses/XX.txt`` and ``imus/XX.mat``) every step
+k (frames k, k+1) gets: the cached flow ``[2, h, w]``, K IMU samples ``[K, 6]`` on
+``[t_k, t_{k+1}]``, the target relative camera pose ``T_k^-1 T_{k+1}`` as
+``[tx, ty, tz, rx, ry, rz]``, and whether the step is degraded (from ``degradations.json``:
+a camera degradation on either frame, an IMU degradation, or an IMU gap longer than
+``max_imu_gap_ns``). A window starting at frame i holds steps i, i+1, i+2.
+
+The camera is ``image_2`` when present, else ``image_0``; the pose file is camera 0's (equal to
+camera 2's motion up to KITTI's 6 cm baseline; the synthetic rig puts them together).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.geometry import pose6_from_matrix, relative_poses
+from xirvio_ros.kitti.imu_mat import SAMPLES_PER_FRAME, read_vsvio_imu
+from xirvio_ros.kitti.odometry import read_odometry_sequence
+from xirvio_ros.runtime.imu import resample_steps
+from xirvio_ros.synth.degrade import SIDECAR, degraded_frames, read_sidecar
+from xirvio_ros.train.flowcache import FlowSettings, cached_flows
+
+DEFAULT_MAX_IMU_GAP_NS = 50_000_000
+
+
+@dataclass(frozen=True)
+class SequenceSteps:
+    """Per-step arrays of one sequence (N frames, N - 1 steps).
+
+    Attributes:
+        name: ``ROOT/XX`` for messages and tables.
+        sequence: ``XX``.
+        t_ns: ``[N]`` frame times (from the sequence start).
+        poses: ``[N, 4, 4]`` ground-truth camera poses.
+        flows: ``[N-1, 2, h, w]`` float16 flows.
+        imu: ``[N-1, K, 6]`` float32 resampled IMU.
+        targets: ``[N-1, 6]`` float32 relative poses.
+        degraded_visual: ``[N-1]`` a camera degradation touches the step.
+        degraded_imu: ``[N-1]`` an IMU degradation or gap touches the step.
+    """
+
+    name: str
+    sequence: str
+    t_ns: NDArray[np.int64]
+    poses: NDArray[np.float64]
+    flows: NDArray[np.float16]
+    imu: NDArray[np.float32]
+    targets: NDArray[np.float32]
+    degraded_visual: NDArray[np.bool_]
+    degraded_imu: NDArray[np.bool_]
+
+    @property
+    def steps(self) -> int:
+        """N - 1."""
+        return int(self.targets.shape[0])
+
+
+def _imu_times(frame_t_ns: NDArray[np.int64], rows: int) -> NDArray[np.int64]:
+    r = np.arange(rows)
+    k, j = np.divmod(r, SAMPLES_PER_FRAME)
+    nxt = np.minimum(k + 1, frame_t_ns.size - 1)
+    return frame_t_ns[k] + (frame_t_ns[nxt] - frame_t_ns[k]) * j // SAMPLES_PER_FRAME
+
+
+def load_sequence(
+    root: Path,
+    sequence: str,
+    settings: FlowSettings,
+    imu_samples: int = 11,
+    cache_dir: Path | None = None,
+    max_imu_gap_ns: int = DEFAULT_MAX_IMU_GAP_NS,
+    progress: bool = True,
+) -> SequenceSteps:
+    """Read one odometry-layout sequence into per-step arrays (flows from the cache)."""
+    seq = read_odometry_sequence(root, sequence)
+    if seq.poses is None or seq.poses.indexed:
+        raise XirvioError(f'{root}/poses/{sequence}.txt: training needs one pose per frame')
+    if seq.imu_mat is None:
+        raise XirvioError(f'{root}/imus/{sequence}.mat: training needs the 100 Hz IMU')
+    cam = 2 if 2 in seq.images else min(seq.images)
+    raw = read_vsvio_imu(seq.imu_mat, seq.frames)
+    imu, gaps = resample_steps(_imu_times(seq.t_ns, raw.shape[0]), raw, seq.t_ns, imu_samples)
+    targets = pose6_from_matrix(relative_poses(seq.poses.poses_w_cam)).astype(np.float32)
+    flows = cached_flows(seq.images[cam], settings, cache_dir, progress)
+    visual = np.zeros(seq.frames, dtype=bool)
+    imu_bad = np.zeros(seq.frames, dtype=bool)
+    sidecar = root / 'sequences' / sequence / SIDECAR
+    if sidecar.is_file():
+        degs, _ = read_sidecar(sidecar)
+        visual = degraded_frames(degs, seq.frames, 'camera')
+        imu_bad = degraded_frames(degs, seq.frames, 'imu')
+    return SequenceSteps(
+        name=f'{root.name}/{sequence}',
+        sequence=sequence,
+        t_ns=seq.t_ns,
+        poses=seq.poses.poses_w_cam,
+        flows=flows,
+        imu=imu,
+        targets=targets,
+        degraded_visual=visual[:-1] | visual[1:],
+        degraded_imu=(imu_bad[:-1] | imu_bad[1:]) | (gaps > max_imu_gap_ns),
+    )
+
+
+def list_sequences(root: Path) -> list[str]:
+    """Sequence names under an odometry root that have poses and an IMU."""
+    seqs = root / 'sequences'
+    if not seqs.is_dir():
+        raise XirvioError(f'{root}: not an odometry-layout root (no sequences/ folder)')
+    return sorted(
+        p.name
+        for p in seqs.iterdir()
+        if (root / 'poses' / f'{p.name}.txt').is_file()
+        and (root / 'imus' / f'{p.name}.mat').is_file()
+    )
+
+
+class WindowSet:
+    """All windows of W frames over several sequences, as tensors per batch.
+
+    ``batch(indices)`` returns flows ``[B, S, 2, h, w]``, IMU ``[B, S, K, 6]`` and targets
+    ``[B, S, 6]`` (float32 tensors).
+    """
+
+    def __init__(self, sequences: list[SequenceSteps], window_frames: int = 4) -> None:
+        """Index every window of ``window_frames`` frames."""
+        self.sequences = sequences
+        self.steps = window_frames - 1
+        self.index = np.array(
+            [(s, i) for s, seq in enumerate(sequences) for i in range(seq.steps - self.steps + 1)],
+            dtype=np.int64,
+        ).reshape(-1, 2)
+        if self.index.shape[0] == 0:
+            raise XirvioError(f'no window of {window_frames} frames in the data')
+
+    def __len__(self) -> int:
+        """Number of windows."""
+        return int(self.index.shape[0])
+
+    def batch(self, indices: NDArray[np.int64]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Flows, IMU and targets of the windows ``indices``."""
+        flows, imus, targets = [], [], []
+        for s, i in self.index[indices]:
+            seq = self.sequences[s]
+            sl = slice(int(i), int(i) + self.steps)
+            flows.append(np.asarray(seq.flows[sl], dtype=np.float32))
+            imus.append(seq.imu[sl])
+            targets.append(seq.targets[sl])
+        return (
+            torch.from_numpy(np.stack(flows)),
+            torch.from_numpy(np.stack(imus)),
+            torch.from_numpy(np.stack(targets)),
+        )
+
+    def imu_statistics(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Per-channel mean and standard deviation of all IMU samples (for normalisation)."""
+        allimu = np.concatenate([s.imu.reshape(-1, 6) for s in self.sequences])
+        std = np.maximum(allimu.std(axis=0), 1e-3)
+        return tuple(float(v) for v in allimu.mean(axis=0)), tuple(float(v) for v in std)
