@@ -22,6 +22,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <!-- torch==2.14.1, torchvision==0.29.1 and rosbags come from pip: see requirements.txt. -->
 
   <test_depend>ament_copyright</test_depend>

@@ -282,6 +282,79 @@ def _run_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_eval(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'eval',
+        help='score pose files, or evaluate a model, with the KITTI metrics',
+        description='With --gt/--results: score KITTI pose files (either format) devkit-exactly. '
+        'With --model/--data: run a checkpoint over sequences and write the table and plots.',
+    )
+    p.add_argument('--gt', type=Path, help='folder of ground-truth pose files XX.txt')
+    p.add_argument('--results', type=Path, help='folder of result pose files XX.txt')
+    p.add_argument('--model', type=Path, help='a training checkpoint (ckpt.pt)')
+    p.add_argument('--data', type=Path, nargs='*', default=[], help='odometry-layout roots')
+    p.add_argument('--seqs', nargs='+', required=True, help='sequence names, e.g. 05 07 10')
+    p.add_argument('--iterations', type=int, help='I at inference (default: as trained)')
+    p.add_argument('--repeats', type=int, default=3, help='Monte-Carlo repeats (default 3)')
+    p.add_argument('--out', type=Path, default=Path('eval_out'), help='plots and report folder')
+    p.add_argument('--cache', type=Path, help='flow cache folder')
+    p.add_argument('--quiet', action='store_true', help='no progress bars')
+    p.set_defaults(func=_run_eval)
+
+
+def _run_eval(args: argparse.Namespace) -> int:
+    if args.gt is not None or args.results is not None:
+        return _score_files(args)
+    if args.model is None or not args.data:
+        raise XirvioError('give --gt and --results to score files, or --model and --data')
+    from xirvio_ros.evaluation import run_eval
+    from xirvio_ros.train.flowcache import FlowSettings
+    from xirvio_ros.train.loop import read_checkpoint
+    from xirvio_ros.train.windows import list_sequences, load_sequence
+
+    ckpt = read_checkpoint(args.model)
+    cfg = ckpt['config']
+    settings = FlowSettings(
+        cfg['flow_backend'], ckpt['train'].get('dis_preset', 'medium'), tuple(cfg['flow_input_hw'])
+    )
+    items = []
+    for root in args.data:
+        for name in list_sequences(root):
+            if name in args.seqs:
+                seq = load_sequence(
+                    root, name, settings, cache_dir=args.cache, progress=not args.quiet
+                )
+                items.append((name if len(args.data) == 1 else f'{root.name}/{name}', seq, root))
+    if not items:
+        raise XirvioError(f'none of the sequences {" ".join(args.seqs)} found under --data')
+    report = run_eval(
+        args.model,
+        items,
+        args.out,
+        iterations=args.iterations or cfg['iterations'],
+        repeats=args.repeats,
+        mean_motion=ckpt.get('target_mean'),
+    )
+    print('\n'.join(report.lines()))
+    print(f'plots, result pose files and report.txt in {args.out}')
+    return 0
+
+
+def _score_files(args: argparse.Namespace) -> int:
+    from xirvio_ros.metrics import score_files
+
+    if args.gt is None or args.results is None:
+        raise XirvioError('scoring pose files needs both --gt and --results')
+    scores = score_files(args.gt, args.results, args.seqs)
+    print('seq    t_rel [%] r_rel [deg/100m] t_rmse [m] r_rmse [deg] segments')
+    for seq, m in scores.items():
+        print(
+            f'{seq:<6} {m.t_rel:9.2f} {m.r_rel:16.2f} {m.t_rmse:10.4f} {m.r_rmse:12.4f} '
+            f'{m.segments:8d}'
+        )
+    return 0
+
+
 def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser('bench', help='benchmarks that print measured rates')
     p.add_argument(
@@ -365,6 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_kitti2bag(sub)
     _add_model_info(sub)
     _add_train(sub)
+    _add_eval(sub)
     _add_bench(sub)
     return parser
 

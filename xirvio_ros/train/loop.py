@@ -284,6 +284,7 @@ class Trainer:
             'train': self.cfg.to_dict(),
             'data': [s.name for s in self.data.sequences],
             'windows': len(self.data),
+            'target_mean': self.data.target_mean(),
             'model': self.model.state_dict(),
             'opt_g': self.opt_g.state_dict(),
             'opt_c': self.opt_c.state_dict(),

@@ -174,6 +174,11 @@ class WindowSet:
             torch.from_numpy(np.stack(targets)),
         )
 
+    def target_mean(self) -> list[float]:
+        """Mean relative pose of all steps (the "repeat the mean motion" baseline)."""
+        allt = np.concatenate([s.targets for s in self.sequences])
+        return [float(v) for v in allt.mean(axis=0)]
+
     def imu_statistics(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Per-channel mean and standard deviation of all IMU samples (for normalisation)."""
         allimu = np.concatenate([s.imu.reshape(-1, 6) for s in self.sequences])

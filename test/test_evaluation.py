@@ -1,0 +1,69 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Offline evaluation: step ownership, the IMU-only baseline, and ``xirvio eval --model``."""
+
+import json
+
+import numpy as np
+
+from xirvio_ros.cli import main
+from xirvio_ros.evaluation import imu_only_baseline, step_owner
+from xirvio_ros.kitti.poses import read_poses
+from xirvio_ros.train.loop import TrainConfig, train
+
+
+def test_step_owner_is_the_runtime_order():
+    window, index = step_owner(windows=5, steps=3)
+    # Steps 0-2 from the first window, then each later window's newest step.
+    assert window.tolist() == [0, 0, 0, 1, 2, 3, 4]
+    assert index.tolist() == [0, 1, 2, 2, 2, 2, 2]
+    assert (window + index).tolist() == list(range(7))
+
+
+def test_imu_only_baseline_tracks_a_short_synthetic_drive(synth_odometry):
+    metrics, traj = imu_only_baseline(synth_odometry, '00')
+    gt = read_poses(synth_odometry / 'poses' / '00.txt').poses_w_cam
+    drift = np.linalg.norm(traj[:, :3, 3] - gt[:, :3, 3], axis=1)
+    # 1.1 s of simulated IMU (noise and bias included) from the true initial state.
+    assert drift[0] < 1e-9 and drift.max() < 0.1
+    assert np.isfinite(metrics.t_rmse)
+
+
+def test_eval_cli_writes_table_plots_and_results(synth_odometry, tmp_path, capsys):
+    run = tmp_path / 'run'
+    train(
+        TrainConfig(
+            data=[synth_odometry], out=run, batch=4, iterations=3, max_steps=2, progress=False,
+            cache_dir=tmp_path / 'c',
+        )
+    )  # fmt: skip
+    out = tmp_path / 'eval'
+    args = ['eval', '--model', str(run / 'ckpt.pt'), '--data', str(synth_odometry), '--seqs', '00']
+    args += ['--repeats', '2', '--out', str(out), '--cache', str(tmp_path / 'c'), '--quiet']
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert 'critic' in text and 'oracle' in text and 'IMU only' in text
+    for name in ('trajectory_00.png', 'policy_00.png', 'iterations.png', 'per_iteration.png'):
+        assert (out / name).stat().st_size > 1000
+    assert read_poses(out / 'results' / '00.txt').poses_w_cam.shape == (12, 4, 4)
+    report = json.loads((out / 'report.json').read_text())
+    assert set(report['rows']['00']) == {'t_rel', 'r_rel', 't_rmse', 'r_rmse'}
+    assert len(report['iteration_ms']) == len(report['iteration_counts'])
+    assert sum(report['selected']['00']) == 9  # one selection per window
+
+
+def test_eval_needs_a_mode(capsys):
+    assert main(['eval', '--seqs', '00']) == 1
+    assert '--gt' in capsys.readouterr().err

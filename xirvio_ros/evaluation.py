@@ -1,0 +1,349 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Offline evaluation of a trained model on KITTI-format sequences (behind ``xirvio eval``).
+
+The trajectory is built as the runtime builds it: the first window gives steps 0, 1, 2 and every
+later window (one per new frame) its newest step. Per window the model runs I iterations; three
+choices of iteration are scored: the critic's (the method), the last one, and the best possible
+one (oracle: the lowest pose loss against the ground truth, ``L_t + beta L_r``).
+
+Baselines on the same frames:
+
+- IMU only: strapdown integration of the 100 Hz IMU from the true initial pose and velocity
+  (gravity 9.81 m/s^2 along the first camera frame's +y, i.e. down), through the camera-IMU
+  extrinsic of the sequence.
+- Mean motion: every step repeats the mean relative pose of the training data.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from xirvio_ros.bag.sources import open_source
+from xirvio_ros.geometry import (
+    accumulate_relative,
+    matrix_from_pose6,
+    se3_inverse,
+    so3_exp,
+)
+from xirvio_ros.kitti.imu_mat import read_vsvio_imu
+from xirvio_ros.kitti.odometry import read_odometry_sequence
+from xirvio_ros.metrics import Metrics, evaluate
+from xirvio_ros.model.xirvio import Xirvio
+from xirvio_ros.synth.imu import GRAVITY_W
+from xirvio_ros.train.windows import SequenceSteps
+
+Array = NDArray[np.float64]
+BATCH = 256
+
+
+@dataclass
+class WindowOutputs:
+    """Per-window outputs of one pass: W windows, I iterations, S steps, C modalities."""
+
+    poses: NDArray[np.float32]  # [W, I, S, 6]
+    scores: NDArray[np.float32]  # [W, I]
+    weights: NDArray[np.float32]  # [W, C, S]
+    seconds: float
+
+
+def encode_visual(model: Xirvio, flows: NDArray[np.float16]) -> torch.Tensor:
+    """Visual encodings ``[N-1, N_C]`` of every cached flow."""
+    out = []
+    with torch.no_grad():
+        for a in range(0, flows.shape[0], BATCH):
+            out.append(
+                model.encode_flow(torch.from_numpy(np.asarray(flows[a : a + BATCH], np.float32)))
+            )
+    return torch.cat(out)
+
+
+def run_windows(
+    model: Xirvio, visual: torch.Tensor, imu: NDArray[np.float32], iterations: int, seed: int
+) -> WindowOutputs:
+    """Every window's poses of all iterations, critic scores and policy weights."""
+    steps = model.steps
+    starts = np.arange(visual.shape[0] - steps + 1)
+    imu_t = torch.from_numpy(np.ascontiguousarray(imu))
+    torch.manual_seed(seed)
+    poses, scores, weights = [], [], []
+    began = time.perf_counter()
+    with torch.no_grad():
+        for a in range(0, starts.size, BATCH):
+            idx = starts[a : a + BATCH]
+            win = torch.from_numpy(idx[:, None] + np.arange(steps)[None])
+            vis, imus = visual[win], imu_t[win]  # [B, S, N_C], [B, S, K, 6]
+            z = model.noise(len(idx), vis.device)
+            p, w, enc, cond = model.generate(vis, imus, iterations, z)
+            poses.append(p)
+            scores.append(model.critic.score_iterations(p, enc, cond))
+            weights.append(w)
+    seconds = time.perf_counter() - began
+    return WindowOutputs(
+        torch.cat(poses).numpy(), torch.cat(scores).numpy(), torch.cat(weights).numpy(), seconds
+    )
+
+
+def step_owner(windows: int, steps: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """For each of the ``windows + steps - 1`` steps: the window and the step index used."""
+    n = windows + steps - 1
+    k = np.arange(n)
+    window = np.where(k < steps, 0, k - steps + 1)
+    index = np.where(k < steps, k, steps - 1)
+    return window, index
+
+
+def trajectory(rel6: NDArray[np.float32], start: Array) -> Array:
+    """Absolute camera poses from relative 6-vectors ``[N-1, 6]`` and the first pose."""
+    return accumulate_relative(matrix_from_pose6(rel6.astype(np.float64)), start)
+
+
+@dataclass
+class SequenceResult:
+    """Evaluation of one sequence by one pass."""
+
+    name: str
+    metrics: dict[str, Metrics]  # critic, last, oracle
+    trajectories: dict[str, Array]
+    weights_per_step: NDArray[np.float32]  # [N-1, C]
+    iteration_loss: NDArray[np.float64]  # [I] mean pose loss per iteration
+    iteration_score: NDArray[np.float64]  # [I] mean critic score per iteration
+    selected_hist: NDArray[np.int64]  # [I] how often each iteration was selected
+    ms_per_window: float
+    extra: dict[str, object] = field(default_factory=dict)
+
+
+def evaluate_sequence(
+    model: Xirvio,
+    seq: SequenceSteps,
+    iterations: int,
+    seed: int = 0,
+    beta: float = 10.0,
+    visual: torch.Tensor | None = None,
+) -> SequenceResult:
+    """Run the model over every window of ``seq`` and score the three iteration choices."""
+    vis = encode_visual(model, seq.flows) if visual is None else visual
+    out = run_windows(model, vis, seq.imu, iterations, seed)
+    w_count, steps = out.poses.shape[0], out.poses.shape[2]
+    owner, index = step_owner(w_count, steps)
+    # Pose loss of every window and iteration over its steps (the oracle's criterion).
+    win_targets = np.stack([seq.targets[i : i + steps] for i in range(w_count)])  # [W, S, 6]
+    err2 = (out.poses - win_targets[:, None]) ** 2  # [W, I, S, 6]
+    loss = err2[..., :3].mean(axis=(2, 3)) + beta * err2[..., 3:].mean(axis=(2, 3))  # [W, I]
+    choices = {
+        'critic': out.scores.argmax(axis=1),
+        'last': np.full(w_count, iterations - 1),
+        'oracle': loss.argmin(axis=1),
+    }
+    metrics, trajs = {}, {}
+    gt = seq.poses[: owner.size + 1]
+    for name, it in choices.items():
+        rel = out.poses[owner, it[owner], index]  # [N-1, 6]
+        trajs[name] = trajectory(rel, gt[0])
+        metrics[name] = evaluate(gt, trajs[name])
+    weights = out.weights[owner, :, index]  # [N-1, C]
+    hist = np.bincount(choices['critic'], minlength=iterations)
+    return SequenceResult(
+        seq.name,
+        metrics,
+        trajs,
+        weights,
+        loss.mean(axis=0),
+        out.scores.mean(axis=0).astype(np.float64),
+        hist,
+        1e3 * out.seconds / max(w_count, 1),
+    )
+
+
+def mean_motion_baseline(seq: SequenceSteps, mean6: list[float]) -> tuple[Metrics, Array]:
+    """Metrics and trajectory of repeating ``mean6`` at every step."""
+    rel = np.tile(np.asarray(mean6, dtype=np.float32), (seq.steps, 1))
+    traj = trajectory(rel, seq.poses[0])
+    return evaluate(seq.poses, traj), traj
+
+
+def imu_only_baseline(root: Path, sequence: str) -> tuple[Metrics, Array]:
+    """Strapdown IMU integration from the true initial state (see the module doc)."""
+    seq = read_odometry_sequence(root, sequence)
+    assert seq.poses is not None and seq.imu_mat is not None
+    imu = read_vsvio_imu(seq.imu_mat, seq.frames)
+    src = open_source(root, sequence=sequence)
+    t_cam_imu = se3_inverse(src.t_base_cam)  # base_link is the IMU
+    gt = seq.poses.poses_w_cam
+    t_s = seq.t_ns.astype(np.float64) * 1e-9
+    imu_poses = gt @ t_cam_imu  # [N, 4, 4] T_w_imu
+    rot = imu_poses[0, :3, :3].copy()
+    pos = imu_poses[0, :3, 3].copy()
+    vel = (imu_poses[1, :3, 3] - imu_poses[0, :3, 3]) / (t_s[1] - t_s[0])
+    samples = np.where(np.isfinite(imu), imu, 0.0)
+    per = (imu.shape[0] - 1) // (seq.frames - 1)
+    out = [imu_poses[0].copy()]
+    for k in range(seq.frames - 1):
+        dt = (t_s[k + 1] - t_s[k]) / per
+        for j in range(per):
+            f = samples[k * per + j]
+            acc = rot @ f[:3] + GRAVITY_W
+            pos = pos + vel * dt + 0.5 * acc * dt * dt
+            vel = vel + acc * dt
+            rot = rot @ so3_exp(f[3:] * dt)
+        pose = np.eye(4)
+        pose[:3, :3], pose[:3, 3] = rot, pos
+        out.append(pose)
+    traj = np.stack(out) @ se3_inverse(t_cam_imu)  # T_w_cam
+    return evaluate(gt, traj), traj
+
+
+@dataclass
+class EvalReport:
+    """Everything ``xirvio eval --model`` reports."""
+
+    rows: dict[str, dict[str, tuple[float, float]]]  # seq -> metric -> (mean, std)
+    choices: dict[str, dict[str, float]]  # seq -> critic/last/oracle -> t_rel (first repeat)
+    baselines: dict[str, dict[str, float]]  # seq -> imu_only/mean_motion -> t_rel
+    iteration_t_rel: dict[str, list[float]]
+    iteration_ms: list[float]
+    iteration_counts: list[int]
+    weights: dict[str, dict[str, float]]  # seq -> flow weight on degraded / clean steps
+    selected: dict[str, list[int]]
+
+    def lines(self) -> list[str]:
+        """The paper-style table, then the comparisons."""
+        out = ['seq     t_rel [%]        r_rel [deg/100m]   t_rmse [m]        r_rmse [deg]']
+        for seq, row in self.rows.items():
+            cells = [f'{row[k][0]:7.2f} ± {row[k][1]:5.2f}' for k in ('t_rel', 'r_rel')]
+            cells += [f'{row[k][0]:7.4f} ± {row[k][1]:6.4f}' for k in ('t_rmse', 'r_rmse')]
+            out.append(f'{seq:<6}  ' + '   '.join(cells))
+        out.append('t_rel [%] by iteration choice and baselines (first repeat):')
+        for seq in self.choices:
+            c, b = self.choices[seq], self.baselines.get(seq, {})
+            out.append(
+                f'  {seq:<6} critic {c["critic"]:6.2f}  last {c["last"]:6.2f}  '
+                f'oracle {c["oracle"]:6.2f}  | IMU only {b.get("imu_only", float("nan")):8.2f}'
+                f'  mean motion {b.get("mean_motion", float("nan")):7.2f}'
+            )
+        for seq, w in self.weights.items():
+            out.append(
+                f'  {seq}: mean flow weight {w["flow_degraded"]:.3f} on '
+                f'{int(w["degraded_steps"])} degraded steps, {w["flow_clean"]:.3f} on clean ones'
+            )
+        return out
+
+
+def _load_model(path: Path) -> Xirvio:
+    from xirvio_ros.train.loop import model_from_checkpoint
+
+    model, _ = model_from_checkpoint(path)
+    return model
+
+
+def run_eval(
+    model_path: Path,
+    items: list[tuple[str, SequenceSteps, Path | None]],
+    out: Path,
+    iterations: int = 16,
+    repeats: int = 3,
+    iteration_counts: tuple[int, ...] = (1, 2, 4, 8, 16),
+    mean_motion: list[float] | None = None,
+    beta: float = 10.0,
+) -> EvalReport:
+    """Evaluate ``model_path``; write plots, result pose files and the report to ``out``.
+
+    ``items`` holds ``(label, sequence, odometry root or None)``; the root enables the IMU-only
+    baseline.
+    """
+    from xirvio_ros import plots
+    from xirvio_ros.kitti.poses import write_poses
+
+    model = _load_model(model_path)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'results').mkdir(exist_ok=True)
+    rep = EvalReport({}, {}, {}, {}, [], list(iteration_counts), {}, {})
+    loss, score = {}, {}
+    ms_by_count: dict[int, list[float]] = {c: [] for c in iteration_counts}
+    for label, seq, root in items:
+        vis = encode_visual(model, seq.flows)
+        runs = [
+            evaluate_sequence(model, seq, iterations, seed=r, beta=beta, visual=vis)
+            for r in range(repeats)
+        ]
+        first = runs[0]
+        rep.rows[label] = {
+            k: (
+                float(np.mean([getattr(r.metrics['critic'], k) for r in runs])),
+                float(np.std([getattr(r.metrics['critic'], k) for r in runs])),
+            )
+            for k in ('t_rel', 'r_rel', 't_rmse', 'r_rmse')
+        }
+        rep.choices[label] = {k: m.t_rel for k, m in first.metrics.items()}
+        rep.selected[label] = first.selected_hist.tolist()
+        write_poses(out / 'results' / f'{label}.txt', first.trajectories['critic'])
+        base: dict[str, float] = {}
+        paths = {'ground truth': seq.poses, 'XIRVIO (critic)': first.trajectories['critic']}
+        if root is not None:
+            imu_m, imu_traj = imu_only_baseline(root, seq.sequence)
+            base['imu_only'] = imu_m.t_rel
+            paths['IMU only'] = imu_traj
+        if mean_motion is not None:
+            mm, mm_traj = mean_motion_baseline(seq, mean_motion)
+            base['mean_motion'] = mm.t_rel
+            paths['mean motion'] = mm_traj
+        rep.baselines[label] = base
+        view = {k: v for k, v in paths.items() if k != 'IMU only'}
+        plots.plot_trajectories(out / f'trajectory_{label}.png', f'sequence {label}', view)
+        speed = np.linalg.norm(seq.targets[:, :3], axis=1) / np.diff(seq.t_ns * 1e-9)
+        flags = seq.degraded_visual[: first.weights_per_step.shape[0]]
+        plots.plot_policy(
+            out / f'policy_{label}.png',
+            f'policy weights along sequence {label}',
+            seq.poses,
+            first.weights_per_step,
+            speed[: flags.size],
+            flags,
+        )
+        if flags.any():
+            w = first.weights_per_step[:, 0]
+            rep.weights[label] = {
+                'flow_degraded': float(w[flags].mean()),
+                'flow_clean': float(w[~flags].mean()),
+                'degraded_steps': float(flags.sum()),
+            }
+        loss[label], score[label] = first.iteration_loss, first.iteration_score
+        rep.iteration_t_rel[label] = []
+        for count in iteration_counts:
+            r = evaluate_sequence(model, seq, count, seed=0, beta=beta, visual=vis)
+            rep.iteration_t_rel[label].append(r.metrics['critic'].t_rel)
+            ms_by_count[count].append(r.ms_per_window)
+    rep.iteration_ms = [float(np.mean(ms_by_count[c])) for c in iteration_counts]
+    plots.plot_iterations(
+        out / 'iterations.png', list(iteration_counts), rep.iteration_t_rel, rep.iteration_ms
+    )
+    plots.plot_per_iteration(out / 'per_iteration.png', loss, score)
+    import json
+
+    (out / 'report.json').write_text(json.dumps(_plain(rep), indent=1))
+    (out / 'report.txt').write_text('\n'.join(rep.lines()) + '\n')
+    return rep
+
+
+def _plain(rep: EvalReport) -> dict[str, object]:
+    from dataclasses import asdict
+
+    return asdict(rep)
