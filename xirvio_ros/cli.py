@@ -249,6 +249,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--checkpoint-every', type=int, default=100, help='steps between checkpoints')
     p.add_argument('--cache', type=Path, help='flow cache folder (default ~/.cache/xirvio/flows)')
     p.add_argument('--resume', action='store_true', help='continue the run in --out')
+    p.add_argument('--device', default='auto', help='auto (CUDA if any), cpu or cuda')
     p.add_argument('--quiet', action='store_true', help='no progress bars')
     p.set_defaults(func=_run_train)
 
@@ -275,6 +276,7 @@ def _run_train(args: argparse.Namespace) -> int:
         cache_dir=args.cache,
         progress=not args.quiet,
         sequences=list(args.seqs),
+        device=args.device,
     )
     summary = train(cfg, resume=args.resume)
     if int(os.environ.get('RANK', '0')) == 0:
@@ -359,9 +361,10 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser('bench', help='benchmarks that print measured rates')
     p.add_argument(
         'what',
-        choices=('synth', 'convert'),
+        choices=('synth', 'convert', 'learn'),
         help='synth: render-and-write rate on one core; convert: kitti2bag rate beside the '
-        'rate of only decoding the same images',
+        'rate of only decoding the same images; learn: train on the synthetic world along the '
+        'KITTI trajectories and evaluate on 05, 07, 10',
     )
     p.add_argument('--frames', type=int, default=50, help='frames to time (default 50)')
     p.add_argument('--size', default='256x512', help='image size HxW (default 256x512)')
@@ -370,13 +373,29 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
         type=Path,
         help='convert: a KITTI source (default: a synthetic raw drive of --frames at --size)',
     )
-    p.add_argument('--repeats', type=int, default=3, help='convert: best of this many runs')
+    p.add_argument(
+        '--repeats', type=int, default=3, help='convert: best of this many; learn: MC repeats'
+    )
+    p.add_argument(
+        '--kitti', type=Path, help='learn: folder with poses/XX.txt and imus/XX.mat (real KITTI)'
+    )
+    p.add_argument('--out', type=Path, default=Path('runs/learn'), help='learn: output folder')
+    p.add_argument('--minutes', type=float, default=30.0, help='learn: training wall time')
+    p.add_argument('--lr', type=float, default=1e-3, help='learn: learning rate')
     p.set_defaults(func=_run_bench)
 
 
 def _run_bench(args: argparse.Namespace) -> int:
     if args.what == 'convert':
         return _run_bench_convert(args)
+    if args.what == 'learn':
+        from xirvio_ros.train.learnbench import run_learning_benchmark
+
+        if args.kitti is None:
+            raise XirvioError('bench learn needs --kitti DIR with poses/XX.txt and imus/XX.mat')
+        lines = run_learning_benchmark(args.kitti, args.out, args.minutes, args.lr, args.repeats)
+        print('\n'.join(lines))
+        return 0
     return _run_bench_synth(args)
 
 

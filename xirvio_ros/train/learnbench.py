@@ -119,3 +119,55 @@ def render_learning_data(kitti: Path, out: Path, workers: int = 2, **plan: objec
             for root in pool.map(_job, sorted(todo, key=lambda j: -j[0].frames)):
                 print(f'rendered {root}', flush=True)
     return data
+
+
+def training_mean_motion(roots: list[Path]) -> list[float]:
+    """Mean relative camera pose over every step of the training roots (from their poses)."""
+    from xirvio_ros.geometry import pose6_from_matrix, relative_poses
+    from xirvio_ros.train.windows import list_sequences
+
+    rel = [
+        pose6_from_matrix(relative_poses(read_poses(r / 'poses' / f'{s}.txt').poses_w_cam))
+        for r in roots
+        for s in list_sequences(r)
+    ]
+    return [float(v) for v in np.concatenate(rel).mean(axis=0)]
+
+
+def run_learning_benchmark(
+    kitti: Path,
+    out: Path,
+    minutes: float = 30.0,
+    lr: float = 1e-3,
+    repeats: int = 3,
+    progress: bool = True,
+) -> list[str]:
+    """Render (or reuse) the data, train (or reuse ``out/run``), evaluate; the report lines."""
+    from xirvio_ros.evaluation import run_eval
+    from xirvio_ros.train.flowcache import FlowSettings
+    from xirvio_ros.train.loop import TrainConfig, train
+    from xirvio_ros.train.windows import load_sequence
+
+    data = render_learning_data(kitti, out / 'data')
+    cache = out / 'flows'
+    run = out / 'run'
+    if not (run / 'ckpt.pt').is_file():
+        cfg = TrainConfig(
+            data=data.train, out=run, lr=lr, minutes=minutes, epochs=10_000, cache_dir=cache,
+            progress=progress, checkpoint_every=200,
+        )  # fmt: skip
+        print('\n'.join(train(cfg).lines()))
+    settings = FlowSettings(out_hw=(64, 128))
+    items = []
+    for root in data.test + data.test_degraded:
+        label = root.name + (' degraded' if root.parent.name == 'test_degraded' else '')
+        seq = load_sequence(root, root.name, settings, cache_dir=cache, progress=progress)
+        items.append((label, seq, root))
+    report = run_eval(
+        run / 'ckpt.pt',
+        items,
+        out / 'eval',
+        repeats=repeats,
+        mean_motion=training_mean_motion(data.train),
+    )
+    return report.lines()

@@ -101,6 +101,7 @@ class TrainConfig:
     cache_dir: Path | None = None
     progress: bool = True
     sequences: list[str] = field(default_factory=list)
+    device: str = 'auto'
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types (paths as strings) for the checkpoint."""
@@ -123,6 +124,17 @@ def _world() -> tuple[int, int]:
 def _init_distributed() -> None:
     if int(os.environ.get('WORLD_SIZE', '1')) > 1 and not dist.is_initialized():
         dist.init_process_group('nccl' if torch.cuda.is_available() else 'gloo')
+
+
+def pick_device(name: str) -> torch.device:
+    """``auto`` (CUDA when available; under torchrun the rank's local GPU), ``cpu`` or ``cuda``."""
+    if name not in ('auto', 'cpu', 'cuda'):
+        raise XirvioError(f'device {name!r}: expected auto, cpu or cuda')
+    if name == 'cpu' or (name == 'auto' and not torch.cuda.is_available()):
+        return torch.device('cpu')
+    if not torch.cuda.is_available():
+        raise XirvioError('device cuda: no CUDA device is available; use --device cpu')
+    return torch.device('cuda', int(os.environ.get('LOCAL_RANK', '0')))
 
 
 def _average_grads(params: list[torch.nn.Parameter]) -> None:
@@ -178,7 +190,8 @@ class Trainer:
         self.data = data
         self.model_cfg = model_cfg
         torch.manual_seed(cfg.seed)
-        self.model = Xirvio(model_cfg)
+        self.device = pick_device(cfg.device)
+        self.model = Xirvio(model_cfg).to(self.device)
         self.critic_params = list(self.model.critic.parameters())
         critic_ids = {id(p) for p in self.critic_params}
         self.gen_params = [p for p in self.model.parameters() if id(p) not in critic_ids]
@@ -188,7 +201,7 @@ class Trainer:
         sched = {'patience': cfg.patience, 'factor': cfg.factor}
         self.sched_g = torch.optim.lr_scheduler.ReduceLROnPlateau(self.opt_g, **sched)
         self.sched_c = torch.optim.lr_scheduler.ReduceLROnPlateau(self.opt_c, **sched)
-        self.lam = iteration_weights(model_cfg.iterations, cfg.gamma)
+        self.lam = iteration_weights(model_cfg.iterations, cfg.gamma).to(self.device)
         self.state = _State()
         rank, world = _world()
         if world > 1:
@@ -220,14 +233,16 @@ class Trainer:
         idx = self._batch_indices(step)
         z, eps = self._draws(step, len(idx))
         mine = slice(self.rank, None, self.world)
-        flows, imu, target = self.data.batch(idx[mine])
-        z = z[mine]
+        dev = self.device
+        flows, imu, target = (t.to(dev) for t in self.data.batch(idx[mine]))
+        z = z[mine].to(dev)
         iterations = self.model_cfg.iterations
         eps = eps.view(cfg.critic_steps, len(idx), iterations)[:, mine].reshape(
             cfg.critic_steps, -1
         )
+        eps = eps.to(dev)
         self.model.train()
-        b, s = flows.shape[:2]
+        b, s = flows.shape[:2]  # [B, S, 2, h, w]
 
         def generate() -> tuple[torch.Tensor, ...]:
             visual = self.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)  # [B, S, N_C]
@@ -292,6 +307,7 @@ class Trainer:
             'sched_c': self.sched_c.state_dict(),
             'state': asdict(self.state),
             'rng_torch': torch.get_rng_state(),
+            'rng_cuda': torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
         }
 
     def save(self, path: Path) -> None:
@@ -304,13 +320,15 @@ class Trainer:
 
     def load(self, ckpt: dict[str, Any]) -> None:
         """Restore a checkpoint written by :meth:`save`."""
-        self.model.load_state_dict(ckpt['model'])
+        self.model.load_state_dict({k: v.to(self.device) for k, v in ckpt['model'].items()})
         self.opt_g.load_state_dict(ckpt['opt_g'])
         self.opt_c.load_state_dict(ckpt['opt_c'])
         self.sched_g.load_state_dict(ckpt['sched_g'])
         self.sched_c.load_state_dict(ckpt['sched_c'])
         self.state = _State(**ckpt['state'])
         torch.set_rng_state(ckpt['rng_torch'])
+        if torch.cuda.is_available() and ckpt.get('rng_cuda'):
+            torch.cuda.set_rng_state_all(ckpt['rng_cuda'])
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
