@@ -284,6 +284,30 @@ def _run_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_export(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser('export', help='a training checkpoint to a TorchScript model file')
+    p.add_argument('checkpoint', type=Path, help='RUN_DIR/ckpt.pt')
+    p.add_argument('-o', '--out', type=Path, required=True, help='models/NAME.ts')
+    p.add_argument(
+        '--raft-weights',
+        default='default',
+        help="raft_small models: 'default' (torchvision's cache), a .pth file, or 'random'",
+    )
+    p.set_defaults(func=_run_export)
+
+
+def _run_export(args: argparse.Namespace) -> int:
+    from xirvio_ros.export import export_checkpoint
+
+    weights = None if args.raft_weights == 'random' else args.raft_weights
+    meta = export_checkpoint(args.checkpoint, args.out, weights)
+    print(
+        f'wrote {args.out}: XIRVIO-{meta["variant"]} ({meta["flow_backend"]["name"]} flow), '
+        f'trained {meta["training"]["steps"]} steps with I = {meta["iterations_trained"]}'
+    )
+    return 0
+
+
 def _add_eval(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         'eval',
@@ -457,6 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_kitti2bag(sub)
     _add_model_info(sub)
     _add_train(sub)
+    _add_export(sub)
     _add_eval(sub)
     _add_bench(sub)
     return parser

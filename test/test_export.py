@@ -1,0 +1,168 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""TorchScript export: fresh-process loading, eager/scripted agreement, metadata checks."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from xirvio_ros.cli import main
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.export import check_metadata, export_model, load_exported, metadata
+from xirvio_ros.model.config import preset
+from xirvio_ros.model.xirvio import Xirvio
+
+FRESH = """
+import json, sys, torch
+extra = {'xirvio.json': ''}
+m = torch.jit.load(sys.argv[1], _extra_files=extra)
+meta = json.loads(extra['xirvio.json'])
+torch.manual_seed(0)
+n = meta['feature_width']
+flow = torch.full((1, 2, 64, 128), 3.0)
+vis = m.encode_flow(flow).unsqueeze(1).repeat(1, 3, 1)
+pose, cov, w, scores, sel = m.infer(vis, torch.zeros(1, 3, 11, 6), 5, 3)
+assert not [k for k in sys.modules if k.startswith('xirvio')]
+print(json.dumps({'pose': list(pose.shape), 'scores': list(scores.shape), 'n': n}))
+"""
+
+
+def _export(variant, tmp_path, **changes):
+    torch.manual_seed(0)
+    cfg = preset(variant).with_(**changes) if changes else preset(variant)
+    model = Xirvio(cfg).eval()
+    path = tmp_path / f'{variant}.ts'
+    export_model(model, cfg, {'state': {'step': 3}, 'data': ['x/00']}, path)
+    return model, cfg, path
+
+
+def test_loads_in_a_process_that_imports_only_torch(tmp_path):
+    _, cfg, path = _export('tiny', tmp_path)
+    env = {'PATH': os.environ.get('PATH', '/usr/bin'), 'HOME': str(tmp_path)}
+    proc = subprocess.run(
+        [sys.executable, '-I', '-W', 'ignore', '-c', FRESH, str(path)],
+        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out == {'pose': [1, 3, 6], 'scores': [1, 5], 'n': cfg.feature_width}
+
+
+@pytest.mark.parametrize('variant', ['tiny', 's'])
+def test_saved_file_agrees_with_eager(variant, tmp_path):
+    model, cfg, path = _export(variant, tmp_path)
+    loaded, meta = load_exported(path)
+    assert meta['variant'] == variant and meta['feature_width'] == cfg.feature_width
+    flow = torch.randn(2, 2, 64, 128) * 4
+    torch.testing.assert_close(
+        loaded.encode_flow(flow), model.encode_flow(flow), atol=1e-5, rtol=0
+    )
+    vis, imu = torch.randn(2, 3, cfg.feature_width), torch.randn(2, 3, 11, 6)
+    for iterations in (1, 3, 16):
+        torch.manual_seed(5)
+        a = model.infer(vis, imu, iterations, 2)
+        torch.manual_seed(5)
+        b = loaded.infer(vis, imu, iterations, 2)
+        for x, y in zip(a, b, strict=True):
+            torch.testing.assert_close(y, x, atol=1e-5, rtol=0)
+
+
+def test_metadata_has_the_contract_keys():
+    cfg = preset('tiny')
+    meta = metadata(cfg, {'state': {'step': 7}, 'data': ['a/00'], 'train': {'dis_preset': 'fast'}})
+    for key in ('format_version', 'variant', 'window_frames', 'imu_samples_per_step', 'image_size',
+                'feature_width', 'modalities', 'flow_backend', 'iterations_trained',
+                'imu_normalisation', 'training', 'package_version'):  # fmt: skip
+        assert key in meta
+    assert meta['window_frames'] == 4 and meta['imu_samples_per_step'] == 11
+    assert meta['image_size'] == [256, 512] and meta['flow_backend']['preset'] == 'fast'
+    assert meta['training']['steps'] == 7
+
+
+@pytest.mark.parametrize(
+    ('change', 'match'),
+    [
+        ({'window_frames': 5}, 'window_frames = 5'),
+        ({'imu_samples_per_step': 10}, 'imu_samples_per_step = 10'),
+        ({'modalities': ['flow']}, 'modalities'),
+        ({'flow_backend': {'name': 'pwc'}}, "flow backend 'pwc'"),
+        ({'format_version': 99}, 'format_version 99'),
+    ],
+)
+def test_mismatched_metadata_is_refused(change, match):
+    meta = {**metadata(preset('tiny'), {}), **change}
+    with pytest.raises(XirvioError, match=match):
+        check_metadata(meta, 'm.ts')
+
+
+def test_backend_the_runtime_lacks_is_refused(tmp_path):
+    _, _, path = _export('tiny', tmp_path)
+    with pytest.raises(XirvioError, match="flow backend 'dis'"):
+        load_exported(path, backends=('raft_small',))
+
+
+def test_missing_and_corrupt_files(tmp_path):
+    with pytest.raises(XirvioError, match='model file not found'):
+        load_exported(tmp_path / 'none.ts')
+    bad = tmp_path / 'bad.ts'
+    bad.write_bytes(b'not a zip file at all')
+    with pytest.raises(XirvioError, match='not a TorchScript model'):
+        load_exported(bad)
+    _, _, good = _export('tiny', tmp_path)
+    cut = tmp_path / 'cut.ts'
+    cut.write_bytes(good.read_bytes()[:2000])
+    with pytest.raises(XirvioError, match='not a TorchScript model'):
+        load_exported(cut)
+
+
+def test_raft_model_exports_encode_pair(tmp_path):
+    torch.manual_seed(0)
+    cfg = preset('tiny').with_(flow_backend='raft_small', image_hw=(128, 256))
+    model = Xirvio(cfg).eval()
+    path = tmp_path / 'raft.ts'
+    export_model(model, cfg, {}, path, raft_weights=None)
+    loaded, meta = load_exported(path)
+    img = torch.randint(0, 255, (1, 3, 128, 256), dtype=torch.uint8)
+    flow, enc = loaded.encode_pair(img, img)
+    assert flow.shape == (1, 2, 128, 256) and enc.shape == (1, cfg.feature_width)
+    assert meta['flow_backend']['name'] == 'raft_small'
+
+
+def test_dis_model_refuses_encode_pair(tmp_path):
+    _, _, path = _export('tiny', tmp_path)
+    loaded, _ = load_exported(path)
+    img = torch.zeros(1, 3, 64, 128, dtype=torch.uint8)
+    with pytest.raises(Exception, match='dis flow backend'):
+        loaded.encode_pair(img, img)
+
+
+def test_export_cli(synth_odometry, tmp_path, capsys):
+    from xirvio_ros.train.loop import TrainConfig, train
+
+    run = tmp_path / 'run'
+    cfg = TrainConfig(data=[synth_odometry], out=run, batch=4, iterations=3, max_steps=1,
+                      progress=False, cache_dir=tmp_path / 'c')  # fmt: skip
+    train(cfg)
+    out = tmp_path / 'models' / 'tiny.ts'
+    assert main(['export', str(run / 'ckpt.pt'), '-o', str(out)]) == 0
+    assert 'XIRVIO-tiny (dis flow), trained 1 steps with I = 3' in capsys.readouterr().out
+    _, meta = load_exported(out)
+    assert meta['iterations_trained'] == 3 and meta['training']['data'] == ['odo/00']
+    assert main(['export', str(tmp_path / 'none.pt'), '-o', str(out)]) == 1
+    assert 'checkpoint not found' in capsys.readouterr().err

@@ -1,0 +1,212 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""TorchScript export: one ``.ts`` file the node loads with ``torch.jit.load`` and nothing else.
+
+The file holds the scripted network and an extra file ``xirvio.json`` (the metadata contract of
+DESIGN.md). Exported methods:
+
+- ``encode_flow(flow [B, 2, H, W]) -> [B, N_C]``: visual encoding of a flow field (pixels at
+  ``image_size``); the ``dis`` backend computes the flow outside the model.
+- ``encode_pair(img0, img1) -> (flow [B, 2, H, W], encoding [B, N_C])``: uint8 RGB
+  ``[B, 3, H, W]`` in, RAFT-S inside (``raft_small`` models only; ``dis`` models raise).
+- ``infer(visual [B, S, N_C], imu [B, S, K, 6], iterations, samples)`` -> pose ``[B, S, 6]``,
+  covariance ``[B, S, 6, 6]``, weights ``[B, C, S]``, critic scores ``[B, I]``, selected ``[B]``.
+
+:func:`load_exported` checks the metadata against what the caller needs and refuses a mismatch
+with a message that names it.
+"""
+
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from xirvio_ros import __version__
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.model.config import XirvioConfig
+from xirvio_ros.model.encoders import RaftBackend
+from xirvio_ros.model.xirvio import Xirvio
+
+FORMAT_VERSION = 1
+METADATA_NAME = 'xirvio.json'
+
+
+class _NoFlowBackend(nn.Module):
+    """Stands in for RAFT in ``dis`` models, whose flow is computed outside the network."""
+
+    def forward(self, img0: Tensor, img1: Tensor) -> Tensor:
+        """Refuse: a ``dis`` model has no image-to-flow path."""
+        raise RuntimeError('this model uses the dis flow backend: compute flow outside')
+
+
+class ExportedXirvio(nn.Module):
+    """The network with the flow backend it needs, as one scriptable module."""
+
+    has_raft: bool
+
+    def __init__(self, model: Xirvio, raft: RaftBackend | None) -> None:
+        """Wrap ``model``; ``raft`` for ``raft_small`` models, None for ``dis``."""
+        super().__init__()
+        self.model = model
+        self.has_raft = raft is not None
+        self.raft = raft if raft is not None else _NoFlowBackend()
+
+    @torch.jit.export
+    def encode_flow(self, flow: Tensor) -> Tensor:
+        """``[B, 2, H, W]`` -> ``[B, N_C]``."""
+        return self.model.encode_flow(flow)
+
+    @torch.jit.export
+    def encode_pair(self, img0: Tensor, img1: Tensor) -> tuple[Tensor, Tensor]:
+        """RAFT-S flow and its encoding of two uint8 RGB batches ``[B, 3, H, W]``."""
+        flow = self.raft(img0, img1)
+        return flow, self.model.encode_flow(flow)
+
+    @torch.jit.export
+    def infer(
+        self, visual: Tensor, imu: Tensor, iterations: int, samples: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Critic-selected pose, covariance, weights, scores and selected iteration."""
+        return self.model.infer(visual, imu, iterations, samples)
+
+    def forward(
+        self, visual: Tensor, imu: Tensor, iterations: int, samples: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Same as :meth:`infer`."""
+        return self.infer(visual, imu, iterations, samples)
+
+
+def metadata(cfg: XirvioConfig, ckpt: dict[str, Any]) -> dict[str, Any]:
+    """The ``xirvio.json`` contract of a model trained as ``ckpt`` describes."""
+    train = ckpt.get('train', {})
+    return {
+        'format_version': FORMAT_VERSION,
+        'variant': cfg.variant,
+        'window_frames': cfg.window_frames,
+        'imu_samples_per_step': cfg.imu_samples,
+        'image_size': list(cfg.image_hw),
+        'feature_width': cfg.feature_width,
+        'modalities': list(cfg.modalities),
+        'flow_backend': {
+            'name': cfg.flow_backend,
+            'preset': train.get('dis_preset', 'medium'),
+            'flow_size': list(cfg.flow_input_hw),
+            'raft_updates': cfg.raft_updates,
+        },
+        'iterations_trained': cfg.iterations,
+        'imu_normalisation': {'mean': list(cfg.imu_mean), 'std': list(cfg.imu_std)},
+        'training': {
+            'data': ckpt.get('data', []),
+            'steps': ckpt.get('state', {}).get('step', 0),
+            'windows': ckpt.get('windows', 0),
+        },
+        'package_version': __version__,
+        'config': cfg.to_dict(),
+    }
+
+
+def export_model(
+    model: Xirvio,
+    cfg: XirvioConfig,
+    ckpt: dict[str, Any],
+    out: str | Path,
+    raft_weights: str | Path | None = 'default',
+) -> dict[str, Any]:
+    """Script ``model`` and save it with its metadata to ``out`` (written atomically)."""
+    raft = RaftBackend(cfg, raft_weights) if cfg.flow_backend == 'raft_small' else None
+    wrapper = ExportedXirvio(model.eval(), raft).eval()
+    scripted = torch.jit.script(wrapper)
+    meta = metadata(cfg, ckpt)
+    path = Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f'.{path.name}.tmp')
+    torch.jit.save(scripted, str(tmp), _extra_files={METADATA_NAME: json.dumps(meta, indent=1)})
+    tmp.replace(path)
+    return meta
+
+
+def export_checkpoint(
+    ckpt_path: str | Path, out: str | Path, raft_weights: str | Path | None = 'default'
+) -> dict[str, Any]:
+    """``xirvio export``: a training checkpoint to a TorchScript file."""
+    from xirvio_ros.train.loop import model_from_checkpoint
+
+    model, ckpt = model_from_checkpoint(ckpt_path)
+    return export_model(model, XirvioConfig.from_dict(ckpt['config']), ckpt, out, raft_weights)
+
+
+REQUIRED = {'window_frames': 4, 'imu_samples_per_step': 11}
+
+
+def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
+    """Load the scripted module and its metadata; a clear error for a bad or missing file."""
+    p = Path(path)
+    if not p.is_file():
+        raise XirvioError(f'{p}: model file not found (export one with xirvio export)')
+    extra = {METADATA_NAME: ''}
+    try:
+        module = torch.jit.load(str(p), map_location='cpu', _extra_files=extra)
+    except Exception as exc:  # torch raises RuntimeError, ValueError, zipfile errors...
+        raise XirvioError(f'{p}: not a TorchScript model ({type(exc).__name__}: {exc})') from exc
+    if not extra[METADATA_NAME]:
+        raise XirvioError(f'{p}: no {METADATA_NAME} inside; export it with xirvio export')
+    try:
+        meta = json.loads(extra[METADATA_NAME])
+    except json.JSONDecodeError as exc:
+        raise XirvioError(f'{p}: {METADATA_NAME} is not JSON ({exc})') from exc
+    return module, meta
+
+
+def check_metadata(
+    meta: dict[str, Any],
+    path: str | Path,
+    backends: tuple[str, ...] = ('dis', 'raft_small'),
+    required: dict[str, Any] | None = None,
+) -> None:
+    """Refuse metadata that the runtime cannot use, naming the first mismatch."""
+    if meta.get('format_version') != FORMAT_VERSION:
+        raise XirvioError(
+            f'{path}: metadata format_version {meta.get("format_version")!r}, this runtime '
+            f'reads {FORMAT_VERSION}; export the model again with this version'
+        )
+    for key, want in {**REQUIRED, **(required or {})}.items():
+        if meta.get(key) != want:
+            raise XirvioError(
+                f'{path}: model has {key} = {meta.get(key)!r}, the runtime needs {want!r}'
+            )
+    modalities = meta.get('modalities')
+    if modalities != ['flow', 'imu_rotation', 'imu_translation']:
+        raise XirvioError(
+            f'{path}: model modalities {modalities!r}, the runtime needs '
+            "['flow', 'imu_rotation', 'imu_translation']"
+        )
+    name = (meta.get('flow_backend') or {}).get('name')
+    if name not in backends:
+        raise XirvioError(
+            f'{path}: flow backend {name!r}, the runtime here supports {", ".join(backends)}'
+        )
+
+
+def load_exported(
+    path: str | Path,
+    backends: tuple[str, ...] = ('dis', 'raft_small'),
+    required: dict[str, Any] | None = None,
+) -> tuple[Any, dict[str, Any]]:
+    """The scripted model and its checked metadata."""
+    module, meta = read_metadata(path)
+    check_metadata(meta, path, backends, required)
+    return module, meta
