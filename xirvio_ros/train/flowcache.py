@@ -76,10 +76,11 @@ def _fingerprint(paths: list[Path]) -> dict[str, object]:
 
 
 def _read(path: Path) -> NDArray[np.uint8]:
-    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    """Gray ``[H, W]`` exactly as the runtime makes it from an rgb8 message (cvtColor)."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if img is None:
         raise XirvioError(f'{path}: not a readable image')
-    return img
+    return img if img.ndim == 2 else cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2GRAY)
 
 
 def _dis_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> NDArray[np.float16]:
@@ -143,7 +144,7 @@ def cached_flows(
     if len(paths) < 2:
         raise XirvioError('flow needs at least two images')
     folder = cache_dir or default_cache_dir()
-    key_doc = {'images': _fingerprint(paths), 'flow': settings.describe(), 'format': 1}
+    key_doc = {'images': _fingerprint(paths), 'flow': settings.describe(), 'format': 2}
     key = hashlib.sha1(json.dumps(key_doc, sort_keys=True).encode()).hexdigest()[:20]
     npy = folder / f'{key}.npy'
     if npy.is_file():

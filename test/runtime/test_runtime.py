@@ -1,0 +1,190 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The runtime on real inputs: offline equivalence and every fault case."""
+
+import numpy as np
+import pytest
+import torch
+
+from xirvio_ros.bag import messages as m
+from xirvio_ros.bag.reader import read_topics
+from xirvio_ros.bag.replay import replay
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.evaluation import step_owner, trajectory
+from xirvio_ros.export import load_exported
+from xirvio_ros.geometry import se3_inverse
+from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
+from xirvio_ros.train.flowcache import FlowSettings
+from xirvio_ros.train.windows import load_sequence
+
+IMAGE = '/kitti/camera_color_left/image_raw'
+IMU = '/kitti/oxts/imu'
+
+
+def _messages(bag):
+    msgs = read_topics(bag, [IMAGE, IMU])
+    out = [('imu', stamp_ns(x.header), imu_to_numpy(x)) for _, x in msgs[IMU]]
+    out += [('image', stamp_ns(x.header), image_to_numpy(x)) for _, x in msgs[IMAGE]]
+    return sorted(out, key=lambda e: (e[1], e[0] == 'image'))
+
+
+def _run(model, events, **cfg):
+    runtime = VioRuntime(RuntimeConfig(model, seed=0, threaded=False, **cfg))
+    estimates = []
+    for kind, t, value in events:
+        (runtime.add_image if kind == 'image' else runtime.add_imu)(t, value)
+        estimates += runtime.poll()
+    runtime.close()
+    return runtime, estimates
+
+
+def test_replay_equals_offline_evaluation(tiny_model, synth_bag, synth_odometry, tmp_path):
+    summary = replay(synth_bag, tiny_model, tmp_path / 'out', progress=False)
+    module, meta = load_exported(tiny_model)
+    settings = FlowSettings(
+        'dis', meta['flow_backend']['preset'], tuple(meta['flow_backend']['flow_size'])
+    )
+    seq = load_sequence(synth_odometry, '00', settings, cache_dir=tmp_path / 'c', progress=False)
+    with torch.no_grad():
+        vis = module.encode_flow(torch.from_numpy(np.asarray(seq.flows, np.float32)))
+        imu = torch.from_numpy(seq.imu)
+        windows = seq.steps - 2
+        poses = []
+        for w in range(windows):
+            torch.manual_seed(w)  # the runtime seeds seed + inference index, seed 0
+            pose, *_ = module.infer(
+                vis[w : w + 3][None], imu[w : w + 3][None], meta['iterations_trained'], 1
+            )
+            poses.append(pose[0].numpy())
+    owner, index = step_owner(windows, 3)
+    rel = np.stack(poses)[owner, index]
+    cam = trajectory(rel, np.eye(4))
+    from xirvio_ros.bag.replay import _extrinsic
+
+    t_base_cam = _extrinsic(synth_bag, 'camera_color_left_optical_frame')
+    offline_base = t_base_cam @ cam @ se3_inverse(t_base_cam)
+    online = [p for e in summary.estimates for _, p in (e.extra or [(e.t_ns, e.pose)])]
+    assert len(online) == offline_base.shape[0] - 1 == 11
+    np.testing.assert_allclose(np.stack(online), offline_base[1:], atol=1e-4)
+    out = read_topics(tmp_path / 'out', ['/xirvio/odom', '/xirvio/policy_weights', '/tf'])
+    assert len(out['/xirvio/odom']) == len(summary.estimates) == 9
+    stamps = [t for t, _ in out['/xirvio/odom']]
+    assert stamps == sorted(stamps) and [t for t, _ in out['/xirvio/policy_weights']] == stamps
+
+
+def test_duplicates_are_dropped_and_change_nothing(tiny_model, synth_bag):
+    events = _messages(synth_bag)
+    _, clean = _run(tiny_model, events)
+    runtime, doubled = _run(tiny_model, [e for e in events for _ in range(2)])
+    st = runtime.stats()
+    assert st.duplicate_images == 12 and st.duplicate_imu == len(events) - 12
+    np.testing.assert_allclose([e.pose for e in doubled], [e.pose for e in clean], atol=1e-6)
+
+
+def test_images_before_their_imu_wait_for_it(tiny_model, synth_bag):
+    events = _messages(synth_bag)
+    _, clean = _run(tiny_model, events)
+    # Every image arrives 0.05 s of IMU early: the synchroniser holds it until the IMU covers it.
+    early = sorted(events, key=lambda e: e[1] - (50_000_000 if e[0] == 'image' else 0))
+    runtime, got = _run(tiny_model, early)
+    np.testing.assert_allclose([e.pose for e in got], [e.pose for e in clean], atol=1e-6)
+    assert runtime.stats().late_images == 0
+
+
+def test_shuffled_arrival_never_fails(tiny_model, synth_bag):
+    events = _messages(synth_bag)
+    rng = np.random.default_rng(0)
+    blocks = [events[i : i + 8] for i in range(0, len(events), 8)]
+    shuffled = [
+        e
+        for b in blocks
+        for e in rng.permutation(len(b)).tolist() and [b[j] for j in rng.permutation(len(b))]
+    ]
+    runtime, got = _run(tiny_model, shuffled)
+    st = runtime.stats()
+    assert st.errors == 0 and len(got) >= 5
+    assert all(np.isfinite(e.pose).all() for e in got)
+
+
+def test_imu_gap_marks_degraded_steps(tiny_model, synth_bag):
+    events = _messages(synth_bag)
+    t0 = events[0][1]
+    gap = [e for e in events if not (e[0] == 'imu' and t0 + 400_000_000 < e[1] < t0 + 650_000_000)]
+    runtime, got = _run(tiny_model, gap)
+    assert runtime.stats().degraded_steps >= 2 and any(e.degraded for e in got)
+    assert len(got) == 9
+
+
+def test_nan_imu_is_counted_and_survived(tiny_model, synth_bag):
+    events = _messages(synth_bag)
+    bad = [
+        (k, t, np.full(6, np.nan)) if k == 'imu' and i % 7 == 3 else (k, t, v)
+        for i, (k, t, v) in enumerate(events)
+    ]
+    runtime, got = _run(tiny_model, bad)
+    assert runtime.stats().invalid_imu > 10 and len(got) == 9
+    assert all(np.isfinite(e.pose).all() for e in got)
+
+
+def test_bag_loop_resets(tiny_model, synth_bag):
+    events = _messages(synth_bag)
+    runtime, got = _run(tiny_model, events + events)
+    assert runtime.stats().resets == 1
+    assert len(got) == 18
+    # After the reset the odometry starts again at identity: the second pass repeats the first
+    # up to the noise draws, which continue (seed + inference index).
+    first, second = got[:9], got[9:]
+    assert np.linalg.norm(second[0].pose[:3, 3]) < 3 * np.linalg.norm(first[-1].pose[:3, 3]) + 1
+    assert second[0].t_ns == first[0].t_ns
+
+
+def test_wrong_encoding_is_a_clear_error():
+    msg = m.image(5, 'cam', np.zeros((4, 6), np.uint8))
+    msg.encoding = '32FC1'
+    with pytest.raises(XirvioError, match="encoding '32FC1' is not supported"):
+        image_to_numpy(msg)
+
+
+def test_corrupt_or_missing_model(tmp_path):
+    with pytest.raises(XirvioError, match='model file not found'):
+        VioRuntime(RuntimeConfig(tmp_path / 'none.ts', threaded=False))
+    bad = tmp_path / 'bad.ts'
+    bad.write_bytes(b'\x00' * 100)
+    with pytest.raises(XirvioError, match='not a TorchScript model'):
+        VioRuntime(RuntimeConfig(bad, threaded=False))
+
+
+def test_threaded_worker_delivers_estimates(tiny_model, synth_bag):
+    import threading
+
+    got, done = [], threading.Event()
+
+    def collect(e):
+        got.append(e)
+        if len(got) >= 3:
+            done.set()
+
+    import time
+
+    runtime = VioRuntime(RuntimeConfig(tiny_model, seed=0), on_estimate=collect)
+    for kind, t, value in _messages(synth_bag):
+        (runtime.add_image if kind == 'image' else runtime.add_imu)(t, value)
+        if kind == 'image':
+            time.sleep(0.1)  # a 10 Hz camera
+    assert done.wait(30)
+    st = runtime.stats()
+    runtime.close()
+    assert st.estimates + st.dropped_frames >= 3 and st.errors == 0

@@ -1,0 +1,83 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Message to numpy conversion, written against the message field names only.
+
+The same functions take rclpy messages and ``rosbags`` Jazzy messages (both have ``header``,
+``height``, ``width``, ``encoding``, ``is_bigendian``, ``step``, ``data``; ``linear_acceleration``
+and ``angular_velocity``).
+
+Images: rgb8, bgr8, rgba8, bgra8, mono8 and mono16 (rows may be padded beyond
+``width * channels``: ``step`` is honoured; mono16 may be big-endian). The result is RGB uint8
+``[H, W, 3]`` or gray uint8 ``[H, W]`` (mono16 scaled by 1/256). Anything else raises
+:class:`XirvioError` naming the encoding.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from xirvio_ros.errors import XirvioError
+
+ENCODINGS = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1, 'mono16': 1}
+
+
+def stamp_ns(header: Any) -> int:
+    """Nanoseconds of ``header.stamp``."""
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def image_to_numpy(msg: Any) -> NDArray[np.uint8]:
+    """``sensor_msgs/Image`` -> RGB ``[H, W, 3]`` or gray ``[H, W]`` uint8."""
+    enc = str(msg.encoding).lower()
+    if enc not in ENCODINGS:
+        raise XirvioError(
+            f'image encoding {msg.encoding!r} is not supported; use one of {", ".join(ENCODINGS)}'
+        )
+    h, w, ch = int(msg.height), int(msg.width), ENCODINGS[enc]
+    depth = 2 if enc == 'mono16' else 1
+    row = w * ch * depth
+    step = int(msg.step)
+    raw = np.frombuffer(
+        bytes(msg.data) if not isinstance(msg.data, np.ndarray) else msg.data, np.uint8
+    )
+    if h == 0 or w == 0 or step < row or raw.size < step * (h - 1) + row:
+        raise XirvioError(
+            f'image {w}x{h} {enc} with step {step} needs {step * (h - 1) + row} bytes, '
+            f'has {raw.size}'
+        )
+    if raw.size < step * h:
+        raw = np.concatenate([raw, np.zeros(step * h - raw.size, np.uint8)])
+    rows = raw[: step * h].reshape(h, step)[:, :row]  # drop the row padding
+    if enc == 'mono16':
+        dtype = '>u2' if int(msg.is_bigendian) else '<u2'
+        return (np.ascontiguousarray(rows).view(dtype).reshape(h, w) >> 8).astype(np.uint8)
+    px = rows.reshape(h, w, ch) if ch > 1 else rows.reshape(h, w)
+    if enc == 'bgr8':
+        return cv2.cvtColor(px, cv2.COLOR_BGR2RGB)
+    if enc == 'rgba8':
+        return np.ascontiguousarray(px[..., :3])
+    if enc == 'bgra8':
+        return cv2.cvtColor(px, cv2.COLOR_BGRA2RGB)
+    return np.ascontiguousarray(px)
+
+
+def imu_to_numpy(msg: Any) -> NDArray[np.float64]:
+    """``sensor_msgs/Imu`` -> ``[ax, ay, az, wx, wy, wz]`` (m/s^2, rad/s)."""
+    a, g = msg.linear_acceleration, msg.angular_velocity
+    return np.array([a.x, a.y, a.z, g.x, g.y, g.z], dtype=np.float64)

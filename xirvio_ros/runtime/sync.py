@@ -1,0 +1,169 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Synchronisation of images and IMU that arrive in any interleaving.
+
+:class:`Synchronizer` buffers both streams, sorts them by ``header.stamp`` and releases a frame
+(a :class:`FrameItem`) once the IMU covers it, with the IMU samples since the previous frame
+(including one bracketing sample on each side, so interpolation at both ends is exact).
+
+- A duplicate stamp, or a stamp older than what was already released, is dropped and counted.
+- A non-finite IMU sample is dropped and counted (the gap it leaves is then measured).
+- A backward jump of more than ``reset_jump_ns`` (1 s; a bag that loops) resets everything and is
+  counted; the caller resets its estimator too.
+- When the IMU stops, a frame waits at most ``imu_wait_ns`` (1 s) behind the newest image, then is
+  released flagged ``imu_missing``.
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+RESET_JUMP_NS = 1_000_000_000
+IMU_WAIT_NS = 1_000_000_000
+
+
+@dataclass
+class FrameItem:
+    """One released frame and the IMU from the previous frame up to it."""
+
+    t_ns: int
+    image: NDArray[np.uint8]
+    imu_t_ns: NDArray[np.int64]
+    imu: NDArray[np.float64]
+    imu_missing: bool = False
+    reset: bool = False
+    dropped_before: int = 0
+
+
+@dataclass
+class SyncStats:
+    """Counters since start."""
+
+    images: int = 0
+    imu: int = 0
+    duplicate_images: int = 0
+    late_images: int = 0
+    duplicate_imu: int = 0
+    late_imu: int = 0
+    invalid_imu: int = 0
+    resets: int = 0
+    released: int = 0
+    imu_missing: int = 0
+
+
+@dataclass
+class Synchronizer:
+    """Image and IMU buffers (see the module doc)."""
+
+    reset_jump_ns: int = RESET_JUMP_NS
+    imu_wait_ns: int = IMU_WAIT_NS
+    stats: SyncStats = field(default_factory=SyncStats)
+
+    def __post_init__(self) -> None:
+        """Start empty."""
+        self._clear()
+
+    def _clear(self) -> None:
+        self._img_t: list[int] = []
+        self._img: list[NDArray[np.uint8]] = []
+        self._imu_t: list[int] = []
+        self._imu: list[NDArray[np.float64]] = []
+        self._released_t: int | None = None
+        self._newest_img: int | None = None
+        self._newest_imu: int | None = None
+        self._pending_reset = False
+
+    def reset(self) -> None:
+        """Forget everything (a backward jump, or the caller's request)."""
+        self._clear()
+        self.stats.resets += 1
+        self._pending_reset = True
+
+    def _jumped_back(self, t_ns: int, newest: int | None) -> bool:
+        return newest is not None and t_ns < newest - self.reset_jump_ns
+
+    def add_imu(self, t_ns: int, sample: NDArray[np.float64]) -> None:
+        """Buffer one IMU sample ``[ax, ay, az, wx, wy, wz]``."""
+        self.stats.imu += 1
+        if not np.all(np.isfinite(sample)):
+            self.stats.invalid_imu += 1
+            return
+        if self._jumped_back(t_ns, self._newest_imu):
+            self.reset()
+        i = bisect.bisect_left(self._imu_t, t_ns)
+        if i < len(self._imu_t) and self._imu_t[i] == t_ns:
+            self.stats.duplicate_imu += 1
+            return
+        if self._released_t is not None and t_ns <= self._released_t and i == 0:
+            self.stats.late_imu += 1
+            return
+        self._imu_t.insert(i, t_ns)
+        self._imu.insert(i, np.asarray(sample, dtype=np.float64))
+        self._newest_imu = max(self._newest_imu or t_ns, t_ns)
+
+    def add_image(self, t_ns: int, image: NDArray[np.uint8]) -> None:
+        """Buffer one image."""
+        self.stats.images += 1
+        if self._jumped_back(t_ns, self._newest_img):
+            self.reset()
+        i = bisect.bisect_left(self._img_t, t_ns)
+        if (i < len(self._img_t) and self._img_t[i] == t_ns) or t_ns == self._released_t:
+            self.stats.duplicate_images += 1
+            return
+        if self._released_t is not None and t_ns < self._released_t:
+            self.stats.late_images += 1
+            return
+        self._img_t.insert(i, t_ns)
+        self._img.insert(i, image)
+        self._newest_img = max(self._newest_img or t_ns, t_ns)
+
+    def _imu_between(self, lo: int, hi: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        t = self._imu_t
+        a = max(bisect.bisect_right(t, lo) - 1, 0)
+        b = min(bisect.bisect_left(t, hi) + 1, len(t))
+        if a >= b:
+            return np.zeros(0, np.int64), np.zeros((0, 6))
+        return np.array(t[a:b], dtype=np.int64), np.stack(self._imu[a:b])
+
+    def ready(self) -> list[FrameItem]:
+        """Frames that can be released now, oldest first."""
+        out = []
+        while self._img_t:
+            t = self._img_t[0]
+            covered = self._newest_imu is not None and self._newest_imu >= t
+            waited = self._newest_img is not None and self._newest_img - t > self.imu_wait_ns
+            if not covered and not waited:
+                break
+            image = self._img.pop(0)
+            self._img_t.pop(0)
+            lo = t if self._released_t is None else self._released_t
+            imu_t, imu = self._imu_between(lo, t)
+            item = FrameItem(t, image, imu_t, imu, imu_missing=not covered)
+            item.reset, self._pending_reset = self._pending_reset, False
+            self.stats.released += 1
+            self.stats.imu_missing += int(not covered)
+            out.append(item)
+            self._released_t = t
+            self._prune(t)
+        return out
+
+    def _prune(self, t_ns: int) -> None:
+        keep = max(bisect.bisect_right(self._imu_t, t_ns) - 1, 0)
+        del self._imu_t[:keep]
+        del self._imu[:keep]

@@ -1,0 +1,255 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The runtime the node drives: synchroniser, one-slot handoff, worker thread, statistics.
+
+:class:`VioRuntime` takes stamps and numpy arrays (``add_image``, ``add_imu``) from any thread.
+Released frames go through a one-slot handoff to a worker thread (or, with ``threaded=False``,
+are queued and all processed by :meth:`poll`, as ``xirvio replay`` does). When a frame is released
+while the slot is still full, the older frame is dropped and counted, and its IMU samples are
+kept for the next one, so the node never builds a backlog. Estimates go to the callback.
+
+:meth:`stats` gives a snapshot for diagnostics: input and output rates, latency, drops,
+degraded steps, resets, the synchroniser's counters and the current policy weights.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from xirvio_ros.runtime.engine import DEFAULT_MAX_IMU_GAP_NS, Engine, Estimate, Estimator
+from xirvio_ros.runtime.sync import FrameItem, Synchronizer
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    """Runtime settings (the node's parameters map onto these)."""
+
+    model_path: Path
+    device: str = 'auto'
+    iterations: int | None = None
+    mc_samples: int = 1
+    max_imu_gap_ns: int = DEFAULT_MAX_IMU_GAP_NS
+    t_base_cam: tuple[tuple[float, ...], ...] | None = None
+    seed: int | None = None
+    threaded: bool = True
+
+
+@dataclass
+class RuntimeStats:
+    """A snapshot for diagnostics."""
+
+    images: int
+    imu: int
+    released: int
+    processed: int
+    estimates: int
+    dropped_frames: int
+    duplicate_images: int
+    late_images: int
+    duplicate_imu: int
+    late_imu: int
+    invalid_imu: int
+    resets: int
+    degraded_steps: int
+    errors: int
+    image_rate_hz: float
+    estimate_rate_hz: float
+    latency_ms: float
+    flow_ms: float
+    infer_ms: float
+    weights: tuple[float, float, float]
+    last_error: str
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain values."""
+        return asdict(self)
+
+
+def _merge(old: FrameItem, new: FrameItem) -> FrameItem:
+    t = np.concatenate([old.imu_t_ns, new.imu_t_ns])
+    v = np.concatenate([old.imu, new.imu])
+    new.imu_t_ns, new.imu = t, v
+    new.reset = new.reset or old.reset
+    new.dropped_before = old.dropped_before + 1
+    return new
+
+
+class VioRuntime:
+    """ROS-free odometry: feed stamps and arrays, get :class:`Estimate` callbacks."""
+
+    def __init__(
+        self, cfg: RuntimeConfig, on_estimate: Callable[[Estimate], None] | None = None
+    ) -> None:
+        """Load the model (a bad one raises :class:`XirvioError`) and start the worker."""
+        self.cfg = cfg
+        self.engine = Engine(cfg.model_path, cfg.device)
+        t_base_cam = None if cfg.t_base_cam is None else np.array(cfg.t_base_cam, float)
+        self.estimator = Estimator(
+            self.engine, t_base_cam, cfg.iterations, cfg.mc_samples, cfg.max_imu_gap_ns, cfg.seed
+        )
+        self.on_estimate = on_estimate
+        self.sync = Synchronizer()
+        self._lock = threading.Lock()
+        self._slot: FrameItem | None = None
+        self._queue: deque[FrameItem] = deque()
+        self._wake = threading.Condition(self._lock)
+        self._stop = False
+        self.processed = self.estimates = self.dropped = self.errors = 0
+        self.last_error = ''
+        self._img_times: deque[float] = deque(maxlen=50)
+        self._est_times: deque[float] = deque(maxlen=50)
+        self._latency: deque[float] = deque(maxlen=50)
+        self._weights = (1.0, 1.0, 1.0)
+        self._thread: threading.Thread | None = None
+        if cfg.threaded:
+            self._thread = threading.Thread(target=self._run, name='xirvio-worker', daemon=True)
+            self._thread.start()
+
+    # Inputs (any thread) ---------------------------------------------------------------
+
+    def add_imu(self, t_ns: int, sample: NDArray[np.float64]) -> None:
+        """One IMU sample ``[ax, ay, az, wx, wy, wz]`` at ``t_ns``."""
+        with self._lock:
+            self.sync.add_imu(t_ns, sample)
+            self._release()
+
+    def add_image(self, t_ns: int, image: NDArray[np.uint8]) -> None:
+        """One image (RGB ``[H, W, 3]`` or gray ``[H, W]``) at ``t_ns``."""
+        with self._lock:
+            self._img_times.append(time.monotonic())
+            self.sync.add_image(t_ns, image)
+            self._release()
+
+    def set_iterations(self, iterations: int) -> None:
+        """Change the iteration count from the next window on."""
+        self.estimator.iterations = int(iterations)
+
+    def set_samples(self, samples: int) -> None:
+        """Change the Monte-Carlo samples from the next window on."""
+        self.estimator.samples = int(samples)
+
+    def reset(self) -> None:
+        """Forget everything (for example after a backward clock jump)."""
+        with self._lock:
+            self.sync.reset()
+            self._slot = None
+            self._queue.clear()
+
+    def _release(self) -> None:
+        for item in self.sync.ready():
+            if not self.cfg.threaded:
+                self._queue.append(item)
+                continue
+            if self._slot is not None:
+                self.dropped += 1
+                item = _merge(self._slot, item)
+            self._slot = item
+        if self._slot is not None:
+            self._wake.notify()
+
+    # Processing ----------------------------------------------------------------------
+
+    def poll(self) -> list[Estimate]:
+        """Process every released frame now (unthreaded mode: nothing is dropped)."""
+        out = []
+        while True:
+            with self._lock:
+                item = self._queue.popleft() if self._queue else None
+            if item is None:
+                return out
+            est = self._process(item)
+            if est is not None:
+                out.append(est)
+
+    def _process(self, item: FrameItem) -> Estimate | None:
+        try:
+            est = self.estimator.process(item)
+        except Exception as exc:  # keep the node alive; the error shows in diagnostics
+            self.errors += 1
+            self.last_error = f'{type(exc).__name__}: {exc}'
+            self.estimator.reset()
+            return None
+        self.processed += 1
+        if est is None:
+            return None
+        self.estimates += 1
+        self._est_times.append(time.monotonic())
+        self._latency.append(est.latency_ms)
+        self._weights = tuple(float(w) for w in est.weights)  # type: ignore[assignment]
+        if self.on_estimate is not None:
+            self.on_estimate(est)
+        return est
+
+    def _run(self) -> None:
+        while True:
+            with self._lock:
+                while self._slot is None and not self._stop:
+                    self._wake.wait(timeout=0.5)
+                if self._stop:
+                    return
+                item, self._slot = self._slot, None
+            self._process(item)
+
+    def close(self) -> None:
+        """Stop the worker thread."""
+        with self._lock:
+            self._stop = True
+            self._wake.notify()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+
+    # Diagnostics ---------------------------------------------------------------------
+
+    @staticmethod
+    def _rate(times: deque[float]) -> float:
+        if len(times) < 2 or times[-1] <= times[0]:
+            return 0.0
+        return (len(times) - 1) / (times[-1] - times[0])
+
+    def stats(self) -> RuntimeStats:
+        """A snapshot of the counters (see the module doc)."""
+        s = self.sync.stats
+        t = self.engine.timing
+        return RuntimeStats(
+            images=s.images,
+            imu=s.imu,
+            released=s.released,
+            processed=self.processed,
+            estimates=self.estimates,
+            dropped_frames=self.dropped,
+            duplicate_images=s.duplicate_images,
+            late_images=s.late_images,
+            duplicate_imu=s.duplicate_imu,
+            late_imu=s.late_imu,
+            invalid_imu=s.invalid_imu,
+            resets=s.resets,
+            degraded_steps=self.estimator.degraded_steps,
+            errors=self.errors,
+            image_rate_hz=self._rate(self._img_times),
+            estimate_rate_hz=self._rate(self._est_times),
+            latency_ms=float(np.mean(self._latency)) if self._latency else 0.0,
+            flow_ms=t.flow_ms,
+            infer_ms=t.infer_ms,
+            weights=self._weights,
+            last_error=self.last_error,
+        )
