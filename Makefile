@@ -16,8 +16,7 @@ $(STAMP): requirements.txt requirements-dev.txt setup.py
 setup: $(STAMP)
 
 demo: setup
-	$(VENV)/bin/xirvio synth --frames 80 --out $(DEMO_OUT)/synth --seed 1 --gray --overwrite \
-		--degrade dark:30-35 --degrade imu_spike:50-54
+	$(VENV)/bin/xirvio demo --out $(DEMO_OUT)
 
 lint: setup
 	$(VENV)/bin/ruff check .

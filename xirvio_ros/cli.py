@@ -381,11 +381,76 @@ def _score_files(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_replay(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'replay',
+        help='replay a bag through the node runtime (no ROS) and score it',
+        description='Read BAG in stamp order through the same runtime as vio_node, write '
+        '/xirvio/odom, /xirvio/policy_weights and /tf to a new bag, and print t_rel/r_rel '
+        "against the bag's ground truth.",
+    )
+    p.add_argument('bag', type=Path, help='a rosbag2 folder (e.g. from xirvio kitti2bag)')
+    p.add_argument('--model', type=Path, required=True, help='an exported .ts model')
+    p.add_argument('-o', '--out', type=Path, help='output bag folder')
+    p.add_argument('--iterations', type=int, help='I (default: as trained)')
+    p.add_argument('--samples', type=int, default=1, help='Monte-Carlo samples per frame')
+    p.add_argument('--device', default='auto', help='auto, cpu or cuda')
+    p.add_argument('--image-topic', help='default: the one sensor_msgs/Image topic')
+    p.add_argument('--imu-topic', help='default: the one sensor_msgs/Imu topic')
+    p.add_argument('--plots', type=Path, help='folder for the trajectory and policy plots')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing --out')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=_run_replay)
+
+
+def _run_replay(args: argparse.Namespace) -> int:
+    from xirvio_ros.bag.replay import replay
+    from xirvio_ros.plots import plot_replay
+
+    summary = replay(
+        args.bag,
+        args.model,
+        args.out,
+        iterations=args.iterations,
+        samples=args.samples,
+        device=args.device,
+        image_topic=args.image_topic,
+        imu_topic=args.imu_topic,
+        overwrite=args.overwrite,
+        progress=not args.quiet,
+    )
+    print('\n'.join(summary.lines()))
+    if args.plots is not None and summary.estimates and summary.truth:
+        args.plots.mkdir(parents=True, exist_ok=True)
+        plot_replay(args.plots, summary)
+        print(f'  plots in {args.plots}')
+    return 0
+
+
+def _add_demo(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'demo',
+        help='synthesise, convert, train, export and replay, end to end (a few minutes)',
+    )
+    p.add_argument('--out', type=Path, default=Path('demo_out'), help='data, run and plots')
+    p.add_argument('--minutes', type=float, default=2.0, help='training wall time (default 2)')
+    p.add_argument('--quiet', action='store_true', help='no progress bars')
+    p.set_defaults(func=_run_demo)
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    from xirvio_ros.demo import DemoConfig, run_demo
+
+    cfg = DemoConfig(out=args.out, train_minutes=args.minutes, progress=not args.quiet)
+    print('\n'.join(run_demo(cfg)))
+    return 0
+
+
 def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser('bench', help='benchmarks that print measured rates')
     p.add_argument(
         'what',
-        choices=('synth', 'convert', 'learn'),
+        choices=('synth', 'convert', 'learn', 'runtime'),
         help='synth: render-and-write rate on one core; convert: kitti2bag rate beside the '
         'rate of only decoding the same images; learn: train on the synthetic world along the '
         'KITTI trajectories and evaluate on 05, 07, 10',
@@ -406,12 +471,23 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--out', type=Path, default=Path('runs/learn'), help='learn: output folder')
     p.add_argument('--minutes', type=float, default=30.0, help='learn: training wall time')
     p.add_argument('--lr', type=float, default=1e-3, help='learn: learning rate')
+    p.add_argument('--variant', default='s', help='runtime: model variant (default s)')
     p.set_defaults(func=_run_bench)
 
 
 def _run_bench(args: argparse.Namespace) -> int:
     if args.what == 'convert':
         return _run_bench_convert(args)
+    if args.what == 'runtime':
+        from xirvio_ros.runtime.bench import bench_backend, lines
+
+        variant = args.variant
+        results = [
+            bench_backend(b, variant, (1, 4, 16), args.frames, args.repeats)
+            for b in ('dis', 'raft_small')
+        ]
+        print('\n'.join(lines(results, variant)))
+        return 0
     if args.what == 'learn':
         from xirvio_ros.train.learnbench import run_learning_benchmark
 
@@ -483,6 +559,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train(sub)
     _add_export(sub)
     _add_eval(sub)
+    _add_replay(sub)
+    _add_demo(sub)
     _add_bench(sub)
     return parser
 

@@ -26,6 +26,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -126,3 +127,24 @@ def plot_per_iteration(
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_replay(out: Path, result: Any, prefix: str = 'replay') -> None:
+    """``PREFIX_trajectory.png`` and ``PREFIX_policy.png`` of a :class:`ReplaySummary`."""
+    est = np.stack([p for e in result.estimates for _, p in (e.extra or [(e.t_ns, e.pose)])])
+    gt = np.stack([result.truth[t] for t in sorted(result.truth)])
+    paths = {'ground truth': _top(gt), 'XIRVIO': _top(est)}
+    plot_trajectories(out / f'{prefix}_trajectory.png', f'{prefix}: base_link in odom', paths)
+    weights = np.stack([e.weights for e in result.estimates]).astype(np.float32)
+    poses = _top(np.stack([np.eye(4)] + [e.pose for e in result.estimates]))
+    speed = np.array([np.linalg.norm(e.twist[:3]) for e in result.estimates])
+    degraded = np.array([e.degraded for e in result.estimates])
+    title = f'{prefix}: policy weights along the estimated path'
+    plot_policy(out / f'{prefix}_policy.png', title, poses, weights, speed, degraded)
+
+
+def _top(poses: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Base poses (x forward, y left) in the camera-style top view (x right, z forward)."""
+    view = poses.copy()
+    view[:, 0, 3], view[:, 2, 3] = -poses[:, 1, 3], poses[:, 0, 3]
+    return view

@@ -1,0 +1,170 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``xirvio bench runtime``: per-frame latency of the runtime, broken down by stage.
+
+For each flow backend (``dis``; ``raft_small`` with random weights, which time the same), the
+given variant at 256 x 512 and each iteration count: flow, encoders (flow encoding, IMU encoders
+and policy), the transformer's iterations and the critic, timed separately on the eager model,
+and the whole cached pipeline (one flow and one encoding per frame, then ``infer`` of the
+exported model) against a naive one that recomputes the three flows of every window. Frames are
+rendered by the synthetic world so that DIS sees real texture. Peak memory is the process's
+maximum resident set size after each backend.
+"""
+
+from __future__ import annotations
+
+import resource
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from xirvio_ros.export import export_model
+from xirvio_ros.model.config import preset
+from xirvio_ros.model.dis import DisFlow, to_gray
+from xirvio_ros.model.encoders import RaftBackend
+from xirvio_ros.model.policy import apply_weights
+from xirvio_ros.model.xirvio import Xirvio
+from xirvio_ros.runtime.engine import Engine
+
+
+@dataclass
+class BackendBench:
+    """Milliseconds per frame of one backend."""
+
+    backend: str
+    flow_ms: float
+    pair_ms: float
+    stages: dict[int, dict[str, float]]  # iterations -> encoders/transformer/critic ms
+    cached_ms: dict[int, float]
+    naive_ms: dict[int, float]
+    peak_rss_mb: float
+
+
+def _frames(count: int, hw: tuple[int, int]) -> list[np.ndarray]:
+    from xirvio_ros.synth.render import Renderer, kitti_like_camera
+    from xirvio_ros.synth.trajectory import procedural_trajectory
+    from xirvio_ros.synth.world import build_world
+
+    traj = procedural_trajectory(count, seed=3)
+    poses = traj.frame_poses
+    renderer = Renderer(build_world(poses[:, :3, 3], seed=3), kitti_like_camera(*hw))
+    return [renderer.render(p)[0] for p in poses]
+
+
+def _best_ms(fn: Callable[[], object], repeats: int) -> float:
+    fn()
+    best = float('inf')
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best
+
+
+def _stages(model: Xirvio, iterations: int, repeats: int) -> dict[str, float]:
+    n = model.feature_width
+    vis = torch.randn(1, 3, n)
+    imu = torch.randn(1, 3, 11, 6)
+    with torch.no_grad():
+        gyro, accel = model.encode_imu(imu)
+        parts = [vis, gyro, accel]
+        enc = torch.cat(parts, dim=-1)
+        weights = model.policy(enc)
+        cond = torch.cat([gyro, accel], dim=-1)
+        z = model.noise(1, torch.device('cpu'))
+        weighted = apply_weights(parts, weights)
+        poses = model.transformer(weighted, cond, z, iterations)
+
+        def encoders() -> None:
+            g, a = model.encode_imu(imu)
+            model.policy(torch.cat([vis, g, a], dim=-1))
+
+        return {
+            'encoders': _best_ms(encoders, repeats),
+            'transformer': _best_ms(
+                lambda: model.transformer(weighted, cond, z, iterations), repeats
+            ),
+            'critic': _best_ms(lambda: model.critic.score_iterations(poses, enc, cond), repeats),
+        }
+
+
+def bench_backend(
+    backend: str, variant: str, counts: tuple[int, ...], frames: int, repeats: int
+) -> BackendBench:
+    """Time one backend (see the module doc)."""
+    torch.manual_seed(0)
+    cfg = preset(variant).with_(flow_backend=backend)
+    model = Xirvio(cfg).eval()
+    imgs = _frames(frames + 1, cfg.image_hw)
+    if backend == 'raft_small':
+        raft = RaftBackend(cfg, None)
+        pair = [torch.from_numpy(i).permute(2, 0, 1)[None] for i in imgs[:2]]
+
+        def flow_only() -> None:
+            raft(pair[0], pair[1])
+    else:
+        dis = DisFlow()
+        gray = [to_gray(i) for i in imgs[:2]]
+
+        def flow_only() -> None:
+            dis(gray[0], gray[1], cfg.flow_input_hw, cfg.image_hw)
+
+    with torch.no_grad():
+        flow_ms = _best_ms(flow_only, repeats)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / 'm.ts'
+        export_model(model, cfg, {}, path, raft_weights=None)
+        engine = Engine(path, 'cpu')
+        pair_ms = []
+        for i in range(frames):
+            engine.encode_pair(imgs[i], imgs[i + 1])
+            pair_ms.append(engine.timing.flow_ms + engine.timing.encode_ms)
+        per_pair = float(np.median(pair_ms))
+        cached, naive, stages = {}, {}, {}
+        vis = torch.randn(3, cfg.feature_width)
+        imu = np.zeros((3, 11, 6), np.float32)
+        for count in counts:
+            infer = _best_ms(lambda count=count: engine.infer(vis, imu, count, 1), repeats)
+            cached[count] = per_pair + infer
+            naive[count] = 3 * per_pair + infer
+            stages[count] = _stages(model, count, repeats)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return BackendBench(backend, flow_ms, per_pair, stages, cached, naive, peak)
+
+
+def lines(results: list[BackendBench], variant: str) -> list[str]:
+    """The report."""
+    threads = torch.get_num_threads()
+    out = [f'bench runtime: XIRVIO-{variant.upper()} at 256x512 on {threads} CPU threads']
+    for r in results:
+        out.append(
+            f'  {r.backend}: one flow pass {r.flow_ms:.1f} ms; flow + encoding of a new frame '
+            f'{r.pair_ms:.1f} ms; peak RSS {r.peak_rss_mb:.0f} MB'
+        )
+        for count, ms in r.cached_ms.items():
+            st = r.stages[count]
+            rtf = 100.0 / ms
+            out.append(
+                f'    I={count:<3} cached {ms:7.1f} ms/frame  naive {r.naive_ms[count]:7.1f} '
+                f'({r.naive_ms[count] / ms:.2f}x)  vs one flow pass {ms / r.flow_ms:.2f}x  '
+                f'real-time factor at 10 Hz {rtf:.2f}  [encoders {st["encoders"]:.1f}, '
+                f'transformer {st["transformer"]:.1f}, critic {st["critic"]:.1f} ms]'
+            )
+    return out
