@@ -11,6 +11,7 @@ $(STAMP): requirements.txt requirements-dev.txt setup.py
 	$(VENV)/bin/pip install --quiet --upgrade pip
 	$(VENV)/bin/pip install --quiet -r requirements-dev.txt
 	$(VENV)/bin/pip install --quiet --no-deps --no-build-isolation -e .
+	$(VENV)/bin/pip install --quiet --no-deps --target .typing rclpy-intellisense==1.2.0
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -21,9 +22,10 @@ demo: setup
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy xirvio_ros/node.py
 
 test: lint
 	$(PY) -m pytest -n 2 -q
 
 clean:
-	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(DEMO_OUT) .typing .mypy_cache .pytest_cache .ruff_cache .hypothesis

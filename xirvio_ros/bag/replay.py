@@ -19,7 +19,8 @@ unthreaded (every frame is processed; as fast as the CPU allows). The camera-to-
 comes from ``/tf_static`` (``base_link`` -> the image's frame). The output bag holds
 ``/xirvio/odom`` (``nav_msgs/Odometry``), ``/xirvio/policy_weights``
 (``geometry_msgs/Vector3Stamped``: x flow, y imu_rotation, z imu_translation), ``/tf``
-(``odom`` -> ``base_link``), and the input's ground truth and ``/tf_static`` copied.
+(``odom`` -> ``base_link``), built by the same functions as ``vio_node`` uses, and the input's
+ground truth and ``/tf_static`` copied.
 
 Scoring pairs each estimate with the ground-truth message of the same stamp (within 20 ms) and
 computes t_rel, r_rel, t_rmse and r_rmse of the ``base_link`` trajectories.

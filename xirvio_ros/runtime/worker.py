@@ -79,6 +79,8 @@ class RuntimeStats:
     infer_ms: float
     weights: tuple[float, float, float]
     last_error: str
+    iterations: int = 0
+    mc_samples: int = 1
 
     def as_dict(self) -> dict[str, object]:
         """Plain values."""
@@ -139,6 +141,16 @@ class VioRuntime:
             self._img_times.append(time.monotonic())
             self.sync.add_image(t_ns, image)
             self._release()
+
+    def set_extrinsic(self, t_base_cam: NDArray[np.float64]) -> None:
+        """Set the camera's pose in the base frame (for example once TF has it)."""
+        with self._lock:
+            from xirvio_ros.runtime.integrator import Integrator
+
+            pose = self.estimator.integrator.pose
+            cov = self.estimator.integrator.pose_cov
+            self.estimator.integrator = Integrator(np.asarray(t_base_cam, dtype=np.float64))
+            self.estimator.integrator.pose, self.estimator.integrator.pose_cov = pose, cov
 
     def set_iterations(self, iterations: int) -> None:
         """Change the iteration count from the next window on."""
@@ -252,4 +264,6 @@ class VioRuntime:
             infer_ms=t.infer_ms,
             weights=self._weights,
             last_error=self.last_error,
+            iterations=self.estimator.iterations,
+            mc_samples=self.estimator.samples,
         )
