@@ -433,7 +433,7 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
         help='synthesise, convert, train, export and replay, end to end (a few minutes)',
     )
     p.add_argument('--out', type=Path, default=Path('demo_out'), help='data, run and plots')
-    p.add_argument('--minutes', type=float, default=2.0, help='training wall time (default 2)')
+    p.add_argument('--minutes', type=float, default=3.0, help='training wall time (default 3)')
     p.add_argument('--quiet', action='store_true', help='no progress bars')
     p.set_defaults(func=_run_demo)
 

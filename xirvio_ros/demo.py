@@ -35,7 +35,7 @@ from xirvio_ros.errors import XirvioError
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """Sizes of the demo (small enough for about 3 minutes on 2 CPU cores)."""
+    """Sizes of the demo (about 4 minutes on 2 CPU cores, 3 of them training)."""
 
     out: Path = Path('demo_out')
     bags: Path = Path('bags')
@@ -44,7 +44,7 @@ class DemoConfig:
     train_frames: int = 150
     test_frames: int = 300
     size_hw: tuple[int, int] = (128, 256)
-    train_minutes: float = 2.0
+    train_minutes: float = 3.0
     lr: float = 1e-3
     progress: bool = True
 

@@ -133,6 +133,7 @@ def plot_replay(out: Path, result: Any, prefix: str = 'replay') -> None:
     """``PREFIX_trajectory.png`` and ``PREFIX_policy.png`` of a :class:`ReplaySummary`."""
     est = np.stack([p for e in result.estimates for _, p in (e.extra or [(e.t_ns, e.pose)])])
     gt = np.stack([result.truth[t] for t in sorted(result.truth)])
+    gt = np.linalg.inv(gt[0]) @ gt  # both start at the first frame's base_link
     paths = {'ground truth': _top(gt), 'XIRVIO': _top(est)}
     plot_trajectories(out / f'{prefix}_trajectory.png', f'{prefix}: base_link in odom', paths)
     weights = np.stack([e.weights for e in result.estimates]).astype(np.float32)
