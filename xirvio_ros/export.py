@@ -29,6 +29,7 @@ with a message that names it.
 """
 
 import json
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +41,12 @@ from xirvio_ros.errors import XirvioError
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.xirvio import Xirvio
+
+# torch 2.14 marks TorchScript deprecated; it is the export contract here (DESIGN.md), so its
+# notices would only be noise on every load.
+warnings.filterwarnings(
+    'ignore', message=r'`torch\.jit\.\w+` is deprecated', category=FutureWarning
+)
 
 FORMAT_VERSION = 1
 METADATA_NAME = 'xirvio.json'
