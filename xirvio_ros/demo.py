@@ -30,6 +30,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from tqdm import tqdm
+
 from xirvio_ros.errors import XirvioError
 
 
@@ -84,7 +86,14 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     jobs.append((test_root, cfg.test_frames, 99, cfg.size_hw, 0))
     _say(f'[1/5] synthesising {len(jobs)} sequences at {cfg.size_hw[0]}x{cfg.size_hw[1]} ...')
     with ProcessPoolExecutor(max_workers=2) as pool:
-        list(pool.map(_synth, jobs))
+        bar = tqdm(
+            pool.map(_synth, jobs),
+            total=len(jobs),
+            desc='synth',
+            unit='seq',
+            disable=not cfg.progress,
+        )
+        list(bar)
     bag = cfg.bags / 'demo_test'
     _say(f'[2/5] converting the test sequence to {bag} ...')
     convert(

@@ -185,6 +185,8 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
                 self._runtime.set_iterations(int(param.value) or trained)
             elif param.name == 'mc_samples':
                 self._runtime.set_samples(int(param.value))
+            elif param.name == 'max_imu_gap':
+                self._runtime.estimator.max_imu_gap_ns = int(float(param.value) * 1e9)
         return SetParametersResult(successful=True)
 
     def _publish(self, est: Any) -> None:
