@@ -181,6 +181,9 @@ def test_ctrl_c_leaves_no_bag(synth_odometry, tmp_path):
         [sys.executable, '-m', 'xirvio_ros.cli', 'kitti2bag', str(src), '-o', str(out_dir / 'b')],
         stderr=subprocess.PIPE,
         text=True,
+        # A shell that starts jobs in the background hands them SIGINT ignored; Ctrl-C is what
+        # this test is about, so give the child the default disposition back.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 60
     while not list(out_dir.glob('.b.partial-*/b/*.mcap')) and time.time() < deadline:

@@ -122,6 +122,9 @@ def test_ctrl_c_leaves_nothing(tmp_path):
         ],
         stderr=subprocess.PIPE,
         text=True,
+        # A shell that starts jobs in the background hands them SIGINT ignored; Ctrl-C is what
+        # this test is about, so give the child the default disposition back.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 60
     while (
