@@ -46,15 +46,15 @@ from xirvio_ros.runtime.sync import FrameItem
 DEFAULT_MAX_IMU_GAP_NS = 50_000_000
 
 
-def pick_device(name: str) -> torch.device:
-    """``auto`` (CUDA when available), ``cpu`` or ``cuda``."""
+def pick_device(name: str, index: int = 0) -> torch.device:
+    """``auto`` (CUDA when available), ``cpu`` or ``cuda``; ``index`` picks the GPU."""
     if name not in ('auto', 'cpu', 'cuda'):
         raise XirvioError(f'device {name!r}: expected auto, cpu or cuda')
     if name == 'cpu' or (name == 'auto' and not torch.cuda.is_available()):
         return torch.device('cpu')
     if not torch.cuda.is_available():
         raise XirvioError('device cuda: no CUDA device is available; use auto or cpu')
-    return torch.device('cuda')
+    return torch.device('cuda', index)
 
 
 @dataclass

@@ -54,6 +54,7 @@ from xirvio_ros import __version__
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.model.config import XirvioConfig, preset
 from xirvio_ros.model.xirvio import Xirvio
+from xirvio_ros.runtime.engine import pick_device
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.losses import (
     adversarial_loss,
@@ -126,17 +127,6 @@ def _init_distributed() -> None:
         dist.init_process_group('nccl' if torch.cuda.is_available() else 'gloo')
 
 
-def pick_device(name: str) -> torch.device:
-    """``auto`` (CUDA when available; under torchrun the rank's local GPU), ``cpu`` or ``cuda``."""
-    if name not in ('auto', 'cpu', 'cuda'):
-        raise XirvioError(f'device {name!r}: expected auto, cpu or cuda')
-    if name == 'cpu' or (name == 'auto' and not torch.cuda.is_available()):
-        return torch.device('cpu')
-    if not torch.cuda.is_available():
-        raise XirvioError('device cuda: no CUDA device is available; use --device cpu')
-    return torch.device('cuda', int(os.environ.get('LOCAL_RANK', '0')))
-
-
 def _average_grads(params: list[torch.nn.Parameter]) -> None:
     _, world = _world()
     if world == 1:
@@ -190,7 +180,7 @@ class Trainer:
         self.data = data
         self.model_cfg = model_cfg
         torch.manual_seed(cfg.seed)
-        self.device = pick_device(cfg.device)
+        self.device = pick_device(cfg.device, int(os.environ.get('LOCAL_RANK', '0')))
         self.model = Xirvio(model_cfg).to(self.device)
         self.critic_params = list(self.model.critic.parameters())
         critic_ids = {id(p) for p in self.critic_params}
