@@ -67,3 +67,20 @@ def test_eval_cli_writes_table_plots_and_results(synth_odometry, tmp_path, capsy
 def test_eval_needs_a_mode(capsys):
     assert main(['eval', '--seqs', '00']) == 1
     assert '--gt' in capsys.readouterr().err
+
+
+def test_eval_cli_takes_an_exported_model(synth_odometry, tmp_path, capsys):
+    from xirvio_ros.export import export_checkpoint
+
+    run = tmp_path / 'run'
+    cfg = TrainConfig(data=[synth_odometry], out=run, batch=4, iterations=2, max_steps=1,
+                      progress=False, cache_dir=tmp_path / 'c')  # fmt: skip
+    train(cfg)
+    model = tmp_path / 'm.ts'
+    export_checkpoint(run / 'ckpt.pt', model)
+    out = tmp_path / 'eval'
+    args = ['eval', '--model', str(model), '--data', str(synth_odometry), '--seqs', '00']
+    args += ['--repeats', '1', '--out', str(out), '--cache', str(tmp_path / 'c'), '--quiet']
+    assert main(args) == 0
+    assert 'critic' in capsys.readouterr().out
+    assert json.loads((out / 'report.json').read_text())['selected']['00']

@@ -317,7 +317,7 @@ def _add_eval(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument('--gt', type=Path, help='folder of ground-truth pose files XX.txt')
     p.add_argument('--results', type=Path, help='folder of result pose files XX.txt')
-    p.add_argument('--model', type=Path, help='a training checkpoint (ckpt.pt)')
+    p.add_argument('--model', type=Path, help='a training checkpoint (ckpt.pt) or an exported .ts')
     p.add_argument('--data', type=Path, nargs='*', default=[], help='odometry-layout roots')
     p.add_argument('--seqs', nargs='+', required=True, help='sequence names, e.g. 05 07 10')
     p.add_argument('--iterations', type=int, help='I at inference (default: as trained)')
@@ -338,11 +338,20 @@ def _run_eval(args: argparse.Namespace) -> int:
     from xirvio_ros.train.loop import read_checkpoint
     from xirvio_ros.train.windows import list_sequences, load_sequence
 
-    ckpt = read_checkpoint(args.model)
-    cfg = ckpt['config']
-    settings = FlowSettings(
-        cfg['flow_backend'], ckpt['train'].get('dis_preset', 'medium'), tuple(cfg['flow_input_hw'])
-    )
+    if args.model.suffix == '.ts':
+        from xirvio_ros.export import load_exported
+
+        _, meta = load_exported(args.model)
+        cfg = meta['config']
+        preset_name, mean_motion = meta['flow_backend'].get('preset', 'medium'), None
+    else:
+        ckpt = read_checkpoint(args.model)
+        cfg = ckpt['config']
+        preset_name, mean_motion = (
+            ckpt['train'].get('dis_preset', 'medium'),
+            ckpt.get('target_mean'),
+        )
+    settings = FlowSettings(cfg['flow_backend'], preset_name, tuple(cfg['flow_input_hw']))
     items = []
     for root in args.data:
         for name in list_sequences(root):
@@ -359,7 +368,7 @@ def _run_eval(args: argparse.Namespace) -> int:
         args.out,
         iterations=args.iterations or cfg['iterations'],
         repeats=args.repeats,
-        mean_motion=ckpt.get('target_mean'),
+        mean_motion=mean_motion,
     )
     print('\n'.join(report.lines()))
     print(f'plots, result pose files and report.txt in {args.out}')
@@ -397,7 +406,9 @@ def _add_replay(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--device', default='auto', help='auto, cpu or cuda')
     p.add_argument('--image-topic', help='default: the one sensor_msgs/Image topic')
     p.add_argument('--imu-topic', help='default: the one sensor_msgs/Imu topic')
-    p.add_argument('--plots', type=Path, help='folder for the trajectory and policy plots')
+    p.add_argument(
+        '--plots', type=Path, default=Path('replay_plots'), help='plots folder (replay_plots)'
+    )
     p.add_argument('--overwrite', action='store_true', help='replace an existing --out')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=_run_replay)

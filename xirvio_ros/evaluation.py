@@ -248,6 +248,12 @@ class EvalReport:
 
 
 def _load_model(path: Path) -> Xirvio:
+    """A checkpoint's model, or the network inside an exported ``.ts`` file."""
+    if path.suffix == '.ts':
+        from xirvio_ros.export import load_exported
+
+        module, _ = load_exported(path)
+        return module.model
     from xirvio_ros.train.loop import model_from_checkpoint
 
     model, _ = model_from_checkpoint(path)
