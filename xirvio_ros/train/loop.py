@@ -425,7 +425,7 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainSummary:
     stop = _stop_step(cfg, trainer)
     deadline = began + cfg.minutes * 60 if cfg.minutes else math.inf
     bar = tqdm(
-        total=stop,
+        total=None if cfg.minutes else stop,  # a time limit: show steps and rate, not an ETA
         initial=trainer.state.step,
         desc='train',
         unit='step',
@@ -445,7 +445,10 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainSummary:
             log.write(row)
             trainer.end_step(terms['loss_pose'])
             bar.update(1)
-            bar.set_postfix(pose=f'{terms["loss_pose"]:.4f}', critic=f'{terms["loss_c"]:.3f}')
+            left = f'{max(deadline - time.perf_counter(), 0) / 60:.1f} min' if cfg.minutes else ''
+            bar.set_postfix(
+                pose=f'{terms["loss_pose"]:.4f}', critic=f'{terms["loss_c"]:.3f}', left=left
+            )
             if trainer.state.step % cfg.checkpoint_every == 0:
                 trainer.save(ckpt_path)
     finally:
