@@ -97,6 +97,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         self._tf = _tf_broadcaster(self)
         self._tf_buffer, self._tf_listener = _tf_listener(self)
         self._extrinsic_known = self._runtime.cfg.t_base_cam is not None
+        self._images_without_tf = 0
         self._last_input = self._last_estimate = time.monotonic()
         from sensor_msgs.msg import Image, Imu
 
