@@ -188,3 +188,15 @@ def test_threaded_worker_delivers_estimates(tiny_model, synth_bag):
     st = runtime.stats()
     runtime.close()
     assert st.estimates + st.dropped_frames >= 3 and st.errors == 0
+
+
+def test_imu_without_images_keeps_bounded_memory():
+    from xirvio_ros.runtime.sync import Synchronizer
+
+    sync = Synchronizer()
+    for i in range(20_000):  # 100 s at 200 Hz
+        sync.add_imu(i * 5_000_000, np.zeros(6))
+    assert len(sync._imu_t) <= 1002
+    sync.add_image(20_000 * 5_000_000 - 10_000_000, np.zeros((4, 4), np.uint8))
+    (item,) = sync.ready()
+    assert item.imu_t_ns.size >= 1

@@ -36,6 +36,8 @@ from numpy.typing import NDArray
 
 RESET_JUMP_NS = 1_000_000_000
 IMU_WAIT_NS = 1_000_000_000
+#: IMU history kept when no frame needs it (so an IMU without images does not grow memory).
+IMU_KEEP_NS = 5_000_000_000
 
 
 @dataclass
@@ -116,6 +118,9 @@ class Synchronizer:
         self._imu_t.insert(i, t_ns)
         self._imu.insert(i, np.asarray(sample, dtype=np.float64))
         self._newest_imu = max(self._newest_imu or t_ns, t_ns)
+        pending = self._img_t[0] if self._img_t else None
+        needed = [t for t in (self._released_t, pending) if t is not None]
+        self._prune(min([self._newest_imu - IMU_KEEP_NS, *needed]))
 
     def add_image(self, t_ns: int, image: NDArray[np.uint8]) -> None:
         """Buffer one image."""
