@@ -84,3 +84,14 @@ def test_module_help_runs():
         check=True,
     ).stdout
     assert '--trajectory' in out and '--degrade' in out
+
+
+@pytest.mark.parametrize(
+    'command',
+    ['synth', 'kitti2bag', 'model-info', 'train', 'export', 'eval', 'replay', 'demo', 'bench'],
+)
+def test_every_subcommand_has_help(command, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main([command, '--help'])
+    assert stop.value.code == 0
+    assert 'usage: xirvio ' + command in capsys.readouterr().out
