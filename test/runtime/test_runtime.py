@@ -83,6 +83,12 @@ def test_replay_equals_offline_evaluation(tiny_model, synth_bag, synth_odometry,
     assert len(out['/xirvio/odom']) == len(summary.estimates) == 9
     stamps = [t for t, _ in out['/xirvio/odom']]
     assert stamps == sorted(stamps) and [t for t, _ in out['/xirvio/policy_weights']] == stamps
+    last_odom = out['/xirvio/odom'][-1][1]
+    np.testing.assert_array_equal(
+        last_odom.pose.covariance.reshape(6, 6), summary.estimates[-1].pose_cov
+    )
+    w = out['/xirvio/policy_weights'][-1][1].vector
+    np.testing.assert_allclose([w.x, w.y, w.z], summary.estimates[-1].weights)
 
 
 def test_duplicates_are_dropped_and_change_nothing(tiny_model, synth_bag):

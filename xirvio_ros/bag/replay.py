@@ -45,6 +45,7 @@ from xirvio_ros.fsutil import atomic_dir
 from xirvio_ros.metrics import Metrics, evaluate
 from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
 from xirvio_ros.runtime.engine import Estimate
+from xirvio_ros.runtime.ros_messages import odometry_msg, rosbags_types, transform_msg, weights_msg
 from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
 
 ODOM_TOPIC = '/xirvio/odom'
@@ -228,15 +229,13 @@ def _write(
                 )
                 for t in copy
             }
+            types = rosbags_types()
             for e in estimates:
-                cov = np.asarray(e.pose_cov)
-                odom = m.odometry(
-                    e.t_ns, ODOM_FRAME, BASE_FRAME, e.pose, e.twist, cov, e.twist_cov
-                )
+                odom = odometry_msg(types, e, ODOM_FRAME, BASE_FRAME)
                 writer.write(c_odom, e.t_ns, m.serialize(odom, m.ODOMETRY))
-                vec = m.vector3_stamped(e.t_ns, BASE_FRAME, e.weights)
+                vec = weights_msg(types, e, BASE_FRAME)
                 writer.write(c_w, e.t_ns, m.serialize(vec, m.VECTOR3_STAMPED))
-                tf = m.tf_message([m.transform(e.t_ns, ODOM_FRAME, BASE_FRAME, e.pose)])
+                tf = m.tf_message([transform_msg(types, e, ODOM_FRAME, BASE_FRAME)])
                 writer.write(c_tf, e.t_ns, m.serialize(tf, m.TF_MESSAGE))
             for topic, t_log, msg in iter_messages(src, copy):
                 writer.write(copies[topic], t_log, m.serialize(msg, have[topic].msgtype))
