@@ -17,16 +17,17 @@
     ros2 launch xirvio_ros kitti_replay.launch.py bag:=bags/drive_0001 model:=models/m.ts \
         camera:=camera_gray_left rviz:=true
 
-``ros2 bag play --clock`` publishes /clock; the node runs with ``use_sim_time`` and the KITTI
-topics remapped onto its ``image`` and ``imu`` inputs. ``/tf_static`` from the bag gives the
-camera extrinsic.
+``ros2 bag play --clock`` publishes /clock; the node is ``vio.launch.py`` with ``use_sim_time``
+and the KITTI topics remapped onto its ``image`` and ``imu`` inputs. ``/tf_static`` from the bag
+gives the camera extrinsic.
 """
 
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
-from launch.actions import DeclareLaunchArgument, ExecuteProcess
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, IncludeLaunchDescription
 from launch.conditions import IfCondition
+from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
@@ -50,16 +51,14 @@ def generate_launch_description() -> LaunchDescription:
         output='screen',
     )  # fmt: skip
     image_topic = PythonExpression(["'/kitti/' + '", camera, "' + '/image_raw'"])
-    node = Node(
-        package='xirvio_ros',
-        executable='vio_node',
-        name='xirvio',
-        output='screen',
-        parameters=[
-            str(share / 'config' / 'xirvio.yaml'),
-            {'model_path': LaunchConfiguration('model'), 'use_sim_time': True},
-        ],
-        remappings=[('image', image_topic), ('imu', '/kitti/oxts/imu')],
+    node = IncludeLaunchDescription(
+        PythonLaunchDescriptionSource(str(share / 'launch' / 'vio.launch.py')),
+        launch_arguments={
+            'model': LaunchConfiguration('model'),
+            'image': image_topic,
+            'imu': '/kitti/oxts/imu',
+            'use_sim_time': 'true',
+        }.items(),
     )
     rviz = Node(
         package='rviz2',

@@ -30,7 +30,7 @@ Baselines on the same frames:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -128,7 +128,6 @@ class SequenceResult:
     iteration_score: NDArray[np.float64]  # [I] mean critic score per iteration
     selected_hist: NDArray[np.int64]  # [I] how often each iteration was selected
     ms_per_window: float
-    extra: dict[str, object] = field(default_factory=dict)
 
 
 def evaluate_sequence(

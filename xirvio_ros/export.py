@@ -63,13 +63,10 @@ class _NoFlowBackend(nn.Module):
 class ExportedXirvio(nn.Module):
     """The network with the flow backend it needs, as one scriptable module."""
 
-    has_raft: bool
-
     def __init__(self, model: Xirvio, raft: RaftBackend | None) -> None:
         """Wrap ``model``; ``raft`` for ``raft_small`` models, None for ``dis``."""
         super().__init__()
         self.model = model
-        self.has_raft = raft is not None
         self.raft = raft if raft is not None else _NoFlowBackend()
 
     @torch.jit.export

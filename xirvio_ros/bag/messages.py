@@ -43,6 +43,7 @@ from xirvio_ros.geometry import (
     se3_inverse,
     se3_log,
 )
+from xirvio_ros.runtime.convert import stamp_ns  # noqa: F401  (one definition, used by both)
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 _T = TYPESTORE.types
@@ -90,11 +91,6 @@ def serialize(msg: Any, msgtype: str) -> memoryview:
 def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
     """The message of type ``msgtype`` in CDR ``data``."""
     return TYPESTORE.deserialize_cdr(data, msgtype)
-
-
-def stamp_ns(header: Any) -> int:
-    """UTC nanoseconds of a ``std_msgs/Header`` (rclpy or rosbags message)."""
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
 def header(t_ns: int, frame_id: str) -> Any:

@@ -29,7 +29,7 @@ computes t_rel, r_rel, t_rmse and r_rmse of the ``base_link`` trajectories.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -91,7 +91,6 @@ class ReplaySummary:
     bag_seconds: float
     out: Path | None
     matched: int = 0
-    extra: dict[str, float] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """Human-readable report."""

@@ -43,7 +43,7 @@ from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import matrix_from_euler_zyx, se3_inverse
 from xirvio_ros.kitti.calib import read_rigid
 from xirvio_ros.kitti.drive_map import raw_drive_for
-from xirvio_ros.kitti.imu_mat import SAMPLES_PER_FRAME, read_vsvio_imu
+from xirvio_ros.kitti.imu_mat import read_vsvio_imu, row_times_ns
 from xirvio_ros.kitti.odometry import IMU_CALIB_NAME, OdometrySequence, read_odometry_sequence
 from xirvio_ros.kitti.oxts import OxtsData, oxts_poses_enu
 from xirvio_ros.kitti.raw import RawDrive, read_raw_drive
@@ -174,10 +174,7 @@ def _from_raw(drive: RawDrive, camera: int | None) -> KittiSource:
 def _mat_imu(seq: OdometrySequence, frame_t_ns: NDArray[np.int64]) -> ImuStream:
     assert seq.imu_mat is not None
     imu = read_vsvio_imu(seq.imu_mat, seq.frames)
-    rows = np.arange(imu.shape[0])
-    k, j = np.divmod(rows, SAMPLES_PER_FRAME)
-    nxt = np.minimum(k + 1, frame_t_ns.size - 1)
-    t_ns = frame_t_ns[k] + (frame_t_ns[nxt] - frame_t_ns[k]) * j // SAMPLES_PER_FRAME
+    t_ns = row_times_ns(frame_t_ns, imu.shape[0])
     ok = np.isfinite(imu).all(axis=1)
     return ImuStream(t_ns[ok], imu[ok], None, f'imus/{seq.imu_mat.name} (VSVIO .mat)')
 

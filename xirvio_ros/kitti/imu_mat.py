@@ -39,6 +39,13 @@ def expected_rows(frames: int) -> int:
     return (frames - 1) * SAMPLES_PER_FRAME + 1
 
 
+def row_times_ns(frame_t_ns: NDArray[np.int64], rows: int) -> NDArray[np.int64]:
+    """Stamps of ``rows`` .mat rows: row ``10 i + j`` is ``j / 10`` of the way from frame i."""
+    k, j = np.divmod(np.arange(rows), SAMPLES_PER_FRAME)
+    nxt = np.minimum(k + 1, frame_t_ns.size - 1)
+    return frame_t_ns[k] + (frame_t_ns[nxt] - frame_t_ns[k]) * j // SAMPLES_PER_FRAME
+
+
 def read_vsvio_imu(path: str | Path, frames: int | None = None) -> NDArray[np.float64]:
     """Read ``imu_data_interp`` ``[N, 6]``; with ``frames`` also check ``N`` against it.
 

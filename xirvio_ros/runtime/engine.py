@@ -31,6 +31,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -39,11 +40,9 @@ from numpy.typing import NDArray
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.export import load_exported
 from xirvio_ros.model.dis import DisFlow, to_gray
-from xirvio_ros.runtime.imu import resample_step
+from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS, resample_step
 from xirvio_ros.runtime.integrator import Integrator
 from xirvio_ros.runtime.sync import FrameItem
-
-DEFAULT_MAX_IMU_GAP_NS = 50_000_000
 
 
 def pick_device(name: str, index: int = 0) -> torch.device:
@@ -97,17 +96,30 @@ class Engine:
         self.encode_pair(img, img)
         self.infer(torch.zeros(self.steps, self.width), np.zeros((self.steps, self.k, 6)), 1, 1)
 
+    def prepare(self, image: NDArray[np.uint8]) -> Any:
+        """What the flow backend takes of one image: gray for ``dis``, a uint8 tensor for RAFT.
+
+        Done once per frame; the frame is then the second image of one pair and the first of
+        the next.
+        """
+        if self.dis is not None:
+            return to_gray(image)
+        return _rgb_tensor(image).to(self.device)
+
     def encode_pair(self, img0: NDArray[np.uint8], img1: NDArray[np.uint8]) -> torch.Tensor:
         """Visual encoding ``[N_C]`` of the motion from ``img0`` to ``img1``."""
+        return self.encode_prepared(self.prepare(img0), self.prepare(img1))
+
+    def encode_prepared(self, a: Any, b: Any) -> torch.Tensor:
+        """:meth:`encode_pair` of two :meth:`prepare` results."""
         t0 = time.perf_counter()
         with torch.no_grad():
             if self.dis is not None:
-                flow = self.dis(to_gray(img0), to_gray(img1), self.flow_hw, self.image_hw)
+                flow = self.dis(a, b, self.flow_hw, self.image_hw)
                 t1 = time.perf_counter()
                 x = torch.from_numpy(flow).unsqueeze(0).to(self.device)
                 enc = self.module.encode_flow(x)[0]
             else:
-                a, b = (_rgb_tensor(i).to(self.device) for i in (img0, img1))
                 t1 = time.perf_counter()
                 _, enc = self.module.encode_pair(a, b)
                 enc = enc[0]
@@ -176,7 +188,7 @@ class Estimator:
 
     def reset(self) -> None:
         """Forget the frames and start the odometry again at identity."""
-        self._last: tuple[int, NDArray[np.uint8]] | None = None
+        self._last: tuple[int, Any] | None = None  # stamp and prepared image
         self._enc: deque[torch.Tensor] = deque(maxlen=self.engine.steps)
         self._imu: deque[NDArray[np.float32]] = deque(maxlen=self.engine.steps)
         self._dt: deque[float] = deque(maxlen=self.engine.steps)
@@ -212,18 +224,19 @@ class Estimator:
         if item.reset:
             self.reset()
         self._add_imu(item)
+        prepared = self.engine.prepare(item.image)
         if self._last is None:
-            self._last = (item.t_ns, item.image)
+            self._last = (item.t_ns, prepared)
             return None
         t_prev, img_prev = self._last
         imu, bad = self._step_imu(t_prev, item.t_ns, item.imu_missing)
-        self._enc.append(self.engine.encode_pair(img_prev, item.image))
+        self._enc.append(self.engine.encode_prepared(img_prev, prepared))
         self._imu.append(imu)
         self._dt.append((item.t_ns - t_prev) * 1e-9)
         self._bad.append(bad)
         self._t_end.append(item.t_ns)
         self.degraded_steps += int(bad)
-        self._last = (item.t_ns, item.image)
+        self._last = (item.t_ns, prepared)
         if len(self._enc) < self.engine.steps:
             return None
         if self.seed is not None:

@@ -26,6 +26,9 @@ from numpy.typing import NDArray
 
 from xirvio_ros.errors import XirvioError
 
+#: An IMU gap longer than this marks a step degraded (training and runtime alike).
+DEFAULT_MAX_IMU_GAP_NS = 50_000_000
+
 
 def step_times_ns(t0_ns: int, t1_ns: int, k: int) -> NDArray[np.int64]:
     """The K sample times of the step ``[t0, t1]`` (int ns)."""

@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from xirvio_ros.runtime.engine import DEFAULT_MAX_IMU_GAP_NS, Engine, Estimate, Estimator
+from xirvio_ros.runtime.engine import Engine, Estimate, Estimator
+from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS
 from xirvio_ros.runtime.sync import FrameItem, Synchronizer
 
 

@@ -36,13 +36,11 @@ from numpy.typing import NDArray
 
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import pose6_from_matrix, relative_poses
-from xirvio_ros.kitti.imu_mat import SAMPLES_PER_FRAME, read_vsvio_imu
+from xirvio_ros.kitti.imu_mat import read_vsvio_imu, row_times_ns
 from xirvio_ros.kitti.odometry import read_odometry_sequence
-from xirvio_ros.runtime.imu import resample_steps
+from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS, resample_steps
 from xirvio_ros.synth.degrade import SIDECAR, degraded_frames, read_sidecar
 from xirvio_ros.train.flowcache import FlowSettings, cached_flows
-
-DEFAULT_MAX_IMU_GAP_NS = 50_000_000
 
 
 @dataclass(frozen=True)
@@ -77,13 +75,6 @@ class SequenceSteps:
         return int(self.targets.shape[0])
 
 
-def _imu_times(frame_t_ns: NDArray[np.int64], rows: int) -> NDArray[np.int64]:
-    r = np.arange(rows)
-    k, j = np.divmod(r, SAMPLES_PER_FRAME)
-    nxt = np.minimum(k + 1, frame_t_ns.size - 1)
-    return frame_t_ns[k] + (frame_t_ns[nxt] - frame_t_ns[k]) * j // SAMPLES_PER_FRAME
-
-
 def load_sequence(
     root: Path,
     sequence: str,
@@ -101,7 +92,7 @@ def load_sequence(
         raise XirvioError(f'{root}/imus/{sequence}.mat: training needs the 100 Hz IMU')
     cam = 2 if 2 in seq.images else min(seq.images)
     raw = read_vsvio_imu(seq.imu_mat, seq.frames)
-    imu, gaps = resample_steps(_imu_times(seq.t_ns, raw.shape[0]), raw, seq.t_ns, imu_samples)
+    imu, gaps = resample_steps(row_times_ns(seq.t_ns, raw.shape[0]), raw, seq.t_ns, imu_samples)
     targets = pose6_from_matrix(relative_poses(seq.poses.poses_w_cam)).astype(np.float32)
     flows = cached_flows(seq.images[cam], settings, cache_dir, progress)
     visual = np.zeros(seq.frames, dtype=bool)
