@@ -6,12 +6,11 @@ DEMO_OUT ?= demo_out
 
 .PHONY: setup demo test lint clean
 
-$(STAMP): requirements.txt requirements-dev.txt setup.py
+$(STAMP): requirements.txt requirements-ros.txt requirements-dev.txt setup.py
 	python3 -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --upgrade pip
 	$(VENV)/bin/pip install --quiet -r requirements-dev.txt
 	$(VENV)/bin/pip install --quiet --no-deps --no-build-isolation -e .
-	$(VENV)/bin/pip install --quiet --no-deps --target .typing rclpy-intellisense==1.2.0
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from setuptools import find_packages, setup
 
+
 PACKAGE = 'xirvio_ros'
 
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Replay a kitti2bag bag into vio_node on simulated time.
+"""
+Replay a kitti2bag bag into vio_node on simulated time.
 
     ros2 launch xirvio_ros kitti_replay.launch.py bag:=bags/drive_0001 model:=models/m.ts \
         camera:=camera_gray_left rviz:=true
@@ -25,13 +26,12 @@ gives the camera extrinsic.
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, IncludeLaunchDescription
 from launch.conditions import IfCondition
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
-
-from launch import LaunchDescription
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Launch vio_node with parameters from config/xirvio.yaml and remappable input topics.
+"""
+Launch vio_node with parameters from config/xirvio.yaml and remappable input topics.
 
 ros2 launch xirvio_ros vio.launch.py model:=/path/model.ts image:=/camera/image_raw \
         imu:=/imu/data
@@ -21,15 +22,14 @@ ros2 launch xirvio_ros vio.launch.py model:=/path/model.ts image:=/camera/image_
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from launch import LaunchDescription
-
 
 def generate_launch_description() -> LaunchDescription:
-    """The node, its parameter file, and the topic remaps as arguments."""
+    """Return the node, its parameter file, and the topic remaps as arguments."""
     share = Path(get_package_share_directory('xirvio_ros'))
     args = [
         DeclareLaunchArgument('model', description='exported XIRVIO .ts model'),

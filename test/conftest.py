@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+
 SHARED_KITTI = Path(__file__).resolve().parents[1].parent / 'shared' / 'data' / 'kitti'
 RAW_DRIVE = SHARED_KITTI / 'raw_sample' / '2011_09_26' / '2011_09_26_drive_0001_sync'
 
@@ -38,7 +39,7 @@ def raw_drive(kitti_data: Path) -> Path:
 
 @pytest.fixture(scope='session')
 def synth_odometry(tmp_path_factory) -> Path:
-    """A small synthetic odometry-layout dataset (sequence 00, 12 frames, 64x128)."""
+    """Return a small synthetic odometry-layout dataset (sequence 00, 12 frames, 64x128)."""
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     out = tmp_path_factory.mktemp('synth') / 'odo'
@@ -52,7 +53,7 @@ def synth_odometry(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope='session')
 def synth_raw(tmp_path_factory) -> Path:
-    """A small synthetic raw-layout drive (12 frames, 64x128); returns the _sync folder."""
+    """Return a small synthetic raw-layout drive (12 frames, 64x128); returns the _sync folder."""
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     out = tmp_path_factory.mktemp('synth') / 'raw'

@@ -16,7 +16,6 @@ import subprocess
 import sys
 
 import pytest
-
 from xirvio_ros.cli import main, parse_size
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.raw import read_raw_drive

@@ -16,6 +16,7 @@
 
 import pytest
 
+
 main = pytest.importorskip(
     'ament_copyright.main', reason='ament_copyright not available (no ROS 2)'
 )

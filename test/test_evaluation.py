@@ -17,11 +17,10 @@
 import json
 
 import numpy as np
-
 from xirvio_ros.cli import main
 from xirvio_ros.evaluation import imu_only_baseline, step_owner
 from xirvio_ros.kitti.poses import read_poses
-from xirvio_ros.train.loop import TrainConfig, train
+from xirvio_ros.train.loop import train, TrainConfig
 
 
 def test_step_owner_is_the_runtime_order():

@@ -21,12 +21,12 @@ import sys
 
 import pytest
 import torch
-
 from xirvio_ros.cli import main
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.export import check_metadata, export_model, load_exported, metadata
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
+
 
 FRESH = """
 import json, sys, torch
@@ -153,7 +153,7 @@ def test_dis_model_refuses_encode_pair(tmp_path):
 
 
 def test_export_cli(synth_odometry, tmp_path, capsys):
-    from xirvio_ros.train.loop import TrainConfig, train
+    from xirvio_ros.train.loop import train, TrainConfig
 
     run = tmp_path / 'run'
     cfg = TrainConfig(data=[synth_odometry], out=run, batch=4, iterations=3, max_steps=1,

@@ -14,13 +14,21 @@
 
 """ament_flake8 over the package, as `colcon test` runs it; skipped where ament is absent."""
 
+from pathlib import Path
+
 import pytest
 
+
 main = pytest.importorskip('ament_flake8.main', reason='ament_flake8 not available (no ROS 2)')
+
+ROOT = Path(__file__).resolve().parents[1]
+# The package's own sources, named so that a virtual environment inside the checkout is not linted.
+PATHS = ['xirvio_ros', 'test', 'launch', 'setup.py']
 
 
 @pytest.mark.flake8
 @pytest.mark.linter
-def test_flake8() -> None:
-    rc, errors = main.main_with_errors(argv=[])
+def test_flake8(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(ROOT)
+    rc, errors = main.main_with_errors(argv=PATHS)
     assert rc == 0, f'Found {len(errors)} code style errors / warnings:\n' + '\n'.join(errors)

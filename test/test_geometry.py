@@ -12,11 +12,11 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
+import numpy as np
 from xirvio_ros import geometry as g
+
 
 unit = st.tuples(*[st.floats(-1, 1) for _ in range(3)]).filter(lambda v: np.linalg.norm(v) > 1e-3)
 angle = st.floats(0.0, np.pi)

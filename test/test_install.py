@@ -15,13 +15,14 @@
 """Install layout, as colcon's ament_python build makes it, and the static check of node.py."""
 
 import ast
+from pathlib import Path
 import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import pytest
+
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""launch_testing: a converted synthetic bag played into vio_node (runs under colcon test).
+"""
+launch_testing: a converted synthetic bag played into vio_node (runs under colcon test).
 
 The node must publish ``/xirvio/odom`` and ``/xirvio/policy_weights`` with increasing stamps and
 finite values, accept ``iterations`` at run time (its diagnostics then report it) and refuse an
@@ -20,35 +21,36 @@ invalid value with a reason. Skipped where rclpy or launch_testing is not availa
 """
 
 import math
+from pathlib import Path
 import tempfile
 import time
 import unittest
-from pathlib import Path
 
 import pytest
+
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy not available')
 launch_testing = pytest.importorskip('launch_testing', reason='launch_testing not available')
 
-import launch_ros.actions  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402, I100
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
+import launch  # noqa: E402
+import launch_ros.actions  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 
-import launch  # noqa: E402
 
 WORK = Path(tempfile.mkdtemp(prefix='xirvio_launch_'))
 
 
 def _prepare() -> tuple[Path, Path]:
-    """A 30-frame synthetic sequence as a bag, and a tiny model trained briefly on it."""
+    """Return a 30-frame synthetic sequence as a bag, and a tiny model trained briefly on it."""
     from xirvio_ros.bag.kitti2bag import convert
     from xirvio_ros.bag.sources import open_source, select_frames
     from xirvio_ros.export import export_checkpoint
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
-    from xirvio_ros.train.loop import TrainConfig, train
+    from xirvio_ros.train.loop import train, TrainConfig
 
     data = WORK / 'data'
     synthesize(SynthConfig(frames=30, height=64, width=128, seed=8), data, progress=False)

@@ -14,13 +14,20 @@
 
 """ament_pep257 over the package; skipped where ament is absent."""
 
+from pathlib import Path
+
 import pytest
 
+
 main = pytest.importorskip('ament_pep257.main', reason='ament_pep257 not available (no ROS 2)')
+
+ROOT = Path(__file__).resolve().parents[1]
+PATHS = ['xirvio_ros', 'test', 'launch', 'setup.py']
 
 
 @pytest.mark.linter
 @pytest.mark.pep257
-def test_pep257() -> None:
-    rc = main.main(argv=['.', 'test'])
+def test_pep257(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(ROOT)
+    rc = main.main(argv=PATHS)
     assert rc == 0, 'Found code style errors / warnings'

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""xirvio_ros: XIRVIO visual-inertial odometry as a ROS 2 Jazzy package.
+"""
+xirvio_ros: XIRVIO visual-inertial odometry as a ROS 2 Jazzy package.
 
 The package is split by concern (see ``DESIGN.md`` of the project): ``geometry`` and ``kitti``
 are pure libraries, ``synth`` writes synthetic KITTI-format data, and only ``node`` imports rclpy.

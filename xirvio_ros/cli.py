@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ``xirvio`` command: a thin parser over library functions.
+"""
+The ``xirvio`` command: a thin parser over library functions.
 
 Each subcommand calls one library function; a :class:`XirvioError` becomes one line on stderr and
 exit status 1, without a traceback.
@@ -21,12 +22,12 @@ exit status 1, without a traceback.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 import os
+from pathlib import Path
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
-from pathlib import Path
 
 from xirvio_ros import __version__
 from xirvio_ros.errors import XirvioError
@@ -202,7 +203,7 @@ def _add_model_info(sub: argparse._SubParsersAction) -> None:
 
 def _run_model_info(args: argparse.Namespace) -> int:
     from xirvio_ros.model.config import preset
-    from xirvio_ros.model.xirvio import Xirvio, parameter_counts
+    from xirvio_ros.model.xirvio import parameter_counts, Xirvio
 
     variants = [args.variant] if args.variant else ['tiny', 's', 'm', 'l']
     heads = ('N_C', 'enc', 'G_T', 'C', 'hidden', 'flow enc', 'IMU enc', 'policy', 'G_T', 'critic')
@@ -255,7 +256,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_train(args: argparse.Namespace) -> int:
-    from xirvio_ros.train.loop import TrainConfig, train
+    from xirvio_ros.train.loop import train, TrainConfig
 
     cfg = TrainConfig(
         data=args.data,
@@ -529,7 +530,6 @@ def _run_bench_convert(args: argparse.Namespace) -> int:
 
 def _run_bench_synth(args: argparse.Namespace) -> int:
     import cv2
-
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     pinned = hasattr(os, 'sched_setaffinity')
@@ -558,7 +558,7 @@ def _run_bench_synth(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``xirvio`` argument parser."""
+    """Return the ``xirvio`` argument parser."""
     parser = argparse.ArgumentParser(
         prog='xirvio', description='XIRVIO visual-inertial odometry tools'
     )

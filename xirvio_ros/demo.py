@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``xirvio demo``: the whole pipeline on the embedded synthetic world, in a few minutes on a CPU.
+"""
+``xirvio demo``: the whole pipeline on the embedded synthetic world, in a few minutes on a CPU.
 
 1. Synthesise a small training set (procedural streets, random degradations) and a test
    sequence, in the KITTI odometry layout.
@@ -25,13 +26,12 @@
 
 from __future__ import annotations
 
-import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+import time
 
 from tqdm import tqdm
-
 from xirvio_ros.errors import XirvioError
 
 
@@ -76,7 +76,7 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     from xirvio_ros.evaluation import imu_only_baseline
     from xirvio_ros.export import export_checkpoint
     from xirvio_ros.plots import plot_replay
-    from xirvio_ros.train.loop import TrainConfig, train
+    from xirvio_ros.train.loop import train, TrainConfig
 
     began = time.perf_counter()
     data = cfg.out / 'data'

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The one error type the project's libraries raise.
+"""
+The one error type the project's libraries raise.
 
 Every message says what was wrong and how to fix the input; command-line tools catch
 :class:`XirvioError`, print its message as one line and exit with status 1.
@@ -28,14 +29,21 @@ class XirvioError(Exception):
 
 
 def at_line(path: str | Path, line_no: int, problem: str) -> XirvioError:
-    """Build an error that names a file and a 1-based line number.
+    """
+    Build an error that names a file and a 1-based line number.
 
-    Args:
-        path: The file that holds the bad line.
-        line_no: 1-based line number.
-        problem: What was wrong and what was expected there.
+    Parameters
+    ----------
+    path
+        The file that holds the bad line.
+    line_no
+        1-based line number.
+    problem
+        What was wrong and what was expected there.
 
-    Returns:
+    Returns
+    -------
         The error, ready to raise.
+
     """
     return XirvioError(f'{path}:{line_no}: {problem}')

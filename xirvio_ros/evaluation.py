@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Offline evaluation of a trained model on KITTI-format sequences (behind ``xirvio eval``).
+"""
+Offline evaluation of a trained model on KITTI-format sequences (behind ``xirvio eval``).
 
 The trajectory is built as the runtime builds it: the first window gives steps 0, 1, 2 and every
 later window (one per new frame) its newest step. Per window the model runs I iterations; three
@@ -29,14 +30,13 @@ Baselines on the same frames:
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
+import time
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
-
+import torch
 from xirvio_ros.bag.sources import open_source
 from xirvio_ros.geometry import (
     accumulate_relative,
@@ -46,10 +46,11 @@ from xirvio_ros.geometry import (
 )
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.odometry import read_odometry_sequence
-from xirvio_ros.metrics import Metrics, evaluate
+from xirvio_ros.metrics import evaluate, Metrics
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.synth.imu import GRAVITY_W
 from xirvio_ros.train.windows import SequenceSteps
+
 
 Array = NDArray[np.float64]
 BATCH = 256
@@ -71,7 +72,7 @@ def encode_visual(model: Xirvio, flows: NDArray[np.float16]) -> torch.Tensor:
     with torch.no_grad():
         for a in range(0, flows.shape[0], BATCH):
             out.append(
-                model.encode_flow(torch.from_numpy(np.asarray(flows[a : a + BATCH], np.float32)))
+                model.encode_flow(torch.from_numpy(np.asarray(flows[a:][:BATCH], np.float32)))
             )
     return torch.cat(out)
 
@@ -88,7 +89,7 @@ def run_windows(
     began = time.perf_counter()
     with torch.no_grad():
         for a in range(0, starts.size, BATCH):
-            idx = starts[a : a + BATCH]
+            idx = starts[a:][:BATCH]
             win = torch.from_numpy(idx[:, None] + np.arange(steps)[None])
             vis, imus = visual[win], imu_t[win]  # [B, S, N_C], [B, S, K, 6]
             z = model.noise(len(idx), vis.device)
@@ -144,7 +145,7 @@ def evaluate_sequence(
     w_count, steps = out.poses.shape[0], out.poses.shape[2]
     owner, index = step_owner(w_count, steps)
     # Pose loss of every window and iteration over its steps (the oracle's criterion).
-    win_targets = np.stack([seq.targets[i : i + steps] for i in range(w_count)])  # [W, S, 6]
+    win_targets = np.stack([seq.targets[i:][:steps] for i in range(w_count)])  # [W, S, 6]
     err2 = (out.poses - win_targets[:, None]) ** 2  # [W, I, S, 6]
     loss = err2[..., :3].mean(axis=(2, 3)) + beta * err2[..., 3:].mean(axis=(2, 3))  # [W, I]
     choices = {
@@ -224,7 +225,7 @@ class EvalReport:
     selected: dict[str, list[int]]
 
     def lines(self) -> list[str]:
-        """The paper-style table, then the comparisons."""
+        """Return the paper-style table, then the comparisons."""
         out = ['seq     t_rel [%]        r_rel [deg/100m]   t_rmse [m]        r_rmse [deg]']
         for seq, row in self.rows.items():
             cells = [f'{row[k][0]:7.2f} ± {row[k][1]:5.2f}' for k in ('t_rel', 'r_rel')]
@@ -247,7 +248,7 @@ class EvalReport:
 
 
 def _load_model(path: Path) -> Xirvio:
-    """A checkpoint's model, or the network inside an exported ``.ts`` file."""
+    """Return a checkpoint's model, or the network inside an exported ``.ts`` file."""
     if path.suffix == '.ts':
         from xirvio_ros.export import load_exported
 
@@ -269,7 +270,8 @@ def run_eval(
     mean_motion: list[float] | None = None,
     beta: float = 10.0,
 ) -> EvalReport:
-    """Evaluate ``model_path``; write plots, result pose files and the report to ``out``.
+    """
+    Evaluate ``model_path``; write plots, result pose files and the report to ``out``.
 
     ``items`` holds ``(label, sequence, odometry root or None)``; the root enables the IMU-only
     baseline.

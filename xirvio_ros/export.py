@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""TorchScript export: one ``.ts`` file the node loads with ``torch.jit.load`` and nothing else.
+"""
+TorchScript export: one ``.ts`` file the node loads with ``torch.jit.load`` and nothing else.
 
 The file holds the scripted network and an extra file ``xirvio.json`` (the metadata contract of
 DESIGN.md). Exported methods:
@@ -29,18 +30,18 @@ with a message that names it.
 """
 
 import json
-import warnings
 from pathlib import Path
 from typing import Any
+import warnings
 
 import torch
-from torch import Tensor, nn
-
+from torch import nn, Tensor
 from xirvio_ros import __version__
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.xirvio import Xirvio
+
 
 # torch 2.14 marks TorchScript deprecated; it is the export contract here (DESIGN.md), so its
 # notices would only be noise on every load.
@@ -90,12 +91,12 @@ class ExportedXirvio(nn.Module):
     def forward(
         self, visual: Tensor, imu: Tensor, iterations: int, samples: int
     ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """Same as :meth:`infer`."""
+        """Return the same as :meth:`infer`."""
         return self.infer(visual, imu, iterations, samples)
 
 
 def metadata(cfg: XirvioConfig, ckpt: dict[str, Any]) -> dict[str, Any]:
-    """The ``xirvio.json`` contract of a model trained as ``ckpt`` describes."""
+    """Return the ``xirvio.json`` contract of a model trained as ``ckpt`` describes."""
     train = ckpt.get('train', {})
     return {
         'format_version': FORMAT_VERSION,
@@ -210,7 +211,7 @@ def load_exported(
     backends: tuple[str, ...] = ('dis', 'raft_small'),
     required: dict[str, Any] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
-    """The scripted model and its checked metadata."""
+    """Return the scripted model and its checked metadata."""
     module, meta = read_metadata(path)
     check_metadata(meta, path, backends, required)
     return module, meta

@@ -16,31 +16,38 @@
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+import shutil
+import tempfile
 
 from xirvio_ros.errors import XirvioError
 
 
 @contextmanager
 def atomic_dir(final: str | Path, overwrite: bool = False, create: bool = True) -> Iterator[Path]:
-    """Yield a temporary path that is renamed to ``final`` on success.
+    """
+    Yield a temporary path that is renamed to ``final`` on success.
 
     The path is ``.NAME.partial-XXXX/NAME`` beside ``final``, so it already carries the final
     name (rosbag2 names its storage file after its folder). On any exception, Ctrl-C included,
     the temporary folder is removed and ``final`` is untouched.
 
-    Args:
-        final: The folder to create.
-        overwrite: Replace an existing ``final``.
-        create: Create the yielded folder; False leaves it to the caller (for writers that insist
-            on creating their folder themselves).
+    Parameters
+    ----------
+    final
+        The folder to create.
+    overwrite
+        Replace an existing ``final``.
+    create
+        Create the yielded folder; False leaves it to the caller (for writers that insist
+        on creating their folder themselves).
 
-    Raises:
+    Raises
+    ------
         XirvioError: if ``final`` exists and ``overwrite`` is False.
+
     """
     target = Path(final)
     if target.exists() and not overwrite:

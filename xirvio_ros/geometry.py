@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""SE(3) and SO(3) in numpy: exp/log, composition, pose 6-vectors, Euler and quaternions.
+"""
+SE(3) and SO(3) in numpy: exp/log, composition, pose 6-vectors, Euler and quaternions.
 
 Conventions (DESIGN.md): a pose ``T_a_b`` is a 4x4 homogeneous matrix that maps points of frame b
 into frame a. A relative camera pose of step k is ``T_k^-1 T_{k+1}``. Its 6-vector is
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
 
 Array = NDArray[np.float64]
 
@@ -58,7 +60,7 @@ def so3_exp(rotvec: ArrayLike) -> Array:
 
 
 def quat_xyzw_from_matrix(rot: ArrayLike) -> Array:
-    """Unit quaternions ``[..., 4]`` (x, y, z, w; w >= 0) from rotation matrices (Shepperd)."""
+    """Return unit quaternions ``[..., 4]`` (x, y, z, w; w >= 0) of rotations (Shepperd)."""
     r = np.asarray(rot, dtype=np.float64)
     m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
     trace = m00 + m11 + m22
@@ -128,7 +130,8 @@ def matrix_from_quat_xyzw(quat_xyzw: ArrayLike) -> Array:
 
 
 def so3_log(rot: ArrayLike) -> Array:
-    """Rotation vectors ``[..., 3]`` (angle in [0, pi]) from rotation matrices.
+    """
+    Rotation vectors ``[..., 3]`` (angle in [0, pi]) from rotation matrices.
 
     Goes through the quaternion, which stays accurate near both 0 and pi.
     """
@@ -248,7 +251,8 @@ def matrix_from_euler_zyx(euler_xyz: ArrayLike) -> Array:
 
 
 def euler_zyx_from_matrix(rot: ArrayLike) -> Array:
-    """Angles ``[rx, ry, rz]`` (ry in [-pi/2, pi/2]) with ``R = Rz @ Ry @ Rx``.
+    """
+    Angles ``[rx, ry, rz]`` (ry in [-pi/2, pi/2]) with ``R = Rz @ Ry @ Rx``.
 
     At gimbal lock (``|ry| = pi/2``) rx is set to 0 and rz carries the whole remaining rotation.
     """
@@ -285,6 +289,6 @@ def matrix_from_kitti_row(row12: ArrayLike) -> Array:
 
 
 def kitti_row_from_matrix(pose: ArrayLike) -> Array:
-    """KITTI's 12-number rows ``[..., 12]`` (row-major 3x4) from poses ``[..., 4, 4]``."""
+    """Return KITTI's 12-number rows ``[..., 12]`` (row-major 3x4) from poses ``[..., 4, 4]``."""
     p = np.asarray(pose, dtype=np.float64)
     return p[..., :3, :].reshape(p.shape[:-2] + (12,))

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Odometry metrics: KITTI devkit t_rel / r_rel, VSVIO t_rmse / r_rmse, and pose-file scoring.
+"""
+Odometry metrics: KITTI devkit t_rel / r_rel, VSVIO t_rmse / r_rmse, and pose-file scoring.
 
 t_rel (%) and r_rel (deg / 100 m) follow the KITTI odometry devkit's ``evaluate_odometry.cpp``:
 segments of 100, 200, ..., 800 m starting every 10th frame; path distances of the ground truth
@@ -34,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import euler_zyx_from_matrix, se3_inverse
 from xirvio_ros.kitti.poses import read_poses
+
 
 LENGTHS_M = (100, 200, 300, 400, 500, 600, 700, 800)
 STEP_FRAMES = 10
@@ -55,7 +56,7 @@ def trajectory_distances(poses: Array) -> NDArray[np.float32]:
 
 
 def last_frame_from_segment_length(dist: NDArray[np.float32], first: int, length: float) -> int:
-    """The first frame whose distance exceeds ``dist[first] + length``, or -1."""
+    """Return the first frame whose distance exceeds ``dist[first] + length``, or -1."""
     target = np.float32(dist[first] + np.float32(length))
     later = np.nonzero(dist[first:] > target)[0]
     return int(first + later[0]) if later.size else -1
@@ -79,12 +80,18 @@ def _rotation_error(pose: Array) -> float:
 def segment_errors(
     gt: Array, est: Array, has_result: NDArray[np.bool_] | None = None
 ) -> list[Segment]:
-    """Devkit segment errors of ``est`` against ``gt`` (both ``[N, 4, 4]``, frame-aligned).
+    """
+    Devkit segment errors of ``est`` against ``gt`` (both ``[N, 4, 4]``, frame-aligned).
 
-    Args:
-        gt: Ground-truth poses.
-        est: Estimated poses (rows without a result may hold anything).
-        has_result: ``[N]`` which frames have a result (all when None).
+    Parameters
+    ----------
+    gt
+        Ground-truth poses.
+    est
+        Estimated poses (rows without a result may hold anything).
+    has_result
+        ``[N]`` which frames have a result (all when None).
+
     """
     if gt.shape != est.shape:
         raise XirvioError(f'{est.shape[0]} result poses for {gt.shape[0]} ground-truth poses')
@@ -109,7 +116,7 @@ def segment_errors(
 def relative_rmse(
     gt: Array, est: Array, has_result: NDArray[np.bool_] | None = None
 ) -> tuple[float, float]:
-    """VSVIO's t_rmse (m) and r_rmse (deg) over consecutive frames that both have results."""
+    """Return VSVIO's t_rmse (m) and r_rmse (deg) over consecutive frames with results."""
     ok = np.ones(gt.shape[0], dtype=bool) if has_result is None else has_result
     pairs = np.nonzero(ok[:-1] & ok[1:])[0]
     if pairs.size == 0:

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``vio_node``: ROS 2 Jazzy wiring around the ROS-free runtime. The only module importing rclpy.
+"""
+``vio_node``: ROS 2 Jazzy wiring around the ROS-free runtime. The only module importing rclpy.
 
 Subscriptions: ``image`` (``sensor_msgs/Image``) and ``imu`` (``sensor_msgs/Imu``), sensor-data
 QoS, the IMU queue deep enough for a second of samples at 200 Hz. Publications: ``~/odom``
@@ -34,18 +35,19 @@ from typing import Any
 
 from xirvio_ros.errors import XirvioError
 
+
 try:  # Keep ``vio_node --help``-style failures readable on machines without ROS.
-    import rclpy
     from rcl_interfaces.msg import (
         FloatingPointRange,
         IntegerRange,
         ParameterDescriptor,
         SetParametersResult,
     )
+    import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 except ImportError:  # pragma: no cover - exercised on machines with ROS
     rclpy = None  # type: ignore[assignment]
     Node = object  # type: ignore[misc, assignment]
@@ -203,7 +205,6 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
     def diagnose(self, stat: Any) -> Any:
         """Fill a diagnostic_updater status from the runtime's statistics."""
         from diagnostic_msgs.msg import DiagnosticStatus
-
         from xirvio_ros.runtime.ros_messages import diagnostics_summary
 
         now = time.monotonic()
@@ -244,7 +245,6 @@ def _rclpy_types() -> Any:
     )
     from nav_msgs.msg import Odometry
     from std_msgs.msg import Header
-
     from xirvio_ros.runtime.ros_messages import MessageTypes
 
     return MessageTypes(

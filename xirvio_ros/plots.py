@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Plots of an evaluation, as PNG files (matplotlib, Agg backend).
+"""
+Plots of an evaluation, as PNG files (matplotlib, Agg backend).
 
 - ``trajectory_SEQ.png``: camera paths seen from above (x right, z forward of the first camera)
   with the ground truth and the baselines.
@@ -30,12 +31,13 @@ from typing import Any
 
 import matplotlib
 
+
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
-
 from xirvio_ros.model.config import MODALITIES  # noqa: E402
+
 
 LABELS = {
     'flow': 'optical flow',
@@ -145,7 +147,7 @@ def plot_replay(out: Path, result: Any, prefix: str = 'replay') -> None:
 
 
 def _top(poses: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Base poses (x forward, y left) in the camera-style top view (x right, z forward)."""
+    """Return base poses (x forward, y left) in the camera-style top view (x right, z forward)."""
     view = poses.copy()
     view[:, 0, 3], view[:, 2, 3] = -poses[:, 1, 3], poses[:, 0, 3]
     return view

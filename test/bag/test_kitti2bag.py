@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 from rosbags.interfaces import QosDurability
 from ruamel.yaml import YAML
-
 from xirvio_ros.bag import messages as m
 from xirvio_ros.bag.kitti2bag import BagOptions, camera_topics, convert, scaled_projection
 from xirvio_ros.bag.reader import bag_topics, read_topics
@@ -32,6 +31,7 @@ from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.kitti.raw import read_raw_drive
 from xirvio_ros.kitti.timestamps import DEFAULT_START_NS, read_times_ns, read_utc_stamps
 from xirvio_ros.synth.imu import T_CAM_IMU
+
 
 IMAGE, INFO = camera_topics(0)
 
@@ -59,7 +59,7 @@ def test_raw_bag_metadata_and_qos(raw_bag):
     (tf_qos,) = topics['/tf_static'].qos
     assert tf_qos.durability == QosDurability.TRANSIENT_LOCAL
     assert topics[IMAGE].qos[0].durability == QosDurability.VOLATILE
-    assert summary.topics[0].count == 108 and summary.bytes > 0
+    assert summary.topics[0].count == 108 and summary.size_bytes > 0
     assert not list(out.parent.glob('.*partial*'))
 
 
@@ -246,7 +246,6 @@ def test_png_bytes_roundtrip_helper(tmp_path):
 def test_odometry_through_raw_root(synth_odometry, tmp_path):
     """Sequence 04 takes its stamps, IMU and extrinsic from raw drive 2011_09_30_drive_0016."""
     from test_kitti2bag_cli import _big_odometry
-
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     raw_root = tmp_path / 'raw'

@@ -15,16 +15,15 @@
 """``xirvio kitti2bag`` on bad input: one clear line, exit 1, and no bag left behind."""
 
 import os
+from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-
 from xirvio_ros.cli import main
 from xirvio_ros.kitti.imu_mat import write_vsvio_imu
 from xirvio_ros.kitti.poses import write_poses
@@ -33,7 +32,7 @@ from xirvio_ros.kitti.timestamps import write_times_ns
 
 @pytest.fixture
 def raw_copy(synth_raw, tmp_path):
-    """A writable copy of the synthetic raw day; returns its _sync drive folder."""
+    """Return a writable copy of the synthetic raw day; returns its _sync drive folder."""
     day = tmp_path / 'src' / synth_raw.parent.name
     shutil.copytree(synth_raw.parent, day)
     return day / synth_raw.name
@@ -156,7 +155,7 @@ def test_cli_prints_summary(capsys, tmp_path, synth_odometry):
 
 
 def _big_odometry(synth_odometry: Path, root: Path, frames: int) -> None:
-    """An odometry sequence of ``frames`` frames that cycles the fixture's images (symlinks)."""
+    """Return an odometry sequence of ``frames`` frames cycling the fixture's images (symlinks)."""
     seq = root / 'sequences' / '00'
     src = synth_odometry / 'sequences' / '00'
     (seq / 'image_2').mkdir(parents=True)

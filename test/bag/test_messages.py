@@ -16,7 +16,6 @@
 
 import numpy as np
 import pytest
-
 from xirvio_ros.bag import messages as m
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import (

@@ -14,7 +14,6 @@
 
 import numpy as np
 import pytest
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.calib import (
     OdometryCalib,

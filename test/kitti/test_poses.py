@@ -14,7 +14,6 @@
 
 import numpy as np
 import pytest
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import matrix_from_pose6
 from xirvio_ros.kitti.drive_map import ODOMETRY_TO_RAW

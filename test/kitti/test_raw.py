@@ -17,7 +17,6 @@ import shutil
 import cv2
 import numpy as np
 import pytest
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.oxts import FIELD_NAMES, OXTS_FIELDS, read_oxts, write_oxts
 from xirvio_ros.kitti.raw import read_raw_drive

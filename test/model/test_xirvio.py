@@ -16,13 +16,13 @@
 
 import pytest
 import torch
-
-from xirvio_ros.model.config import XirvioConfig, preset, xirvio_l, xirvio_m, xirvio_s
+from xirvio_ros.model.config import preset, xirvio_l, xirvio_m, xirvio_s, XirvioConfig
 from xirvio_ros.model.critic import Critic
 from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder, RaftBackend
 from xirvio_ros.model.policy import PolicyEncoder, shifted_softplus
 from xirvio_ros.model.transformer import PoseTransformer
-from xirvio_ros.model.xirvio import Xirvio, parameter_counts
+from xirvio_ros.model.xirvio import parameter_counts, Xirvio
+
 
 B, S, K = 2, 3, 11
 

@@ -21,9 +21,9 @@ import pytest
 
 @pytest.fixture(scope='session')
 def tiny_model(synth_odometry, tmp_path_factory) -> Path:
-    """A tiny dis model trained 2 steps on the synthetic fixture, exported to a .ts file."""
+    """Return a tiny dis model trained 2 steps on the synthetic fixture, exported to a .ts file."""
     from xirvio_ros.export import export_checkpoint
-    from xirvio_ros.train.loop import TrainConfig, train
+    from xirvio_ros.train.loop import train, TrainConfig
 
     base = tmp_path_factory.mktemp('model')
     cfg = TrainConfig(
@@ -38,7 +38,7 @@ def tiny_model(synth_odometry, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope='session')
 def synth_bag(synth_odometry, tmp_path_factory) -> Path:
-    """The synthetic fixture converted with kitti2bag (camera 2, 100 Hz IMU)."""
+    """Return the synthetic fixture converted with kitti2bag (camera 2, 100 Hz IMU)."""
     from xirvio_ros.bag.kitti2bag import convert
     from xirvio_ros.bag.sources import open_source, select_frames
 

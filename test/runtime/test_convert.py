@@ -17,17 +17,17 @@
 import cv2
 import numpy as np
 import pytest
-
 from xirvio_ros.bag import messages as m
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
+
 
 RGB = np.random.default_rng(0).integers(0, 256, (5, 7, 3), dtype=np.uint8)
 GRAY = cv2.cvtColor(RGB, cv2.COLOR_RGB2GRAY)
 
 
 def _msg(encoding, pixels, pad=0, bigendian=0):
-    """A Jazzy Image with ``pixels`` as raw rows, each padded by ``pad`` bytes."""
+    """Return a Jazzy Image with ``pixels`` as raw rows, each padded by ``pad`` bytes."""
     h = pixels.shape[0]
     rows = pixels.reshape(h, -1).view(np.uint8)
     data = np.concatenate([rows, np.full((h, pad), 0xEE, np.uint8)], axis=1)

@@ -18,7 +18,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from xirvio_ros.bag import messages as m
 from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw, so3_exp
 from xirvio_ros.runtime.engine import Estimate
@@ -31,6 +30,7 @@ from xirvio_ros.runtime.ros_messages import (
     weights_msg,
 )
 from xirvio_ros.runtime.worker import RuntimeStats
+
 
 T_NS = 1_317_042_146_070_920_448
 

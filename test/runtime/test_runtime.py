@@ -17,7 +17,6 @@
 import numpy as np
 import pytest
 import torch
-
 from xirvio_ros.bag import messages as m
 from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.bag.replay import replay
@@ -29,6 +28,7 @@ from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.windows import load_sequence
+
 
 IMAGE = '/kitti/camera_color_left/image_raw'
 IMU = '/kitti/oxts/imu'
@@ -66,7 +66,7 @@ def test_replay_equals_offline_evaluation(tiny_model, synth_bag, synth_odometry,
         for w in range(windows):
             torch.manual_seed(w)  # the runtime seeds seed + inference index, seed 0
             pose, *_ = module.infer(
-                vis[w : w + 3][None], imu[w : w + 3][None], meta['iterations_trained'], 1
+                vis[None, w:][:, :3], imu[None, w:][:, :3], meta['iterations_trained'], 1
             )
             poses.append(pose[0].numpy())
     owner, index = step_owner(windows, 3)
@@ -113,7 +113,7 @@ def test_images_before_their_imu_wait_for_it(tiny_model, synth_bag):
 def test_shuffled_arrival_never_fails(tiny_model, synth_bag):
     events = _messages(synth_bag)
     rng = np.random.default_rng(0)
-    blocks = [events[i : i + 8] for i in range(0, len(events), 8)]
+    blocks = [events[i:][:8] for i in range(0, len(events), 8)]
     shuffled = [
         e
         for b in blocks

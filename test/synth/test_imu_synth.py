@@ -14,17 +14,16 @@
 
 import numpy as np
 import pytest
-
 from xirvio_ros.geometry import make_pose, so3_exp, so3_log
 from xirvio_ros.synth.imu import (
     GRAVITY_MPS2,
-    NO_NOISE,
-    T_CAM_IMU,
-    ImuNoise,
     imu_motion,
+    ImuNoise,
+    NO_NOISE,
     simulate_imu,
+    T_CAM_IMU,
 )
-from xirvio_ros.synth.trajectory import SAMPLE_NS, Trajectory, procedural_trajectory
+from xirvio_ros.synth.trajectory import procedural_trajectory, SAMPLE_NS, Trajectory
 
 
 def circle(speed, radius, seconds=6.0):

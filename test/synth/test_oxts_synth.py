@@ -13,11 +13,10 @@
 # limitations under the License.
 
 import numpy as np
-
 from xirvio_ros.geometry import make_pose
 from xirvio_ros.kitti.oxts import FIELD_INDEX, oxts_poses_enu
 from xirvio_ros.kitti.raw import read_raw_drive
-from xirvio_ros.synth.imu import NO_NOISE, T_CAM_IMU, imu_motion, simulate_imu
+from xirvio_ros.synth.imu import imu_motion, NO_NOISE, simulate_imu, T_CAM_IMU
 from xirvio_ros.synth.oxts_synth import oxts_from_motion, r_enu_w
 from xirvio_ros.synth.trajectory import procedural_trajectory
 

@@ -15,11 +15,10 @@
 import cv2
 import numpy as np
 import pytest
-
 from xirvio_ros.geometry import se3_inverse
-from xirvio_ros.synth.render import Renderer, kitti_like_camera
+from xirvio_ros.synth.render import kitti_like_camera, Renderer
 from xirvio_ros.synth.trajectory import procedural_trajectory
-from xirvio_ros.synth.world import CAMERA_HEIGHT_M, ROAD_CLEARANCE_M, build_world
+from xirvio_ros.synth.world import build_world, CAMERA_HEIGHT_M, ROAD_CLEARANCE_M
 
 
 @pytest.fixture(scope='module')

@@ -13,15 +13,14 @@
 # limitations under the License.
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.odometry import read_odometry_sequence
@@ -29,6 +28,7 @@ from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.synth.degrade import Degradation, read_sidecar
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
 from xirvio_ros.synth.writer import read_depth_png
+
 
 SMALL = {'height': 48, 'width': 96}
 

@@ -16,20 +16,19 @@
 
 import csv
 import os
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-
 from xirvio_ros.cli import main
 from xirvio_ros.geometry import matrix_from_pose6, relative_poses
 from xirvio_ros.kitti.poses import read_poses
-from xirvio_ros.train.flowcache import FlowSettings, cached_flows
-from xirvio_ros.train.loop import LOG_FIELDS, TrainConfig, model_from_checkpoint, train
-from xirvio_ros.train.windows import WindowSet, load_sequence
+from xirvio_ros.train.flowcache import cached_flows, FlowSettings
+from xirvio_ros.train.loop import LOG_FIELDS, model_from_checkpoint, train, TrainConfig
+from xirvio_ros.train.windows import load_sequence, WindowSet
 
 
 def _cfg(data: Path, out: Path, cache: Path, **kw) -> TrainConfig:

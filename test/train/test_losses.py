@@ -18,7 +18,6 @@ import math
 
 import pytest
 import torch
-
 from xirvio_ros.train.losses import adversarial_loss, critic_loss, iteration_weights, pose_losses
 
 
@@ -52,7 +51,7 @@ def test_adversarial_loss_by_hand():
 
 
 def _sum_critic(poses, features, cond):
-    """A linear critic C(x) = sum(x): its gradient is all ones, so GP is known."""
+    """Return a linear critic C(x) = sum(x): its gradient is all ones, so GP is known."""
     return poses.sum(dim=(1, 2)) + 0.0 * features.sum(dim=(1, 2)) + 0.0 * cond.sum(dim=(1, 2))
 
 

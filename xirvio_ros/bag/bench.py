@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``xirvio bench convert``: conversion rate beside the rate of only decoding the same images.
+"""
+``xirvio bench convert``: conversion rate beside the rate of only decoding the same images.
 
 Decoding the PNGs is the floor that conversion cannot beat: the converter decodes each image once
 (one thread, ahead of the writer) and then serialises and writes it. Both are timed on the same
@@ -21,11 +22,11 @@ files, warm in the page cache, best of ``repeats``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 from xirvio_ros.bag.kitti2bag import BagOptions, convert, read_image
 from xirvio_ros.bag.sources import KittiSource, open_source, select_frames
@@ -41,7 +42,7 @@ class ConvertBench:
     convert_fps: dict[str, float]
 
     def lines(self) -> list[str]:
-        """The report, one storage per line."""
+        """Return the report, one storage per line."""
         h, w = self.size_hw
         out = [f'bench convert: {self.frames} frames at {h}x{w}']
         out.append(f'  decode only (the floor): {self.decode_fps:7.1f} frames/s')

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""KITTI to a ROS 2 Jazzy rosbag2: :func:`convert`, behind ``xirvio kitti2bag``.
+"""
+KITTI to a ROS 2 Jazzy rosbag2: :func:`convert`, behind ``xirvio kitti2bag``.
 
 Topics (``NAME`` is the camera's name, e.g. ``camera_color_left``):
 
@@ -31,14 +32,14 @@ folder and renamed when complete.
 
 from __future__ import annotations
 
-import heapq
-import itertools
-import time
 from collections import deque
 from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+import heapq
+import itertools
 from pathlib import Path
+import time
 from typing import Any
 
 import cv2
@@ -46,12 +47,12 @@ import numpy as np
 from numpy.typing import NDArray
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from tqdm import tqdm
-
 from xirvio_ros.bag import messages as m
 from xirvio_ros.bag.sources import CAMERA_NAMES, KittiSource
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
 from xirvio_ros.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
+
 
 BASE_FRAME = 'base_link'
 IMU_FRAME = 'imu_link'
@@ -65,24 +66,27 @@ STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 
 def camera_topics(camera: int) -> tuple[str, str]:
-    """The image and camera-info topics of KITTI camera ``camera``."""
+    """Return the image and camera-info topics of KITTI camera ``camera``."""
     name = CAMERA_NAMES[camera]
     return f'/kitti/{name}/image_raw', f'/kitti/{name}/camera_info'
 
 
 def camera_frame(camera: int) -> str:
-    """The optical frame id of KITTI camera ``camera``."""
+    """Return the optical frame id of KITTI camera ``camera``."""
     return f'{CAMERA_NAMES[camera]}_optical_frame'
 
 
 @dataclass(frozen=True)
 class BagOptions:
-    """How to write the bag.
+    """
+    How to write the bag.
 
-    Attributes:
+    Attributes
+    ----------
         storage: ``mcap`` (Jazzy's default) or ``sqlite3``.
         compress: zstd chunk compression (mcap only).
         resize_hw: Downscale images to (height, width); the projection is scaled with them.
+
     """
 
     storage: str = 'mcap'
@@ -120,14 +124,15 @@ class BagSummary:
     size_hw: tuple[int, int]
     topics: list[TopicCount]
     duration_s: float
-    bytes: int
+    size_bytes: int
     seconds: float
 
     def lines(self) -> list[str]:
-        """A human-readable report."""
+        """Return a human-readable report."""
         frames = self.topics[0].count
         out = [
-            f'wrote {self.path} ({self.storage}, {self.bytes / 1e6:.1f} MB) from {self.source}',
+            f'wrote {self.path} ({self.storage}, {self.size_bytes / 1e6:.1f} MB) '
+            f'from {self.source}',
             f'  {frames} frames at {self.size_hw[0]}x{self.size_hw[1]} over {self.duration_s:.2f} '
             f's; converted in {self.seconds:.1f} s ({frames / max(self.seconds, 1e-9):.1f} '
             'frames/s)',
@@ -141,10 +146,13 @@ class BagSummary:
 
 
 def read_image(path: Path, channels: int) -> NDArray[np.uint8]:
-    """Decode ``path`` as ``[H, W]`` (channels 1) or RGB ``[H, W, 3]`` (channels 3) uint8.
+    """
+    Decode ``path`` as ``[H, W]`` (channels 1) or RGB ``[H, W, 3]`` (channels 3) uint8.
 
-    Raises:
+    Raises
+    ------
         XirvioError: on an unreadable file or a channel count other than expected.
+
     """
     raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if raw is None:
@@ -163,7 +171,8 @@ def read_image(path: Path, channels: int) -> NDArray[np.uint8]:
 def scaled_projection(
     projection: NDArray[np.float64], from_hw: tuple[int, int], to_hw: tuple[int, int]
 ) -> NDArray[np.float64]:
-    """The projection of an image resized from ``from_hw`` to ``to_hw``.
+    """
+    Return the projection of an image resized from ``from_hw`` to ``to_hw``.
 
     Pixel centres stay pixel centres: ``u' = (u + 0.5) * sx - 0.5``.
     """
@@ -229,7 +238,8 @@ def _truth_events(source: KittiSource) -> Iterator[tuple[int, int, str, Any]]:
 def _decoded(
     paths: list[Path], channels: int, resize_hw: tuple[int, int] | None
 ) -> Iterator[tuple[Path, NDArray[np.uint8], tuple[int, int]]]:
-    """``(path, pixels, decoded size)`` in order; one thread decodes ahead of the writer.
+    """
+    ``(path, pixels, decoded size)`` in order; one thread decodes ahead of the writer.
 
     OpenCV releases the GIL while it decodes and resizes, so on two cores the decoding of the
     next frames overlaps the serialising and writing of this one.
@@ -299,10 +309,13 @@ def convert(
     overwrite: bool = False,
     progress: bool = True,
 ) -> BagSummary:
-    """Write ``source`` as a rosbag2 at ``out``.
+    """
+    Write ``source`` as a rosbag2 at ``out``.
 
-    Raises:
+    Raises
+    ------
         XirvioError: on bad options, an existing ``out`` without ``overwrite``, or a bad image.
+
     """
     options.check()
     began = time.perf_counter()

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""rosbag2 messages for ROS 2 Jazzy, built with the ``rosbags`` type store.
+"""
+rosbag2 messages for ROS 2 Jazzy, built with the ``rosbags`` type store.
 
 Every message is built from numpy arrays and integer nanosecond stamps and serialised to CDR with
 the Jazzy type store (``Stores.ROS2_JAZZY``; never ``LATEST``, which is a later distribution).
@@ -33,8 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 from rosbags.interfaces import QosTime as _QosTime
-from rosbags.typesys import Stores, get_typestore
-
+from rosbags.typesys import get_typestore, Stores
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import (
     make_pose,
@@ -44,6 +44,7 @@ from xirvio_ros.geometry import (
     se3_log,
 )
 from xirvio_ros.runtime.convert import stamp_ns  # noqa: F401  (one definition, used by both)
+
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 _T = TYPESTORE.types
@@ -89,12 +90,12 @@ def serialize(msg: Any, msgtype: str) -> memoryview:
 
 
 def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
-    """The message of type ``msgtype`` in CDR ``data``."""
+    """Return the message of type ``msgtype`` in CDR ``data``."""
     return TYPESTORE.deserialize_cdr(data, msgtype)
 
 
 def header(t_ns: int, frame_id: str) -> Any:
-    """A ``std_msgs/Header`` at ``t_ns`` (UTC ns, >= 0) in ``frame_id``."""
+    """Return a ``std_msgs/Header`` at ``t_ns`` (UTC ns, >= 0) in ``frame_id``."""
     if t_ns < 0:
         raise XirvioError(f'stamp {t_ns} ns is before 1970; ROS times cannot be negative')
     sec, nanosec = divmod(int(t_ns), 1_000_000_000)
@@ -104,7 +105,7 @@ def header(t_ns: int, frame_id: str) -> Any:
 
 
 def image(t_ns: int, frame_id: str, pixels: NDArray[np.uint8]) -> Any:
-    """A ``sensor_msgs/Image``: ``[H, W]`` uint8 as mono8, ``[H, W, 3]`` uint8 (RGB) as rgb8."""
+    """Return a ``sensor_msgs/Image``: ``[H, W]`` uint8 as mono8, ``[H, W, 3]`` RGB as rgb8."""
     channels = 1 if pixels.ndim == 2 else pixels.shape[2]
     if pixels.dtype != np.uint8 or channels not in ENCODING_FOR_CHANNELS:
         raise XirvioError(
@@ -124,15 +125,22 @@ def image(t_ns: int, frame_id: str, pixels: NDArray[np.uint8]) -> Any:
 
 
 def camera_info(t_ns: int, frame_id: str, size_hw: tuple[int, int], projection: ArrayLike) -> Any:
-    """A ``sensor_msgs/CameraInfo`` of a rectified monocular camera.
+    """
+    Return a ``sensor_msgs/CameraInfo`` of a rectified monocular camera.
 
-    Args:
-        t_ns: Stamp (the image's).
-        frame_id: The camera's optical frame.
-        size_hw: Image height and width.
-        projection: ``[3, 4]`` rectified projection; ``K`` is its left 3x3, ``R`` identity (the
-            images are already rectified), distortion zero (plumb_bob). The monocular convention
-            ``Tx = Ty = 0`` holds: each camera has its own frame in TF.
+    Parameters
+    ----------
+    t_ns
+        Stamp (the image's).
+    frame_id
+        The camera's optical frame.
+    size_hw
+        Image height and width.
+    projection
+        ``[3, 4]`` rectified projection; ``K`` is its left 3x3, ``R`` identity (the
+        images are already rectified), distortion zero (plumb_bob). The monocular convention
+        ``Tx = Ty = 0`` holds: each camera has its own frame in TF.
+
     """
     p = np.asarray(projection, dtype=np.float64).reshape(3, 4).copy()
     p[:, 3] = 0.0
@@ -169,7 +177,8 @@ def _diag9(std: ArrayLike) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class ImuStd:
-    """One-sigma IMU figures written as diagonal covariances (radians, m/s^2, rad/s).
+    """
+    One-sigma IMU figures written as diagonal covariances (radians, m/s^2, rad/s).
 
     The defaults are this project's choice for KITTI's OXTS RT3003, of the order its
     documentation gives: roll and pitch 0.03 deg, heading 0.1 deg, accelerometer 0.05 m/s^2,
@@ -193,15 +202,23 @@ def imu(
     quat_enu_imu_xyzw: ArrayLike | None,
     std: ImuStd = ImuStd(),
 ) -> Any:
-    """A ``sensor_msgs/Imu``.
+    """
+    Return a ``sensor_msgs/Imu``.
 
-    Args:
-        t_ns: Stamp.
-        frame_id: The IMU frame (x forward, y left, z up).
-        sample: ``[ax, ay, az, wx, wy, wz]`` in m/s^2 (gravity included) and rad/s.
-        quat_enu_imu_xyzw: Orientation of the IMU in east-north-up, or None when the
-            source has none (then ``orientation_covariance[0] = -1``, as the message defines).
-        std: One-sigma figures that become the diagonal covariances.
+    Parameters
+    ----------
+    t_ns
+        Stamp.
+    frame_id
+        The IMU frame (x forward, y left, z up).
+    sample
+        ``[ax, ay, az, wx, wy, wz]`` in m/s^2 (gravity included) and rad/s.
+    quat_enu_imu_xyzw
+        Orientation of the IMU in east-north-up, or None when the
+        source has none (then ``orientation_covariance[0] = -1``, as the message defines).
+    std
+        One-sigma figures that become the diagonal covariances.
+
     """
     s = np.asarray(sample, dtype=np.float64).reshape(6)
     if quat_enu_imu_xyzw is None:
@@ -254,17 +271,28 @@ def odometry(
     twist_cov: ArrayLike | None = None,
     quat_xyzw: ArrayLike | None = None,
 ) -> Any:
-    """A ``nav_msgs/Odometry``: pose of ``child_frame_id`` in ``frame_id``, twist in the child.
+    """
+    Return a ``nav_msgs/Odometry``: pose of ``child_frame_id`` in ``frame_id``, twist in the child.
 
-    Args:
-        t_ns: Stamp.
-        frame_id: Odometry frame (``odom``).
-        child_frame_id: Body frame (``base_link``).
-        t_odom_base: ``[4, 4]`` body pose in the odometry frame.
-        twist_base: ``[vx, vy, vz, wx, wy, wz]`` (m/s, rad/s) in the body frame.
-        pose_cov: ``[6, 6]`` over (x, y, z, rot x, rot y, rot z); zeros when None.
-        twist_cov: ``[6, 6]``; zeros when None.
-        quat_xyzw: The orientation of ``t_odom_base`` when already known (saves converting it).
+    Parameters
+    ----------
+    t_ns
+        Stamp.
+    frame_id
+        Odometry frame (``odom``).
+    child_frame_id
+        Body frame (``base_link``).
+    t_odom_base
+        ``[4, 4]`` body pose in the odometry frame.
+    twist_base
+        ``[vx, vy, vz, wx, wy, wz]`` (m/s, rad/s) in the body frame.
+    pose_cov
+        ``[6, 6]`` over (x, y, z, rot x, rot y, rot z); zeros when None.
+    twist_cov
+        ``[6, 6]``; zeros when None.
+    quat_xyzw
+        The orientation of ``t_odom_base`` when already known (saves converting it).
+
     """
     tw = np.asarray(twist_base, dtype=np.float64).reshape(6)
     pc = np.zeros(36) if pose_cov is None else np.asarray(pose_cov, dtype=np.float64).reshape(36)
@@ -283,7 +311,7 @@ def odometry(
 
 
 def transform(t_ns: int, parent: str, child: str, t_parent_child: NDArray[np.float64]) -> Any:
-    """A ``geometry_msgs/TransformStamped``: the pose of ``child`` in ``parent``."""
+    """Return a ``geometry_msgs/TransformStamped``: the pose of ``child`` in ``parent``."""
     return _T['geometry_msgs/msg/TransformStamped'](
         header=header(t_ns, parent),
         child_frame_id=child,
@@ -295,12 +323,12 @@ def transform(t_ns: int, parent: str, child: str, t_parent_child: NDArray[np.flo
 
 
 def tf_message(transforms: list[Any]) -> Any:
-    """A ``tf2_msgs/TFMessage`` holding ``transforms``."""
+    """Return a ``tf2_msgs/TFMessage`` holding ``transforms``."""
     return _T[TF_MESSAGE](transforms=transforms)
 
 
 def vector3_stamped(t_ns: int, frame_id: str, xyz: ArrayLike) -> Any:
-    """A ``geometry_msgs/Vector3Stamped``."""
+    """Return a ``geometry_msgs/Vector3Stamped``."""
     return _T[VECTOR3_STAMPED](header=header(t_ns, frame_id), vector=_vector3(xyz))
 
 

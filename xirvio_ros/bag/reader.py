@@ -23,7 +23,6 @@ from typing import Any
 
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos
-
 from xirvio_ros.bag.messages import TYPESTORE
 from xirvio_ros.errors import XirvioError
 
@@ -50,7 +49,7 @@ def _open(path: Path) -> AnyReader:
 
 
 def bag_topics(path: str | Path) -> dict[str, BagTopic]:
-    """The topics of the bag at ``path``."""
+    """Return the topics of the bag at ``path``."""
     reader = _open(Path(path))
     try:
         out: dict[str, BagTopic] = {}
@@ -65,10 +64,13 @@ def bag_topics(path: str | Path) -> dict[str, BagTopic]:
 
 
 def iter_messages(path: str | Path, topics: Sequence[str] = ()) -> Iterator[tuple[str, int, Any]]:
-    """Yield ``(topic, log_time_ns, message)`` in log-time order (only ``topics`` if given).
+    """
+    Yield ``(topic, log_time_ns, message)`` in log-time order (only ``topics`` if given).
 
-    Raises:
+    Raises
+    ------
         XirvioError: on a folder that is not a readable bag, or a topic it does not have.
+
     """
     bag = Path(path)
     reader = _open(bag)

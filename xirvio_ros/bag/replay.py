@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``xirvio replay``: a bag through the node's runtime, without ROS, scored against its truth.
+"""
+``xirvio replay``: a bag through the node's runtime, without ROS, scored against its truth.
 
 Messages are read in log-time order and fed to :class:`~xirvio_ros.runtime.worker.VioRuntime`
 unthreaded (every frame is processed; as fast as the CPU allows). The camera-to-base extrinsic
@@ -28,25 +29,25 @@ computes t_rel, r_rel, t_rmse and r_rmse of the ``base_link`` trajectories.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
+import time
 from typing import Any
 
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from tqdm import tqdm
-
 from xirvio_ros.bag import messages as m
 from xirvio_ros.bag.kitti2bag import BASE_FRAME, ODOM_FRAME
 from xirvio_ros.bag.reader import bag_topics, iter_messages
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
-from xirvio_ros.metrics import Metrics, evaluate
+from xirvio_ros.metrics import evaluate, Metrics
 from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
 from xirvio_ros.runtime.engine import Estimate
 from xirvio_ros.runtime.ros_messages import odometry_msg, rosbags_types, transform_msg, weights_msg
 from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
+
 
 ODOM_TOPIC = '/xirvio/odom'
 WEIGHTS_TOPIC = '/xirvio/policy_weights'

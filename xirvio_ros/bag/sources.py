@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""What ``kitti2bag`` converts, whatever the layout it came in.
+"""
+What ``kitti2bag`` converts, whatever the layout it came in.
 
 :func:`open_source` turns a KITTI raw drive, a KITTI odometry sequence, or anything
 ``xirvio synth`` writes, into one :class:`KittiSource`: the image stream of one camera with its
@@ -32,22 +33,22 @@ Frames (REP-103/105):
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, replace
 from pathlib import Path
+import re
 
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import matrix_from_euler_zyx, se3_inverse
 from xirvio_ros.kitti.calib import read_rigid
 from xirvio_ros.kitti.drive_map import raw_drive_for
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, row_times_ns
 from xirvio_ros.kitti.odometry import IMU_CALIB_NAME, OdometrySequence, read_odometry_sequence
-from xirvio_ros.kitti.oxts import OxtsData, oxts_poses_enu
+from xirvio_ros.kitti.oxts import oxts_poses_enu, OxtsData
 from xirvio_ros.kitti.raw import RawDrive, read_raw_drive
 from xirvio_ros.kitti.timestamps import DEFAULT_START_NS
+
 
 Array = NDArray[np.float64]
 
@@ -59,13 +60,16 @@ _PREFERRED_CAMERAS = (2, 0, 3, 1)
 
 @dataclass(frozen=True)
 class Frames:
-    """The images of one camera.
+    """
+    The images of one camera.
 
-    Attributes:
+    Attributes
+    ----------
         camera: KITTI camera index 0..3 (0, 1 grayscale; 2, 3 colour).
         t_ns: ``[N]`` int64 UTC stamps.
         paths: ``N`` image files.
         projection: ``[3, 4]`` rectified projection of this camera.
+
     """
 
     camera: int
@@ -81,13 +85,16 @@ class Frames:
 
 @dataclass(frozen=True)
 class ImuStream:
-    """IMU samples in the IMU frame.
+    """
+    IMU samples in the IMU frame.
 
-    Attributes:
+    Attributes
+    ----------
         t_ns: ``[M]`` int64 UTC stamps, increasing.
         samples: ``[M, 6]`` ``[ax, ay, az, wx, wy, wz]`` (m/s^2 with gravity, rad/s).
         rot_enu_imu: ``[M, 3, 3]`` orientation in east-north-up, or None when the source has none.
         origin: Where the samples came from, for the summary.
+
     """
 
     t_ns: NDArray[np.int64]
@@ -111,15 +118,18 @@ class GroundTruth:
 
 @dataclass(frozen=True)
 class KittiSource:
-    """Everything ``kitti2bag`` writes, from any layout.
+    """
+    Everything ``kitti2bag`` writes, from any layout.
 
-    Attributes:
+    Attributes
+    ----------
         description: One line naming the source, for the summary.
         frames: The chosen camera's images.
         imu: The IMU stream.
         truth: Ground truth, or None when the source has none.
         t_base_cam: ``[4, 4]`` pose of the camera optical frame in ``base_link``.
         t_base_imu: ``[4, 4]`` pose of ``imu_link`` in ``base_link`` (identity: see module doc).
+
     """
 
     description: str
@@ -238,7 +248,7 @@ def _from_odometry(
     drive = None
     if raw_root is not None:
         drive, first, last = _find_raw_drive(raw_root, seq.name)
-        frame_t_ns = drive.cameras[min(drive.cameras)].t_ns[first : last + 1]
+        frame_t_ns = drive.cameras[min(drive.cameras)].t_ns[slice(first, last + 1)]
         if frame_t_ns.size != seq.frames:
             raise XirvioError(
                 f'{drive.drive_dir}: frames {first}-{last} give {frame_t_ns.size} stamps for the '
@@ -302,24 +312,34 @@ def open_source(
     imu_calib: str | Path | None = None,
     start_ns: int | None = None,
 ) -> KittiSource:
-    """Read any supported KITTI layout at ``path``.
+    """
+    Read any supported KITTI layout at ``path``.
 
     ``path`` may be a raw drive folder (``DATE_drive_NNNN_sync`` or ``_extract``), a raw day or
     root holding exactly one drive, an odometry sequence folder (``ROOT/sequences/XX``) or an
     odometry root (``ROOT`` with ``sequences/``; ``sequence`` picks one when there are several).
 
-    Args:
-        path: The source.
-        camera: KITTI camera 0..3; None takes colour camera 2 when present, else 0, 3, 1.
-        sequence: Odometry sequence name under an odometry root.
-        raw_root: KITTI raw root: an odometry sequence then takes its stamps and 100 Hz OXTS from
-            the raw drive of the sequence-to-drive map.
-        imu_calib: A ``calib_imu_to_velo.txt`` for an odometry sequence.
-        start_ns: UTC start of an odometry sequence's relative ``times.txt`` (default
-            :data:`~xirvio_ros.kitti.timestamps.DEFAULT_START_NS`; unused with ``raw_root``).
+    Parameters
+    ----------
+    path
+        The source.
+    camera
+        KITTI camera 0..3; None takes colour camera 2 when present, else 0, 3, 1.
+    sequence
+        Odometry sequence name under an odometry root.
+    raw_root
+        KITTI raw root: an odometry sequence then takes its stamps and 100 Hz OXTS from
+        the raw drive of the sequence-to-drive map.
+    imu_calib
+        A ``calib_imu_to_velo.txt`` for an odometry sequence.
+    start_ns
+        UTC start of an odometry sequence's relative ``times.txt`` (default
+        :data:`~xirvio_ros.kitti.timestamps.DEFAULT_START_NS`; unused with ``raw_root``).
 
-    Raises:
+    Raises
+    ------
         XirvioError: on a path that is none of these, or any bad file below it.
+
     """
     src = Path(path)
     if camera is not None and camera not in range(4):
@@ -351,14 +371,17 @@ def _window(t_ns: NDArray[np.int64], lo: int, hi: int) -> NDArray[np.bool_]:
 
 
 def select_frames(source: KittiSource, start: int | None, stop: int | None) -> KittiSource:
-    """Keep frames ``start:stop`` (Python slice), the IMU that brackets them and their truth.
+    """
+    Keep frames ``start:stop`` (Python slice), the IMU that brackets them and their truth.
 
     The ground truth keeps its frame (that of the whole source, not of the first kept frame).
     The IMU keeps one sample period before the first image and after the last, so that
     interpolation at every image is bracketed.
 
-    Raises:
+    Raises
+    ------
         XirvioError: on an empty range, or an IMU that does not cover the kept images.
+
     """
     f = source.frames
     idx = np.arange(f.t_ns.size)[slice(start, stop)]

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""KITTI calibration files: odometry ``calib.txt`` and the raw drive's three ``calib_*.txt``.
+"""
+KITTI calibration files: odometry ``calib.txt`` and the raw drive's three ``calib_*.txt``.
 
 All are ``key: numbers`` lines. :func:`read_calib_file` reads any of them into a dict; the typed
 readers check that the keys they need are there with the right number of values.
@@ -25,22 +26,26 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-
-from xirvio_ros.errors import XirvioError, at_line
+from xirvio_ros.errors import at_line, XirvioError
 from xirvio_ros.geometry import make_pose
+
 
 Array = NDArray[np.float64]
 _TEXT_KEYS = ('calib_time',)
 
 
 def read_calib_file(path: str | Path) -> tuple[dict[str, Array], dict[str, int]]:
-    """Read ``key: v1 v2 ...`` lines.
+    """
+    Read ``key: v1 v2 ...`` lines.
 
-    Returns:
+    Returns
+    -------
         The values per key, and the 1-based line of each key (for error messages).
 
-    Raises:
+    Raises
+    ------
         XirvioError: on a missing file, a line without ``key:`` or a non-numeric value.
+
     """
     p = Path(path)
     if not p.is_file():
@@ -76,11 +81,14 @@ def _take(
 
 @dataclass(frozen=True)
 class OdometryCalib:
-    """Odometry ``calib.txt``: rectified projections and the velodyne-to-camera-0 transform.
+    """
+    Odometry ``calib.txt``: rectified projections and the velodyne-to-camera-0 transform.
 
-    Attributes:
+    Attributes
+    ----------
         projections: ``[4, 3, 4]`` ``P0..P3`` (rectified; P_i = K [I | t_i] relative to camera 0).
         t_cam0_velo: ``[4, 4]`` ``Tr``, or None when the file has none.
+
     """
 
     projections: Array
@@ -110,9 +118,11 @@ def write_odometry_calib(path: str | Path, calib: OdometryCalib) -> None:
 
 @dataclass(frozen=True)
 class CameraCalib:
-    """One camera of ``calib_cam_to_cam.txt``.
+    """
+    One camera of ``calib_cam_to_cam.txt``.
 
-    Attributes:
+    Attributes
+    ----------
         size_wh: Unrectified image size (width, height).
         k: ``[3, 3]`` unrectified intrinsics.
         distortion: ``[5]`` plumb-bob coefficients (k1, k2, p1, p2, k3).
@@ -120,6 +130,7 @@ class CameraCalib:
         size_rect_wh: Rectified image size (width, height).
         r_rect: ``[3, 3]`` rectifying rotation.
         p_rect: ``[3, 4]`` rectified projection.
+
     """
 
     size_wh: tuple[int, int]
@@ -180,11 +191,14 @@ def write_cam_to_cam(path: str | Path, cams: list[CameraCalib]) -> None:
 
 
 def read_rigid(path: str | Path) -> Array:
-    """Read ``R:`` (9) and ``T:`` (3) of ``calib_imu_to_velo.txt`` / ``calib_velo_to_cam.txt``.
+    """
+    Read ``R:`` (9) and ``T:`` (3) of ``calib_imu_to_velo.txt`` / ``calib_velo_to_cam.txt``.
 
-    Returns:
+    Returns
+    -------
         ``[4, 4]``: for ``calib_imu_to_velo.txt`` this is ``T_velo_imu``; for
         ``calib_velo_to_cam.txt`` it is ``T_cam0unrect_velo``.
+
     """
     p = Path(path)
     values, lines = read_calib_file(p)
@@ -202,7 +216,8 @@ def write_rigid(path: str | Path, pose: Array) -> None:
 
 
 def t_rectcam_cam0unrect(cams: list[CameraCalib], camera: int) -> Array:
-    """``[4, 4]`` from unrectified camera 0 to rectified camera ``camera`` (devkit chain).
+    """
+    ``[4, 4]`` from unrectified camera 0 to rectified camera ``camera`` (devkit chain).
 
     The rectified cameras share ``R_rect_00``; camera i is displaced along x by
     ``P_rect_0i[0, 3] / P_rect_0i[0, 0]``.

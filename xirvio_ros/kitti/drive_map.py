@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Which KITTI raw drive, and which of its frames, each odometry sequence was cut from.
+"""
+Which KITTI raw drive, and which of its frames, each odometry sequence was cut from.
 
 From the KITTI odometry devkit's readme; end frames are inclusive.
 """
@@ -35,12 +36,12 @@ class DriveSpan:
 
     @property
     def drive_name(self) -> str:
-        """The drive folder stem, e.g. ``2011_10_03_drive_0027``."""
+        """Return the drive folder stem, e.g. ``2011_10_03_drive_0027``."""
         return f'{self.date}_drive_{self.drive}'
 
     @property
     def frames(self) -> int:
-        """Number of frames in the span."""
+        """Return the number of frames in the span."""
         return self.end - self.start + 1
 
 
@@ -60,7 +61,7 @@ ODOMETRY_TO_RAW: dict[str, DriveSpan] = {
 
 
 def raw_drive_for(sequence: str) -> DriveSpan:
-    """The raw drive span of odometry sequence ``sequence`` (``"00"``..``"10"``)."""
+    """Return the raw drive span of odometry sequence ``sequence`` (``"00"``..``"10"``)."""
     key = f'{int(sequence):02d}' if sequence.isdigit() else sequence
     if key not in ODOMETRY_TO_RAW:
         raise XirvioError(f'odometry sequence {sequence!r} has no raw drive; known: 00-10')

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The VSVIO/VIFT ``.mat`` IMU of a KITTI odometry sequence.
+"""
+The VSVIO/VIFT ``.mat`` IMU of a KITTI odometry sequence.
 
 A MATLAB 5 file with variable ``imu_data_interp``: float64 ``[N, 6]``, columns
 ``[ax, ay, az, wx, wy, wz]`` (m/s^2 with gravity, rad/s) in the vehicle frame (x forward, y left,
@@ -25,10 +26,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 from numpy.typing import NDArray
-
+import scipy.io
 from xirvio_ros.errors import XirvioError
+
 
 VARIABLE = 'imu_data_interp'
 SAMPLES_PER_FRAME = 10
@@ -47,11 +48,14 @@ def row_times_ns(frame_t_ns: NDArray[np.int64], rows: int) -> NDArray[np.int64]:
 
 
 def read_vsvio_imu(path: str | Path, frames: int | None = None) -> NDArray[np.float64]:
-    """Read ``imu_data_interp`` ``[N, 6]``; with ``frames`` also check ``N`` against it.
+    """
+    Read ``imu_data_interp`` ``[N, 6]``; with ``frames`` also check ``N`` against it.
 
-    Raises:
+    Raises
+    ------
         XirvioError: on a missing or unreadable file, a missing variable, a wrong shape, or a row
             count that does not match the frames.
+
     """
     p = Path(path)
     if not p.is_file():

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The KITTI odometry layout.
+"""
+The KITTI odometry layout.
 
 ``sequences/XX/{image_0..3, times.txt, calib.txt}``, ``poses/XX.txt`` and, as VSVIO distributes
 it, ``imus/XX.mat``.
@@ -27,11 +28,11 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.calib import OdometryCalib, read_odometry_calib, read_rigid
 from xirvio_ros.kitti.poses import PoseFile, read_poses
 from xirvio_ros.kitti.timestamps import read_times_ns
+
 
 IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg')
 #: This project's addition to the layout: the raw day's IMU-to-velodyne transform beside
@@ -46,9 +47,11 @@ def list_images(folder: Path) -> list[Path]:
 
 @dataclass(frozen=True)
 class OdometrySequence:
-    """One validated odometry sequence.
+    """
+    One validated odometry sequence.
 
-    Attributes:
+    Attributes
+    ----------
         root: Dataset root (holds ``sequences/`` and ``poses/``).
         name: Sequence name, e.g. ``"05"``.
         t_ns: ``[N]`` int64 image times from the sequence start (``times.txt``), nanoseconds.
@@ -57,6 +60,7 @@ class OdometrySequence:
         poses: Ground truth from ``poses/XX.txt`` when present (N poses).
         imu_mat: ``imus/XX.mat`` when present (read it with ``read_vsvio_imu``).
         t_velo_imu: ``[4, 4]`` from ``sequences/XX/calib_imu_to_velo.txt`` when present.
+
     """
 
     root: Path
@@ -70,7 +74,7 @@ class OdometrySequence:
 
     @property
     def frames(self) -> int:
-        """Number of frames."""
+        """Return the number of frames."""
         return int(self.t_ns.size)
 
 
@@ -93,11 +97,14 @@ def _read_cameras(seq_dir: Path, frames: int) -> dict[int, list[Path]]:
 
 
 def read_odometry_sequence(root: str | Path, name: str) -> OdometrySequence:
-    """Read and validate sequence ``name`` under the odometry dataset ``root``.
+    """
+    Read and validate sequence ``name`` under the odometry dataset ``root``.
 
-    Raises:
+    Raises
+    ------
         XirvioError: on missing folders or files, counts that differ between images, times and
             poses, or malformed files (file and line named).
+
     """
     base = Path(root)
     seq_dir = base / 'sequences' / name

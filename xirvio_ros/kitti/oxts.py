@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""OXTS RT3003 packets of a KITTI raw drive, synced (10 Hz) or extract (100 Hz).
+"""
+OXTS RT3003 packets of a KITTI raw drive, synced (10 Hz) or extract (100 Hz).
 
 A drive's ``oxts/`` holds ``data/*.txt``, ``timestamps.txt`` and ``dataformat.txt``.
 
@@ -29,10 +30,10 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-
-from xirvio_ros.errors import XirvioError, at_line
+from xirvio_ros.errors import at_line, XirvioError
 from xirvio_ros.geometry import make_pose, matrix_from_euler_zyx
 from xirvio_ros.kitti.timestamps import read_utc_stamps, write_utc_stamps
+
 
 #: The 30 OXTS fields in file order, with their units and meaning.
 OXTS_FIELDS: tuple[tuple[str, str, str], ...] = (
@@ -74,11 +75,14 @@ _KNOWN_TYPOS = {13: 'ay'}
 
 @dataclass(frozen=True)
 class OxtsData:
-    """OXTS packets of one drive.
+    """
+    OXTS packets of one drive.
 
-    Attributes:
+    Attributes
+    ----------
         t_ns: ``[N]`` int64 UTC stamps in nanoseconds.
         values: ``[N, 30]`` float64, columns as :data:`OXTS_FIELDS`.
+
     """
 
     t_ns: NDArray[np.int64]
@@ -98,10 +102,13 @@ class OxtsData:
 
 
 def check_dataformat(path: str | Path) -> None:
-    """Check that ``dataformat.txt`` lists the 30 OXTS fields in order.
+    """
+    Check that ``dataformat.txt`` lists the 30 OXTS fields in order.
 
-    Raises:
+    Raises
+    ------
         XirvioError: naming the line whose field differs from the expected one.
+
     """
     p = Path(path)
     if not p.is_file():
@@ -128,11 +135,14 @@ def _read_packet(path: Path) -> NDArray[np.float64]:
 
 
 def read_oxts(folder: str | Path) -> OxtsData:
-    """Read an ``oxts/`` folder: ``timestamps.txt``, ``dataformat.txt`` and ``data/*.txt``.
+    """
+    Read an ``oxts/`` folder: ``timestamps.txt``, ``dataformat.txt`` and ``data/*.txt``.
 
-    Raises:
+    Raises
+    ------
         XirvioError: on missing files, a packet count that differs from the stamp count, a
             malformed packet (file named) or stamps that go backwards.
+
     """
     root = Path(folder)
     if not root.is_dir():
@@ -168,7 +178,7 @@ EARTH_RADIUS_M = 6378137.0
 
 
 def mercator_scale(lat0_deg: float) -> float:
-    """KITTI's Mercator scale for a drive whose first latitude is ``lat0_deg``."""
+    """Return KITTI's Mercator scale for a drive whose first latitude is ``lat0_deg``."""
     return float(np.cos(np.deg2rad(lat0_deg)))
 
 
@@ -191,7 +201,8 @@ def mercator_to_latlon(
 
 
 def oxts_poses_enu(data: OxtsData) -> NDArray[np.float64]:
-    """``[N, 4, 4]`` IMU poses in a local east-north-up frame at the first packet (devkit method).
+    """
+    ``[N, 4, 4]`` IMU poses in a local east-north-up frame at the first packet (devkit method).
 
     Position from Mercator-projected lat/lon and altitude; orientation
     ``Rz(yaw) Ry(pitch) Rx(roll)``.

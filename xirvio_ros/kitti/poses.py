@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""KITTI pose files, in both formats.
+"""
+KITTI pose files, in both formats.
 
 A line holds either 12 numbers (a row-major 3x4 pose, one line per frame) or a frame index followed
 by 12 numbers (results that skip frames). Poses are ``T_w_cam``: the camera (x right, y down,
@@ -26,19 +27,21 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-
-from xirvio_ros.errors import XirvioError, at_line
+from xirvio_ros.errors import at_line, XirvioError
 from xirvio_ros.geometry import kitti_row_from_matrix, matrix_from_kitti_row
 
 
 @dataclass(frozen=True)
 class PoseFile:
-    """Poses read from one KITTI pose file.
+    """
+    Poses read from one KITTI pose file.
 
-    Attributes:
+    Attributes
+    ----------
         frame_index: ``[N]`` int64 frame numbers (0..N-1 for the 12-number format).
         poses_w_cam: ``[N, 4, 4]`` camera poses in the world (first camera) frame.
         indexed: True when the file used the "index + 12 numbers" format.
+
     """
 
     frame_index: NDArray[np.int64]
@@ -77,11 +80,14 @@ def _check_rotation(path: Path, line_no: int, pose: NDArray[np.float64]) -> None
 
 
 def read_poses(path: str | Path) -> PoseFile:
-    """Read a KITTI pose file in either format.
+    """
+    Read a KITTI pose file in either format.
 
-    Raises:
+    Raises
+    ------
         XirvioError: on a missing or empty file, a line of the wrong length, mixed formats, a
             matrix that is not a rotation, or frame indices that do not increase.
+
     """
     p = Path(path)
     if not p.is_file():

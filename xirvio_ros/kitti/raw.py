@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The KITTI raw layout.
+"""
+The KITTI raw layout.
 
 ``DATE/DATE_drive_NNNN_{sync,extract}/`` with ``image_0X/data`` + ``timestamps.txt`` per
 camera and ``oxts/``, and the day's three calibration files in ``DATE/``.
@@ -23,18 +24,18 @@ The camera-to-IMU extrinsic is the devkit's chain
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path
+import re
 
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.calib import CameraCalib, read_cam_to_cam, read_rigid, t_rectcam_cam0unrect
 from xirvio_ros.kitti.odometry import list_images
 from xirvio_ros.kitti.oxts import OxtsData, read_oxts
 from xirvio_ros.kitti.timestamps import read_utc_stamps
+
 
 _DRIVE = re.compile(r'^(\d{4}_\d{2}_\d{2})_drive_(\d{4})_(sync|extract)$')
 
@@ -49,9 +50,11 @@ class CameraStream:
 
 @dataclass(frozen=True)
 class RawDrive:
-    """One validated raw drive.
+    """
+    One validated raw drive.
 
-    Attributes:
+    Attributes
+    ----------
         drive_dir: The ``DATE_drive_NNNN_sync`` (or ``_extract``) folder.
         date: ``YYYY_MM_DD``.
         drive: Four-digit drive number.
@@ -63,6 +66,7 @@ class RawDrive:
         cam_calib: The four cameras of ``calib_cam_to_cam.txt``.
         t_velo_imu: ``[4, 4]`` from ``calib_imu_to_velo.txt``.
         t_cam0unrect_velo: ``[4, 4]`` from ``calib_velo_to_cam.txt``.
+
     """
 
     drive_dir: Path
@@ -98,11 +102,14 @@ def _read_camera(folder: Path) -> CameraStream:
 
 
 def read_raw_drive(drive_dir: str | Path) -> RawDrive:
-    """Read and validate a raw drive folder (``.../DATE/DATE_drive_NNNN_sync``).
+    """
+    Read and validate a raw drive folder (``.../DATE/DATE_drive_NNNN_sync``).
 
-    Raises:
+    Raises
+    ------
         XirvioError: on a folder that is not named like a KITTI drive, missing calibration or OXTS,
             or any malformed file (file and line named).
+
     """
     folder = Path(drive_dir)
     if not folder.is_dir():

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""KITTI timestamps as integer nanoseconds.
+"""
+KITTI timestamps as integer nanoseconds.
 
 Raw-layout ``timestamps.txt`` lines look like ``2011-09-26 13:02:25.967790592`` (UTC, 9 decimals);
 odometry ``times.txt`` lines are seconds from the sequence start such as ``1.036765e-01``. Both are
@@ -22,21 +23,25 @@ parsed exactly (no float rounding) into ``int`` nanoseconds.
 from __future__ import annotations
 
 import calendar
-import re
-import time
 from decimal import Decimal, InvalidOperation
 from pathlib import Path
+import re
+import time
 
-from xirvio_ros.errors import XirvioError, at_line
+from xirvio_ros.errors import at_line, XirvioError
+
 
 _STAMP = re.compile(r'^(\d{4})-(\d{2})-(\d{2}) (\d{2}):(\d{2}):(\d{2})(?:\.(\d{1,9}))?$')
 
 
 def parse_utc_stamp(text: str) -> int:
-    """Parse ``YYYY-MM-DD HH:MM:SS[.fffffffff]`` (UTC) into nanoseconds since the epoch.
+    """
+    Parse ``YYYY-MM-DD HH:MM:SS[.fffffffff]`` (UTC) into nanoseconds since the epoch.
 
-    Raises:
+    Raises
+    ------
         XirvioError: if the text does not have that form.
+
     """
     match = _STAMP.match(text.strip())
     if match is None:
@@ -98,15 +103,21 @@ def _check_increasing(path: Path, stamps: list[int]) -> None:
 
 
 def read_utc_stamps(path: str | Path, *, strict_order: bool = True) -> list[int]:
-    """Read a raw-layout ``timestamps.txt`` into nanoseconds (one per line).
+    """
+    Read a raw-layout ``timestamps.txt`` into nanoseconds (one per line).
 
-    Args:
-        path: The file.
-        strict_order: Require strictly increasing stamps.
+    Parameters
+    ----------
+    path
+        The file.
+    strict_order
+        Require strictly increasing stamps.
 
-    Raises:
+    Raises
+    ------
         XirvioError: on a missing file, a malformed line (file and line named) or a stamp that goes
             backwards.
+
     """
     p = Path(path)
     stamps = []

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""One frozen configuration per variant: all the model sees, and what every checkpoint stores.
+"""
+One frozen configuration per variant: all the model sees, and what every checkpoint stores.
 
 The S/M/L presets are the paper's table I: vector width N_C 256/384/512, conditional (feature)
 encoder layers 4/6/8, generator and critic layers 4, hidden widths 512/768/1024, dropout 0.1.
@@ -32,11 +33,12 @@ Decisions the paper leaves open (also in the README):
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field, replace
+import json
 from typing import Any
 
 from xirvio_ros.errors import XirvioError
+
 
 MODALITIES = ('flow', 'imu_rotation', 'imu_translation')
 VARIANTS = ('tiny', 's', 'm', 'l')
@@ -44,9 +46,11 @@ VARIANTS = ('tiny', 's', 'm', 'l')
 
 @dataclass(frozen=True)
 class XirvioConfig:
-    """Hyper-parameters of one XIRVIO model.
+    """
+    Hyper-parameters of one XIRVIO model.
 
-    Attributes:
+    Attributes
+    ----------
         variant: ``tiny``, ``s``, ``m`` or ``l``.
         feature_width: N_C, the width of each modality's encoding and of attention.
         encoder_layers: Residual blocks in each feature encoder (flow, accel, gyro).
@@ -68,6 +72,7 @@ class XirvioConfig:
         rotation_scale: Rotation (rad) is multiplied by this where poses enter the networks.
         imu_mean: Per-channel mean of ``[ax, ay, az, wx, wy, wz]``.
         imu_std: Per-channel standard deviation.
+
     """
 
     variant: str
@@ -130,7 +135,7 @@ class XirvioConfig:
         return cfg
 
     def with_(self, **changes: Any) -> XirvioConfig:
-        """A copy with ``changes`` applied and checked."""
+        """Return a copy with ``changes`` applied and checked."""
         cfg = replace(self, **changes)
         cfg.check()
         return cfg
@@ -161,7 +166,7 @@ def _config(
 
 
 def xirvio_tiny() -> XirvioConfig:
-    """Tests, the demo and CPU training: N_C 32, 2 encoder layers, 1+1 G_T layers."""
+    """Test, the demo and CPU training: N_C 32, 2 encoder layers, 1+1 G_T layers."""
     return _config('tiny', 32, 2, 1, 1, 64, 4, 0.1)
 
 
@@ -184,7 +189,7 @@ PRESETS = {'tiny': xirvio_tiny, 's': xirvio_s, 'm': xirvio_m, 'l': xirvio_l}
 
 
 def preset(variant: str) -> XirvioConfig:
-    """The preset of ``variant`` (``tiny``, ``s``, ``m``, ``l``)."""
+    """Return the preset of ``variant`` (``tiny``, ``s``, ``m``, ``l``)."""
     if variant not in PRESETS:
         raise XirvioError(f'variant {variant!r}: expected one of {", ".join(PRESETS)}')
     return PRESETS[variant]()

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Critic C: the G_T encoder architecture over (pose sequence, encodings) to one unbounded score.
+"""
+Critic C: the G_T encoder architecture over (pose sequence, encodings) to one unbounded score.
 
 ``forward(poses [B, S, 6], features [B, S, C N_C], cond [B, S, 2 N_C])`` -> ``[B]``; higher
 means more like a real (ground-truth) pose sequence (WGAN-GP sign). :func:`score_iterations`
@@ -20,8 +21,7 @@ scores all I iterations of a generator output at once: ``[B, I, S, 6]`` -> ``[B,
 """
 
 import torch
-from torch import Tensor, nn
-
+from torch import nn, Tensor
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.transformer import TransformerEncoder
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Feature encoder G_E: flow field -> visual encoding, IMU -> accel and gyro encodings.
+"""
+Feature encoder G_E: flow field -> visual encoding, IMU -> accel and gyro encodings.
 
 - :class:`FlowEncoder`: a 2-D ResNet over a flow field ``[B, 2, H, W]`` -> ``[B, N_C]``.
 - :class:`ImuEncoder`: a 1-D ResNet over the K samples of one step ``[B, 3, K]`` -> ``[B, N_C]``;
@@ -27,9 +28,8 @@ depend on the batch (so DistributedDataParallel ranks agree).
 from pathlib import Path
 
 import torch
+from torch import nn, Tensor
 import torch.nn.functional as F  # noqa: N812
-from torch import Tensor, nn
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.model.config import XirvioConfig
 
@@ -84,7 +84,8 @@ class ResBlock1d(nn.Module):
 
 
 class FlowEncoder(nn.Module):
-    """2-D ResNet on the flow field: ``[B, 2, H, W]`` (pixels at ``image_hw``) -> ``[B, N_C]``.
+    """
+    2-D ResNet on the flow field: ``[B, 2, H, W]`` (pixels at ``image_hw``) -> ``[B, N_C]``.
 
     The flow is resized to ``flow_input_hw`` (vectors rescaled with it) and divided by
     ``flow_scale_px``. A stride-2 stem, then ``encoder_layers`` blocks whose width doubles, with
@@ -173,7 +174,8 @@ def _raft_weights(weights: str | Path | None) -> dict[str, Tensor] | None:
 
 
 class RaftBackend(nn.Module):
-    """Frozen torchvision RAFT-S: uint8 RGB ``[B, 3, H, W]`` pairs -> flow ``[B, 2, H, W]``.
+    """
+    Frozen torchvision RAFT-S: uint8 RGB ``[B, 3, H, W]`` pairs -> flow ``[B, 2, H, W]``.
 
     Images are resized to ``image_hw`` and scaled to [-1, 1] as RAFT expects; the flow is in
     pixels at ``image_hw``.

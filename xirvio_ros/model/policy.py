@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Policy encoder G_P: per-step, per-modality weights from the concatenated encodings.
+"""
+Policy encoder G_P: per-step, per-modality weights from the concatenated encodings.
 
 A 1-D ResNet over the S steps of ``[B, S, C * N_C]`` gives logits ``[B, C, S]``, made positive by
 a softplus shifted so that ``f(0) = 1`` for any softness beta:
@@ -24,9 +25,8 @@ imu_translation.
 import math
 
 import torch
+from torch import nn, Tensor
 import torch.nn.functional as F  # noqa: N812
-from torch import Tensor, nn
-
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.encoders import ResBlock1d
 

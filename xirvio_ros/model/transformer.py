@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Generative-iterative pose transformer G_T: Pre-LN encoder-decoder with FiLM from the IMU.
+"""
+Generative-iterative pose transformer G_T: Pre-LN encoder-decoder with FiLM from the IMU.
 
 - Encoder input per step: the weighted features ``[B, S, C N_C]`` projected to N_C, plus a
   learned position embedding. Memory ``[B, S, N_C]`` is computed once per call.
@@ -26,8 +27,7 @@
 """
 
 import torch
-from torch import Tensor, nn
-
+from torch import nn, Tensor
 from xirvio_ros.model.config import XirvioConfig
 
 
@@ -102,7 +102,8 @@ class DecoderLayer(nn.Module):
 
 
 class TransformerEncoder(nn.Module):
-    """Input projection, position embedding, Pre-LN encoder layers, final LayerNorm.
+    """
+    Input projection, position embedding, Pre-LN encoder layers, final LayerNorm.
 
     ``[B, S, D_in]`` with condition ``[B, S, Dc]`` -> ``[B, S, N_C]``.
     """
@@ -132,7 +133,8 @@ class TransformerEncoder(nn.Module):
 
 
 class PoseTransformer(nn.Module):
-    """G_T: weighted features, IMU condition and noise -> poses of every iteration.
+    """
+    G_T: weighted features, IMU condition and noise -> poses of every iteration.
 
     ``forward(features [B, S, C N_C], cond [B, S, 2 N_C], z [B, S, Z], iterations)`` returns
     ``[B, I, S, 6]`` poses ``[tx, ty, tz, rx, ry, rz]`` (metres, radians).

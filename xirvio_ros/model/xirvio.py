@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""XIRVIO: generator (G_E, G_P, G_T) and critic, with critic-guided selection (paper alg. 2).
+"""
+XIRVIO: generator (G_E, G_P, G_T) and critic, with critic-guided selection (paper alg. 2).
 
 The network starts from flow fields (the frozen flow backend runs outside it, so flows can be
 cached) and IMU windows:
@@ -31,12 +32,11 @@ scores are averaged over draws and ``selected`` is their argmax.
 """
 
 import torch
-from torch import Tensor, nn
-
+from torch import nn, Tensor
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.critic import Critic
 from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder
-from xirvio_ros.model.policy import PolicyEncoder, apply_weights
+from xirvio_ros.model.policy import apply_weights, PolicyEncoder
 from xirvio_ros.model.transformer import PoseTransformer
 
 
@@ -83,7 +83,7 @@ class Xirvio(nn.Module):
 
     @torch.jit.export
     def noise(self, batch: int, device: torch.device) -> Tensor:
-        """A draw of z ~ N(0, 1): ``[B, S, Z]``."""
+        """Return a draw of z ~ N(0, 1): ``[B, S, Z]``."""
         return torch.randn(batch, self.steps, self.noise_width, device=device)
 
     @torch.jit.export
@@ -124,7 +124,7 @@ class Xirvio(nn.Module):
     def forward(
         self, visual: Tensor, imu: Tensor, iterations: int, samples: int
     ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """Same as :meth:`infer`."""
+        """Return the same as :meth:`infer`."""
         return self.infer(visual, imu, iterations, samples)
 
 

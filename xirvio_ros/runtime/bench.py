@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``xirvio bench runtime``: per-frame latency of the runtime, broken down by stage.
+"""
+``xirvio bench runtime``: per-frame latency of the runtime, broken down by stage.
 
 For each flow backend (``dis``; ``raft_small`` with random weights, which time the same), the
 given variant at 256 x 512 and each iteration count: flow, encoders (flow encoding, IMU encoders
@@ -25,19 +26,18 @@ maximum resident set size after each backend.
 
 from __future__ import annotations
 
-import resource
-import tempfile
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+import resource
+import tempfile
+import time
 
 import numpy as np
 import torch
-
 from xirvio_ros.export import export_model
 from xirvio_ros.model.config import preset
-from xirvio_ros.model.dis import DisFlow, to_gray
+from xirvio_ros.model.dis_flow import DisFlow, to_gray
 from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.policy import apply_weights
 from xirvio_ros.model.xirvio import Xirvio
@@ -58,7 +58,7 @@ class BackendBench:
 
 
 def _frames(count: int, hw: tuple[int, int]) -> list[np.ndarray]:
-    from xirvio_ros.synth.render import Renderer, kitti_like_camera
+    from xirvio_ros.synth.render import kitti_like_camera, Renderer
     from xirvio_ros.synth.trajectory import procedural_trajectory
     from xirvio_ros.synth.world import build_world
 
@@ -150,7 +150,7 @@ def bench_backend(
 
 
 def lines(results: list[BackendBench], variant: str) -> list[str]:
-    """The report."""
+    """Return the report."""
     threads = torch.get_num_threads()
     out = [f'bench runtime: XIRVIO-{variant.upper()} at 256x512 on {threads} CPU threads']
     for r in results:

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Message to numpy conversion, written against the message field names only.
+"""
+Message to numpy conversion, written against the message field names only.
 
 The same functions take rclpy messages and ``rosbags`` Jazzy messages (both have ``header``,
 ``height``, ``width``, ``encoding``, ``is_bigendian``, ``step``, ``data``; ``linear_acceleration``
@@ -31,8 +32,8 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.errors import XirvioError
+
 
 ENCODINGS = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1, 'mono16': 1}
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Engine: the exported model, its flow backend, and the per-frame estimator.
+"""
+Engine: the exported model, its flow backend, and the per-frame estimator.
 
 :class:`Engine` loads a ``.ts`` file (refusing metadata the runtime cannot use), picks the device
 (``auto``: CUDA when available), warms up, and offers ``encode_pair`` (one flow and one encoding
@@ -27,19 +28,18 @@ no IMU at all, is marked degraded.
 
 from __future__ import annotations
 
-import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
+import time
 from typing import Any
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
-
+import torch
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.export import load_exported
-from xirvio_ros.model.dis import DisFlow, to_gray
+from xirvio_ros.model.dis_flow import DisFlow, to_gray
 from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS, resample_step
 from xirvio_ros.runtime.integrator import Integrator
 from xirvio_ros.runtime.sync import FrameItem
@@ -97,7 +97,8 @@ class Engine:
         self.infer(torch.zeros(self.steps, self.width), np.zeros((self.steps, self.k, 6)), 1, 1)
 
     def prepare(self, image: NDArray[np.uint8]) -> Any:
-        """What the flow backend takes of one image: gray for ``dis``, a uint8 tensor for RAFT.
+        """
+        Return what the flow backend takes of one image: gray for ``dis``, a uint8 tensor for RAFT.
 
         Done once per frame; the frame is then the second image of one pair and the first of
         the next.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""IMU resampling shared by training and the runtime, so that both see the same K samples.
+"""
+IMU resampling shared by training and the runtime, so that both see the same K samples.
 
 A step from frame time ``t0`` to ``t1`` gets K samples linearly interpolated at
 ``t0 + j (t1 - t0) / (K - 1)``, j = 0..K-1 (both ends included; neighbouring steps share the
@@ -23,15 +24,15 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.errors import XirvioError
+
 
 #: An IMU gap longer than this marks a step degraded (training and runtime alike).
 DEFAULT_MAX_IMU_GAP_NS = 50_000_000
 
 
 def step_times_ns(t0_ns: int, t1_ns: int, k: int) -> NDArray[np.int64]:
-    """The K sample times of the step ``[t0, t1]`` (int ns)."""
+    """Return the K sample times of the step ``[t0, t1]`` (int ns)."""
     j = np.arange(k, dtype=np.int64)
     return t0_ns + (t1_ns - t0_ns) * j // (k - 1)
 
@@ -39,17 +40,26 @@ def step_times_ns(t0_ns: int, t1_ns: int, k: int) -> NDArray[np.int64]:
 def resample_step(
     t_ns: NDArray[np.int64], samples: NDArray[np.float64], t0_ns: int, t1_ns: int, k: int
 ) -> tuple[NDArray[np.float32], int]:
-    """K samples ``[K, 6]`` on ``[t0, t1]``, and the longest gap (ns) the step spans.
+    """
+    K samples ``[K, 6]`` on ``[t0, t1]``, and the longest gap (ns) the step spans.
 
-    Args:
-        t_ns: ``[M]`` increasing IMU stamps (finite samples only).
-        samples: ``[M, 6]``.
-        t0_ns: The step's first frame time.
-        t1_ns: The step's second frame time.
-        k: Samples per step.
+    Parameters
+    ----------
+    t_ns
+        ``[M]`` increasing IMU stamps (finite samples only).
+    samples
+        ``[M, 6]``.
+    t0_ns
+        The step's first frame time.
+    t1_ns
+        The step's second frame time.
+    k
+        Samples per step.
 
-    Raises:
+    Raises
+    ------
         XirvioError: when the IMU does not cover ``[t0, t1]``.
+
     """
     if t_ns.size < 2 or t_ns[0] > t0_ns or t_ns[-1] < t1_ns:
         raise XirvioError(
@@ -69,7 +79,8 @@ def resample_step(
 def resample_steps(
     t_ns: NDArray[np.int64], samples: NDArray[np.float64], frame_t_ns: NDArray[np.int64], k: int
 ) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
-    """``[N-1, K, 6]`` samples for every step between ``N`` frames, and each step's longest gap.
+    """
+    ``[N-1, K, 6]`` samples for every step between ``N`` frames, and each step's longest gap.
 
     Non-finite IMU rows (dropouts) are left out first, so that their neighbours bridge them.
     """

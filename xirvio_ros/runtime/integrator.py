@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Integrator: relative camera poses -> odometry of the base frame (REP-105 ``odom``).
+"""
+Integrator: relative camera poses -> odometry of the base frame (REP-105 ``odom``).
 
 ``odom`` is ``base_link`` at the first estimated frame. A relative camera pose ``C`` (the newest
 step ``T_k^-1 T_{k+1}`` of the camera) becomes the base's ``B = T_base_cam C T_cam_base`` and
@@ -33,8 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.geometry import matrix_from_pose6, se3_inverse, se3_log, skew
+
 
 Array = NDArray[np.float64]
 STEP_FLOOR_STD = np.array([0.01, 0.01, 0.01, 0.001, 0.001, 0.001])

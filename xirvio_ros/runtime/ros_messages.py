@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""What the node publishes, built from runtime estimates by message field names.
+"""
+What the node publishes, built from runtime estimates by message field names.
 
 Every builder takes a :class:`MessageTypes` (the message classes to instantiate), so the same
 code fills rclpy messages in ``vio_node`` and ``rosbags`` Jazzy messages in ``xirvio replay``
@@ -22,12 +23,11 @@ diagnostics summary, pure functions the node calls.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Any
 
 import numpy as np
-
 from xirvio_ros.geometry import quat_xyzw_from_matrix
 from xirvio_ros.model.config import MODALITIES
 from xirvio_ros.runtime.engine import Estimate
@@ -54,7 +54,7 @@ class MessageTypes:
 
 
 def rosbags_types() -> MessageTypes:
-    """The Jazzy classes of the ``rosbags`` type store."""
+    """Return the Jazzy classes of the ``rosbags`` type store."""
     from xirvio_ros.bag.messages import TYPESTORE
 
     t = TYPESTORE.types

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Synchronisation of images and IMU that arrive in any interleaving.
+"""
+Synchronisation of images and IMU that arrive in any interleaving.
 
 :class:`Synchronizer` buffers both streams, sorts them by ``header.stamp`` and releases a frame
 (a :class:`FrameItem`) once the IMU covers it, with the IMU samples since the previous frame
@@ -33,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+
 
 RESET_JUMP_NS = 1_000_000_000
 IMU_WAIT_NS = 1_000_000_000

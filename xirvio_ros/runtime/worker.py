@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The runtime the node drives: synchroniser, one-slot handoff, worker thread, statistics.
+"""
+The runtime the node drives: synchroniser, one-slot handoff, worker thread, statistics.
 
 :class:`VioRuntime` takes stamps and numpy arrays (``add_image``, ``add_imu``) from any thread.
 Released frames go through a one-slot handoff to a worker thread (or, with ``threaded=False``,
@@ -26,16 +27,15 @@ degraded steps, resets, the synchroniser's counters and the current policy weigh
 
 from __future__ import annotations
 
-import threading
-import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+import threading
+import time
 
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.runtime.engine import Engine, Estimate, Estimator
 from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS
 from xirvio_ros.runtime.sync import FrameItem, Synchronizer
@@ -240,7 +240,7 @@ class VioRuntime:
         return (len(times) - 1) / (times[-1] - times[0])
 
     def stats(self) -> RuntimeStats:
-        """A snapshot of the counters (see the module doc)."""
+        """Return a snapshot of the counters (see the module doc)."""
         s = self.sync.stats
         t = self.engine.timing
         return RuntimeStats(

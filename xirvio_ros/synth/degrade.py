@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Degradations by frame range, and the sidecar file that records them.
+"""
+Degradations by frame range, and the sidecar file that records them.
 
 Camera kinds: ``dark`` (under-exposure plus sensor noise), ``blur`` (linear motion blur),
 ``blackout`` (a black frame), ``frozen`` (the last good frame repeats), ``occluder`` (a dark blob
@@ -25,15 +26,15 @@ explainability checks can compare policy weights on degraded and clean frames.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
+import json
 from pathlib import Path
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.errors import XirvioError
+
 
 CAMERA_KINDS = ('dark', 'blur', 'blackout', 'frozen', 'occluder')
 IMU_KINDS = ('imu_spike', 'imu_dropout')
@@ -191,10 +192,13 @@ _APPLY = {
 def degrade_imu(
     degs: list[Degradation], imu: NDArray[np.float64], seed: int, samples_per_frame: int = 10
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Apply IMU degradations to ``[N, 6]`` samples.
+    """
+    Apply IMU degradations to ``[N, 6]`` samples.
 
-    Returns:
+    Returns
+    -------
         The samples with spikes added, and a ``[N]`` mask that is False for dropped samples.
+
     """
     out = imu.copy()
     keep = np.ones(imu.shape[0], dtype=bool)
@@ -202,7 +206,7 @@ def degrade_imu(
         lo = deg.start_frame * samples_per_frame
         hi = min(deg.end_frame * samples_per_frame, imu.shape[0] - 1)
         if deg.kind == 'imu_dropout':
-            keep[lo : hi + 1] = False
+            keep[slice(lo, hi + 1)] = False
             continue
         rng = np.random.default_rng([seed, deg.start_frame, 7])
         idx = np.arange(lo, hi + 1, samples_per_frame)
@@ -250,5 +254,5 @@ def degraded_frames(
     mask = np.zeros(frames, dtype=bool)
     for d in degs:
         if modality is None or d.modality == modality:
-            mask[d.start_frame : min(d.end_frame, frames - 1) + 1] = True
+            mask[slice(d.start_frame, min(d.end_frame, frames - 1) + 1)] = True
     return mask

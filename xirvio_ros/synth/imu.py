@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""IMU simulation along a synthetic trajectory, and the synthetic camera-IMU rig.
+"""
+IMU simulation along a synthetic trajectory, and the synthetic camera-IMU rig.
 
 Samples are ``[ax, ay, az, wx, wy, wz]`` at 100 Hz in the IMU frame (x forward, y left, z up):
 specific force (gravity included, so a level IMU at rest reads ``az = +9.81``) and body angular
@@ -30,9 +31,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
-
 from xirvio_ros.geometry import make_pose
 from xirvio_ros.synth.trajectory import Trajectory
+
 
 GRAVITY_MPS2 = 9.81
 #: Gravity in the world frame (KITTI: y is down).
@@ -47,15 +48,18 @@ T_VELO_IMU = make_pose(np.eye(3), [-0.81, 0.32, -0.80])
 
 @dataclass(frozen=True)
 class ImuNoise:
-    """IMU noise model (all standard deviations).
+    """
+    IMU noise model (all standard deviations).
 
-    Attributes:
+    Attributes
+    ----------
         accel_white_mps2: White noise per 100 Hz accelerometer sample.
         gyro_white_radps: White noise per 100 Hz gyro sample.
         accel_bias_walk_mps2_sqrt_s: Accelerometer bias random walk per square-root second.
         gyro_bias_walk_radps_sqrt_s: Gyro bias random walk per square-root second.
         accel_bias_init_mps2: Initial accelerometer bias.
         gyro_bias_init_radps: Initial gyro bias.
+
     """
 
     accel_white_mps2: float = 0.02
@@ -71,13 +75,16 @@ NO_NOISE = ImuNoise(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 @dataclass(frozen=True)
 class ImuMotion:
-    """Exact IMU motion along a trajectory, at its samples.
+    """
+    Exact IMU motion along a trajectory, at its samples.
 
-    Attributes:
+    Attributes
+    ----------
         poses_w_imu: ``[N, 4, 4]`` IMU poses in the world frame.
         vel_w_mps: ``[N, 3]`` IMU velocity in the world frame.
         accel_w_mps2: ``[N, 3]`` IMU acceleration in the world frame (no gravity).
         gyro_imu_radps: ``[N, 3]`` body angular rate in the IMU frame.
+
     """
 
     poses_w_imu: NDArray[np.float64]

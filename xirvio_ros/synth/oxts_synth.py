@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""OXTS packets consistent with a synthetic motion, for the raw-layout writer.
+"""
+OXTS packets consistent with a synthetic motion, for the raw-layout writer.
 
 The world frame (x right, y down, z forward) is placed in a local east-north-up frame whose origin
 (the first IMU position) sits at ``ORIGIN_LAT_LON_ALT`` (Karlsruhe, where KITTI drove) and
@@ -27,17 +28,17 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
-
 from xirvio_ros.geometry import euler_zyx_from_matrix
 from xirvio_ros.kitti.oxts import (
     FIELD_INDEX,
     FIELD_NAMES,
-    OxtsData,
     latlon_to_mercator,
     mercator_scale,
     mercator_to_latlon,
+    OxtsData,
 )
 from xirvio_ros.synth.imu import ImuMotion
+
 
 ORIGIN_LAT_LON_ALT = (49.011, 8.4243, 115.0)
 #: World axes (x right, y down, z forward) in ENU for heading 0: forward east, right south.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Ray-casting renderer of the synthetic world (numpy + OpenCV, no GL).
+"""
+Ray-casting renderer of the synthetic world (numpy + OpenCV, no GL).
 
 ``Renderer(world, camera).render(T_w_cam)`` returns an RGB image ``[H, W, 3]`` uint8 and the depth
 ``[H, W]`` float32: the z coordinate in the camera frame (metres), ``inf`` for the sky. Pixel
@@ -30,9 +31,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.synth.textures import sample
 from xirvio_ros.synth.world import GROUND_CELL_M, World
+
 
 KITTI_FX_PER_WIDTH = 718.856 / 1241.0  # KITTI odometry focal length over image width
 MAX_RANGE_M = 400.0
@@ -82,7 +83,7 @@ class Renderer:
         """Precompute the per-pixel ray directions of ``camera``."""
         self.world = world
         self.camera = camera
-        v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
+        v, u = np.mgrid[slice(0, camera.height), slice(0, camera.width)].astype(np.float64)
         k = camera.k
         self._xn = (u - k[0, 2]) / k[0, 0]  # [H, W] normalised image x
         self._yn = (v - k[1, 2]) / k[1, 1]  # [H, W] normalised image y

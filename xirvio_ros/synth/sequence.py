@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``xirvio synth``: render a synthetic sequence and write it in a KITTI layout.
+"""
+``xirvio synth``: render a synthetic sequence and write it in a KITTI layout.
 
 The result reads back through :mod:`xirvio_ros.kitti` like real KITTI. The same config and seed
 give the same bytes. Output goes to a temporary folder renamed when complete (see
@@ -21,14 +22,13 @@ give the same bytes. Output goes to a temporary folder renamed when complete (se
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
+import time
 
 import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
 from xirvio_ros.kitti.calib import write_cam_to_cam, write_odometry_calib, write_rigid
@@ -39,30 +39,31 @@ from xirvio_ros.kitti.poses import read_poses, write_poses
 from xirvio_ros.kitti.timestamps import DEFAULT_START_NS, write_times_ns, write_utc_stamps
 from xirvio_ros.synth import writer
 from xirvio_ros.synth.degrade import (
-    SIDECAR,
     Degradation,
     degrade_image,
     degrade_imu,
     random_degradations,
+    SIDECAR,
     write_sidecar,
 )
 from xirvio_ros.synth.imu import (
-    T_CAM_IMU,
-    T_VELO_IMU,
+    imu_motion,
     ImuMotion,
     ImuNoise,
-    imu_motion,
     simulate_imu,
+    T_CAM_IMU,
+    T_VELO_IMU,
 )
 from xirvio_ros.synth.oxts_synth import oxts_from_motion
-from xirvio_ros.synth.render import Renderer, kitti_like_camera
+from xirvio_ros.synth.render import kitti_like_camera, Renderer
 from xirvio_ros.synth.trajectory import (
     FRAME_EVERY,
-    Trajectory,
     procedural_trajectory,
+    Trajectory,
     trajectory_from_poses,
 )
 from xirvio_ros.synth.world import build_world
+
 
 #: Start of a synthetic drive when none is given: the UTC date and hour of KITTI's first raw drive.
 LAYOUTS = ('odometry', 'raw')
@@ -70,9 +71,11 @@ LAYOUTS = ('odometry', 'raw')
 
 @dataclass(frozen=True)
 class SynthConfig:
-    """What to synthesise.
+    """
+    What to synthesise.
 
-    Attributes:
+    Attributes
+    ----------
         frames: Number of images (10 Hz).
         height, width: Image size in pixels.
         seed: Seed of the path, the world, the noise and the degradations.
@@ -88,6 +91,7 @@ class SynthConfig:
         depth: Also write per-pixel depth (odometry layout).
         start_ns: UTC stamp of the first frame.
         noise: IMU noise model of the simulated IMU.
+
     """
 
     frames: int = 100
@@ -168,12 +172,12 @@ def _trajectory(cfg: SynthConfig) -> tuple[Trajectory, NDArray[np.float64] | Non
             f'the file has {poses.poses_w_cam.shape[0]}'
             f'{" (indexed format)" if poses.indexed else ""}'
         )
-    sel = poses.poses_w_cam[cfg.first_frame : last]
+    sel = poses.poses_w_cam[slice(cfg.first_frame, last)]
     sel = np.linalg.inv(sel[0]) @ sel  # the first frame defines the world
     imu = None
     if cfg.imu_mat is not None:
         full = read_vsvio_imu(cfg.imu_mat, poses.poses_w_cam.shape[0])
-        imu = full[cfg.first_frame * FRAME_EVERY : (last - 1) * FRAME_EVERY + 1]
+        imu = full[slice(cfg.first_frame * FRAME_EVERY, (last - 1) * FRAME_EVERY + 1)]
     return trajectory_from_poses(sel), imu
 
 
@@ -258,11 +262,14 @@ def _write_raw(
 def synthesize(
     cfg: SynthConfig, out: str | Path, overwrite: bool = False, progress: bool = True
 ) -> SynthSummary:
-    """Render ``cfg`` and write it under ``out``.
+    """
+    Render ``cfg`` and write it under ``out``.
 
-    Raises:
+    Raises
+    ------
         XirvioError: on a bad config, unreadable trajectory or IMU, or an existing ``out`` without
             ``overwrite``.
+
     """
     _validate(cfg)
     began = time.perf_counter()

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Procedural, periodic textures with mip pyramids for the synthetic world.
+"""
+Procedural, periodic textures with mip pyramids for the synthetic world.
 
 Textures are tiles of ``[N, N, 3]`` uint8 that wrap seamlessly (noise is shaped in the Fourier
 domain, so it is periodic by construction). Each tile carries its pyramid: level l has texels of
@@ -27,16 +28,20 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+
 U8 = NDArray[np.uint8]
 
 
 @dataclass(frozen=True)
 class Texture:
-    """A periodic texture and its pyramid.
+    """
+    A periodic texture and its pyramid.
 
-    Attributes:
+    Attributes
+    ----------
         levels: ``levels[l]`` is ``[N / 2**l, N / 2**l, 3]`` uint8.
         texel: Size of one level-0 texel in surface units (metres; radians for the sky).
+
     """
 
     levels: list[U8]
@@ -130,13 +135,20 @@ def sample(
     v: NDArray[np.float64],
     footprint: NDArray[np.float64],
 ) -> NDArray[np.float32]:
-    """Trilinear lookup: colours ``[P, 3]`` in [0, 1] at surface coordinates ``(u, v)``.
+    """
+    Trilinear lookup: colours ``[P, 3]`` in [0, 1] at surface coordinates ``(u, v)``.
 
-    Args:
-        texture: The texture.
-        u: ``[P]`` first surface coordinate (same units as ``texture.texel``).
-        v: ``[P]`` second surface coordinate.
-        footprint: ``[P]`` size of a pixel on the surface; picks and blends two pyramid levels.
+    Parameters
+    ----------
+    texture
+        The texture.
+    u
+        ``[P]`` first surface coordinate (same units as ``texture.texel``).
+    v
+        ``[P]`` second surface coordinate.
+    footprint
+        ``[P]`` size of a pixel on the surface; picks and blends two pyramid levels.
+
     """
     top = len(texture.levels) - 1
     level = np.clip(np.log2(np.maximum(footprint / texture.texel, 1e-6)), 0, top - 1e-3)

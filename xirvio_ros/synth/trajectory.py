@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Camera trajectories for the synthetic world, sampled at the IMU rate (100 Hz).
+"""
+Camera trajectories for the synthetic world, sampled at the IMU rate (100 Hz).
 
 World frame: KITTI's, the first camera's frame (x right, y down, z forward); "up" is ``-y``.
 Images are taken every ``FRAME_EVERY``-th sample (10 Hz). Two sources:
@@ -32,9 +33,9 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation, RotationSpline
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import make_pose
+
 
 IMU_RATE_HZ = 100
 FRAME_EVERY = 10
@@ -43,11 +44,14 @@ SAMPLE_NS = 1_000_000_000 // IMU_RATE_HZ
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A dense camera trajectory.
+    """
+    A dense camera trajectory.
 
-    Attributes:
+    Attributes
+    ----------
         t_ns: ``[N]`` int64 sample times from the start (every 10 ms).
         poses_w_cam: ``[N, 4, 4]`` camera poses in the world frame.
+
     """
 
     t_ns: NDArray[np.int64]
@@ -65,7 +69,7 @@ class Trajectory:
 
     @property
     def frames(self) -> int:
-        """Number of image frames."""
+        """Return the number of image frames."""
         return int(self.frame_t_ns.size)
 
 
@@ -80,7 +84,7 @@ def _speed_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[np.fl
     while i < n:
         length = int(rng.uniform(3.0, 9.0) / dt)
         stop = i > 0 and rng.random() < 0.12  # never start with a stop
-        target[i : i + length] = 0.0 if stop else rng.uniform(3.0, 14.0)
+        target[slice(i, i + length)] = 0.0 if stop else rng.uniform(3.0, 14.0)
         i += length
     target[: int(1.0 / dt)] = target[int(1.0 / dt)] if n > int(1.0 / dt) else target[0]
     speed = np.empty(n)
@@ -96,7 +100,7 @@ def _curvature_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[n
     i = 0
     while i < n:
         length = int(rng.uniform(2.0, 7.0) / dt)
-        kappa[i : i + length] = (
+        kappa[slice(i, i + length)] = (
             0.0 if rng.random() < 0.5 else rng.uniform(-1.0, 1.0) / rng.uniform(12.0, 60.0)
         )
         i += length
@@ -104,7 +108,8 @@ def _curvature_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[n
 
 
 def procedural_trajectory(frames: int, seed: int = 0) -> Trajectory:
-    """A car-like drive of ``frames`` images (10 Hz) sampled at 100 Hz.
+    """
+    Return a car-like drive of ``frames`` images (10 Hz) sampled at 100 Hz.
 
     The camera sits level (no roll) and pitches with the road grade (up to about 3 %).
     """
@@ -132,7 +137,7 @@ def procedural_trajectory(frames: int, seed: int = 0) -> Trajectory:
 
 
 def trajectory_from_poses(poses_w_cam: NDArray[np.float64]) -> Trajectory:
-    """A dense trajectory through KITTI frame poses ``[F, 4, 4]`` (10 Hz), keeping them exactly."""
+    """Return a dense trajectory through KITTI frame poses ``[F, 4, 4]`` (10 Hz), kept exactly."""
     frames = poses_w_cam.shape[0]
     if frames < 2:
         raise XirvioError(f'a trajectory needs at least 2 poses, got {frames}')

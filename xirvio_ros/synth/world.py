@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The static synthetic world built around a trajectory.
+"""
+The static synthetic world built around a trajectory.
 
 - Ground: a height field ``y = g(x, z)`` on a 2 m grid that follows the path's height (camera
   ``CAMERA_HEIGHT_M`` above the road, as on the KITTI car), smoothed so slopes stay gentle.
@@ -34,8 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import gaussian_filter
 from scipy.spatial import cKDTree
+from xirvio_ros.synth.textures import facade_texture, ground_texture, sky_texture, Texture
 
-from xirvio_ros.synth.textures import Texture, facade_texture, ground_texture, sky_texture
 
 CAMERA_HEIGHT_M = 1.65
 GROUND_CELL_M = 2.0
@@ -46,15 +47,18 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class Walls:
-    """``M`` vertical wall quads.
+    """
+    ``M`` vertical wall quads.
 
-    Attributes:
+    Attributes
+    ----------
         p0_xz, p1_xz: ``[M, 2]`` end points in the ground plane (world x, z).
         top_y: ``[M]`` world y of the top edge (y is down).
         base_y: ``[M]`` world y of the ground reference used for texture heights.
         tint: ``[M, 3]`` colour multiplier.
         tex_offset: ``[M, 2]`` texture offsets (m) so that walls do not repeat each other.
         shade: ``[M]`` Lambert factor from the wall's facing and the sun.
+
     """
 
     p0_xz: Array
@@ -67,20 +71,23 @@ class Walls:
 
     @property
     def count(self) -> int:
-        """Number of walls."""
+        """Return the number of walls."""
         return int(self.top_y.size)
 
 
 @dataclass(frozen=True)
 class World:
-    """Everything the renderer needs.
+    """
+    Everything the renderer needs.
 
-    Attributes:
+    Attributes
+    ----------
         ground_origin_xz: World (x, z) of grid node ``[0, 0]``.
         ground_y: ``[Nz, Nx]`` float32 ground y at the grid nodes.
         ground_dy_dx, ground_dy_dz: ``[Nz, Nx]`` float32 slopes of the height field.
         walls: The building walls.
         ground_tex, facade_tex, sky_tex: Textures.
+
     """
 
     ground_origin_xz: tuple[float, float]

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Writers of synthetic sequences in the KITTI odometry and raw layouts.
+"""
+Writers of synthetic sequences in the KITTI odometry and raw layouts.
 
 Odometry layout (``ROOT`` = the output folder)::
 
@@ -43,10 +44,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import se3_inverse
 from xirvio_ros.kitti.calib import CameraCalib, OdometryCalib
+
 
 STEREO_BASELINE_M = 0.54
 DEPTH_SCALE = 256.0

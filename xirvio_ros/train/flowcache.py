@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Flow cache: the frozen flow backend runs once per (sequence, backend, settings, resolution).
+"""
+Flow cache: the frozen flow backend runs once per (sequence, backend, settings, resolution).
 
 A cache entry is ``KEY.npy``: float16 ``[N-1, 2, h, w]``, the flow between consecutive frames in
 pixels of the model's ``image_hw``, and ``KEY.json`` describing it. ``KEY`` is a hash of the
@@ -23,11 +24,11 @@ temporary name and renamed, so an interrupted run leaves no half entry.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 import hashlib
 import json
 import os
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 from threading import local
 
@@ -35,9 +36,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
-
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.model.dis import DisFlow
+from xirvio_ros.model.dis_flow import DisFlow
 
 
 def default_cache_dir() -> Path:
@@ -109,7 +109,6 @@ def _dis_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> NDA
 
 def _raft_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> NDArray[np.float16]:
     import torch
-
     from xirvio_ros.model.config import preset
     from xirvio_ros.model.encoders import RaftBackend
 

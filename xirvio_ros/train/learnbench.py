@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The learning benchmark's data: the synthetic world along real KITTI trajectories, real IMU.
+"""
+The learning benchmark's data: the synthetic world along real KITTI trajectories, real IMU.
 
 Training: ``chunks`` contiguous pieces of ``chunk_frames`` frames, spread evenly along each of
 KITTI 00, 01, 02, 06, 08 and 09 (frames subsampled as a CPU allows), each with random
@@ -30,10 +31,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
+
 
 TRAIN_SEQUENCES = ('00', '01', '02', '06', '08', '09')
 TEST_SEQUENCES = ('05', '07', '10')
@@ -65,7 +66,7 @@ def plan_learning_data(
     train_degradations: int = 4,
     test_degradations: int = 10,
 ) -> tuple[list[tuple[SynthConfig, Path]], LearningData]:
-    """The synthesis jobs and the roots they produce."""
+    """Return the synthesis jobs and the roots they produce."""
     jobs: list[tuple[SynthConfig, Path]] = []
     train, test, degraded = [], [], []
     for seq in TRAIN_SEQUENCES + TEST_SEQUENCES:
@@ -145,7 +146,7 @@ def run_learning_benchmark(
     """Render (or reuse) the data, train (or reuse ``out/run``), evaluate; the report lines."""
     from xirvio_ros.evaluation import run_eval
     from xirvio_ros.train.flowcache import FlowSettings
-    from xirvio_ros.train.loop import TrainConfig, train
+    from xirvio_ros.train.loop import train, TrainConfig
     from xirvio_ros.train.windows import load_sequence
 
     data = render_learning_data(kitti, out / 'data')

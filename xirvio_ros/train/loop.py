@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The training loop behind ``xirvio train``: 2 critic steps, then 1 generator step, a batch.
+"""
+The training loop behind ``xirvio train``: 2 critic steps, then 1 generator step, a batch.
 
 Paper defaults (table I, DESIGN.md): AdamW lr 1e-4 for both networks, betas (0.5, 0.9), weight
 decay 1e-3, ReduceLROnPlateau (patience 10, factor 0.5) stepped once per epoch on that epoch's
@@ -37,22 +38,21 @@ step), TensorBoard events when ``tensorboard`` is installed.
 from __future__ import annotations
 
 import csv
+from dataclasses import asdict, dataclass, field
 import json
 import math
 import os
-import time
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
+import time
 from typing import Any
 
 import numpy as np
 import torch
 import torch.distributed as dist
 from tqdm import tqdm
-
 from xirvio_ros import __version__
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.model.config import XirvioConfig, preset
+from xirvio_ros.model.config import preset, XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.runtime.engine import pick_device
 from xirvio_ros.train.flowcache import FlowSettings
@@ -62,7 +62,8 @@ from xirvio_ros.train.losses import (
     iteration_weights,
     pose_losses,
 )
-from xirvio_ros.train.windows import WindowSet, list_sequences, load_sequence
+from xirvio_ros.train.windows import list_sequences, load_sequence, WindowSet
+
 
 CKPT_FORMAT = 1
 LOG_FIELDS = (
@@ -157,7 +158,7 @@ def load_data(cfg: TrainConfig) -> WindowSet:
 
 
 def model_config(cfg: TrainConfig, data: WindowSet) -> XirvioConfig:
-    """The model configuration of a new run: the preset with the data's IMU statistics."""
+    """Return the model configuration of a new run: the preset with the data's IMU statistics."""
     mean, std = data.imu_statistics()
     changes: dict[str, Any] = {
         'iterations': cfg.iterations,
@@ -209,7 +210,7 @@ class Trainer:
         order = np.random.default_rng([self.cfg.seed, epoch]).permutation(len(self.data))
         if len(order) < self.cfg.batch:
             order = np.resize(order, self.cfg.batch)
-        return order[pos * self.cfg.batch : (pos + 1) * self.cfg.batch]
+        return order[slice(pos * self.cfg.batch, (pos + 1) * self.cfg.batch)]
 
     def _draws(self, step: int, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
         gen = torch.Generator().manual_seed(self.cfg.seed * 1_000_003 + step)
@@ -336,7 +337,7 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
 
 
 def model_from_checkpoint(path: str | Path) -> tuple[Xirvio, dict[str, Any]]:
-    """The trained model (eval mode) and its checkpoint dict."""
+    """Return the trained model (eval mode) and its checkpoint dict."""
     ckpt = read_checkpoint(path)
     model = Xirvio(XirvioConfig.from_dict(ckpt['config']))
     model.load_state_dict(ckpt['model'])

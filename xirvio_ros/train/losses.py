@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""XIRVIO losses (paper III-C with DESIGN.md's signs).
+"""
+XIRVIO losses (paper III-C with DESIGN.md's signs).
 
 Shapes: generator poses ``[B, I, S, 6]``, targets ``[B, S, 6]``, critic scores ``[B, I]``.
 
@@ -30,13 +31,14 @@ Shapes: generator poses ``[B, I, S, 6]``, targets ``[B, S, 6]``, critic scores `
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
+import math
 
 import torch
 from torch import Tensor
-from torch.nn.attention import SDPBackend, sdpa_kernel
+from torch.nn.attention import sdpa_kernel, SDPBackend
+
 
 CriticFn = Callable[[Tensor, Tensor, Tensor], Tensor]
 
@@ -81,16 +83,26 @@ def critic_loss(
     psi: float,
     eps: Tensor | None = None,
 ) -> CriticTerms:
-    """The critic loss of the module doc.
+    """
+    Return the critic loss of the module doc.
 
-    Args:
-        critic: ``critic(poses [N, S, 6], features [N, S, F], cond [N, S, D]) -> [N]``.
-        fake: Generator poses ``[B, I, S, 6]`` (detached).
-        real: Ground truth ``[B, S, 6]``.
-        features: Encodings ``[B, S, F]`` (detached).
-        cond: IMU condition ``[B, S, D]`` (detached).
-        psi: Gradient-penalty weight.
-        eps: ``[B I]`` interpolation factors in [0, 1]; uniform random when None.
+    Parameters
+    ----------
+    critic
+        ``critic(poses [N, S, 6], features [N, S, F], cond [N, S, D]) -> [N]``.
+    fake
+        Generator poses ``[B, I, S, 6]`` (detached).
+    real
+        Ground truth ``[B, S, 6]``.
+    features
+        Encodings ``[B, S, F]`` (detached).
+    cond
+        IMU condition ``[B, S, D]`` (detached).
+    psi
+        Gradient-penalty weight.
+    eps
+        ``[B I]`` interpolation factors in [0, 1]; uniform random when None.
+
     """
     b, i, s, d = fake.shape
     fake_flat = fake.reshape(b * i, s, d)  # [B I, S, 6]

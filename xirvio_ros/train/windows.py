@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Training windows of W = 4 frames from KITTI odometry-layout data (KITTI or synthetic).
+"""
+Training windows of W = 4 frames from KITTI odometry-layout data (KITTI or synthetic).
 
 For each sequence (``ROOT/sequences/XX`` with ``poses/XX.txt`` and ``imus/XX.mat``) every step
 k (frames k, k+1) gets: the cached flow ``[2, h, w]``, K IMU samples ``[K, 6]`` on
@@ -31,23 +32,24 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
-
+import torch
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import pose6_from_matrix, relative_poses
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, row_times_ns
 from xirvio_ros.kitti.odometry import read_odometry_sequence
 from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS, resample_steps
-from xirvio_ros.synth.degrade import SIDECAR, degraded_frames, read_sidecar
-from xirvio_ros.train.flowcache import FlowSettings, cached_flows
+from xirvio_ros.synth.degrade import degraded_frames, read_sidecar, SIDECAR
+from xirvio_ros.train.flowcache import cached_flows, FlowSettings
 
 
 @dataclass(frozen=True)
 class SequenceSteps:
-    """Per-step arrays of one sequence (N frames, N - 1 steps).
+    """
+    Per-step arrays of one sequence (N frames, N - 1 steps).
 
-    Attributes:
+    Attributes
+    ----------
         name: ``ROOT/XX`` for messages and tables.
         sequence: ``XX``.
         t_ns: ``[N]`` frame times (from the sequence start).
@@ -57,6 +59,7 @@ class SequenceSteps:
         targets: ``[N-1, 6]`` float32 relative poses.
         degraded_visual: ``[N-1]`` a camera degradation touches the step.
         degraded_imu: ``[N-1]`` an IMU degradation or gap touches the step.
+
     """
 
     name: str
@@ -129,7 +132,8 @@ def list_sequences(root: Path) -> list[str]:
 
 
 class WindowSet:
-    """All windows of W frames over several sequences, as tensors per batch.
+    """
+    All windows of W frames over several sequences, as tensors per batch.
 
     ``batch(indices)`` returns flows ``[B, S, 2, h, w]``, IMU ``[B, S, K, 6]`` and targets
     ``[B, S, 6]`` (float32 tensors).
@@ -147,7 +151,7 @@ class WindowSet:
             raise XirvioError(f'no window of {window_frames} frames in the data')
 
     def __len__(self) -> int:
-        """Number of windows."""
+        """Return the number of windows."""
         return int(self.index.shape[0])
 
     def batch(self, indices: NDArray[np.int64]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

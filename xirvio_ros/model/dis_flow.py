@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ``dis`` flow backend: OpenCV DIS optical flow on the CPU, outside the network.
+"""
+The ``dis`` flow backend: OpenCV DIS optical flow on the CPU, outside the network.
 
 ``dis_flow(img0, img1, out_hw, image_hw)`` returns the flow from ``img0`` to ``img1`` as
 ``[2, h, w]`` float32 on an ``out_hw`` grid, in pixels of the model's ``image_hw`` (so a flow
@@ -24,8 +25,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-
 from xirvio_ros.errors import XirvioError
+
 
 #: DIS presets by name (OpenCV's).
 PRESETS = {
