@@ -63,6 +63,16 @@ def bag_topics(path: str | Path) -> dict[str, BagTopic]:
         reader.close()
 
 
+def _connections(bag: Path, reader: AnyReader, topics: Sequence[str]) -> list[Any]:
+    have = {c.topic for c in reader.connections}
+    missing = [t for t in topics if t not in have]
+    if missing:
+        raise XirvioError(
+            f'{bag}: no topic {", ".join(missing)} (topics: {", ".join(sorted(have))})'
+        )
+    return [c for c in reader.connections if not topics or c.topic in topics]
+
+
 def iter_messages(path: str | Path, topics: Sequence[str] = ()) -> Iterator[tuple[str, int, Any]]:
     """
     Yield ``(topic, log_time_ns, message)`` in log-time order (only ``topics`` if given).
@@ -75,15 +85,31 @@ def iter_messages(path: str | Path, topics: Sequence[str] = ()) -> Iterator[tupl
     bag = Path(path)
     reader = _open(bag)
     try:
-        have = {c.topic for c in reader.connections}
-        missing = [t for t in topics if t not in have]
-        if missing:
-            raise XirvioError(
-                f'{bag}: no topic {", ".join(missing)} (topics: {", ".join(sorted(have))})'
-            )
-        conns = [c for c in reader.connections if not topics or c.topic in topics]
+        conns = _connections(bag, reader, topics)
         for conn, t_ns, raw in reader.messages(connections=conns):
             yield conn.topic, int(t_ns), reader.deserialize(raw, conn.msgtype)
+    finally:
+        reader.close()
+
+
+def iter_raw(
+    path: str | Path, topics: Sequence[str] = ()
+) -> Iterator[tuple[str, str, int, bytes]]:
+    """
+    Yield ``(topic, msgtype, log_time_ns, cdr_bytes)`` in log-time order, not deserialised.
+
+    Raises
+    ------
+    XirvioError
+        On a folder that is not a readable bag, or a topic it does not have.
+
+    """
+    bag = Path(path)
+    reader = _open(bag)
+    try:
+        conns = _connections(bag, reader, topics)
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            yield conn.topic, conn.msgtype, int(t_ns), bytes(raw)
     finally:
         reader.close()
 
