@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from xirvio_ros.bag import messages as m
 from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw, so3_exp
-from xirvio_ros.runtime.engine import Estimate
+from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.ros_messages import (
     diagnostics_summary,
     odometry_msg,

@@ -12,24 +12,37 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
+
 """
 ``xirvio replay``: a bag through the node's runtime, without ROS, scored against its truth.
 
+Any bag with one ``sensor_msgs/Image`` and one ``sensor_msgs/Imu`` topic works (or name them).
 Messages are read in log-time order and fed to :class:`~xirvio_ros.runtime.worker.VioRuntime`
-unthreaded (every frame is processed; as fast as the CPU allows). The camera-to-base extrinsic
-comes from ``/tf_static`` (``base_link`` -> the image's frame). The output bag holds
-``/xirvio/odom`` (``nav_msgs/Odometry``), ``/xirvio/policy_weights``
+unthreaded (every frame is processed; as fast as the CPU allows). Frames of reference:
+
+- camera: ``t_base_cam`` if given, else ``/tf_static`` ``base_link`` -> the image's frame
+  (chains of static transforms are followed), else the identity, with a warning;
+- IMU: ``r_base_imu`` if given, else the rotation of ``/tf_static`` ``base_link`` -> the IMU's
+  frame, else the identity, with a warning. The samples are rotated into the model's
+  convention (x forward, y left, z up).
+
+The output bag holds ``/xirvio/odom`` (``nav_msgs/Odometry``), ``/xirvio/policy_weights``
 (``geometry_msgs/Vector3Stamped``: x flow, y imu_rotation, z imu_translation), ``/tf``
 (``odom`` -> ``base_link``), built by the same functions as ``vio_node`` uses, and the input's
-ground truth and ``/tf_static`` copied.
+ground truth and ``/tf_static`` copied when it has them.
 
-Scoring pairs each estimate with the ground-truth message of the same stamp (within 20 ms) and
-computes t_rel, r_rel, t_rmse and r_rmse of the ``base_link`` trajectories.
+Scoring pairs each estimate (and the first frame, the odometry's origin) with the ground-truth
+message of the same stamp (within 20 ms) on ``truth_topic`` (``nav_msgs/Odometry``,
+``geometry_msgs/PoseStamped`` or ``PoseWithCovarianceStamped``; default kitti2bag's; a warning
+when the bag lacks it) and computes t_rel and r_rel (KITTI, segments of 100 to 800 m: for a
+shorter drive the summary says so instead), t_rmse, r_rmse, and the ATE (RMSE of the position,
+both paths starting at the first scored frame, no alignment). The real-time factor is the
+image stamps' span over the wall time.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 import time
 from typing import Any
@@ -42,9 +55,10 @@ from xirvio_ros.bag.kitti2bag import BASE_FRAME, ODOM_FRAME
 from xirvio_ros.bag.reader import bag_topics, iter_messages
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
+from xirvio_ros.geometry import se3_inverse
 from xirvio_ros.metrics import evaluate, Metrics
 from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
-from xirvio_ros.runtime.engine import Estimate
+from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.ros_messages import odometry_msg, rosbags_types, transform_msg, weights_msg
 from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
 
@@ -52,13 +66,24 @@ from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
 ODOM_TOPIC = '/xirvio/odom'
 WEIGHTS_TOPIC = '/xirvio/policy_weights'
 TF_TOPIC = '/tf'
+TF_STATIC_TOPIC = '/tf_static'
+DEFAULT_TRUTH_TOPIC = '/kitti/ground_truth/odom'
 MATCH_NS = 20_000_000
+#: The shortest KITTI segment: t_rel and r_rel need a drive at least this long.
+MIN_SEGMENT_M = 100.0
+TRUTH_TYPES = {
+    m.ODOMETRY: lambda msg: msg.pose.pose,
+    'geometry_msgs/msg/PoseWithCovarianceStamped': lambda msg: msg.pose.pose,
+    'geometry_msgs/msg/PoseStamped': lambda msg: msg.pose,
+}
 
 
 def _only(topics: dict[str, Any], msgtype: str, given: str | None, what: str, bag: Path) -> str:
     if given is not None:
         if given not in topics:
             raise XirvioError(f'{bag}: no topic {given}')
+        if topics[given].msgtype != msgtype:
+            raise XirvioError(f'{bag}: {given} is {topics[given].msgtype}, not {msgtype}')
         return given
     found = [t for t, info in topics.items() if info.msgtype == msgtype]
     if len(found) != 1:
@@ -69,15 +94,43 @@ def _only(topics: dict[str, Any], msgtype: str, given: str | None, what: str, ba
     return found[0]
 
 
-def _extrinsic(bag: Path, frame_id: str) -> np.ndarray | None:
-    """``T_base_cam`` from the bag's ``/tf_static``, or None when it has none."""
-    if '/tf_static' not in bag_topics(bag):
-        return None
-    for _, _, msg in iter_messages(bag, ['/tf_static']):
+def static_transforms(bag: Path) -> dict[tuple[str, str], np.ndarray]:
+    """Return every ``(parent, child) -> T_parent_child`` of the bag's ``/tf_static``."""
+    if TF_STATIC_TOPIC not in bag_topics(bag):
+        return {}
+    out = {}
+    for _, _, msg in iter_messages(bag, [TF_STATIC_TOPIC]):
         for tf in msg.transforms:
-            if tf.child_frame_id == frame_id and tf.header.frame_id == BASE_FRAME:
-                return m.matrix_from_transform(tf.transform)
+            out[(tf.header.frame_id, tf.child_frame_id)] = m.matrix_from_transform(tf.transform)
+    return out
+
+
+def chain(
+    transforms: dict[tuple[str, str], np.ndarray], parent: str, child: str
+) -> np.ndarray | None:
+    """Return ``T_parent_child`` through any chain of ``transforms`` (either way), or None."""
+    if parent == child:
+        return np.eye(4)
+    edges: dict[str, list[tuple[str, np.ndarray]]] = {}
+    for (a, b), t in transforms.items():
+        edges.setdefault(a, []).append((b, t))
+        edges.setdefault(b, []).append((a, se3_inverse(t)))
+    todo, seen = [(parent, np.eye(4))], {parent}
+    while todo:
+        frame, t_parent_frame = todo.pop(0)
+        for nxt, t in edges.get(frame, []):
+            if nxt in seen:
+                continue
+            if nxt == child:
+                return t_parent_frame @ t
+            seen.add(nxt)
+            todo.append((nxt, t_parent_frame @ t))
     return None
+
+
+def _extrinsic(bag: Path, frame_id: str) -> np.ndarray | None:
+    """Return ``T_base_frame`` from the bag's ``/tf_static``, or None when it has none."""
+    return chain(static_transforms(bag), BASE_FRAME, frame_id)
 
 
 @dataclass
@@ -89,37 +142,56 @@ class ReplaySummary:
     metrics: Metrics | None
     stats: RuntimeStats
     seconds: float
-    bag_seconds: float
+    bag_seconds: float  # the span of the image stamps
     out: Path | None
     matched: int = 0
+    ate_m: float = float('nan')
+    truth_length_m: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def real_time_factor(self) -> float:
+        """Return the image span over the wall time (above 1: faster than real time)."""
+        return self.bag_seconds / max(self.seconds, 1e-9)
 
     def lines(self) -> list[str]:
-        """Human-readable report."""
+        """Return the human-readable report."""
         s = self.stats
-        speed = self.bag_seconds / max(self.seconds, 1e-9)
         out = [
             f'replayed {s.images} images and {s.imu} IMU messages in {self.seconds:.1f} s '
-            f'({speed:.1f}x real time): {len(self.estimates)} estimates, '
-            f'{s.dropped_frames} dropped, {s.degraded_steps} degraded steps, {s.resets} resets',
+            f'({self.real_time_factor:.2f}x real time over {self.bag_seconds:.1f} s of images): '
+            f'{len(self.estimates)} estimates, {s.dropped_frames} dropped, '
+            f'{s.degraded_steps} degraded steps ({s.bridged_steps} bridged), {s.resets} resets, '
+            f'{s.errors} errors',
         ]
         if self.metrics is not None:
             mt = self.metrics
-            out.append(
-                f'  against the ground truth ({self.matched} frames): t_rel {mt.t_rel:.2f} %, '
-                f'r_rel {mt.r_rel:.2f} deg/100 m, t_rmse {mt.t_rmse:.4f} m, '
-                f'r_rmse {mt.r_rmse:.4f} deg'
+            rmse = f't_rmse {mt.t_rmse:.4f} m, r_rmse {mt.r_rmse:.4f} deg, ATE {self.ate_m:.3f} m'
+            head = (
+                f'  against the ground truth ({self.matched} frames, {self.truth_length_m:.1f} m)'
             )
+            if mt.segments:
+                out.append(
+                    f'{head}: t_rel {mt.t_rel:.2f} %, r_rel {mt.r_rel:.2f} deg/100 m, {rmse}'
+                )
+            else:
+                out.append(
+                    f'{head}: {rmse}; no t_rel/r_rel: they need a drive of at least '
+                    f'{MIN_SEGMENT_M:.0f} m (KITTI segments are 100 to 800 m)'
+                )
+        out += [f'  warning: {w}' for w in self.warnings]
         if self.out is not None:
             out.append(f'  wrote {self.out}')
         return out
 
 
 def _trajectory_pairs(
-    estimates: list[Estimate], truth: dict[int, np.ndarray]
+    estimates: list[Estimate], truth: dict[int, np.ndarray], origin: tuple[int, np.ndarray] | None
 ) -> tuple[np.ndarray, np.ndarray, list[int]]:
     stamps = np.array(sorted(truth))
     est_poses, gt_poses, used = [], [], []
-    points = [(t, p) for e in estimates for t, p in (e.extra or [(e.t_ns, e.pose)])]
+    points = [origin] if origin is not None else []
+    points += [(t, p) for e in estimates for t, p in (e.extra or [(e.t_ns, e.pose)])]
     for t, pose in points:
         if stamps.size == 0:
             break
@@ -129,6 +201,49 @@ def _trajectory_pairs(
             gt_poses.append(truth[int(stamps[j])])
             used.append(t)
     return np.array(gt_poses), np.array(est_poses), used
+
+
+def ate_m(gt: np.ndarray, est: np.ndarray) -> float:
+    """Return the RMSE of the positions, both paths starting at their first pose."""
+    g = se3_inverse(gt[0]) @ gt
+    e = se3_inverse(est[0]) @ est
+    return float(np.sqrt(np.mean(np.sum((g[:, :3, 3] - e[:, :3, 3]) ** 2, axis=1))))
+
+
+def _frames(
+    bag: Path,
+    topics: dict[str, Any],
+    img_topic: str,
+    imu_topic: str,
+    t_base_cam: np.ndarray | None,
+    r_base_imu: np.ndarray | None,
+) -> tuple[np.ndarray | None, np.ndarray | None, list[str]]:
+    """Resolve the camera extrinsic and the IMU rotation (module doc), with warnings."""
+    warnings = []
+    statics = static_transforms(bag) if t_base_cam is None or r_base_imu is None else {}
+    if t_base_cam is None:
+        cam_frame = next(iter_messages(bag, [img_topic]))[2].header.frame_id
+        t_base_cam = chain(statics, BASE_FRAME, cam_frame)
+        if t_base_cam is None:
+            warnings.append(
+                f'no {TF_STATIC_TOPIC} {BASE_FRAME} -> {cam_frame!r}: camera extrinsic taken '
+                'as the identity (pass --extrinsic)'
+            )
+    if r_base_imu is None:
+        imu_frame = next(iter_messages(bag, [imu_topic]))[2].header.frame_id
+        t_base_imu = chain(statics, BASE_FRAME, imu_frame)
+        if t_base_imu is None:
+            warnings.append(
+                f'no {TF_STATIC_TOPIC} {BASE_FRAME} -> {imu_frame!r}: IMU taken as already x '
+                'forward, y left, z up (pass --imu-extrinsic)'
+            )
+        else:
+            r_base_imu = t_base_imu[:3, :3]
+    return t_base_cam, r_base_imu, warnings
+
+
+def _rows(a: np.ndarray | None) -> tuple[tuple[float, ...], ...] | None:
+    return None if a is None else tuple(tuple(float(v) for v in row) for row in a)
 
 
 def replay(
@@ -141,7 +256,9 @@ def replay(
     device: str = 'auto',
     image_topic: str | None = None,
     imu_topic: str | None = None,
-    truth_topic: str | None = '/kitti/ground_truth/odom',
+    truth_topic: str | None = DEFAULT_TRUTH_TOPIC,
+    t_base_cam: np.ndarray | None = None,
+    r_base_imu: np.ndarray | None = None,
     seed: int | None = 0,
     overwrite: bool = False,
     progress: bool = True,
@@ -151,15 +268,30 @@ def replay(
     topics = bag_topics(bag)
     img_topic = _only(topics, m.IMAGE, image_topic, 'image', bag)
     imu_t = _only(topics, m.IMU, imu_topic, 'IMU', bag)
+    warnings = []
     truth_t = truth_topic if truth_topic in topics else None
-    first_img = next(iter_messages(bag, [img_topic]))[2]
-    t_base_cam = _extrinsic(bag, first_img.header.frame_id)
+    if truth_topic is not None and truth_t is None:
+        odoms = [t for t, i in topics.items() if i.msgtype in TRUTH_TYPES]
+        warnings.append(
+            f'no ground truth: the bag has no {truth_topic} (pose topics: '
+            f'{", ".join(odoms) or "none"}; pass --gt-topic)'
+        )
+    elif truth_t is not None and topics[truth_t].msgtype not in TRUTH_TYPES:
+        raise XirvioError(
+            f'{bag}: ground truth {truth_t} is {topics[truth_t].msgtype}; expected one of '
+            f'{", ".join(TRUTH_TYPES)}'
+        )
+    t_base_cam, r_base_imu, frame_warnings = _frames(
+        bag, topics, img_topic, imu_t, t_base_cam, r_base_imu
+    )
+    warnings += frame_warnings
     cfg = RuntimeConfig(
         Path(model),
         device=device,
         iterations=iterations,
         mc_samples=samples,
-        t_base_cam=None if t_base_cam is None else tuple(map(tuple, t_base_cam)),
+        t_base_cam=_rows(t_base_cam),
+        r_base_imu=_rows(r_base_imu),
         seed=seed,
         threaded=False,
     )
@@ -167,42 +299,43 @@ def replay(
     estimates: list[Estimate] = []
     truth: dict[int, np.ndarray] = {}
     wanted = [img_topic, imu_t] + ([truth_t] if truth_t else [])
+    pose_of = TRUTH_TYPES[topics[truth_t].msgtype] if truth_t else None
     began = time.perf_counter()
-    first_t = last_t = None
+    image_stamps: list[int] = []
     bar = tqdm(total=topics[img_topic].count, unit='frame', desc='replay', disable=not progress)
     with bar:
-        for topic, t_log, msg in iter_messages(bag, wanted):
-            first_t = t_log if first_t is None else first_t
-            last_t = t_log
+        for topic, _, msg in iter_messages(bag, wanted):
             if topic == imu_t:
                 runtime.add_imu(stamp_ns(msg.header), imu_to_numpy(msg))
             elif topic == img_topic:
-                runtime.add_image(stamp_ns(msg.header), image_to_numpy(msg))
+                image_stamps.append(stamp_ns(msg.header))
+                runtime.add_image(image_stamps[-1], image_to_numpy(msg))
                 bar.update(1)
-            else:
-                truth[stamp_ns(msg.header)] = m.matrix_from_pose(msg.pose.pose)
+            elif pose_of is not None:
+                truth[stamp_ns(msg.header)] = m.matrix_from_pose(pose_of(msg))
             estimates += runtime.poll()
+    estimates += runtime.poll()
     seconds = time.perf_counter() - began
-    gt, est, used = _trajectory_pairs(estimates, truth)
-    metrics = evaluate(gt, est) if len(used) > 1 else None
+    stats = runtime.stats()
+    runtime.close()
+    warnings += list(stats.warnings)
+    origin = (min(image_stamps), np.eye(4)) if image_stamps else None
+    gt, est, used = _trajectory_pairs(estimates, truth, origin)
+    metrics, ate, length = None, float('nan'), 0.0
+    if len(used) > 1:
+        metrics = evaluate(gt, est)
+        ate = ate_m(gt, est)
+        length = float(np.sum(np.linalg.norm(np.diff(gt[:, :3, 3], axis=0), axis=1)))
     path = None
     if out is not None:
         path = Path(out)
-        _write(
-            bag, path, estimates, [truth_t, '/tf_static'] if truth_t else ['/tf_static'], overwrite
-        )
-    summary = ReplaySummary(
-        estimates,
-        truth,
-        metrics,
-        runtime.stats(),
-        seconds,
-        ((last_t or 0) - (first_t or 0)) * 1e-9,
-        path,
-        matched=len(used),
-    )
-    runtime.close()
-    return summary
+        copy = [t for t in (truth_t, TF_STATIC_TOPIC) if t is not None and t in topics]
+        _write(bag, path, estimates, copy, overwrite)
+    span = (max(image_stamps) - min(image_stamps)) * 1e-9 if image_stamps else 0.0
+    return ReplaySummary(
+        estimates, truth, metrics, stats, seconds, span, path, matched=len(used), ate_m=ate,
+        truth_length_m=length, warnings=warnings,
+    )  # fmt: skip
 
 
 def _write(
@@ -237,5 +370,6 @@ def _write(
                 writer.write(c_w, e.t_ns, m.serialize(vec, m.VECTOR3_STAMPED))
                 tf = m.tf_message([transform_msg(types, e, ODOM_FRAME, BASE_FRAME)])
                 writer.write(c_tf, e.t_ns, m.serialize(tf, m.TF_MESSAGE))
-            for topic, t_log, msg in iter_messages(src, copy):
-                writer.write(copies[topic], t_log, m.serialize(msg, have[topic].msgtype))
+            if copy:  # iter_messages with no topics would read them all
+                for topic, t_log, msg in iter_messages(src, copy):
+                    writer.write(copies[topic], t_log, m.serialize(msg, have[topic].msgtype))

@@ -28,8 +28,7 @@ no IMU at all, is marked degraded.
 
 from __future__ import annotations
 
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 import time
 from typing import Any
@@ -37,23 +36,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 import torch
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.export import load_exported
+from xirvio_ros.device import pick_device
+from xirvio_ros.export import (
+    DEFAULT_FRAME_INTERVAL_S,
+    IMU_CONVENTION,
+    load_exported,
+)
 from xirvio_ros.model.dis_flow import DisFlow, to_gray
-from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS, resample_step
-from xirvio_ros.runtime.integrator import Integrator
-from xirvio_ros.runtime.sync import FrameItem
-
-
-def pick_device(name: str, index: int = 0) -> torch.device:
-    """``auto`` (CUDA when available), ``cpu`` or ``cuda``; ``index`` picks the GPU."""
-    if name not in ('auto', 'cpu', 'cuda'):
-        raise XirvioError(f'device {name!r}: expected auto, cpu or cuda')
-    if name == 'cpu' or (name == 'auto' and not torch.cuda.is_available()):
-        return torch.device('cpu')
-    if not torch.cuda.is_available():
-        raise XirvioError('device cuda: no CUDA device is available; use auto or cpu')
-    return torch.device('cuda', index)
 
 
 @dataclass
@@ -86,6 +75,19 @@ class Engine:
         self.image_hw = tuple(self.meta['image_size'])
         self.flow_hw = tuple(backend.get('flow_size', self.image_hw))
         self.dis = DisFlow(backend.get('preset', 'medium')) if self.backend == 'dis' else None
+        norm = self.meta.get('imu_normalisation') or {}
+        self.imu_mean = np.asarray(norm.get('mean', np.zeros(6)), np.float64)
+        self.imu_std = np.asarray(norm.get('std', np.ones(6)), np.float64)
+        #: What the metadata leaves out and the runtime assumes (said in the diagnostics).
+        self.assumed: list[str] = []
+        interval = self.meta.get('frame_interval_s')
+        if interval is None:
+            interval = DEFAULT_FRAME_INTERVAL_S
+            self.assumed.append(
+                f'model metadata has no frame_interval_s: assuming {interval} s (KITTI 10 Hz)'
+            )
+        self.frame_interval_ns = int(round(float(interval) * 1e9))
+        self.imu_convention = self.meta.get('imu_convention', IMU_CONVENTION)
         self.timing = Timing()
         if warmup:
             self.warm_up()
@@ -140,133 +142,38 @@ class Engine:
         self.timing.infer_ms = 1e3 * (time.perf_counter() - t0)
         return tuple(o[0].cpu() for o in out)
 
+    def infer_draws(
+        self, visual: torch.Tensor, imu: NDArray[np.float32], iterations: int, samples: int
+    ) -> tuple[NDArray[np.float64], ...]:
+        """
+        Run one window ``samples`` times (one noise draw each, in one batch).
+
+        The draws are the model's own Monte-Carlo (``infer`` with ``samples`` repeats the window
+        in the batch the same way), kept apart so that the runtime has each draw's pose and
+        critic choice.
+
+        Returns
+        -------
+        poses ``[M, S, 6]``, weights ``[M, C, S]``, critic scores ``[M, I]`` and the
+        selected iteration of each draw ``[M]``.
+
+        """
+        m = max(int(samples), 1)
+        t0 = time.perf_counter()
+        with torch.no_grad():
+            vis = visual.unsqueeze(0).expand(m, -1, -1).contiguous().to(self.device)
+            imu_t = torch.as_tensor(np.asarray(imu, np.float32)).unsqueeze(0)
+            imu_t = imu_t.expand(m, -1, -1, -1).contiguous().to(self.device)
+            pose, _, weights, scores, selected = self.module.infer(vis, imu_t, int(iterations), 1)
+        self.timing.infer_ms = 1e3 * (time.perf_counter() - t0)
+        return (
+            pose.cpu().numpy().astype(np.float64),
+            weights.cpu().numpy().astype(np.float64),
+            scores.cpu().numpy().astype(np.float64),
+            selected.cpu().numpy().astype(np.int64),
+        )
+
 
 def _rgb_tensor(img: NDArray[np.uint8]) -> torch.Tensor:
     rgb = np.repeat(img[..., None], 3, axis=2) if img.ndim == 2 else img
     return torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).unsqueeze(0)
-
-
-@dataclass
-class Estimate:
-    """One published estimate (at the newest frame's stamp)."""
-
-    t_ns: int
-    pose: NDArray[np.float64]  # [4, 4] T_odom_base
-    pose_cov: NDArray[np.float64]  # [6, 6]
-    twist: NDArray[np.float64]  # [6] in base_link
-    twist_cov: NDArray[np.float64]  # [6, 6]
-    weights: NDArray[np.float64]  # [C] of the newest step: flow, imu_rotation, imu_translation
-    selected: int
-    scores: NDArray[np.float64]  # [I]
-    degraded: bool
-    rel_cam: NDArray[np.float64]  # [6] newest relative camera pose
-    latency_ms: float = 0.0
-    #: For the first window: ``(t_ns, pose)`` after each of its steps (the last is ``pose``).
-    extra: list[tuple[int, NDArray[np.float64]]] = field(default_factory=list)
-
-
-class Estimator:
-    """Released frames -> estimates (see the module doc)."""
-
-    def __init__(
-        self,
-        engine: Engine,
-        t_base_cam: NDArray[np.float64] | None = None,
-        iterations: int | None = None,
-        samples: int = 1,
-        max_imu_gap_ns: int = DEFAULT_MAX_IMU_GAP_NS,
-        seed: int | None = None,
-    ) -> None:
-        """Set up the estimator around ``engine``."""
-        self.engine = engine
-        self.iterations = iterations or engine.iterations_trained
-        self.samples = samples
-        self.max_imu_gap_ns = max_imu_gap_ns
-        self.seed = seed
-        self.integrator = Integrator(t_base_cam)
-        self.degraded_steps = 0
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget the frames and start the odometry again at identity."""
-        self._last: tuple[int, Any] | None = None  # stamp and prepared image
-        self._enc: deque[torch.Tensor] = deque(maxlen=self.engine.steps)
-        self._imu: deque[NDArray[np.float32]] = deque(maxlen=self.engine.steps)
-        self._dt: deque[float] = deque(maxlen=self.engine.steps)
-        self._bad: deque[bool] = deque(maxlen=self.engine.steps)
-        self._t_end: deque[int] = deque(maxlen=self.engine.steps)
-        self._hist_t = np.zeros(0, np.int64)
-        self._hist = np.zeros((0, 6))
-        self._started = False
-        self.inferences = 0
-        self.integrator.reset()
-
-    def _add_imu(self, item: FrameItem) -> None:
-        if item.imu_t_ns.size == 0:
-            return
-        t = np.concatenate([self._hist_t, item.imu_t_ns])
-        v = np.concatenate([self._hist, item.imu])
-        t, idx = np.unique(t, return_index=True)
-        self._hist_t, self._hist = t, v[idx]
-
-    def _step_imu(self, t0: int, t1: int, missing: bool) -> tuple[NDArray[np.float32], bool]:
-        ok = self._hist_t.size >= 2 and self._hist_t[0] <= t0 and self._hist_t[-1] >= t1
-        if missing or not ok:
-            last = self._hist[-1] if self._hist.shape[0] else np.zeros(6)
-            return np.tile(last.astype(np.float32), (self.engine.k, 1)), True
-        imu, gap = resample_step(self._hist_t, self._hist, t0, t1, self.engine.k)
-        keep = max(int(np.searchsorted(self._hist_t, t1, side='right')) - 1, 0)
-        self._hist_t, self._hist = self._hist_t[keep:], self._hist[keep:]
-        return imu, gap > self.max_imu_gap_ns
-
-    def process(self, item: FrameItem) -> Estimate | None:
-        """Take one frame; an estimate once a window is full."""
-        began = time.perf_counter()
-        if item.reset:
-            self.reset()
-        self._add_imu(item)
-        prepared = self.engine.prepare(item.image)
-        if self._last is None:
-            self._last = (item.t_ns, prepared)
-            return None
-        t_prev, img_prev = self._last
-        imu, bad = self._step_imu(t_prev, item.t_ns, item.imu_missing)
-        self._enc.append(self.engine.encode_prepared(img_prev, prepared))
-        self._imu.append(imu)
-        self._dt.append((item.t_ns - t_prev) * 1e-9)
-        self._bad.append(bad)
-        self._t_end.append(item.t_ns)
-        self.degraded_steps += int(bad)
-        self._last = (item.t_ns, prepared)
-        if len(self._enc) < self.engine.steps:
-            return None
-        if self.seed is not None:
-            torch.manual_seed(self.seed + self.inferences)
-        pose, cov, weights, scores, selected = self.engine.infer(
-            torch.stack(list(self._enc)), np.stack(list(self._imu)), self.iterations, self.samples
-        )
-        self.inferences += 1
-        pose6 = pose.numpy().astype(np.float64)
-        cov6 = cov.numpy().astype(np.float64)
-        first = not self._started
-        self._started = True
-        todo = range(self.engine.steps) if first else [self.engine.steps - 1]
-        extra = []
-        for s in todo:
-            out = self.integrator.step(pose6[s], self._dt[s], cov6[s])
-            extra.append((self._t_end[s], out[0]))
-        p, pc, tw, tc = out
-        return Estimate(
-            t_ns=item.t_ns,
-            pose=p,
-            pose_cov=pc,
-            twist=tw,
-            twist_cov=tc,
-            weights=weights.numpy()[:, -1].astype(np.float64),
-            selected=int(selected),
-            scores=scores.numpy().astype(np.float64),
-            degraded=bool(self._bad[-1]),
-            rel_cam=pose6[-1],
-            latency_ms=1e3 * (time.perf_counter() - began),
-            extra=extra if first else [],
-        )

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from xirvio_ros.geometry import quat_xyzw_from_matrix
 from xirvio_ros.model.config import MODALITIES
-from xirvio_ros.runtime.engine import Estimate
+from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.worker import RuntimeStats
 
 
@@ -83,7 +83,13 @@ def _quat(types: MessageTypes, rot: np.ndarray) -> Any:
 
 
 def odometry_msg(types: MessageTypes, est: Estimate, odom_frame: str, base_frame: str) -> Any:
-    """``nav_msgs/Odometry``: pose in ``odom_frame``, twist in ``base_frame``, covariances."""
+    """
+    Build ``nav_msgs/Odometry``: pose in ``odom_frame``, twist in ``base_frame``, covariances.
+
+    The pose covariance is over (x, y, z, rot x, rot y, rot z): the position error in
+    ``odom_frame`` and a small rotation about its axes; the twist covariance is in
+    ``base_frame`` (see :mod:`~xirvio_ros.runtime.integrator`).
+    """
     p = est.pose
     pose = types.Pose(
         position=types.Point(x=float(p[0, 3]), y=float(p[1, 3]), z=float(p[2, 3])),
@@ -169,6 +175,9 @@ def diagnostics_summary(
         problems.append('weight collapsed: ' + ', '.join(collapsed))
     if stats.errors:
         problems.append(f'{stats.errors} processing errors (last: {stats.last_error})')
+    if stats.nonfinite_estimates:
+        problems.append(f'{stats.nonfinite_estimates} non-finite estimates (not published)')
+    problems += list(stats.warnings)
     values = {
         'image rate [Hz]': f'{stats.image_rate_hz:.1f}',
         'estimate rate [Hz]': f'{stats.estimate_rate_hz:.1f}',
@@ -176,6 +185,12 @@ def diagnostics_summary(
         'flow [ms]': f'{stats.flow_ms:.1f}',
         'inference [ms]': f'{stats.infer_ms:.1f}',
         'dropped frames': str(stats.dropped_frames),
+        'skipped inferences': str(stats.skipped_inferences),
+        'bridged steps': str(stats.bridged_steps),
+        'window restarts': str(stats.window_restarts),
+        'non-finite estimates': str(stats.nonfinite_estimates),
+        'frame interval [s]': f'{stats.frame_interval_s:.3f}',
+        'trained frame interval [s]': f'{stats.trained_frame_interval_s:.3f}',
         'degraded steps': str(stats.degraded_steps),
         'resets': str(stats.resets),
         'late or duplicate messages': str(

@@ -25,6 +25,8 @@ Synchronisation of images and IMU that arrive in any interleaving.
   counted; the caller resets its estimator too.
 - When the IMU stops, a frame waits at most ``imu_wait_ns`` (1 s) behind the newest image, then is
   released flagged ``imu_missing``.
+- The IMU history never reaches further back than ``IMU_KEEP_NS`` (5 s) behind the newest
+  sample, also when images stop after a release, so memory stays bounded.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from numpy.typing import NDArray
 
 RESET_JUMP_NS = 1_000_000_000
 IMU_WAIT_NS = 1_000_000_000
-#: IMU history kept when no frame needs it (so an IMU without images does not grow memory).
+#: IMU history kept behind the newest sample (memory stays bounded whatever the images do).
 IMU_KEEP_NS = 5_000_000_000
 
 
@@ -120,9 +122,9 @@ class Synchronizer:
         self._imu_t.insert(i, t_ns)
         self._imu.insert(i, np.asarray(sample, dtype=np.float64))
         self._newest_imu = max(self._newest_imu or t_ns, t_ns)
-        pending = self._img_t[0] if self._img_t else None
-        needed = [t for t in (self._released_t, pending) if t is not None]
-        self._prune(min([self._newest_imu - IMU_KEEP_NS, *needed]))
+        # Never more than IMU_KEEP_NS behind the newest sample, whatever the images do (they
+        # may have stopped after a release); a frame after a longer pause is a gap anyway.
+        self._prune(self._newest_imu - IMU_KEEP_NS)
 
     def add_image(self, t_ns: int, image: NDArray[np.uint8]) -> None:
         """Buffer one image."""

@@ -12,38 +12,59 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
+
 """
-The runtime the node drives: synchroniser, one-slot handoff, worker thread, statistics.
+The runtime the node drives: synchroniser, bounded handoff, worker thread, statistics.
 
 :class:`VioRuntime` takes stamps and numpy arrays (``add_image``, ``add_imu``) from any thread.
-Released frames go through a one-slot handoff to a worker thread (or, with ``threaded=False``,
-are queued and all processed by :meth:`poll`, as ``xirvio replay`` does). When a frame is released
-while the slot is still full, the older frame is dropped and counted, and its IMU samples are
-kept for the next one, so the node never builds a backlog. Estimates go to the callback.
+Released frames go to a worker thread through a short queue (or, with ``threaded=False``, are
+queued and all processed by :meth:`poll`, as ``xirvio replay`` does). The worker encodes every
+frame, so windows are always made of consecutive frames, and skips only the inference of a frame
+while newer frames wait (the next inference integrates the skipped steps; see
+:mod:`~xirvio_ros.runtime.estimator`). Only when even encoding falls ``MAX_PENDING`` frames
+behind is the oldest waiting frame dropped (counted; its IMU samples go with the next frame,
+and the gap is bridged, degraded), so the node never builds a backlog. Estimates go to the
+callback; a non-finite one never does.
 
-:meth:`stats` gives a snapshot for diagnostics: input and output rates, latency, drops,
-degraded steps, resets, the synchroniser's counters and the current policy weights.
+A processing error does not reset the odometry: the pose is kept, the frame skipped, the error
+counted, and the motion to the next frame bridged (degraded). Only a backward stamp jump of
+more than a second (a bag that loops) restarts at identity.
+
+:meth:`stats` gives a snapshot for diagnostics: input and output rates, latency, drops, skipped
+inferences, bridged and degraded steps, resets, errors, the synchroniser's counters, the frame
+interval against the training one, the current policy weights and warnings in words.
 """
 
 from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 import threading
 import time
 
 import numpy as np
 from numpy.typing import NDArray
-from xirvio_ros.runtime.engine import Engine, Estimate, Estimator
+from xirvio_ros.runtime.engine import Engine
+from xirvio_ros.runtime.estimator import Estimate, Estimator
 from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS
 from xirvio_ros.runtime.sync import FrameItem, Synchronizer
 
 
+#: Released frames waiting for the worker before the oldest is dropped.
+MAX_PENDING = 6
+
+
 @dataclass(frozen=True)
 class RuntimeConfig:
-    """Runtime settings (the node's parameters map onto these)."""
+    """
+    Runtime settings (the node's parameters map onto these).
+
+    ``t_base_cam`` is the camera's pose in base_link (``[4, 4]`` rows), ``r_base_imu`` the IMU's
+    orientation in base_link (``[3, 3]`` rows): IMU samples are rotated by it into the model's
+    convention, x forward, y left, z up (KITTI OXTS). None: identity.
+    """
 
     model_path: Path
     device: str = 'auto'
@@ -53,6 +74,7 @@ class RuntimeConfig:
     t_base_cam: tuple[tuple[float, ...], ...] | None = None
     seed: int | None = None
     threaded: bool = True
+    r_base_imu: tuple[tuple[float, ...], ...] | None = None
 
 
 @dataclass
@@ -82,9 +104,16 @@ class RuntimeStats:
     last_error: str
     iterations: int = 0
     mc_samples: int = 1
+    skipped_inferences: int = 0
+    bridged_steps: int = 0
+    window_restarts: int = 0
+    nonfinite_estimates: int = 0
+    frame_interval_s: float = 0.0
+    trained_frame_interval_s: float = 0.0
+    warnings: tuple[str, ...] = field(default_factory=tuple)
 
     def as_dict(self) -> dict[str, object]:
-        """Plain values."""
+        """Return the snapshot as plain values."""
         return asdict(self)
 
 
@@ -93,8 +122,12 @@ def _merge(old: FrameItem, new: FrameItem) -> FrameItem:
     v = np.concatenate([old.imu, new.imu])
     new.imu_t_ns, new.imu = t, v
     new.reset = new.reset or old.reset
-    new.dropped_before = old.dropped_before + 1
+    new.dropped_before = old.dropped_before + new.dropped_before + 1
     return new
+
+
+def _matrix(rows: tuple[tuple[float, ...], ...] | None) -> NDArray[np.float64] | None:
+    return None if rows is None else np.array(rows, dtype=np.float64)
 
 
 class VioRuntime:
@@ -106,14 +139,18 @@ class VioRuntime:
         """Load the model (a bad one raises :class:`XirvioError`) and start the worker."""
         self.cfg = cfg
         self.engine = Engine(cfg.model_path, cfg.device)
-        t_base_cam = None if cfg.t_base_cam is None else np.array(cfg.t_base_cam, float)
         self.estimator = Estimator(
-            self.engine, t_base_cam, cfg.iterations, cfg.mc_samples, cfg.max_imu_gap_ns, cfg.seed
+            self.engine,
+            _matrix(cfg.t_base_cam),
+            cfg.iterations,
+            cfg.mc_samples,
+            cfg.max_imu_gap_ns,
+            cfg.seed,
+            _matrix(cfg.r_base_imu),
         )
         self.on_estimate = on_estimate
         self.sync = Synchronizer()
         self._lock = threading.Lock()
-        self._slot: FrameItem | None = None
         self._queue: deque[FrameItem] = deque()
         self._wake = threading.Condition(self._lock)
         self._stop = False
@@ -131,27 +168,38 @@ class VioRuntime:
     # Inputs (any thread) ---------------------------------------------------------------
 
     def add_imu(self, t_ns: int, sample: NDArray[np.float64]) -> None:
-        """One IMU sample ``[ax, ay, az, wx, wy, wz]`` at ``t_ns``."""
+        """Take one IMU sample ``[ax, ay, az, wx, wy, wz]`` at ``t_ns`` (in the IMU's frame)."""
         with self._lock:
             self.sync.add_imu(t_ns, sample)
             self._release()
 
     def add_image(self, t_ns: int, image: NDArray[np.uint8]) -> None:
-        """One image (RGB ``[H, W, 3]`` or gray ``[H, W]``) at ``t_ns``."""
+        """Take one image (RGB ``[H, W, 3]`` or gray ``[H, W]``) at ``t_ns``."""
         with self._lock:
             self._img_times.append(time.monotonic())
             self.sync.add_image(t_ns, image)
             self._release()
 
     def set_extrinsic(self, t_base_cam: NDArray[np.float64]) -> None:
-        """Set the camera's pose in the base frame (for example once TF has it)."""
-        with self._lock:
-            from xirvio_ros.runtime.integrator import Integrator
+        """
+        Set the camera's pose in the base frame ``[4, 4]`` (for example once TF has it).
 
-            pose = self.estimator.integrator.pose
-            cov = self.estimator.integrator.pose_cov
-            self.estimator.integrator = Integrator(np.asarray(t_base_cam, dtype=np.float64))
-            self.estimator.integrator.pose, self.estimator.integrator.pose_cov = pose, cov
+        It takes effect between two frames, never during one, and re-expresses the whole path
+        so far (the next estimate says ``extrinsic_changed``; see the integrator's doc).
+        """
+        with self._lock:
+            self.estimator.set_extrinsic(np.asarray(t_base_cam, dtype=np.float64))
+
+    def set_imu_rotation(self, r_base_imu: NDArray[np.float64]) -> None:
+        """
+        Set the IMU's orientation in the base frame ``[3, 3]`` (from TF or ``imu_extrinsic``).
+
+        Samples are rotated by it into the model's IMU convention (x forward, y left, z up);
+        it takes effect between two frames, buffered samples included. Raises
+        :class:`XirvioError` for a matrix that is not a rotation.
+        """
+        with self._lock:
+            self.estimator.set_imu_rotation(np.asarray(r_base_imu, dtype=np.float64))
 
     def set_iterations(self, iterations: int) -> None:
         """Change the iteration count from the next window on."""
@@ -165,42 +213,42 @@ class VioRuntime:
         """Forget everything (for example after a backward clock jump)."""
         with self._lock:
             self.sync.reset()
-            self._slot = None
             self._queue.clear()
 
     def _release(self) -> None:
         for item in self.sync.ready():
-            if not self.cfg.threaded:
-                self._queue.append(item)
-                continue
-            if self._slot is not None:
+            if self.cfg.threaded and len(self._queue) >= MAX_PENDING:
                 self.dropped += 1
-                item = _merge(self._slot, item)
-            self._slot = item
-        if self._slot is not None:
+                oldest = self._queue.popleft()
+                self._queue[0] = _merge(oldest, self._queue[0])
+            self._queue.append(item)
+        if self._queue:
             self._wake.notify()
 
     # Processing ----------------------------------------------------------------------
 
     def poll(self) -> list[Estimate]:
-        """Process every released frame now (unthreaded mode: nothing is dropped)."""
+        """Process every released frame now (unthreaded mode: nothing is dropped or skipped)."""
         out = []
         while True:
             with self._lock:
                 item = self._queue.popleft() if self._queue else None
             if item is None:
                 return out
-            est = self._process(item)
+            est = self._process(item, infer=True)
             if est is not None:
                 out.append(est)
 
-    def _process(self, item: FrameItem) -> Estimate | None:
+    def _process(self, item: FrameItem, infer: bool) -> Estimate | None:
         try:
-            est = self.estimator.process(item)
-        except Exception as exc:  # keep the node alive; the error shows in diagnostics
+            est = self.estimator.process(item, infer=infer)
+        except FloatingPointError:  # counted by the estimator as non-finite
+            self.estimator.fail()
+            return None
+        except Exception as exc:  # keep the node and the pose; the error shows in diagnostics
             self.errors += 1
             self.last_error = f'{type(exc).__name__}: {exc}'
-            self.estimator.reset()
+            self.estimator.fail()
             return None
         self.processed += 1
         if est is None:
@@ -216,12 +264,13 @@ class VioRuntime:
     def _run(self) -> None:
         while True:
             with self._lock:
-                while self._slot is None and not self._stop:
+                while not self._queue and not self._stop:
                     self._wake.wait(timeout=0.5)
                 if self._stop:
                     return
-                item, self._slot = self._slot, None
-            self._process(item)
+                item = self._queue.popleft()
+                more = bool(self._queue)
+            self._process(item, infer=not more)
 
     def close(self) -> None:
         """Stop the worker thread."""
@@ -243,6 +292,7 @@ class VioRuntime:
         """Return a snapshot of the counters (see the module doc)."""
         s = self.sync.stats
         t = self.engine.timing
+        e = self.estimator
         return RuntimeStats(
             images=s.images,
             imu=s.imu,
@@ -256,7 +306,7 @@ class VioRuntime:
             late_imu=s.late_imu,
             invalid_imu=s.invalid_imu,
             resets=s.resets,
-            degraded_steps=self.estimator.degraded_steps,
+            degraded_steps=e.degraded_steps,
             errors=self.errors,
             image_rate_hz=self._rate(self._img_times),
             estimate_rate_hz=self._rate(self._est_times),
@@ -265,6 +315,13 @@ class VioRuntime:
             infer_ms=t.infer_ms,
             weights=self._weights,
             last_error=self.last_error,
-            iterations=self.estimator.iterations,
-            mc_samples=self.estimator.samples,
+            iterations=e.iterations,
+            mc_samples=e.samples,
+            skipped_inferences=e.skipped_inferences,
+            bridged_steps=e.bridged_steps,
+            window_restarts=e.window_restarts,
+            nonfinite_estimates=e.nonfinite_estimates,
+            frame_interval_s=e.frame_interval_ns * 1e-9,
+            trained_frame_interval_s=self.engine.frame_interval_ns * 1e-9,
+            warnings=tuple(e.warnings),
         )

@@ -1,0 +1,438 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+Estimator: released frames -> estimates, with windows of consecutive frames only.
+
+Every frame is encoded (one flow computation and one visual encoding, paired with the frame
+before it; the encodings and resampled IMU of the last S steps are kept). The model runs on the
+window of the last S steps and its estimates of the steps not yet integrated are integrated:
+the newest step normally, all S steps for the first window after a (re)start, and two or three
+when the caller asked to skip inference on frames while it caught up (``infer=False``; the
+worker does so when more frames wait, and inference is forced before a step would leave the
+window). So a window is always made of consecutive frames and every step is estimated at the
+frame interval the model was trained on.
+
+Gaps are bridged, never paired:
+
+- a forward jump of more than ``GAP_INTERVALS`` (3) frame intervals, frames dropped before this
+  one (``FrameItem.dropped_before``), a processing error, or a non-finite model output starts a
+  new window; the motion from the last integrated frame to the new one is bridged with the last
+  velocity and the gyro's rotation (:func:`~xirvio_ros.runtime.integrator.bridge_step`), flagged
+  degraded, with a covariance that grows with the gap;
+- a step longer than 1.5 frame intervals (a frame the camera itself dropped) is estimated and
+  flagged degraded;
+- a step whose IMU has a gap longer than ``max_imu_gap_ns``, or no IMU at all, is degraded.
+
+A degraded step's covariance is inflated (``DEGRADED_INFLATION``) and the estimate that contains
+it says ``degraded``. The frame interval is the median of the last 20 (per frame, dropped ones
+counted); until there are three, the model's training interval.
+
+IMU samples are rotated into the model's IMU convention (x forward, y left, z up: KITTI OXTS)
+with ``r_base_imu``, the IMU's orientation in ``base_link`` (:meth:`Estimator.set_imu_rotation`).
+A new rotation or extrinsic is applied between frames, never during one. The mean specific
+force is checked against the model's training normalisation, and the input frame interval
+against the training one; both problems are reported in :attr:`Estimator.warnings`.
+
+Monte-Carlo: the ``samples`` draws run as one batch; the pose is their mean, the step
+covariance their spread (:func:`~xirvio_ros.runtime.integrator.draw_covariance`), and
+``selected`` the iteration that most draws' critic chose (ties: the lower index), with every
+draw's choice in ``selected_per_draw``. With one draw the spread is zero and the step
+covariance is the floor.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+import logging
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+import torch
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.geometry import so3_exp
+from xirvio_ros.runtime.engine import Engine
+from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS, resample_step
+from xirvio_ros.runtime.integrator import bridge_step, draw_covariance, Integrator
+from xirvio_ros.runtime.sync import FrameItem, IMU_KEEP_NS
+
+
+LOG = logging.getLogger('xirvio_ros.runtime')
+#: A forward jump of more than this many frame intervals starts a new window.
+GAP_INTERVALS = 3.0
+#: A step longer than this many frame intervals is estimated but degraded.
+LONG_STEP_INTERVALS = 1.5
+#: A frame interval this far off the training one (relative) is warned about.
+RATE_TOLERANCE = 0.2
+#: Bridge uncertainty growth (our choice): speed m/s, turn rate rad/s with and without gyro.
+BRIDGE_SPEED_STD_MPS = 1.0
+BRIDGE_TURN_STD_RPS = 0.02
+BRIDGE_NO_GYRO_TURN_STD_RPS = 0.2
+#: Mean specific force further than this many training standard deviations, and this far in
+#: m/s^2, from the training mean is warned about (an IMU in another convention).
+IMU_SIGMA_WARN = 5.0
+IMU_ABS_WARN_MPS2 = 2.0
+IMU_CHECK_SAMPLES = 100
+
+
+@dataclass
+class Estimate:
+    """One published estimate (at the newest frame's stamp)."""
+
+    t_ns: int
+    pose: NDArray[np.float64]  # [4, 4] T_odom_base
+    pose_cov: NDArray[np.float64]  # [6, 6] over (x, y, z, rot x, rot y, rot z) in odom
+    twist: NDArray[np.float64]  # [6] in base_link
+    twist_cov: NDArray[np.float64]  # [6, 6]
+    weights: NDArray[np.float64]  # [C] of the newest step: flow, imu_rotation, imu_translation
+    selected: int  # the iteration most draws' critic chose
+    scores: NDArray[np.float64]  # [I] critic scores, mean over the draws
+    degraded: bool  # a step integrated into this estimate was degraded
+    rel_cam: NDArray[np.float64]  # [6] newest relative camera pose (mean of the draws)
+    latency_ms: float = 0.0
+    #: When this estimate integrates more than one step: ``(t_ns, pose)`` after each of them
+    #: (the last is ``pose``).
+    extra: list[tuple[int, NDArray[np.float64]]] = field(default_factory=list)
+    selected_per_draw: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    rel_cam_draws: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 6)))
+    steps: int = 1  # steps integrated by this estimate (bridges included)
+    bridged: bool = False  # a gap was bridged since the previous estimate
+    extrinsic_changed: bool = False  # the path was re-expressed with a new extrinsic
+
+
+@dataclass
+class _Step:
+    enc: torch.Tensor
+    imu: NDArray[np.float32]
+    dt_s: float
+    degraded: bool
+    t_end_ns: int
+
+
+def _mode(values: NDArray[np.int64]) -> int:
+    counts = np.bincount(values)
+    return int(np.argmax(counts))  # argmax returns the lowest index among ties
+
+
+def _rotation(r: Any) -> NDArray[np.float64]:
+    rot = np.asarray(r, dtype=np.float64)
+    ok = (
+        rot.shape == (3, 3)
+        and np.allclose(rot @ rot.T, np.eye(3), atol=1e-6)
+        and np.isclose(np.linalg.det(rot), 1.0, atol=1e-6)
+    )
+    if not ok:
+        raise XirvioError(f'IMU rotation must be a 3x3 rotation matrix, got {rot.tolist()}')
+    return rot
+
+
+class Estimator:
+    """Released frames -> estimates (see the module doc)."""
+
+    def __init__(
+        self,
+        engine: Engine,
+        t_base_cam: NDArray[np.float64] | None = None,
+        iterations: int | None = None,
+        samples: int = 1,
+        max_imu_gap_ns: int = DEFAULT_MAX_IMU_GAP_NS,
+        seed: int | None = None,
+        r_base_imu: NDArray[np.float64] | None = None,
+    ) -> None:
+        """Set up the estimator around ``engine``."""
+        self.engine = engine
+        self.iterations = iterations or engine.iterations_trained
+        self.samples = samples
+        self.max_imu_gap_ns = max_imu_gap_ns
+        self.seed = seed
+        self.integrator = Integrator(t_base_cam)
+        self.r_base_imu = np.eye(3) if r_base_imu is None else _rotation(r_base_imu)
+        self._pending_extrinsic: NDArray[np.float64] | None = None
+        self._pending_imu_rotation: NDArray[np.float64] | None = None
+        self.degraded_steps = self.bridged_steps = self.window_restarts = 0
+        self.skipped_inferences = self.nonfinite_estimates = self.inferences = 0
+        self._imu_sum = np.zeros(3)
+        self._imu_count = 0
+        self._intervals: deque[int] = deque(maxlen=20)
+        self.reset()
+
+    # Settings applied between frames -------------------------------------------------
+
+    def set_extrinsic(self, t_base_cam: NDArray[np.float64]) -> None:
+        """Use ``t_base_cam`` from the next frame on, for the whole path (integrator doc)."""
+        self._pending_extrinsic = np.array(t_base_cam, dtype=np.float64)
+
+    def set_imu_rotation(self, r_base_imu: NDArray[np.float64]) -> None:
+        """Rotate IMU samples by ``r_base_imu`` (the IMU's orientation in base_link) from now."""
+        self._pending_imu_rotation = _rotation(r_base_imu)
+
+    def _apply_pending(self) -> bool:
+        changed = False
+        if self._pending_extrinsic is not None:
+            self.integrator.set_extrinsic(self._pending_extrinsic)
+            self._pending_extrinsic, changed = None, True
+        if self._pending_imu_rotation is not None:
+            new = self._pending_imu_rotation
+            delta = new @ self.r_base_imu.T  # re-rotate what is buffered, exactly
+            self._hist = _rotate(self._hist, delta)
+            for s in self._win:
+                s.imu = _rotate(s.imu, delta).astype(np.float32)
+            self.r_base_imu, self._pending_imu_rotation = new, None
+            self._imu_sum, self._imu_count = np.zeros(3), 0
+        return changed
+
+    # State ---------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Forget the frames and start the odometry again at identity."""
+        self._last: tuple[int, Any] | None = None  # stamp and prepared image
+        self._win: deque[_Step] = deque(maxlen=self.engine.steps)
+        self._unintegrated = 0
+        self._t_integrated: int | None = None
+        self._broken = False
+        self._hist_t = np.zeros(0, np.int64)
+        self._hist = np.zeros((0, 6))
+        self._since: list[tuple[int, NDArray[np.float64]]] = []
+        self._since_degraded = self._since_bridged = self._since_extrinsic = False
+        self.integrator.reset()
+
+    def _restart_window(self) -> None:
+        self._win.clear()
+        self._unintegrated = 0
+
+    def fail(self) -> None:
+        """After a processing error: keep the pose, restart the window, bridge the next gap."""
+        self._restart_window()
+        self._broken = True
+
+    @property
+    def pending_steps(self) -> int:
+        """Return the number of steps encoded but not yet integrated."""
+        return self._unintegrated
+
+    @property
+    def frame_interval_ns(self) -> int:
+        """Return the input's frame interval (median of the last 20), or the trained one."""
+        intervals = list(self._intervals)  # a copy: stats() reads it from another thread
+        if len(intervals) < 3:
+            return self.engine.frame_interval_ns
+        return int(np.median(intervals))
+
+    @property
+    def warnings(self) -> list[str]:
+        """Return the problems with the input, in words (empty when none)."""
+        out = list(self.engine.assumed)
+        trained = self.engine.frame_interval_ns
+        if len(self._intervals) >= 5:
+            got = self.frame_interval_ns
+            if abs(got - trained) > RATE_TOLERANCE * trained:
+                out.append(
+                    f'camera frame interval {got * 1e-9:.3f} s is more than '
+                    f"{RATE_TOLERANCE:.0%} off the model's training interval "
+                    f'{trained * 1e-9:.3f} s: its steps will be biased'
+                )
+        if self._imu_count >= IMU_CHECK_SAMPLES:
+            mean = self._imu_sum / self._imu_count
+            sigma = np.abs(mean - self.engine.imu_mean[:3]) / self.engine.imu_std[:3]
+            off = np.abs(mean - self.engine.imu_mean[:3])
+            if np.any((sigma > IMU_SIGMA_WARN) & (off > IMU_ABS_WARN_MPS2)):
+                out.append(
+                    'mean specific force ['
+                    + ', '.join(f'{v:.1f}' for v in mean)
+                    + f"] m/s^2 is {sigma.max():.0f} sigma off the model's training data: is "
+                    f'the IMU rotated into {self.engine.imu_convention} (imu_extrinsic or TF)?'
+                )
+        return out
+
+    # IMU -----------------------------------------------------------------------------
+
+    def _add_imu(self, item: FrameItem) -> None:
+        if item.imu_t_ns.size == 0:
+            return
+        rotated = _rotate(np.asarray(item.imu, np.float64), self.r_base_imu)
+        self._imu_sum += rotated[:, :3].sum(axis=0)
+        self._imu_count += rotated.shape[0]
+        t = np.concatenate([self._hist_t, item.imu_t_ns])
+        v = np.concatenate([self._hist, rotated])
+        t, idx = np.unique(t, return_index=True)
+        keep = t >= t[-1] - IMU_KEEP_NS  # bounded whatever the images do
+        self._hist_t, self._hist = t[keep], v[idx][keep]
+
+    def _covers(self, t0: int, t1: int) -> bool:
+        h = self._hist_t
+        return h.size >= 2 and h[0] <= t0 and h[-1] >= t1
+
+    def _step_imu(self, t0: int, t1: int, missing: bool) -> tuple[NDArray[np.float32], bool]:
+        if missing or not self._covers(t0, t1):
+            # No IMU for this step: the model gets the last sample held (it needs an input),
+            # and the step is degraded.
+            last = self._hist[-1] if self._hist.shape[0] else self.engine.imu_mean
+            return np.tile(np.asarray(last, np.float32), (self.engine.k, 1)), True
+        imu, gap = resample_step(self._hist_t, self._hist, t0, t1, self.engine.k)
+        return imu, gap > self.max_imu_gap_ns
+
+    def _trim_imu(self, t_ns: int) -> None:
+        keep = max(int(np.searchsorted(self._hist_t, t_ns, side='right')) - 1, 0)
+        self._hist_t, self._hist = self._hist_t[keep:], self._hist[keep:]
+
+    def _gyro_rotation(self, t0: int, t1: int) -> NDArray[np.float64] | None:
+        """Return the base rotation from ``t0`` to ``t1`` by the gyro (None: no IMU cover)."""
+        if not self._covers(t0, t1):
+            return None
+        h_t, h = self._hist_t, self._hist
+        lo = max(int(np.searchsorted(h_t, t0, side='right')) - 1, 0)
+        hi = min(int(np.searchsorted(h_t, t1, side='left')) + 1, h_t.size)
+        t = np.clip(h_t[lo:hi], t0, t1)
+        w = 0.5 * (h[lo:hi][1:, 3:] + h[lo:hi][:-1, 3:])
+        rot = np.eye(3)
+        for wi, dt in zip(w, np.diff(t) * 1e-9, strict=True):
+            rot = rot @ so3_exp(wi * dt)
+        return rot
+
+    # Frames --------------------------------------------------------------------------
+
+    def process(self, item: FrameItem, infer: bool = True) -> Estimate | None:
+        """
+        Take one frame; an estimate when the model ran on a full window.
+
+        ``infer=False`` encodes the frame and leaves inference to a later frame (at most until
+        the oldest step not integrated would leave the window).
+        """
+        began = time.perf_counter()
+        if item.reset:
+            self.reset()
+        self._since_extrinsic |= self._apply_pending()
+        self._add_imu(item)
+        prepared = self.engine.prepare(item.image)
+        if self._last is None and self._t_integrated is None:  # the very first frame
+            self._last, self._t_integrated = (item.t_ns, prepared), item.t_ns
+            self._trim_imu(item.t_ns)
+            return None
+        if self._is_gap(item):
+            if self._last is not None and item.dropped_before > 0:
+                dt_ns = (item.t_ns - self._last[0]) // (item.dropped_before + 1)
+                self._intervals.append(dt_ns)
+            self._bridge(item.t_ns)
+            self._last = (item.t_ns, prepared)
+            return None
+        t_prev, img_prev = self._last  # type: ignore[misc]
+        dt_ns = item.t_ns - t_prev
+        imu, bad = self._step_imu(t_prev, item.t_ns, item.imu_missing)
+        bad = bad or dt_ns > LONG_STEP_INTERVALS * self.frame_interval_ns
+        self._intervals.append(dt_ns)
+        enc = self.engine.encode_prepared(img_prev, prepared)
+        self._win.append(_Step(enc, imu, dt_ns * 1e-9, bad, item.t_ns))
+        self._unintegrated += 1
+        self._last = (item.t_ns, prepared)
+        self._trim_imu(item.t_ns)
+        full = len(self._win) == self.engine.steps
+        if not full or not (infer or self._unintegrated >= self.engine.steps):
+            self.skipped_inferences += int(full)
+            return None
+        return self._infer(item.t_ns, began)
+
+    def _is_gap(self, item: FrameItem) -> bool:
+        if self._broken or self._last is None or item.dropped_before > 0:
+            return True
+        dt = item.t_ns - self._last[0]
+        return dt > GAP_INTERVALS * self.frame_interval_ns
+
+    def _bridge(self, t_ns: int) -> None:
+        """Integrate the motion from the last integrated frame to ``t_ns`` (module doc)."""
+        if self._unintegrated and len(self._win) == self.engine.steps:
+            try:  # the window's steps first, while they are still consecutive
+                self._infer(self._win[-1].t_end_ns, time.perf_counter(), publish=False)
+            except (XirvioError, FloatingPointError):
+                pass
+        self._restart_window()
+        self._broken = False
+        t0 = self._t_integrated if self._t_integrated is not None else t_ns
+        dt_s = (t_ns - t0) * 1e-9
+        rot = self._gyro_rotation(t0, t_ns)
+        turn_std = BRIDGE_TURN_STD_RPS if rot is not None else BRIDGE_NO_GYRO_TURN_STD_RPS
+        step, cov = bridge_step(self.integrator.twist, rot, dt_s, BRIDGE_SPEED_STD_MPS, turn_std)
+        pose, *_ = self.integrator.step_base(step, dt_s, cov)
+        self._t_integrated = t_ns
+        self._trim_imu(t_ns)
+        self.window_restarts += 1
+        self.bridged_steps += 1
+        self.degraded_steps += 1
+        self._since.append((t_ns, pose))
+        self._since_degraded = self._since_bridged = True
+
+    def _infer(self, t_ns: int, began: float, publish: bool = True) -> Estimate | None:
+        if self.seed is not None:
+            torch.manual_seed(self.seed + self.inferences)
+        steps = list(self._win)
+        poses, weights, scores, selected = self.engine.infer_draws(
+            torch.stack([s.enc for s in steps]),
+            np.stack([s.imu for s in steps]),
+            self.iterations,
+            self.samples,
+        )
+        self.inferences += 1
+        if not (np.isfinite(poses).all() and np.isfinite(weights).all()):
+            self.nonfinite_estimates += 1
+            raise FloatingPointError('the model returned a non-finite pose or weight')
+        todo = range(self.engine.steps - self._unintegrated, self.engine.steps)
+        snapshot = (self.integrator.cam_path, self.integrator.cam_cov, self.integrator.twist)
+        outs = []
+        for s in todo:
+            mean, cov = draw_covariance(poses[:, s])
+            outs.append(self.integrator.step(mean, steps[s].dt_s, cov, steps[s].degraded))
+        if not all(np.isfinite(o[0]).all() and np.isfinite(o[1]).all() for o in outs):
+            self.integrator.cam_path, self.integrator.cam_cov, self.integrator.twist = snapshot
+            self.nonfinite_estimates += 1
+            raise FloatingPointError('integrating the model output gave a non-finite pose')
+        bad = [steps[s].degraded for s in todo]
+        self.degraded_steps += sum(bad)
+        self._since += [(steps[s].t_end_ns, o[0]) for s, o in zip(todo, outs, strict=True)]
+        self._since_degraded |= any(bad)
+        self._unintegrated = 0
+        self._t_integrated = t_ns
+        if not publish:
+            return None
+        pose, pose_cov, twist, twist_cov = outs[-1]
+        est = Estimate(
+            t_ns=t_ns,
+            pose=pose,
+            pose_cov=pose_cov,
+            twist=twist,
+            twist_cov=twist_cov,
+            weights=weights.mean(axis=0)[:, -1],
+            selected=_mode(selected),
+            scores=scores.mean(axis=0),
+            degraded=self._since_degraded,
+            rel_cam=poses[:, -1].mean(axis=0),
+            latency_ms=1e3 * (time.perf_counter() - began),
+            extra=self._since if len(self._since) > 1 else [],
+            selected_per_draw=selected,
+            rel_cam_draws=poses[:, -1],
+            steps=len(self._since),
+            bridged=self._since_bridged,
+            extrinsic_changed=self._since_extrinsic,
+        )
+        self._since = []
+        self._since_degraded = self._since_bridged = self._since_extrinsic = False
+        return est
+
+
+def _rotate(samples: NDArray[Any], rot: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotate ``[..., 6]`` IMU samples (accel and gyro) by ``rot``."""
+    s = np.asarray(samples, dtype=np.float64)
+    return np.concatenate([s[..., :3] @ rot.T, s[..., 3:] @ rot.T], axis=-1)
