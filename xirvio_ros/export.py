@@ -49,7 +49,14 @@ warnings.filterwarnings(
     'ignore', message=r'`torch\.jit\.\w+` is deprecated', category=FutureWarning
 )
 
-FORMAT_VERSION = 1
+#: 2 added ``frame_interval_s`` and ``imu_convention``; version 1 files still load, and the
+#: runtime assumes KITTI's 0.1 s and the OXTS convention for them (and says so).
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
+#: The frame interval assumed when a checkpoint or a version 1 file does not say (KITTI 10 Hz).
+DEFAULT_FRAME_INTERVAL_S = 0.1
+#: The axes the model's IMU samples are in (training data: KITTI OXTS, the vehicle frame).
+IMU_CONVENTION = 'x forward, y left, z up (KITTI OXTS)'
 METADATA_NAME = 'xirvio.json'
 
 
@@ -113,6 +120,8 @@ def metadata(cfg: XirvioConfig, ckpt: dict[str, Any]) -> dict[str, Any]:
             'raft_updates': cfg.raft_updates,
         },
         'iterations_trained': cfg.iterations,
+        'frame_interval_s': float(ckpt.get('frame_interval_s') or DEFAULT_FRAME_INTERVAL_S),
+        'imu_convention': IMU_CONVENTION,
         'imu_normalisation': {'mean': list(cfg.imu_mean), 'std': list(cfg.imu_std)},
         'training': {
             'data': ckpt.get('data', []),
@@ -183,10 +192,17 @@ def check_metadata(
     required: dict[str, Any] | None = None,
 ) -> None:
     """Refuse metadata that the runtime cannot use, naming the first mismatch."""
-    if meta.get('format_version') != FORMAT_VERSION:
+    if meta.get('format_version') not in READABLE_VERSIONS:
         raise XirvioError(
             f'{path}: metadata format_version {meta.get("format_version")!r}, this runtime '
-            f'reads {FORMAT_VERSION}; export the model again with this version'
+            f'reads {", ".join(map(str, READABLE_VERSIONS))}; export the model again with '
+            'this version'
+        )
+    convention = meta.get('imu_convention', IMU_CONVENTION)
+    if convention != IMU_CONVENTION:
+        raise XirvioError(
+            f'{path}: model IMU convention {convention!r}, the runtime rotates IMU samples into '
+            f'{IMU_CONVENTION!r} only'
         )
     for key, want in {**REQUIRED, **(required or {})}.items():
         if meta.get(key) != want:
