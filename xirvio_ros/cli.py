@@ -334,9 +334,9 @@ def _run_eval(args: argparse.Namespace) -> int:
         return _score_files(args)
     if args.model is None or not args.data:
         raise XirvioError('give --gt and --results to score files, or --model and --data')
+    from xirvio_ros.checkpoint import read_checkpoint
     from xirvio_ros.evaluation import run_eval
     from xirvio_ros.train.flowcache import FlowSettings
-    from xirvio_ros.train.loop import read_checkpoint
     from xirvio_ros.train.windows import list_sequences, load_sequence
 
     if args.model.suffix == '.ts':

@@ -254,7 +254,7 @@ def _load_model(path: Path) -> Xirvio:
 
         module, _ = load_exported(path)
         return module.model
-    from xirvio_ros.train.loop import model_from_checkpoint
+    from xirvio_ros.checkpoint import model_from_checkpoint
 
     model, _ = model_from_checkpoint(path)
     return model

@@ -157,7 +157,7 @@ def export_checkpoint(
     ckpt_path: str | Path, out: str | Path, raft_weights: str | Path | None = 'default'
 ) -> dict[str, Any]:
     """``xirvio export``: a training checkpoint to a TorchScript file."""
-    from xirvio_ros.train.loop import model_from_checkpoint
+    from xirvio_ros.checkpoint import model_from_checkpoint
 
     model, ckpt = model_from_checkpoint(ckpt_path)
     return export_model(model, XirvioConfig.from_dict(ckpt['config']), ckpt, out, raft_weights)

@@ -23,11 +23,12 @@ import sys
 import numpy as np
 import pytest
 import torch
+from xirvio_ros.checkpoint import model_from_checkpoint
 from xirvio_ros.cli import main
 from xirvio_ros.geometry import matrix_from_pose6, relative_poses
 from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.train.flowcache import cached_flows, FlowSettings
-from xirvio_ros.train.loop import LOG_FIELDS, model_from_checkpoint, train, TrainConfig
+from xirvio_ros.train.loop import LOG_FIELDS, train, TrainConfig
 from xirvio_ros.train.windows import load_sequence, WindowSet
 
 

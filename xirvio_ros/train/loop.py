@@ -51,6 +51,7 @@ import torch
 import torch.distributed as dist
 from tqdm import tqdm
 from xirvio_ros import __version__
+from xirvio_ros.checkpoint import checkpoint_config, CKPT_FORMAT, read_checkpoint, write_checkpoint
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.model.config import preset, XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
@@ -65,7 +66,6 @@ from xirvio_ros.train.losses import (
 from xirvio_ros.train.windows import list_sequences, load_sequence, WindowSet
 
 
-CKPT_FORMAT = 1
 LOG_FIELDS = (
     'step', 'epoch', 'lr', 'loss_g', 'loss_pose', 'loss_t', 'loss_r', 'loss_adv',
     'loss_c', 'critic_real', 'critic_fake', 'penalty', 'critic_weight', 'seconds',
@@ -303,11 +303,8 @@ class Trainer:
 
     def save(self, path: Path) -> None:
         """Write the checkpoint atomically (rank 0 only)."""
-        if self.rank != 0:
-            return
-        tmp = path.with_name(f'.{path.name}.tmp')
-        torch.save(self.checkpoint(), tmp)
-        tmp.replace(path)
+        if self.rank == 0:
+            write_checkpoint(self.checkpoint(), path)
 
     def load(self, ckpt: dict[str, Any]) -> None:
         """Restore a checkpoint written by :meth:`save`."""
@@ -320,28 +317,6 @@ class Trainer:
         torch.set_rng_state(ckpt['rng_torch'])
         if torch.cuda.is_available() and ckpt.get('rng_cuda'):
             torch.cuda.set_rng_state_all(ckpt['rng_cuda'])
-
-
-def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Load a checkpoint file, with a clear error for anything else."""
-    p = Path(path)
-    if not p.is_file():
-        raise XirvioError(f'{p}: checkpoint not found')
-    try:
-        ckpt = torch.load(p, map_location='cpu', weights_only=False)
-    except Exception as exc:  # torch raises many types for a bad file
-        raise XirvioError(f'{p}: not a readable checkpoint ({exc})') from exc
-    if not isinstance(ckpt, dict) or ckpt.get('format') != CKPT_FORMAT:
-        raise XirvioError(f'{p}: not an xirvio checkpoint (format {CKPT_FORMAT})')
-    return ckpt
-
-
-def model_from_checkpoint(path: str | Path) -> tuple[Xirvio, dict[str, Any]]:
-    """Return the trained model (eval mode) and its checkpoint dict."""
-    ckpt = read_checkpoint(path)
-    model = Xirvio(XirvioConfig.from_dict(ckpt['config']))
-    model.load_state_dict(ckpt['model'])
-    return model.eval(), ckpt
 
 
 class _Log:
@@ -392,17 +367,78 @@ class TrainSummary:
     def lines(self) -> list[str]:
         """Human-readable report."""
         rate = self.seconds / max(self.steps, 1)
+        last = (
+            '  last step: '
+            + ', '.join(f'{k} {self.last[k]:.4g}' for k in ('loss_pose', 'loss_adv', 'loss_c'))
+            if self.last
+            else '  no step taken: the run had reached its stop (raise --max-steps or --epochs)'
+        )
         return [
             f'trained {self.steps} steps on {self.windows} windows in {self.seconds:.0f} s '
             f'({rate:.2f} s/step); checkpoint {self.out / "ckpt.pt"}',
-            '  last step: '
-            + ', '.join(f'{k} {self.last[k]:.4g}' for k in ('loss_pose', 'loss_adv', 'loss_c')),
+            last,
         ]
+
+
+def fit_prior(model: Xirvio, data: WindowSet) -> None:
+    """
+    Fit the start pose's map from each step's mean gyro to its relative pose.
+
+    Rotation: ``r = c R g`` with R a rotation and c a scale (the step's duration), the
+    orthogonal Procrustes fit over every training step. Unlike a free least-squares matrix it
+    does not shrink the small roll and pitch rates towards zero, so the start rotation follows
+    the gyro on every axis. Translation: the mean training step (no gyro term).
+    """
+    gyro, target = [], []
+    for seq in data.sequences:
+        g = seq.imu[..., 3:].astype(np.float64)  # [N-1, K, 3]
+        k = g.shape[1]
+        gyro.append((g.sum(axis=1) - 0.5 * (g[:, 0] + g[:, -1])) / (k - 1))
+        target.append(seq.targets.astype(np.float64))
+    g, t = np.concatenate(gyro), np.concatenate(target)  # [N, 3], [N, 6]
+    gc, rc = g - g.mean(axis=0), t[:, 3:] - t[:, 3:].mean(axis=0)
+    u, _, vt = np.linalg.svd(rc.T @ gc)
+    rot = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    scale = float(np.trace(rot.T @ (rc.T @ gc)) / max(float((gc * gc).sum()), 1e-12))
+    weight = np.zeros((6, 3))
+    weight[3:] = scale * rot
+    bias = np.concatenate([t[:, :3].mean(axis=0), np.zeros(3)])
+    with torch.no_grad():
+        model.prior.weight.copy_(torch.from_numpy(weight))
+        model.prior.bias.copy_(torch.from_numpy(bias))
 
 
 def _stop_step(cfg: TrainConfig, trainer: Trainer) -> int:
     total = cfg.epochs * trainer.steps_per_epoch
     return min(total, cfg.max_steps) if cfg.max_steps is not None else total
+
+
+def _check_batch(cfg: TrainConfig, windows: int) -> None:
+    """Refuse a batch the data cannot fill (it would repeat windows, and grow memory with it)."""
+    _, world = _world()
+    if cfg.batch > windows:
+        raise XirvioError(
+            f'--batch {cfg.batch} is more than the {windows} windows of the data; use --batch '
+            f'{windows} or less, or add data'
+        )
+    if cfg.batch < world:
+        raise XirvioError(f'--batch {cfg.batch} is less than the {world} processes; raise it')
+
+
+def _check_finite(terms: dict[str, float], step: float, ckpt_path: Path) -> None:
+    """Stop the run at a NaN or infinite loss, before it is saved over the last good state."""
+    bad = [k for k, v in terms.items() if not math.isfinite(v)]
+    if not bad:
+        return
+    kept = (
+        f'{ckpt_path} keeps the last good state'
+        if ckpt_path.is_file()
+        else 'no checkpoint was written'
+    )
+    raise XirvioError(
+        f'step {int(step)}: non-finite {", ".join(bad)}; training stopped and {kept} (lower '
+        '--lr, or check the data and the checkpoint)'
+    )
 
 
 def train(cfg: TrainConfig, resume: bool = False) -> TrainSummary:
@@ -413,14 +449,15 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainSummary:
     ckpt_path = out / 'ckpt.pt'
     if ckpt_path.exists() and not resume:
         raise XirvioError(f'{ckpt_path} exists; pass --resume to continue, or another --out')
-    out.mkdir(parents=True, exist_ok=True)
     data = load_data(cfg)
+    _check_batch(cfg, len(data))
     if resume:
         ckpt = read_checkpoint(ckpt_path)
-        trainer = Trainer(cfg, data, XirvioConfig.from_dict(ckpt['config']))
+        trainer = Trainer(cfg, data, checkpoint_config(ckpt, ckpt_path))
         trainer.load(ckpt)
     else:
         trainer = Trainer(cfg, data, model_config(cfg, data))
+    out.mkdir(parents=True, exist_ok=True)  # only now: a failed start leaves no empty folder
     log = _Log(out, rank == 0)
     began = time.perf_counter()
     stop = _stop_step(cfg, trainer)
@@ -444,6 +481,7 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainSummary:
                 'seconds': time.perf_counter() - began,
             }
             log.write(row)
+            _check_finite(terms, row['step'], ckpt_path)
             trainer.end_step(terms['loss_pose'])
             bar.update(1)
             left = f'{max(deadline - time.perf_counter(), 0) / 60:.1f} min' if cfg.minutes else ''

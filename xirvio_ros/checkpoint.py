@@ -1,0 +1,151 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Training checkpoints (``RUN_DIR/ckpt.pt``): data, never code.
+
+A checkpoint is a dict of tensors and plain types (str, int, float, bool, None, list, tuple,
+dict) written with ``torch.save``. It is read with ``torch.load(weights_only=True)``, whose
+unpickler builds nothing else, so a file crafted to run code when it is unpickled is refused
+before any of it runs. Train (``--resume``), export and eval read checkpoints only through
+:func:`read_checkpoint`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+import pickle
+from typing import Any
+import warnings
+import zipfile
+
+import torch
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.model.config import XirvioConfig
+from xirvio_ros.model.xirvio import Xirvio
+
+
+CKPT_FORMAT = 1
+#: Keys every checkpoint holds, with the type of each value.
+REQUIRED: dict[str, type] = {
+    'format': int,
+    'config': dict,
+    'train': dict,
+    'model': dict,
+    'state': dict,
+}
+
+
+def write_checkpoint(ckpt: dict[str, Any], path: str | Path) -> None:
+    """
+    Write ``ckpt`` to ``path`` atomically: a hidden temporary file renamed over it.
+
+    On any failure, Ctrl-C and SIGTERM included, the temporary file is removed and ``path``
+    keeps its previous content.
+    """
+    final = Path(path)
+    tmp = final.with_name(f'.{final.name}.tmp')
+    try:
+        torch.save(ckpt, tmp)
+        tmp.replace(final)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _is_torchscript(path: Path) -> bool:
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return any(n.endswith('/constants.pkl') for n in archive.namelist())
+    except (zipfile.BadZipFile, OSError):
+        return False
+
+
+def _non_finite(state: dict[str, Any]) -> str | None:
+    for name, value in state.items():
+        if isinstance(value, torch.Tensor) and value.is_floating_point():
+            if not bool(torch.isfinite(value).all()):
+                return str(name)
+    return None
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """
+    Load a checkpoint written by ``xirvio train``, refusing anything else.
+
+    Raises
+    ------
+    XirvioError
+        On a missing file, a file that is not a checkpoint, one that holds code or objects
+        other than tensors and plain types, one that lacks a part, or weights that are NaN or
+        infinite.
+
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise XirvioError(f'{p}: checkpoint not found')
+    if _is_torchscript(p):
+        raise XirvioError(f'{p}: an exported TorchScript model, not a training checkpoint')
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')  # torch's notes on pickle protocols
+            ckpt = torch.load(p, map_location='cpu', weights_only=True)
+    except pickle.UnpicklingError as exc:
+        if 'weights only' not in str(exc).lower():
+            raise XirvioError(f'{p}: not a readable checkpoint (damaged: {exc})') from exc
+        raise XirvioError(
+            f'{p}: refused: it holds objects other than tensors and plain types (code could '
+            'run when it is loaded); a checkpoint written by xirvio train holds none'
+        ) from exc
+    except Exception as exc:  # torch raises many types for a damaged file
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
+        raise XirvioError(
+            f'{p}: not a readable checkpoint ({type(exc).__name__}: {first})'
+        ) from exc
+    if not isinstance(ckpt, dict) or ckpt.get('format') != CKPT_FORMAT:
+        raise XirvioError(f'{p}: not an xirvio checkpoint (format {CKPT_FORMAT})')
+    for key, kind in REQUIRED.items():
+        if not isinstance(ckpt.get(key), kind):
+            raise XirvioError(
+                f'{p}: corrupt checkpoint: {key!r} is missing or not a {kind.__name__}'
+            )
+    bad = _non_finite(ckpt['model'])
+    if bad is not None:
+        raise XirvioError(
+            f'{p}: corrupt checkpoint: weight {bad} holds NaN or infinite values; use an '
+            'earlier checkpoint or train again'
+        )
+    return ckpt
+
+
+def checkpoint_config(ckpt: dict[str, Any], path: str | Path) -> XirvioConfig:
+    """Return the model configuration stored in ``ckpt`` (read from ``path``)."""
+    try:
+        return XirvioConfig.from_dict(ckpt['config'])
+    except (TypeError, ValueError) as exc:
+        raise XirvioError(f'{path}: corrupt checkpoint: bad model config ({exc})') from exc
+
+
+def model_from_checkpoint(path: str | Path) -> tuple[Xirvio, dict[str, Any]]:
+    """Return the trained model (eval mode) and its checkpoint dict."""
+    ckpt = read_checkpoint(path)
+    model = Xirvio(checkpoint_config(ckpt, path))
+    try:
+        model.load_state_dict(ckpt['model'])
+    except RuntimeError as exc:  # missing, unexpected or mis-shaped weights
+        first = str(exc).strip().splitlines()[0]
+        raise XirvioError(
+            f'{path}: corrupt checkpoint: its weights do not fit its config ({first})'
+        ) from exc
+    return model.eval(), ckpt
