@@ -59,18 +59,51 @@ def test_critic_loss_weighting_and_penalty_by_hand():
     real = torch.zeros(1, 3, 6)
     fake = torch.zeros(1, 2, 3, 6)
     fake[0, 0] = 0.1  # iteration 1: every component off by 0.1
-    fake[0, 1] = 0.2  # iteration 2: off by 0.2
+    fake[0, 1, :, :3] = 0.2  # iteration 2: translation off by 0.2, rotation by 0.3
+    fake[0, 1, :, 3:] = 0.3
     feats, cond = torch.zeros(1, 3, 4), torch.zeros(1, 3, 2)
     terms = critic_loss(
-        _sum_critic, fake, real, feats, cond, psi=10.0, eps=torch.tensor([0.3, 0.7])
+        _sum_critic, fake, real, feats, cond, psi=10.0, eps=torch.tensor([0.3, 0.7]), beta=10.0
     )
-    w = torch.tensor([0.01, 0.04])  # mean squared error per sample
-    c_fake = torch.tensor([0.1 * 18, 0.2 * 18])  # sum over 3 steps x 6
+    # w = mean_t err^2 + beta mean_r err^2 per sample, the pose loss's weighting.
+    w = torch.tensor([0.01 + 10 * 0.01, 0.04 + 10 * 0.09])
+    c_fake = torch.tensor([0.1 * 18, 0.2 * 9 + 0.3 * 9])  # sum over 3 steps x 6
+    c_real = 0.0
+    m = (c_fake.sum() + c_real) / 3  # mean of every score of the batch
     penalty = (math.sqrt(18) - 1.0) ** 2  # |grad| = sqrt(18) everywhere
-    expected = (w * c_fake).mean().item() - 0.0 + 10.0 * penalty
+    expected = (w * (c_fake - m)).mean().item() - (c_real - m.item()) + 10.0 * penalty
     assert terms.loss.item() == pytest.approx(expected, rel=1e-6)
     assert terms.penalty.item() == pytest.approx(penalty, rel=1e-6)
-    assert terms.weight.item() == pytest.approx(0.025)
+    assert terms.weight.item() == pytest.approx(w.mean().item())
+
+
+def test_critic_loss_ignores_a_score_offset_and_pulls_it_back():
+    real = torch.zeros(2, 3, 6)
+    fake = torch.rand(2, 4, 3, 6, generator=torch.Generator().manual_seed(0))
+    feats, cond = torch.zeros(2, 3, 4), torch.zeros(2, 3, 2)
+    eps = torch.full((8,), 0.5)
+
+    def shifted(offset):
+        def critic(poses, features, c):
+            return _sum_critic(poses, features, c) + offset
+
+        return critic
+
+    plain = critic_loss(shifted(0.0), fake, real, feats, cond, 10.0, eps, beta=10.0)
+    moved = critic_loss(shifted(100.0), fake, real, feats, cond, 10.0, eps, beta=10.0)
+    # Centred: a common offset of the scores earns nothing (the old loss gained 100 (mean w - 1)).
+    assert moved.loss.item() == pytest.approx(plain.loss.item(), rel=1e-5)
+    held = critic_loss(shifted(100.0), fake, real, feats, cond, 10.0, eps, 10.0, centre=0.01)
+    m = plain.fake.item() * 8 / 10 + 100.0  # batch mean of the 8 fake and 2 real scores
+    assert held.loss.item() == pytest.approx(plain.loss.item() + 0.01 * m * m, rel=1e-5)
+
+
+def test_pose_normalisation_divides_each_component():
+    target = torch.zeros(1, 1, 6)
+    poses = torch.tensor([2.0, 0, 0, 0.1, 0, 0]).view(1, 1, 1, 6)
+    scale = torch.tensor([2.0, 1, 1, 0.1, 1, 1])
+    loss_t, loss_r = pose_losses(poses, target, torch.ones(1), scale)
+    assert loss_t.item() == pytest.approx(1 / 3) and loss_r.item() == pytest.approx(1 / 3)
 
 
 def test_critic_penalty_uses_interpolates():

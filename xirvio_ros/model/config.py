@@ -42,6 +42,7 @@ from xirvio_ros.errors import XirvioError
 
 MODALITIES = ('flow', 'imu_rotation', 'imu_translation')
 VARIANTS = ('tiny', 's', 'm', 'l')
+NORMS = ('batch', 'group', 'none')
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,8 @@ class XirvioConfig:
     rotation_scale: float = 10.0
     imu_mean: tuple[float, ...] = (0.0, 0.0, 9.81, 0.0, 0.0, 0.0)
     imu_std: tuple[float, ...] = (1.0, 1.0, 1.0, 0.05, 0.05, 0.05)
+    norm: str = 'batch'
+    imu_prior: bool = True
     modalities: tuple[str, ...] = field(default=MODALITIES)
 
     @property
@@ -113,6 +116,8 @@ class XirvioConfig:
             )
         if self.flow_backend not in ('dis', 'raft_small'):
             raise XirvioError(f'flow backend {self.flow_backend!r}: expected dis or raft_small')
+        if self.norm not in NORMS:
+            raise XirvioError(f'norm {self.norm!r}: expected one of {", ".join(NORMS)}')
         if self.iterations < 1 or self.window_frames < 2 or self.imu_samples < 2:
             raise XirvioError('iterations >= 1, window_frames >= 2 and imu_samples >= 2 needed')
         if len(self.imu_mean) != 6 or len(self.imu_std) != 6 or min(self.imu_std) <= 0:

@@ -41,20 +41,42 @@ def _groups(channels: int) -> int:
     return 1
 
 
-class ResBlock2d(nn.Module):
-    """Conv-GN-ReLU-Conv-GN with a projected shortcut: ``[B, Ci, H, W] -> [B, Co, H/s, W/s]``."""
+def make_norm(kind: str, channels: int, dims: int) -> nn.Module:
+    """Return the normalisation ``kind`` (``batch``, ``group``, ``none``) for ``dims``-D maps."""
+    if kind == 'batch':
+        return nn.BatchNorm2d(channels) if dims == 2 else nn.BatchNorm1d(channels)
+    if kind == 'group':
+        return nn.GroupNorm(_groups(channels), channels)
+    return nn.Identity()
 
-    def __init__(self, c_in: int, c_out: int, stride: int) -> None:
-        """Build the block."""
+
+def resize_flow(flow: Tensor, out_h: int, out_w: int) -> Tensor:
+    """
+    Area-average ``flow`` ``[B, 2, H, W]`` onto an ``out_h x out_w`` grid (vectors unchanged).
+
+    The one resizing of a full-size flow field: the ``raft_small`` flow cache and the model's
+    input both use it, so training and the runtime see the same input.
+    """
+    if flow.shape[-2] == out_h and flow.shape[-1] == out_w:
+        return flow
+    return F.interpolate(flow, size=[out_h, out_w], mode='area')
+
+
+class ResBlock2d(nn.Module):
+    """Conv-norm-ReLU-conv-norm, projected shortcut: ``[B, Ci, H, W] -> [B, Co, H/s, W/s]``."""
+
+    def __init__(self, c_in: int, c_out: int, stride: int, norm: str = 'batch') -> None:
+        """Build the block (convolutions carry a bias only without normalisation)."""
         super().__init__()
-        self.conv1 = nn.Conv2d(c_in, c_out, 3, stride, 1, bias=False)
-        self.norm1 = nn.GroupNorm(_groups(c_out), c_out)
-        self.conv2 = nn.Conv2d(c_out, c_out, 3, 1, 1, bias=False)
-        self.norm2 = nn.GroupNorm(_groups(c_out), c_out)
+        bias = norm == 'none'
+        self.conv1 = nn.Conv2d(c_in, c_out, 3, stride, 1, bias=bias)
+        self.norm1 = make_norm(norm, c_out, 2)
+        self.conv2 = nn.Conv2d(c_out, c_out, 3, 1, 1, bias=bias)
+        self.norm2 = make_norm(norm, c_out, 2)
         self.skip = (
             nn.Identity()
             if c_in == c_out and stride == 1
-            else nn.Sequential(nn.Conv2d(c_in, c_out, 1, stride, bias=False))
+            else nn.Sequential(nn.Conv2d(c_in, c_out, 1, stride, bias=bias))
         )
 
     def forward(self, x: Tensor) -> Tensor:
@@ -67,14 +89,15 @@ class ResBlock2d(nn.Module):
 class ResBlock1d(nn.Module):
     """1-D :class:`ResBlock2d` (kernel 3, stride 1): ``[B, Ci, L] -> [B, Co, L]``."""
 
-    def __init__(self, c_in: int, c_out: int) -> None:
+    def __init__(self, c_in: int, c_out: int, norm: str = 'batch') -> None:
         """Build the block."""
         super().__init__()
-        self.conv1 = nn.Conv1d(c_in, c_out, 3, 1, 1, bias=False)
-        self.norm1 = nn.GroupNorm(_groups(c_out), c_out)
-        self.conv2 = nn.Conv1d(c_out, c_out, 3, 1, 1, bias=False)
-        self.norm2 = nn.GroupNorm(_groups(c_out), c_out)
-        self.skip = nn.Identity() if c_in == c_out else nn.Conv1d(c_in, c_out, 1, bias=False)
+        bias = norm == 'none'
+        self.conv1 = nn.Conv1d(c_in, c_out, 3, 1, 1, bias=bias)
+        self.norm1 = make_norm(norm, c_out, 1)
+        self.conv2 = nn.Conv1d(c_out, c_out, 3, 1, 1, bias=bias)
+        self.norm2 = make_norm(norm, c_out, 1)
+        self.skip = nn.Identity() if c_in == c_out else nn.Conv1d(c_in, c_out, 1, bias=bias)
 
     def forward(self, x: Tensor) -> Tensor:
         """Apply the block."""
@@ -107,24 +130,22 @@ class FlowEncoder(nn.Module):
         self.flow_scale_px = cfg.flow_scale_px
         width = max(cfg.feature_width // 8, 8)
         self.stem = nn.Sequential(
-            nn.Conv2d(2, width, 5, 2, 2, bias=False),
-            nn.GroupNorm(_groups(width), width),
+            nn.Conv2d(2, width, 5, 2, 2, bias=cfg.norm == 'none'),
+            make_norm(cfg.norm, width, 2),
             nn.ReLU(),
         )
         blocks = []
         for i in range(cfg.encoder_layers):
             grow = i % 2 == 0
             out = min(width * 2, cfg.feature_width) if grow else width
-            blocks.append(ResBlock2d(width, out, 2 if grow else 1))
+            blocks.append(ResBlock2d(width, out, 2 if grow else 1, cfg.norm))
             width = out
         self.blocks = nn.Sequential(*blocks)
         self.head = nn.Linear(width, cfg.feature_width)
 
     def forward(self, flow: Tensor) -> Tensor:
         """Encode ``flow`` ``[B, 2, H, W]``; any H x W, vectors in pixels at ``image_hw``."""
-        if flow.shape[-2] != self.input_h or flow.shape[-1] != self.input_w:
-            size = [self.input_h, self.input_w]
-            flow = F.interpolate(flow, size=size, mode='bilinear', align_corners=False)
+        flow = resize_flow(flow, self.input_h, self.input_w)
         # Rescale the vectors to the resized grid and normalise.
         sx = float(self.input_w) / float(self.image_w) / self.flow_scale_px
         sy = float(self.input_h) / float(self.image_h) / self.flow_scale_px
@@ -140,8 +161,8 @@ class ImuEncoder(nn.Module):
         """Build the encoder for ``cfg``."""
         super().__init__()
         width = max(cfg.feature_width // 2, 8)
-        blocks = [ResBlock1d(3, width)]
-        blocks += [ResBlock1d(width, width) for _ in range(cfg.encoder_layers - 1)]
+        blocks = [ResBlock1d(3, width, cfg.norm)]
+        blocks += [ResBlock1d(width, width, cfg.norm) for _ in range(cfg.encoder_layers - 1)]
         self.blocks = nn.Sequential(*blocks)
         self.head = nn.Linear(width * 2, cfg.feature_width)
 

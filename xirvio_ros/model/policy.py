@@ -48,7 +48,9 @@ class PolicyEncoder(nn.Module):
         channels = len(cfg.modalities) * cfg.feature_width
         hidden = cfg.feature_width
         self.beta = cfg.softplus_beta
-        self.blocks = nn.Sequential(ResBlock1d(channels, hidden), ResBlock1d(hidden, hidden))
+        self.blocks = nn.Sequential(
+            ResBlock1d(channels, hidden, cfg.norm), ResBlock1d(hidden, hidden, cfg.norm)
+        )
         self.logits = nn.Conv1d(hidden, len(cfg.modalities), 1)
         nn.init.zeros_(self.logits.weight)
         nn.init.zeros_(self.logits.bias)

@@ -169,11 +169,21 @@ class PoseTransformer(nn.Module):
         r = self.rotation_scale
         return torch.tensor([1.0, 1.0, 1.0, r, r, r])
 
-    def forward(self, features: Tensor, cond: Tensor, z: Tensor, iterations: int) -> Tensor:
-        """Run ``iterations`` refinements; returns ``[B, I, S, 6]``."""
+    def forward(
+        self,
+        features: Tensor,
+        cond: Tensor,
+        z: Tensor,
+        iterations: int,
+        start: Tensor | None = None,
+    ) -> Tensor:
+        """Run ``iterations`` refinements from ``start`` ``[B, S, 6]`` (zero if None)."""
         scale = self.scale().to(features.device, features.dtype)
         memory = self.encoder(features, cond)  # [B, S, N_C], once per call
-        p = torch.zeros(features.shape[0], features.shape[1], 6, device=features.device)
+        if start is None:
+            p = torch.zeros(features.shape[0], features.shape[1], 6, device=features.device)
+        else:
+            p = start
         p = p.to(features.dtype)
         poses: list[Tensor] = []
         for _ in range(iterations):

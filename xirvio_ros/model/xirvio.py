@@ -44,6 +44,7 @@ class Xirvio(nn.Module):
     """The XIRVIO network of one :class:`XirvioConfig`."""
 
     feature_width: int
+    use_prior: bool
     steps: int
     imu_samples: int
     noise_width: int
@@ -62,6 +63,13 @@ class Xirvio(nn.Module):
         self.policy = PolicyEncoder(cfg)
         self.transformer = PoseTransformer(cfg)
         self.critic = Critic(cfg)
+        # The pose the refinement starts from: linear in the step's mean gyro (rad/s), so the
+        # rotation that the gyro measures reaches the output through a path that keeps its
+        # magnitude; zero (the paper's p_0) when ``imu_prior`` is off.
+        self.use_prior = cfg.imu_prior
+        self.prior = nn.Linear(3, 6)
+        nn.init.zeros_(self.prior.weight)
+        nn.init.zeros_(self.prior.bias)
         self.register_buffer('imu_mean', torch.tensor(cfg.imu_mean, dtype=torch.float32))
         self.register_buffer('imu_std', torch.tensor(cfg.imu_std, dtype=torch.float32))
 
@@ -82,6 +90,18 @@ class Xirvio(nn.Module):
         return gyro, accel
 
     @torch.jit.export
+    def start_pose(self, imu: Tensor) -> Tensor:
+        """Return the refinement's start ``[B, S, 6]``: linear in the step's mean gyro, or 0."""
+        gyro = imu[..., 3:]  # [B, S, K, 3] rad/s
+        k = gyro.shape[2]
+        # Trapezoid mean over the step's K samples (times the step, this is the integral).
+        mean = (gyro.sum(dim=2) - 0.5 * (gyro[:, :, 0] + gyro[:, :, k - 1])) / float(k - 1)
+        p0 = self.prior(mean)  # [B, S, 6]
+        if not self.use_prior:
+            p0 = p0 * 0.0
+        return p0
+
+    @torch.jit.export
     def noise(self, batch: int, device: torch.device) -> Tensor:
         """Return a draw of z ~ N(0, 1): ``[B, S, Z]``."""
         return torch.randn(batch, self.steps, self.noise_width, device=device)
@@ -96,7 +116,8 @@ class Xirvio(nn.Module):
         encodings = torch.cat(parts, dim=-1)  # [B, S, C N_C]
         weights = self.policy(encodings)  # [B, C, S]
         cond = torch.cat([gyro, accel], dim=-1)  # [B, S, 2 N_C]
-        poses = self.transformer(apply_weights(parts, weights), cond, z, iterations)
+        start = self.start_pose(imu)
+        poses = self.transformer(apply_weights(parts, weights), cond, z, iterations, start)
         return poses, weights, encodings, cond
 
     @torch.jit.export

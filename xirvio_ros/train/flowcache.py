@@ -31,6 +31,7 @@ import json
 import os
 from pathlib import Path
 from threading import local
+from typing import Any
 
 import cv2
 import numpy as np
@@ -107,13 +108,17 @@ def _dis_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> NDA
     return out
 
 
-def _raft_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> NDArray[np.float16]:
+def _raft_flows(
+    paths: list[Path], settings: FlowSettings, progress: bool, raft: Any = None
+) -> NDArray[np.float16]:
+    """Run RAFT-S (``raft``, or torchvision's weights); shrink with the model's resize_flow."""
     import torch
     from xirvio_ros.model.config import preset
-    from xirvio_ros.model.encoders import RaftBackend
+    from xirvio_ros.model.encoders import RaftBackend, resize_flow
 
-    cfg = preset('tiny').with_(flow_backend='raft_small', image_hw=settings.image_hw)
-    raft = RaftBackend(cfg)
+    if raft is None:
+        cfg = preset('tiny').with_(flow_backend='raft_small', image_hw=settings.image_hw)
+        raft = RaftBackend(cfg)
     out = np.empty((len(paths) - 1, 2, *settings.out_hw), dtype=np.float16)
 
     def rgb(p: Path) -> torch.Tensor:
@@ -127,7 +132,7 @@ def _raft_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> ND
         cur = rgb(paths[i + 1])
         with torch.no_grad():
             flow = raft(prev, cur)
-            flow = torch.nn.functional.interpolate(flow, size=settings.out_hw, mode='area')
+            flow = resize_flow(flow, settings.out_hw[0], settings.out_hw[1])
         out[i] = flow[0].numpy().astype(np.float16)
         prev = cur
     return out

@@ -142,6 +142,8 @@ def run_learning_benchmark(
     lr: float = 1e-3,
     repeats: int = 3,
     progress: bool = True,
+    train_options: dict[str, object] | None = None,
+    iteration_counts: tuple[int, ...] = (1, 2, 4, 8, 16),
 ) -> list[str]:
     """Render (or reuse) the data, train (or reuse ``out/run``), evaluate; the report lines."""
     from xirvio_ros.evaluation import run_eval
@@ -155,7 +157,7 @@ def run_learning_benchmark(
     if not (run / 'ckpt.pt').is_file():
         cfg = TrainConfig(
             data=data.train, out=run, lr=lr, minutes=minutes, epochs=10_000, cache_dir=cache,
-            progress=progress, checkpoint_every=200,
+            progress=progress, checkpoint_every=200, **(train_options or {}),
         )  # fmt: skip
         print('\n'.join(train(cfg).lines()))
     settings = FlowSettings(out_hw=(64, 128))
@@ -170,5 +172,6 @@ def run_learning_benchmark(
         out / 'eval',
         repeats=repeats,
         mean_motion=training_mean_motion(data.train),
+        iteration_counts=iteration_counts,
     )
     return report.lines()

@@ -23,10 +23,16 @@ Shapes: generator poses ``[B, I, S, 6]``, targets ``[B, S, 6]``, critic scores `
   ``L_pose = L_t + beta L_r``.
 - ``L_adv = -mean_b sum_i lambda_i C(x, y_hat_i)`` and ``L_G = alpha L_pose + L_adv``.
 - Critic: every one of the B x I iterations is a sample:
-  ``L_C = mean(w C(y_hat)) - mean(C(y)) + psi GP`` with ``w = mean((y - y_hat)^2)`` per sample
-  (over steps and the 6 components, detached) and the WGAN-GP penalty
+  ``L_C = mean(w (C(y_hat) - m)) - mean(C(y) - m) + psi GP + centre m^2`` with
+  ``w = mean_t((y - y_hat)^2) + beta mean_r((y - y_hat)^2)`` per sample (over steps, detached:
+  the same rotation weighting as ``L_pose``, so the critic rates rotation too), m the mean of
+  all scores of the batch (centring: a common offset of the scores earns nothing, and
+  ``centre m^2`` holds it near zero, so the scores cannot drift; the selection, an argmax over
+  one window's iterations, does not depend on it) and the WGAN-GP penalty
   ``GP = mean((||grad_x C(x)||_2 - 1)^2)`` at ``x = eps y + (1 - eps) y_hat``, eps ~ U(0, 1)
   per sample, the gradient taken with respect to the pose input.
+- Optional per-component target normalisation: every error is divided by the training
+  targets' standard deviation of its component before squaring (``scale``).
 """
 
 from __future__ import annotations
@@ -50,9 +56,18 @@ def iteration_weights(iterations: int, gamma: float) -> Tensor:
     return gamma**exponents / integral
 
 
-def pose_losses(poses: Tensor, target: Tensor, lam: Tensor) -> tuple[Tensor, Tensor]:
-    """``(L_t, L_r)`` of poses ``[B, I, S, 6]`` against ``target`` ``[B, S, 6]``."""
-    err2 = (poses - target.unsqueeze(1)) ** 2  # [B, I, S, 6]
+def pose_losses(
+    poses: Tensor, target: Tensor, lam: Tensor, scale: Tensor | None = None
+) -> tuple[Tensor, Tensor]:
+    """
+    ``(L_t, L_r)`` of poses ``[B, I, S, 6]`` against ``target`` ``[B, S, 6]``.
+
+    ``scale`` ``[6]`` divides each component's error (per-component target normalisation).
+    """
+    err = poses - target.unsqueeze(1)
+    if scale is not None:
+        err = err / scale
+    err2 = err**2  # [B, I, S, 6]
     per_t = err2[..., :3].mean(dim=(0, 2, 3))  # [I]
     per_r = err2[..., 3:].mean(dim=(0, 2, 3))  # [I]
     return (lam * per_t).sum(), (lam * per_r).sum()
@@ -82,6 +97,9 @@ def critic_loss(
     cond: Tensor,
     psi: float,
     eps: Tensor | None = None,
+    beta: float = 1.0,
+    scale: Tensor | None = None,
+    centre: float = 0.0,
 ) -> CriticTerms:
     """
     Return the critic loss of the module doc.
@@ -102,6 +120,12 @@ def critic_loss(
         Gradient-penalty weight.
     eps
         ``[B I]`` interpolation factors in [0, 1]; uniform random when None.
+    beta
+        Rotation weight of ``w``, as in ``L_pose`` (the paper's beta).
+    scale
+        ``[6]`` per-component error divisors (target normalisation), or None.
+    centre
+        Weight of the squared mean score (bounds the scores' common offset).
 
     """
     b, i, s, d = fake.shape
@@ -109,7 +133,11 @@ def critic_loss(
     real_rep = real.unsqueeze(1).expand(b, i, s, d).reshape(b * i, s, d)
     feats = features.unsqueeze(1).expand(b, i, s, features.shape[-1]).reshape(b * i, s, -1)
     conds = cond.unsqueeze(1).expand(b, i, s, cond.shape[-1]).reshape(b * i, s, -1)
-    weight = ((real_rep - fake_flat) ** 2).mean(dim=(1, 2)).detach()  # [B I]
+    err = real_rep - fake_flat
+    if scale is not None:
+        err = err / scale
+    err2 = (err**2).detach()
+    weight = err2[..., :3].mean(dim=(1, 2)) + beta * err2[..., 3:].mean(dim=(1, 2))  # [B I]
     c_fake = critic(fake_flat, feats, conds)
     c_real = critic(real, features, cond)
     if eps is None:
@@ -121,5 +149,10 @@ def critic_loss(
         c_mixed = critic(mixed, feats, conds)
         (grad,) = torch.autograd.grad(c_mixed.sum(), mixed, create_graph=True)
     penalty = ((grad.flatten(1).norm(dim=1) - 1.0) ** 2).mean()
-    loss = (weight * c_fake).mean() - c_real.mean() + psi * penalty
+    # Centring: the loss sees scores relative to their batch mean m, so a constant offset earns
+    # nothing, and centre * m^2 pulls the offset back to zero. The argmax over iterations (the
+    # selection) does not depend on the offset.
+    m = torch.cat([c_fake, c_real]).mean()
+    loss = (weight * (c_fake - m)).mean() - (c_real - m).mean() + psi * penalty
+    loss = loss + centre * m * m
     return CriticTerms(loss, c_real.mean(), c_fake.mean(), penalty, weight.mean())

@@ -139,14 +139,25 @@ class WindowSet:
     ``[B, S, 6]`` (float32 tensors).
     """
 
-    def __init__(self, sequences: list[SequenceSteps], window_frames: int = 4) -> None:
-        """Index every window of ``window_frames`` frames."""
+    def __init__(
+        self,
+        sequences: list[SequenceSteps],
+        window_frames: int = 4,
+        index: NDArray[np.int64] | None = None,
+    ) -> None:
+        """Index every window of ``window_frames`` frames (or the ``(sequence, start)`` rows)."""
         self.sequences = sequences
         self.steps = window_frames - 1
-        self.index = np.array(
-            [(s, i) for s, seq in enumerate(sequences) for i in range(seq.steps - self.steps + 1)],
-            dtype=np.int64,
-        ).reshape(-1, 2)
+        if index is None:
+            index = np.array(
+                [
+                    (s, i)
+                    for s, seq in enumerate(sequences)
+                    for i in range(seq.steps - self.steps + 1)
+                ],
+                dtype=np.int64,
+            )
+        self.index = np.asarray(index, dtype=np.int64).reshape(-1, 2)
         if self.index.shape[0] == 0:
             raise XirvioError(f'no window of {window_frames} frames in the data')
 
@@ -169,6 +180,11 @@ class WindowSet:
             torch.from_numpy(np.stack(targets)),
         )
 
+    def target_std(self) -> list[float]:
+        """Return each component's standard deviation over all steps' relative poses (>= 1e-6)."""
+        allt = np.concatenate([s.targets for s in self.sequences])
+        return [float(v) for v in np.maximum(allt.std(axis=0), 1e-6)]
+
     def target_mean(self) -> list[float]:
         """Mean relative pose of all steps (the "repeat the mean motion" baseline)."""
         allt = np.concatenate([s.targets for s in self.sequences])
@@ -179,3 +195,32 @@ class WindowSet:
         allimu = np.concatenate([s.imu.reshape(-1, 6) for s in self.sequences])
         std = np.maximum(allimu.std(axis=0), 1e-3)
         return tuple(float(v) for v in allimu.mean(axis=0)), tuple(float(v) for v in std)
+
+
+def split_validation(data: WindowSet, fraction: float) -> tuple[WindowSet, WindowSet | None]:
+    """
+    Hold out the last ``fraction`` of every sequence's steps as validation windows.
+
+    Training keeps the windows that end before the held-out steps begin, so no step is in both.
+    A sequence too short to give both keeps all its windows for training. ``fraction`` 0: no
+    validation set (None).
+    """
+    if fraction <= 0:
+        return data, None
+    train, val = [], []
+    for s, seq in enumerate(data.sequences):
+        starts = data.index[data.index[:, 0] == s, 1]
+        cut = int(round(seq.steps * (1.0 - fraction)))
+        tr = starts[starts + data.steps <= cut]
+        va = starts[starts >= cut]
+        if tr.size == 0 or va.size == 0:
+            tr, va = starts, starts[:0]
+        train += [(s, int(i)) for i in tr]
+        val += [(s, int(i)) for i in va]
+    window = data.steps + 1
+    if not val:
+        return data, None
+    return (
+        WindowSet(data.sequences, window, np.array(train)),
+        WindowSet(data.sequences, window, np.array(val)),
+    )
