@@ -80,9 +80,8 @@ def test_group_norm_keeps_little_of_the_gyro_scale():
 def test_start_pose_is_linear_in_the_mean_gyro():
     model = _model('batch')
     with torch.no_grad():
-        model.prior.weight.zero_()
-        model.prior.weight[4, 2] = -0.1  # yaw rate (IMU z up) -> rotation about camera -y
-        model.prior.bias[2] = 1.0
+        model.prior_weight[4, 2] = -0.1  # yaw rate (IMU z up) -> rotation about camera -y
+        model.prior_bias[2] = 1.0
         p0 = model.start_pose(torch.cat([_yaw(0.3), _yaw(-0.3)]))  # [2, S, 6]
     torch.testing.assert_close(p0[0, :, 4], torch.full((S,), -0.03))
     torch.testing.assert_close(p0[1, :, 4], torch.full((S,), 0.03))
@@ -99,7 +98,7 @@ def test_start_pose_is_zero_without_the_prior():
     torch.manual_seed(0)
     model = Xirvio(preset('tiny').with_(imu_prior=False)).eval()
     with torch.no_grad():
-        model.prior.bias.fill_(1.0)
+        model.prior_bias.fill_(1.0)
         assert float(model.start_pose(_yaw(0.3)).abs().max()) == 0.0
 
 
@@ -111,7 +110,7 @@ def test_eager_and_scripted_agree_for_every_norm(norm):
             if isinstance(mod, nn.modules.batchnorm._BatchNorm):
                 mod.running_mean.uniform_(-0.5, 0.5)
                 mod.running_var.uniform_(0.5, 2.0)
-        model.prior.weight.normal_(0, 0.1)
+        model.prior_weight.normal_(0, 0.1)
     scripted = torch.jit.script(model)
     flow, imu = _flow(), torch.randn(2, S, K, 6)
     torch.testing.assert_close(

@@ -27,6 +27,10 @@ Decisions the paper leaves open (also in the README):
 - The flow field (pixels at ``image_hw``) is resized to ``flow_input_hw`` and divided by
   ``flow_scale_px`` before the 2-D ResNet.
 - IMU samples are normalised with ``imu_mean`` and ``imu_std`` (set from the training data).
+- Normalisation: BatchNorm (``norm``), which keeps each sample's magnitude (see encoders).
+- ``imu_prior``: p_0 = W g + b for the step's mean gyro g (rad/s) instead of the paper's p_0 = 0,
+  a path that carries the gyro's rotation to the output at its full size; W and b are fitted
+  before training (``train.loop.fit_prior``) and keep training.
 - Poses enter the decoder and critic as ``[t, r * rotation_scale]`` and each iteration's delta is
   predicted in those units, so translation (metres) and rotation (radians) have similar size.
 """
@@ -73,6 +77,9 @@ class XirvioConfig:
         rotation_scale: Rotation (rad) is multiplied by this where poses enter the networks.
         imu_mean: Per-channel mean of ``[ax, ay, az, wx, wy, wz]``.
         imu_std: Per-channel standard deviation.
+        norm: Encoder and policy normalisation: ``batch`` (default), ``group`` or ``none``.
+        imu_prior: The refinement starts from a pose linear in the step's mean gyro (fitted
+            to the training data) instead of zero.
 
     """
 

@@ -21,8 +21,12 @@ Feature encoder G_E: flow field -> visual encoding, IMU -> accel and gyro encodi
 - :class:`RaftBackend`: torchvision's RAFT-S, frozen, for the ``raft_small`` backend:
   two uint8 RGB images ``[B, 3, H, W]`` -> flow ``[B, 2, H, W]`` in pixels.
 
-Normalisation is GroupNorm, which behaves the same in training and inference and does not
-depend on the batch (so DistributedDataParallel ranks agree).
+Normalisation (``XirvioConfig.norm``) is BatchNorm by default, as in the standard ResNet the
+paper names: in eval mode it is a fixed affine map, so tripling the flow or the gyro rate changes
+the encoding (GroupNorm, the third choice, normalises each sample on its own and erases the flow's
+magnitude: speed). ``none`` has no normalisation and biases in the convolutions. Models are
+exported in eval mode (running statistics). A full-size flow field reaches the ResNet's grid
+through :func:`resize_flow` (area average), the same function the ``raft_small`` cache uses.
 """
 
 from pathlib import Path

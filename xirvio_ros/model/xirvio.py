@@ -65,11 +65,12 @@ class Xirvio(nn.Module):
         self.critic = Critic(cfg)
         # The pose the refinement starts from: linear in the step's mean gyro (rad/s), so the
         # rotation that the gyro measures reaches the output through a path that keeps its
-        # magnitude; zero (the paper's p_0) when ``imu_prior`` is off.
+        # magnitude; zero (the paper's p_0) when ``imu_prior`` is off. Fitted once to the
+        # training data and then fixed (buffers): trained at the network's rate, its weights
+        # would wander by the rate every step.
         self.use_prior = cfg.imu_prior
-        self.prior = nn.Linear(3, 6)
-        nn.init.zeros_(self.prior.weight)
-        nn.init.zeros_(self.prior.bias)
+        self.register_buffer('prior_weight', torch.zeros(6, 3))
+        self.register_buffer('prior_bias', torch.zeros(6))
         self.register_buffer('imu_mean', torch.tensor(cfg.imu_mean, dtype=torch.float32))
         self.register_buffer('imu_std', torch.tensor(cfg.imu_std, dtype=torch.float32))
 
@@ -96,7 +97,7 @@ class Xirvio(nn.Module):
         k = gyro.shape[2]
         # Trapezoid mean over the step's K samples (times the step, this is the integral).
         mean = (gyro.sum(dim=2) - 0.5 * (gyro[:, :, 0] + gyro[:, :, k - 1])) / float(k - 1)
-        p0 = self.prior(mean)  # [B, S, 6]
+        p0 = mean @ self.prior_weight.t() + self.prior_bias  # [B, S, 6]
         if not self.use_prior:
             p0 = p0 * 0.0
         return p0
