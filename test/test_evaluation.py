@@ -17,8 +17,15 @@
 import json
 
 import numpy as np
+import pytest
 from xirvio_ros.cli import main
-from xirvio_ros.evaluation import imu_only_baseline, step_owner
+from xirvio_ros.evaluation import (
+    gyro_follow,
+    gyro_in_camera,
+    imu_only_baseline,
+    integrated_gyro,
+    step_owner,
+)
 from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.train.loop import train, TrainConfig
 
@@ -54,6 +61,8 @@ def test_eval_cli_writes_table_plots_and_results(synth_odometry, tmp_path, capsy
     assert main(args) == 0
     text = capsys.readouterr().out
     assert 'critic' in text and 'oracle' in text and 'IMU only' in text
+    assert 'r_rel [deg/100m] by iteration choice and baselines' in text
+    assert 'rotation against the integrated gyro' in text
     for name in ('trajectory_00.png', 'policy_00.png', 'iterations.png', 'per_iteration.png'):
         assert (out / name).stat().st_size > 1000
     assert read_poses(out / 'results' / '00.txt').poses_w_cam.shape == (12, 4, 4)
@@ -61,6 +70,8 @@ def test_eval_cli_writes_table_plots_and_results(synth_odometry, tmp_path, capsy
     assert set(report['rows']['00']) == {'t_rel', 'r_rel', 't_rmse', 'r_rmse'}
     assert len(report['iteration_ms']) == len(report['iteration_counts'])
     assert sum(report['selected']['00']) == 9  # one selection per window
+    assert 'imu_only' in report['baselines_r']['00']  # NaN here: no 100 m segment
+    assert set(report['gyro']['00']) == {'x', 'y', 'z'}
 
 
 def test_eval_needs_a_mode(capsys):
@@ -83,3 +94,28 @@ def test_eval_cli_takes_an_exported_model(synth_odometry, tmp_path, capsys):
     assert main(args) == 0
     assert 'critic' in capsys.readouterr().out
     assert json.loads((out / 'report.json').read_text())['selected']['00']
+
+
+def test_gyro_follow_measures_correlation_and_slope():
+    rng = np.random.default_rng(0)
+    gyro = rng.normal(0, [0.001, 0.03, 0.002], size=(500, 3))
+    exact = gyro_follow(np.concatenate([np.zeros((500, 3)), 2 * gyro], axis=1), gyro)
+    for corr, slope in exact.values():
+        assert corr == pytest.approx(1.0) and slope == pytest.approx(2.0)
+    noisy = np.concatenate([np.zeros((500, 3)), gyro + rng.normal(0, 0.001, (500, 3))], axis=1)
+    follow = gyro_follow(noisy.astype(np.float32), gyro)
+    assert follow['y'][0] > 0.99 and follow['x'][0] < 0.9  # the same noise hides a small axis
+
+
+def test_integrated_gyro_of_the_synthetic_drive_matches_its_rotation(synth_odometry):
+    from xirvio_ros.geometry import pose6_from_matrix, relative_poses
+    from xirvio_ros.train.flowcache import FlowSettings
+    from xirvio_ros.train.windows import load_sequence
+
+    seq = load_sequence(synth_odometry, '00', FlowSettings(out_hw=(16, 32)), progress=False)
+    gyro = gyro_in_camera(synth_odometry, '00', seq)
+    assert gyro.shape == (11, 3)
+    np.testing.assert_allclose(integrated_gyro(seq.imu, seq.t_ns).shape, (11, 3))
+    rel = pose6_from_matrix(relative_poses(seq.poses))[:, 3:]
+    # Simulated gyro noise and bias aside, the gyro's integral is the camera's rotation.
+    np.testing.assert_allclose(gyro, rel, atol=2e-3)

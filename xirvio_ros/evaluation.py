@@ -30,7 +30,7 @@ Baselines on the same frames:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 import time
 
@@ -129,6 +129,7 @@ class SequenceResult:
     iteration_score: NDArray[np.float64]  # [I] mean critic score per iteration
     selected_hist: NDArray[np.int64]  # [I] how often each iteration was selected
     ms_per_window: float
+    relative: NDArray[np.float32]  # [N-1, 6] the critic-selected relative poses
 
 
 def evaluate_sequence(
@@ -153,11 +154,11 @@ def evaluate_sequence(
         'last': np.full(w_count, iterations - 1),
         'oracle': loss.argmin(axis=1),
     }
-    metrics, trajs = {}, {}
+    metrics, trajs, rels = {}, {}, {}
     gt = seq.poses[: owner.size + 1]
     for name, it in choices.items():
-        rel = out.poses[owner, it[owner], index]  # [N-1, 6]
-        trajs[name] = trajectory(rel, gt[0])
+        rels[name] = out.poses[owner, it[owner], index]  # [N-1, 6]
+        trajs[name] = trajectory(rels[name], gt[0])
         metrics[name] = evaluate(gt, trajs[name])
     weights = out.weights[owner, :, index]  # [N-1, C]
     hist = np.bincount(choices['critic'], minlength=iterations)
@@ -170,7 +171,44 @@ def evaluate_sequence(
         out.scores.mean(axis=0).astype(np.float64),
         hist,
         1e3 * out.seconds / max(w_count, 1),
+        rels['critic'],
     )
+
+
+def integrated_gyro(imu: NDArray[np.float32], t_ns: NDArray[np.int64]) -> Array:
+    """Return each step's gyro integral (trapezoid over its K samples), ``[N-1, 3]`` rad."""
+    gyro = imu[..., 3:].astype(np.float64)  # [N-1, K, 3], IMU axes
+    dt = np.diff(t_ns.astype(np.float64) * 1e-9)[: gyro.shape[0]]
+    k = gyro.shape[1]
+    mean = (gyro.sum(axis=1) - 0.5 * (gyro[:, 0] + gyro[:, -1])) / (k - 1)
+    return mean * dt[:, None]
+
+
+def gyro_in_camera(root: Path, sequence: str, seq: SequenceSteps) -> Array:
+    """Return every step's integrated gyro in the camera's axes (the sequence's extrinsic)."""
+    src = open_source(root, sequence=sequence)
+    r_cam_imu = src.t_base_cam[:3, :3].T  # base_link is the IMU
+    return integrated_gyro(seq.imu, seq.t_ns) @ r_cam_imu.T
+
+
+def gyro_follow(relative: NDArray[np.float32], gyro_cam: Array) -> dict[str, tuple[float, float]]:
+    """
+    Return, per camera axis, the correlation and slope of predicted against gyro rotation.
+
+    ``relative`` ``[N, 6]`` holds predicted relative poses, ``gyro_cam`` ``[N, 3]`` the
+    integrated gyro in camera axes. The slope is the least-squares fit of prediction on gyro
+    (1: the same size).
+    """
+    out = {}
+    for a, axis in enumerate(('x', 'y', 'z')):
+        p, g = relative[:, 3 + a].astype(np.float64), gyro_cam[:, a]
+        pc, gc = p - p.mean(), g - g.mean()
+        var_g, var_p = float((gc * gc).sum()), float((pc * pc).sum())
+        cov = float((pc * gc).sum())
+        corr = cov / np.sqrt(var_g * var_p) if var_g * var_p > 0 else float('nan')
+        slope = cov / var_g if var_g > 0 else float('nan')
+        out[axis] = (float(corr), float(slope))
+    return out
 
 
 def mean_motion_baseline(seq: SequenceSteps, mean6: list[float]) -> tuple[Metrics, Array]:
@@ -223,6 +261,9 @@ class EvalReport:
     iteration_counts: list[int]
     weights: dict[str, dict[str, float]]  # seq -> flow weight on degraded / clean steps
     selected: dict[str, list[int]]
+    choices_r: dict[str, dict[str, float]] = field(default_factory=dict)  # as choices, r_rel
+    baselines_r: dict[str, dict[str, float]] = field(default_factory=dict)  # as baselines
+    gyro: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)  # see below
 
     def lines(self) -> list[str]:
         """Return the paper-style table, then the comparisons."""
@@ -239,6 +280,22 @@ class EvalReport:
                 f'oracle {c["oracle"]:6.2f}  | IMU only {b.get("imu_only", float("nan")):8.2f}'
                 f'  mean motion {b.get("mean_motion", float("nan")):7.2f}'
             )
+        out.append('r_rel [deg/100m] by iteration choice and baselines (first repeat):')
+        for seq in self.choices_r:
+            c, b = self.choices_r[seq], self.baselines_r.get(seq, {})
+            out.append(
+                f'  {seq:<6} critic {c["critic"]:6.2f}  last {c["last"]:6.2f}  '
+                f'oracle {c["oracle"]:6.2f}  | IMU only {b.get("imu_only", float("nan")):8.2f}'
+                f'  mean motion {b.get("mean_motion", float("nan")):7.2f}'
+            )
+        if self.gyro:
+            out.append(
+                'rotation against the integrated gyro per camera axis (correlation, slope; '
+                'critic-selected, first repeat):'
+            )
+        for seq, g in self.gyro.items():
+            cells = [f'{a}: {g[a][0]:.4f}, {g[a][1]:.3f}' for a in ('x', 'y', 'z')]
+            out.append(f'  {seq:<6} ' + '   '.join(cells))
         for seq, w in self.weights.items():
             out.append(
                 f'  {seq}: mean flow weight {w["flow_degraded"]:.3f} on '
@@ -300,19 +357,26 @@ def run_eval(
             for k in ('t_rel', 'r_rel', 't_rmse', 'r_rmse')
         }
         rep.choices[label] = {k: m.t_rel for k, m in first.metrics.items()}
+        rep.choices_r[label] = {k: m.r_rel for k, m in first.metrics.items()}
         rep.selected[label] = first.selected_hist.tolist()
         write_poses(out / 'results' / f'{label}.txt', first.trajectories['critic'])
         base: dict[str, float] = {}
+        base_r: dict[str, float] = {}
         paths = {'ground truth': seq.poses, 'XIRVIO (critic)': first.trajectories['critic']}
         if root is not None:
             imu_m, imu_traj = imu_only_baseline(root, seq.sequence)
             base['imu_only'] = imu_m.t_rel
+            base_r['imu_only'] = imu_m.r_rel
             paths['IMU only'] = imu_traj
+            gyro = gyro_in_camera(root, seq.sequence, seq)[: first.relative.shape[0]]
+            rep.gyro[label] = gyro_follow(first.relative, gyro)
         if mean_motion is not None:
             mm, mm_traj = mean_motion_baseline(seq, mean_motion)
             base['mean_motion'] = mm.t_rel
+            base_r['mean_motion'] = mm.r_rel
             paths['mean motion'] = mm_traj
         rep.baselines[label] = base
+        rep.baselines_r[label] = base_r
         view = {k: v for k, v in paths.items() if k != 'IMU only'}
         plots.plot_trajectories(out / f'trajectory_{label}.png', f'sequence {label}', view)
         speed = np.linalg.norm(seq.targets[:, :3], axis=1) / np.diff(seq.t_ns * 1e-9)

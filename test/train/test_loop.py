@@ -123,6 +123,7 @@ def _gloo_run(data: Path, out: Path, cache: Path, nproc: int) -> list[float]:
     cmd += ['--master_port', str(29500 + os.getpid() % 1000 + nproc), '-m', 'xirvio_ros.cli']
     cmd += ['train', '--data', str(data), '--out', str(out), '--quiet', '--max-steps', '5']
     cmd += ['--batch', '4', '--iterations', '3', '--dropout', '0', '--cache', str(cache)]
+    cmd += ['--norm', 'group']  # BatchNorm would normalise each rank's slice on its own
     env = {**os.environ, 'OMP_NUM_THREADS': '1'}
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]

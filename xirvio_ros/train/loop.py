@@ -16,8 +16,19 @@
 The training loop behind ``xirvio train``: 2 critic steps, then 1 generator step, a batch.
 
 Paper defaults (table I, DESIGN.md): AdamW lr 1e-4 for both networks, betas (0.5, 0.9), weight
-decay 1e-3, ReduceLROnPlateau (patience 10, factor 0.5) stepped once per epoch on that epoch's
-mean pose loss, batch 64, seed 0, alpha 100, beta 10, gamma 0.8, I = 16, psi 10.
+decay 1e-3, ReduceLROnPlateau (patience 10, factor 0.5), batch 64, seed 0, alpha 100, beta 10,
+gamma 0.8, I = 16, psi 10.
+
+- Data: KITTI sequence names follow the paper's split unless ``sequences`` is given (train 00,
+  01, 02, 06, 08, 09; never 04; a warning for 05, 07 or 10 in training). The last
+  ``val_fraction`` of every sequence is held out (no step shared with a training window).
+- The schedulers step every ``val_every`` steps on the pose loss of up to ``val_windows``
+  held-out windows (eval mode, fixed noise), so ``patience`` counts validation rounds and a
+  default run (10 epochs) has enough of them to lower the rate.
+- With ``imu_prior`` the refinement starts from a pose linear in the step's mean gyro, fitted
+  to the training data before the first step (:func:`fit_prior`) and fixed.
+- ``pose_norm``: every pose error (pose loss, critic weight) is divided by the training
+  targets' standard deviation of its component; alpha, beta and gamma stay the paper's.
 
 - The critic steps use the generator's poses of this batch, computed once without gradients.
 - The adversarial term reaches the generator through its poses only (encodings detached).
@@ -30,6 +41,8 @@ mean pose loss, batch 64, seed 0, alpha 100, beta 10, gamma 0.8, I = 16, psi 10.
   all-reduce that DistributedDataParallel performs, done explicitly because the critic's
   gradient penalty needs a double backward over several critic passes, which DDP's reducer does
   not support). Backend gloo on CPU, nccl on GPU. Rank 0 writes the log and checkpoints.
+  BatchNorm: synchronised across ranks on CUDA (SyncBatchNorm); on CPU each rank normalises
+  its own slice, so N CPU ranks equal one process only with ``norm='group'``.
 
 Outputs in the run folder: ``ckpt.pt`` (latest, resumable), ``log.csv`` (every loss term per
 step), TensorBoard events when ``tensorboard`` is installed.
@@ -52,10 +65,10 @@ import torch.distributed as dist
 from tqdm import tqdm
 from xirvio_ros import __version__
 from xirvio_ros.checkpoint import checkpoint_config, CKPT_FORMAT, read_checkpoint, write_checkpoint
+from xirvio_ros.device import pick_device
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.model.config import preset, XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
-from xirvio_ros.runtime.engine import pick_device
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.losses import (
     adversarial_loss,
@@ -63,13 +76,22 @@ from xirvio_ros.train.losses import (
     iteration_weights,
     pose_losses,
 )
-from xirvio_ros.train.windows import list_sequences, load_sequence, WindowSet
+from xirvio_ros.train.windows import (
+    list_sequences,
+    load_sequence,
+    split_validation,
+    WindowSet,
+)
 
 
 LOG_FIELDS = (
     'step', 'epoch', 'lr', 'loss_g', 'loss_pose', 'loss_t', 'loss_r', 'loss_adv',
-    'loss_c', 'critic_real', 'critic_fake', 'penalty', 'critic_weight', 'seconds',
+    'loss_c', 'critic_real', 'critic_fake', 'penalty', 'critic_weight', 'val_pose', 'seconds',
 )  # fmt: skip
+#: The paper's KITTI split: the training sequences (04 is never used) and the evaluated ones.
+PAPER_TRAIN = ('00', '01', '02', '06', '08', '09')
+EVAL_SEQUENCES = ('05', '07', '10')
+KITTI_NAMES = tuple(f'{i:02d}' for i in range(22))
 
 
 @dataclass
@@ -104,6 +126,13 @@ class TrainConfig:
     progress: bool = True
     sequences: list[str] = field(default_factory=list)
     device: str = 'auto'
+    val_fraction: float = 0.1
+    val_every: int = 50
+    val_windows: int = 512
+    pose_norm: bool = False
+    critic_centre: float = 1e-2
+    norm: str = 'batch'
+    imu_prior: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types (paths as strings) for the checkpoint."""
@@ -115,6 +144,12 @@ class _State:
     step: int = 0
     epoch: int = 0
     epoch_pose: list[float] = field(default_factory=list)
+
+
+def _frame_interval_s(data: WindowSet) -> float:
+    """Return the median frame interval of the training sequences (the export records it)."""
+    steps = [np.diff(np.asarray(s.t_ns, np.int64)) for s in data.sequences if len(s.t_ns) > 1]
+    return float(np.median(np.concatenate(steps))) * 1e-9 if steps else 0.1
 
 
 def _world() -> tuple[int, int]:
@@ -138,21 +173,49 @@ def _average_grads(params: list[torch.nn.Parameter]) -> None:
             p.grad /= world
 
 
+def training_sequences(names: list[str], chosen: list[str]) -> tuple[list[str], list[str]]:
+    """
+    Return the sequences to train on, and the warnings to print.
+
+    ``chosen`` (``--seqs``) wins when given. Otherwise KITTI odometry names (00-21) follow the
+    paper's split: only 00, 01, 02, 06, 08 and 09 (never 04, and not the evaluation sequences
+    05, 07 and 10); other names are all kept. A warning names every evaluation sequence that
+    is trained on.
+    """
+    if chosen:
+        keep = [n for n in names if n in chosen]
+    else:
+        keep = [n for n in names if n not in KITTI_NAMES or n in PAPER_TRAIN]
+    notes = [
+        f'warning: sequence {n} is evaluated in the paper split and is in the training set'
+        for n in keep
+        if n in EVAL_SEQUENCES
+    ]
+    dropped = sorted(set(names) - set(keep))
+    if dropped and not chosen:
+        notes.append(f'paper split: not training on {" ".join(dropped)} (--seqs chooses)')
+    return keep, notes
+
+
 def load_data(cfg: TrainConfig) -> WindowSet:
-    """Every sequence of every ``cfg.data`` root (or only ``cfg.sequences``) as windows."""
+    """Return the training sequences of every ``cfg.data`` root as windows (paper split)."""
     settings = FlowSettings(cfg.flow, cfg.dis_preset, cfg.flow_hw)
     seqs = []
+    rank, _ = _world()
     for root in cfg.data:
-        names = list_sequences(Path(root))
-        if cfg.sequences:
-            names = [n for n in names if n in cfg.sequences]
+        names, notes = training_sequences(list_sequences(Path(root)), cfg.sequences)
+        if rank == 0:
+            for note in notes:
+                print(f'{root}: {note}', flush=True)
         seqs += [
             load_sequence(Path(root), n, settings, cache_dir=cfg.cache_dir, progress=cfg.progress)
             for n in names
         ]
     if not seqs:
         raise XirvioError(
-            f'no sequence with poses and imus/*.mat under {", ".join(map(str, cfg.data))}'
+            f'no training sequence with poses and imus/*.mat under '
+            f'{", ".join(map(str, cfg.data))} (KITTI names outside the paper split 00 01 02 '
+            '06 08 09 need --seqs)'
         )
     return WindowSet(seqs)
 
@@ -166,6 +229,8 @@ def model_config(cfg: TrainConfig, data: WindowSet) -> XirvioConfig:
         'imu_std': std,
         'flow_backend': cfg.flow,
         'flow_input_hw': cfg.flow_hw,
+        'norm': cfg.norm,
+        'imu_prior': cfg.imu_prior,
     }
     if cfg.dropout is not None:
         changes['dropout'] = cfg.dropout
@@ -175,14 +240,29 @@ def model_config(cfg: TrainConfig, data: WindowSet) -> XirvioConfig:
 class Trainer:
     """Holds the model, optimisers, schedulers and the loop state of one run."""
 
-    def __init__(self, cfg: TrainConfig, data: WindowSet, model_cfg: XirvioConfig) -> None:
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        data: WindowSet,
+        model_cfg: XirvioConfig,
+        val: WindowSet | None = None,
+    ) -> None:
         """Build everything for a fresh run (``resume`` loads a checkpoint over it)."""
         self.cfg = cfg
         self.data = data
+        self.val = val
         self.model_cfg = model_cfg
         torch.manual_seed(cfg.seed)
         self.device = pick_device(cfg.device, int(os.environ.get('LOCAL_RANK', '0')))
-        self.model = Xirvio(model_cfg).to(self.device)
+        self.model = Xirvio(model_cfg)
+        if model_cfg.imu_prior:
+            fit_prior(self.model, data)
+        if _world()[1] > 1 and self.device.type == 'cuda':
+            # One set of batch statistics across the ranks (the global batch), as one process.
+            self.model = torch.nn.SyncBatchNorm.convert_sync_batchnorm(self.model)
+        self.model = self.model.to(self.device)
+        std = torch.tensor(data.target_std()) if cfg.pose_norm else None
+        self.pose_scale = None if std is None else std.to(self.device)
         self.critic_params = list(self.model.critic.parameters())
         critic_ids = {id(p) for p in self.critic_params}
         self.gen_params = [p for p in self.model.parameters() if id(p) not in critic_ids]
@@ -242,13 +322,16 @@ class Trainer:
         with torch.no_grad():
             fake, _, enc, cond = generate()
         for k in range(cfg.critic_steps):
-            terms = critic_loss(self.model.critic, fake, target, enc, cond, cfg.psi, eps[k])
+            terms = critic_loss(
+                self.model.critic, fake, target, enc, cond, cfg.psi, eps[k], cfg.beta,
+                self.pose_scale, cfg.critic_centre,
+            )  # fmt: skip
             self.opt_c.zero_grad(set_to_none=True)
             terms.loss.backward()
             _average_grads(self.critic_params)
             self.opt_c.step()
         poses, _, enc, cond = generate()
-        loss_t, loss_r = pose_losses(poses, target, self.lam.to(poses.dtype))
+        loss_t, loss_r = pose_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
         loss_pose = loss_t + cfg.beta * loss_r
         scores = self.model.critic.score_iterations(poses, enc.detach(), cond.detach())
         loss_adv = adversarial_loss(scores, self.lam)
@@ -270,16 +353,46 @@ class Trainer:
             values /= self.world
         return dict(zip(out, values.tolist(), strict=True))
 
-    def end_step(self, pose_loss: float) -> None:
-        """Advance the step; at an epoch's end step the schedulers on its mean pose loss."""
+    def validate(self) -> float:
+        """Return the pose loss ``L_t + beta L_r`` of the held-out windows (eval, fixed noise)."""
+        data = self.val if self.val is not None else self.data
+        n = min(len(data), self.cfg.val_windows)
+        idx = np.linspace(0, len(data) - 1, n).astype(np.int64)
+        gen = torch.Generator().manual_seed(self.cfg.seed + 7)
+        was_training = self.model.training
+        self.model.eval()
+        total = 0.0
+        with torch.no_grad():
+            for a in range(0, n, 256):
+                part = idx[a : a + 256]
+                flows, imu, target = (t.to(self.device) for t in data.batch(part))
+                b, s = flows.shape[:2]
+                z = torch.randn(b, s, self.model_cfg.noise_width, generator=gen).to(self.device)
+                visual = self.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)
+                poses = self.model.generate(visual, imu, self.model_cfg.iterations, z)[0]
+                lt, lr = pose_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
+                total += float(lt + self.cfg.beta * lr) * len(part)
+        self.model.train(was_training)
+        return total / n
+
+    def end_step(self, pose_loss: float) -> float:
+        """
+        Advance the step; every ``val_every`` steps, step the schedulers on the validation loss.
+
+        Returns that validation pose loss, NaN at the other steps. The schedulers' epoch is a
+        validation round, so ``patience`` counts rounds of ``val_every`` steps.
+        """
         self.state.epoch_pose.append(pose_loss)
         self.state.step += 1
         if self.state.step % self.steps_per_epoch == 0:
-            mean = float(np.mean(self.state.epoch_pose))
-            self.sched_g.step(mean)
-            self.sched_c.step(mean)
             self.state.epoch += 1
             self.state.epoch_pose = []
+        if self.state.step % max(self.cfg.val_every, 1):
+            return math.nan
+        loss = self.validate()
+        self.sched_g.step(loss)
+        self.sched_c.step(loss)
+        return loss
 
     def checkpoint(self) -> dict[str, Any]:
         """Everything a resumed run needs."""
@@ -291,6 +404,7 @@ class Trainer:
             'data': [s.name for s in self.data.sequences],
             'windows': len(self.data),
             'target_mean': self.data.target_mean(),
+            'frame_interval_s': _frame_interval_s(self.data),
             'model': self.model.state_dict(),
             'opt_g': self.opt_g.state_dict(),
             'opt_c': self.opt_c.state_dict(),
@@ -404,8 +518,8 @@ def fit_prior(model: Xirvio, data: WindowSet) -> None:
     weight[3:] = scale * rot
     bias = np.concatenate([t[:, :3].mean(axis=0), np.zeros(3)])
     with torch.no_grad():
-        model.prior.weight.copy_(torch.from_numpy(weight))
-        model.prior.bias.copy_(torch.from_numpy(bias))
+        model.prior_weight.copy_(torch.from_numpy(weight))
+        model.prior_bias.copy_(torch.from_numpy(bias))
 
 
 def _stop_step(cfg: TrainConfig, trainer: Trainer) -> int:
@@ -449,14 +563,21 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainSummary:
     ckpt_path = out / 'ckpt.pt'
     if ckpt_path.exists() and not resume:
         raise XirvioError(f'{ckpt_path} exists; pass --resume to continue, or another --out')
-    data = load_data(cfg)
+    data, val = split_validation(load_data(cfg), cfg.val_fraction)
     _check_batch(cfg, len(data))
     if resume:
         ckpt = read_checkpoint(ckpt_path)
-        trainer = Trainer(cfg, data, checkpoint_config(ckpt, ckpt_path))
-        trainer.load(ckpt)
+        trainer = Trainer(cfg, data, checkpoint_config(ckpt, ckpt_path), val)
+        try:
+            trainer.load(ckpt)
+        except (KeyError, RuntimeError, TypeError, ValueError) as exc:  # another version's state
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise XirvioError(
+                f'{ckpt_path}: cannot resume from it ({first}); it was written by xirvio '
+                f'{ckpt.get("package_version", "unknown")}'
+            ) from exc
     else:
-        trainer = Trainer(cfg, data, model_config(cfg, data))
+        trainer = Trainer(cfg, data, model_config(cfg, data), val)
     out.mkdir(parents=True, exist_ok=True)  # only now: a failed start leaves no empty folder
     log = _Log(out, rank == 0)
     began = time.perf_counter()
@@ -480,9 +601,9 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainSummary:
                 **terms,
                 'seconds': time.perf_counter() - began,
             }
+            row['val_pose'] = trainer.end_step(terms['loss_pose'])
             log.write(row)
             _check_finite(terms, row['step'], ckpt_path)
-            trainer.end_step(terms['loss_pose'])
             bar.update(1)
             left = f'{max(deadline - time.perf_counter(), 0) / 60:.1f} min' if cfg.minutes else ''
             bar.set_postfix(

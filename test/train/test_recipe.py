@@ -1,0 +1,142 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Training recipe: paper split, held-out windows, plateau schedule, gyro prior, RAFT resize."""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from xirvio_ros.model.config import preset
+from xirvio_ros.model.encoders import RaftBackend, resize_flow
+from xirvio_ros.model.xirvio import Xirvio
+from xirvio_ros.train.flowcache import _raft_flows, FlowSettings
+from xirvio_ros.train.loop import fit_prior, train, TrainConfig, training_sequences
+from xirvio_ros.train.windows import load_sequence, SequenceSteps, split_validation, WindowSet
+
+
+def test_paper_split_is_the_default_for_kitti_names():
+    names = ['00', '01', '04', '05', '06', '07', '10', '11', 'city']
+    keep, notes = training_sequences(names, [])
+    assert keep == ['00', '01', '06', 'city']  # 04 never, 05/07/10 held out, 11 not in the split
+    assert any('04 05 07 10 11' in n for n in notes)
+    assert not any('warning' in n for n in notes)
+
+
+def test_an_evaluation_sequence_in_training_is_warned_about():
+    keep, notes = training_sequences(['00', '05', '07'], ['00', '05'])
+    assert keep == ['00', '05']
+    assert notes == [
+        'warning: sequence 05 is evaluated in the paper split and is in the training set'
+    ]
+
+
+def test_training_refuses_a_root_with_only_held_out_sequences(synth_odometry, tmp_path):
+    from xirvio_ros.errors import XirvioError
+
+    root = tmp_path / 'only05'
+    (root / 'sequences').mkdir(parents=True)
+    (root / 'poses').mkdir()
+    (root / 'imus').mkdir()
+    (root / 'sequences' / '05').symlink_to(synth_odometry / 'sequences' / '00')
+    (root / 'poses' / '05.txt').symlink_to(synth_odometry / 'poses' / '00.txt')
+    (root / 'imus' / '05.mat').symlink_to(synth_odometry / 'imus' / '00.mat')
+    cfg = TrainConfig(data=[root], out=tmp_path / 'run', progress=False, cache_dir=tmp_path)
+    with pytest.raises(XirvioError, match='need --seqs'):
+        train(cfg)
+
+
+def test_validation_windows_share_no_step_with_training(synth_odometry, tmp_path):
+    seq = load_sequence(synth_odometry, '00', FlowSettings(out_hw=(16, 32)), cache_dir=tmp_path)
+    data = WindowSet([seq, seq])
+    train_set, val = split_validation(data, 0.3)
+    assert val is not None and len(train_set) + len(val) < len(data)
+    cut = round(seq.steps * 0.7)
+    assert train_set.index[:, 1].max() + data.steps <= cut <= val.index[:, 1].min()
+    assert split_validation(data, 0.0) == (data, None)
+
+
+def _lr_column(out: Path) -> list[float]:
+    return [float(r['lr']) for r in csv.DictReader((out / 'log.csv').open())]
+
+
+def test_a_plateau_of_the_validation_loss_halves_the_rate(synth_odometry, tmp_path):
+    # A rate too small to change anything: the validation loss is flat, so after `patience`
+    # rounds without improvement the plateau scheduler halves the rate.
+    cfg = TrainConfig(
+        data=[synth_odometry], out=tmp_path / 'run', batch=4, iterations=2, lr=4e-8,
+        dropout=0.0, norm='group', patience=1, val_every=1, max_steps=5, epochs=100,
+        progress=False, cache_dir=tmp_path / 'c', val_fraction=0.3,
+    )  # fmt: skip
+    train(cfg)
+    lrs = _lr_column(tmp_path / 'run')
+    assert lrs[:3] == [4e-8] * 3
+    assert lrs[3] == pytest.approx(2e-8) and lrs[4] == pytest.approx(2e-8)
+    rows = list(csv.DictReader((tmp_path / 'run' / 'log.csv').open()))
+    assert all(np.isfinite(float(r['val_pose'])) for r in rows)
+
+
+def _steps(gyro: np.ndarray, targets: np.ndarray) -> SequenceSteps:
+    n = gyro.shape[0]
+    imu = np.zeros((n, 11, 6), dtype=np.float32)
+    imu[..., 3:] = gyro[:, None, :]
+    return SequenceSteps(
+        name='x/00', sequence='00', t_ns=np.arange(n + 1) * 100_000_000,
+        poses=np.tile(np.eye(4), (n + 1, 1, 1)), flows=np.zeros((n, 2, 4, 8), np.float16),
+        imu=imu, targets=targets.astype(np.float32), degraded_visual=np.zeros(n, bool),
+        degraded_imu=np.zeros(n, bool),
+    )  # fmt: skip
+
+
+def test_prior_fit_recovers_the_gyro_to_camera_rotation():
+    rng = np.random.default_rng(0)
+    gyro = rng.normal(0, [0.02, 0.02, 0.3], size=(400, 3))  # small roll/pitch, large yaw
+    r_cam_imu = np.array([[0.0, -1, 0], [0, 0, -1], [1, 0, 0]])  # KITTI: x fwd, y left, z up
+    targets = np.zeros((400, 6))
+    targets[:, 2] = 1.0
+    targets[:, 3:] = 0.1 * gyro @ r_cam_imu.T + rng.normal(0, 2e-4, size=(400, 3))
+    model = Xirvio(preset('tiny'))
+    fit_prior(model, WindowSet([_steps(gyro, targets)]))
+    w = model.prior_weight.numpy()
+    np.testing.assert_allclose(w[3:], 0.1 * r_cam_imu, atol=2e-3)  # no shrinking on any axis
+    np.testing.assert_allclose(w[:3], 0.0)
+    assert 'prior_weight' not in dict(model.named_parameters())  # fixed, not trained
+    np.testing.assert_allclose(model.prior_bias.numpy()[:3], [0, 0, 1], atol=1e-6)
+
+
+def test_raft_cache_and_runtime_give_the_encoder_equal_inputs(synth_odometry):
+    images = sorted((synth_odometry / 'sequences' / '00' / 'image_0').glob('*.png'))[:3]
+    cfg = preset('tiny').with_(flow_backend='raft_small', image_hw=(128, 256))
+    torch.manual_seed(0)
+    raft = RaftBackend(cfg, weights=None)
+    settings = FlowSettings('raft_small', out_hw=cfg.flow_input_hw, image_hw=cfg.image_hw)
+    cached = _raft_flows(images, settings, False, raft)  # what training reads
+    import cv2
+
+    def rgb(p: Path) -> torch.Tensor:
+        img = cv2.cvtColor(cv2.imread(str(p), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        return torch.from_numpy(img).permute(2, 0, 1)[None]
+
+    model = Xirvio(cfg).eval()
+    for i in range(2):
+        with torch.no_grad():
+            full = raft(rgb(images[i]), rgb(images[i + 1]))  # what the runtime gets
+            runtime_input = resize_flow(full, *cfg.flow_input_hw)
+            cache_input = torch.from_numpy(np.asarray(cached[i], np.float32))[None]
+            torch.testing.assert_close(cache_input, runtime_input, atol=2e-3, rtol=2e-3)
+            torch.testing.assert_close(
+                model.encode_flow(cache_input), model.encode_flow(full), atol=1e-3, rtol=1e-3
+            )
