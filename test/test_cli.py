@@ -51,7 +51,7 @@ def test_synth_raw_layout_and_summary(tmp_path, capsys):
     ('args', 'message'),
     [
         (['--size', 'big'], 'expected HEIGHTxWIDTH'),
-        (['--frames', '1'], '--frames must be at least 2'),
+        (['--frames', '1'], '--frames: must be 2..100000'),
         (['--degrade', 'fog:1-2'], 'expected KIND:START-END'),
         (['--trajectory', 'missing.txt'], 'pose file not found'),
         (['--start', 'noon'], 'expected a stamp like'),

@@ -164,5 +164,8 @@ def test_export_cli(synth_odometry, tmp_path, capsys):
     assert 'XIRVIO-tiny (dis flow), trained 1 steps with I = 3' in capsys.readouterr().out
     _, meta = load_exported(out)
     assert meta['iterations_trained'] == 3 and meta['training']['data'] == ['odo/00']
-    assert main(['export', str(tmp_path / 'none.pt'), '-o', str(out)]) == 1
+    assert main(['export', str(tmp_path / 'none.pt'), '-o', str(tmp_path / 'other.ts')]) == 1
     assert 'checkpoint not found' in capsys.readouterr().err
+    assert main(['export', str(run / 'ckpt.pt'), '-o', str(out)]) == 1
+    assert 'pass --overwrite' in capsys.readouterr().err
+    assert main(['export', str(run / 'ckpt.pt'), '-o', str(out), '--overwrite']) == 0

@@ -141,11 +141,35 @@ def model_from_checkpoint(path: str | Path) -> tuple[Xirvio, dict[str, Any]]:
     """Return the trained model (eval mode) and its checkpoint dict."""
     ckpt = read_checkpoint(path)
     model = Xirvio(checkpoint_config(ckpt, path))
-    try:
-        model.load_state_dict(ckpt['model'])
-    except RuntimeError as exc:  # missing, unexpected or mis-shaped weights
-        first = str(exc).strip().splitlines()[0]
-        raise XirvioError(
-            f'{path}: corrupt checkpoint: its weights do not fit its config ({first})'
-        ) from exc
+    load_weights(model, ckpt, path)
     return model.eval(), ckpt
+
+
+def load_weights(model: torch.nn.Module, ckpt: dict[str, Any], path: str | Path) -> None:
+    """
+    Load ``ckpt['model']`` into ``model``, naming what does not fit.
+
+    Raises
+    ------
+    XirvioError
+        When weights are missing, unexpected or of another shape (a checkpoint of another
+        version of the model, or a damaged one).
+
+    """
+    version = ckpt.get('package_version', 'unknown')
+    try:
+        result = model.load_state_dict(ckpt['model'], strict=False)
+    except RuntimeError as exc:  # a weight of another shape
+        lines = [ln.strip() for ln in str(exc).splitlines() if 'size mismatch' in ln]
+        detail = lines[0] if lines else str(exc).strip().splitlines()[-1]
+        raise XirvioError(
+            f'{path}: the weights do not fit the model ({detail}); written by xirvio {version}'
+        ) from exc
+    missing, unexpected = result.missing_keys, result.unexpected_keys
+    if missing or unexpected:
+        parts = [f'{len(missing)} missing (e.g. {missing[0]})'] if missing else []
+        parts += [f'{len(unexpected)} unexpected (e.g. {unexpected[0]})'] if unexpected else []
+        raise XirvioError(
+            f'{path}: the weights do not fit this version of the model: {", ".join(parts)}; '
+            f'written by xirvio {version}, so train again or use that version'
+        )

@@ -15,8 +15,9 @@
 """
 The ``xirvio`` command: a thin parser over library functions.
 
-Each subcommand calls one library function; a :class:`XirvioError` becomes one line on stderr and
-exit status 1, without a traceback.
+Each subcommand calls one library function. Every numeric option is range-checked and every
+error (a :class:`XirvioError`, an ``OSError``, a bad argument) becomes one line on stderr and exit
+status 1, without a traceback; see :mod:`xirvio_ros.cliargs`.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import sys
 import tempfile
 import time
 
-from xirvio_ros import __version__
+from xirvio_ros import __version__, cliargs
 from xirvio_ros.errors import XirvioError
 
 
@@ -294,6 +295,7 @@ def _add_export(sub: argparse._SubParsersAction) -> None:
         default='default',
         help="raft_small models: 'default' (torchvision's cache), a .pth file, or 'random'",
     )
+    p.add_argument('--overwrite', action='store_true', help='replace an existing --out file')
     p.set_defaults(func=_run_export)
 
 
@@ -301,7 +303,7 @@ def _run_export(args: argparse.Namespace) -> int:
     from xirvio_ros.export import export_checkpoint
 
     weights = None if args.raft_weights == 'random' else args.raft_weights
-    meta = export_checkpoint(args.checkpoint, args.out, weights)
+    meta = export_checkpoint(args.checkpoint, args.out, weights, overwrite=args.overwrite)
     print(
         f'wrote {args.out}: XIRVIO-{meta["variant"]} ({meta["flow_backend"]["name"]} flow), '
         f'trained {meta["training"]["steps"]} steps with I = {meta["iterations_trained"]}'
@@ -559,9 +561,7 @@ def _run_bench_synth(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``xirvio`` argument parser."""
-    parser = argparse.ArgumentParser(
-        prog='xirvio', description='XIRVIO visual-inertial odometry tools'
-    )
+    parser = cliargs.Parser(prog='xirvio', description='XIRVIO visual-inertial odometry tools')
     parser.add_argument('--version', action='version', version=f'xirvio {__version__}')
     sub = parser.add_subparsers(dest='command', required=True)
     _add_synth(sub)
@@ -573,22 +573,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_replay(sub)
     _add_demo(sub)
     _add_bench(sub)
+    cliargs.apply_limits(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``xirvio``; returns the exit status."""
-    args = build_parser().parse_args(argv)
-    try:
-        return int(args.func(args))
-    except XirvioError as exc:
-        print(f'xirvio {args.command}: error: {exc}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(
-            f'xirvio {args.command}: interrupted; nothing half-written was left', file=sys.stderr
-        )
-        return 130
+    """Run ``xirvio``; returns the exit status (see :func:`xirvio_ros.cliargs.run`)."""
+    return cliargs.main(build_parser(), argv)
 
 
 if __name__ == '__main__':

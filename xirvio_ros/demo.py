@@ -114,7 +114,7 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     summary = train(tcfg)
     model = cfg.models / 'demo_tiny.ts'
     _say(f'[4/5] exporting to {model} ...')
-    export_checkpoint(run / 'ckpt.pt', model)
+    export_checkpoint(run / 'ckpt.pt', model, overwrite=True)
     out_bag = cfg.bags / 'demo_test_xirvio'
     _say(f'[5/5] replaying {bag} through the runtime ...')
     result = replay(bag, model, out_bag, overwrite=True, progress=cfg.progress)

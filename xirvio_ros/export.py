@@ -33,11 +33,13 @@ import json
 from pathlib import Path
 from typing import Any
 import warnings
+import zipfile
 
 import torch
 from torch import nn, Tensor
 from xirvio_ros import __version__
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.fsutil import check_output
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.xirvio import Xirvio
@@ -139,31 +141,106 @@ def export_model(
     ckpt: dict[str, Any],
     out: str | Path,
     raft_weights: str | Path | None = 'default',
+    overwrite: bool = False,
+    inputs: tuple[str | Path, ...] = (),
 ) -> dict[str, Any]:
-    """Script ``model`` and save it with its metadata to ``out`` (written atomically)."""
+    """
+    Script ``model`` and save it with its metadata to ``out`` (written atomically).
+
+    ``out`` must not exist unless ``overwrite``, and may not be one of ``inputs``. The scripted
+    model must give finite outputs on zeros (:func:`smoke_test`), or nothing is written.
+    """
+    path = Path(out)
+    check_output(path, overwrite, inputs, folder=False)
     raft = RaftBackend(cfg, raft_weights) if cfg.flow_backend == 'raft_small' else None
     wrapper = ExportedXirvio(model.eval(), raft).eval()
     scripted = torch.jit.script(wrapper)
     meta = metadata(cfg, ckpt)
-    path = Path(out)
+    smoke_test(scripted, meta, path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f'.{path.name}.tmp')
-    torch.jit.save(scripted, str(tmp), _extra_files={METADATA_NAME: json.dumps(meta, indent=1)})
-    tmp.replace(path)
+    try:
+        extra = {METADATA_NAME: json.dumps(meta, indent=1)}
+        torch.jit.save(scripted, str(tmp), _extra_files=extra)
+        tmp.replace(path)
+    except BaseException:  # a full disk, Ctrl-C, SIGTERM: no .NAME.tmp is left
+        tmp.unlink(missing_ok=True)
+        raise
     return meta
 
 
 def export_checkpoint(
-    ckpt_path: str | Path, out: str | Path, raft_weights: str | Path | None = 'default'
+    ckpt_path: str | Path,
+    out: str | Path,
+    raft_weights: str | Path | None = 'default',
+    overwrite: bool = False,
 ) -> dict[str, Any]:
-    """``xirvio export``: a training checkpoint to a TorchScript file."""
-    from xirvio_ros.checkpoint import model_from_checkpoint
+    """Export a training checkpoint to a TorchScript file (``xirvio export``; see export_model)."""
+    from xirvio_ros.checkpoint import checkpoint_config, model_from_checkpoint
 
+    check_output(out, overwrite, (ckpt_path,), folder=False)  # before the checkpoint is read
     model, ckpt = model_from_checkpoint(ckpt_path)
-    return export_model(model, XirvioConfig.from_dict(ckpt['config']), ckpt, out, raft_weights)
+    cfg = checkpoint_config(ckpt, ckpt_path)
+    return export_model(model, cfg, ckpt, out, raft_weights, overwrite, (ckpt_path,))
+
+
+def _non_finite_tensor(module: Any) -> str | None:
+    for name, tensor in [*module.named_parameters(), *module.named_buffers()]:
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            return str(name)
+    return None
+
+
+def smoke_test(module: Any, meta: dict[str, Any], path: str | Path) -> None:
+    """
+    Refuse a model whose weights are not finite, or whose inference on zeros is not.
+
+    A damaged ``.ts`` file (bytes overwritten on disk) still loads; its outputs are NaN. This
+    check runs ``encode_flow`` and ``infer`` on zeros at the sizes of ``meta``.
+
+    Raises
+    ------
+    XirvioError
+        ``PATH: corrupt model: ...`` naming the first bad weight or output.
+
+    """
+    bad = _non_finite_tensor(module)
+    if bad is not None:
+        raise XirvioError(
+            f'{path}: corrupt model: weight {bad} holds NaN or infinite values; export it again'
+        )
+    try:
+        steps = int(meta['window_frames']) - 1
+        height, width = (int(v) for v in meta['image_size'])
+        with torch.no_grad():
+            encoding = module.encode_flow(torch.zeros(1, 2, height, width))
+            visual = torch.zeros(1, steps, int(meta['feature_width']))
+            imu = torch.zeros(1, steps, int(meta['imu_samples_per_step']), 6)
+            outputs = (encoding, *module.infer(visual, imu, int(meta['iterations_trained']), 1))
+    except Exception as exc:  # TorchScript raises RuntimeError; bad metadata KeyError/ValueError
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise XirvioError(f'{path}: corrupt model: inference on zeros fails ({first})') from exc
+    names = ('encoding', 'pose', 'covariance', 'weights', 'scores', 'selected')
+    for name, value in zip(names, outputs, strict=False):
+        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            raise XirvioError(
+                f'{path}: corrupt model: inference on zeros gives a non-finite {name}; export '
+                'it again from its checkpoint'
+            )
 
 
 REQUIRED = {'window_frames': 4, 'imu_samples_per_step': 11}
+
+
+def _is_checkpoint(path: Path) -> bool:
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = archive.namelist()
+    except (zipfile.BadZipFile, OSError):
+        return False
+    return any(n.endswith('/data.pkl') for n in names) and not any(
+        n.endswith('/constants.pkl') for n in names
+    )
 
 
 def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
@@ -175,7 +252,13 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
     try:
         module = torch.jit.load(str(p), map_location='cpu', _extra_files=extra)
     except Exception as exc:  # torch raises RuntimeError, ValueError, zipfile errors...
-        raise XirvioError(f'{p}: not a TorchScript model ({type(exc).__name__}: {exc})') from exc
+        if _is_checkpoint(p):
+            raise XirvioError(
+                f'{p}: a training checkpoint, not an exported model; export it first with '
+                f'xirvio export {p} -o NAME.ts'
+            ) from exc
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
+        raise XirvioError(f'{p}: not a TorchScript model ({type(exc).__name__}: {first})') from exc
     if not extra[METADATA_NAME]:
         raise XirvioError(f'{p}: no {METADATA_NAME} inside; export it with xirvio export')
     try:
@@ -227,7 +310,8 @@ def load_exported(
     backends: tuple[str, ...] = ('dis', 'raft_small'),
     required: dict[str, Any] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
-    """Return the scripted model and its checked metadata."""
+    """Return the scripted model and its checked metadata; refuse a corrupt model."""
     module, meta = read_metadata(path)
     check_metadata(meta, path, backends, required)
+    smoke_test(module, meta, path)
     return module, meta

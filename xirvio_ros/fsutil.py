@@ -12,27 +12,231 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Output folders that appear whole or not at all."""
+"""
+Outputs that appear whole or not at all, never over their inputs, and cleaned up on signals.
+
+- :func:`check_output` is the fail-fast check a writer runs before any work: the output may
+  not exist (unless overwriting), may not be, contain or sit inside one of its inputs, and its
+  nearest existing parent must be a folder that can be written.
+- :func:`atomic_dir` builds an output folder under a temporary name and renames it when
+  complete; on any failure nothing is left.
+- :func:`signals_interrupt` turns SIGTERM and SIGHUP (``timeout``, ``docker stop``, a closed
+  terminal) into :class:`Terminated`, a :class:`KeyboardInterrupt`, so that the cleanup that
+  runs for Ctrl-C runs for them too.
+- :func:`read_text` reads a text input, naming the file when it is not text.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
+import errno
+import os
 from pathlib import Path
 import shutil
+import signal
+import sqlite3
 import tempfile
+import threading
+from types import FrameType
 
 from xirvio_ros.errors import XirvioError
 
 
+#: The signals that :func:`signals_interrupt` turns into :class:`Terminated`.
+CLEANUP_SIGNALS: tuple[signal.Signals, ...] = tuple(
+    getattr(signal, name) for name in ('SIGTERM', 'SIGHUP') if hasattr(signal, name)
+)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived; raised like Ctrl-C so that cleanup code runs."""
+
+    def __init__(self, signum: int) -> None:
+        """Record the signal (a command exits with ``128 + signum``, as the shell reports it)."""
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
+def _raise_terminated(signum: int, frame: FrameType | None) -> None:
+    raise Terminated(signum)
+
+
 @contextmanager
-def atomic_dir(final: str | Path, overwrite: bool = False, create: bool = True) -> Iterator[Path]:
+def signals_interrupt() -> Iterator[None]:
+    """
+    Raise :class:`Terminated` on SIGTERM and SIGHUP while the block runs.
+
+    Only the main thread can set signal handlers; elsewhere this does nothing. A signal that is
+    ignored (``nohup`` ignores SIGHUP) stays ignored. The previous handlers are put back when
+    the block ends.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {}
+    for sig in CLEANUP_SIGNALS:
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            previous[sig] = signal.signal(sig, _raise_terminated)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGINT, SIGTERM and SIGHUP back while the block runs (a cleanup that must finish)."""
+    held = {signal.SIGINT, *CLEANUP_SIGNALS}
+    can_hold = hasattr(signal, 'pthread_sigmask')
+    if can_hold:
+        signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        if can_hold:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, held)  # a held signal arrives now
+
+
+def describe_os_error(exc: OSError | sqlite3.Error) -> str:
+    """Return ``PATH: cause`` for an OS error (or sqlite3's), as one line."""
+    if isinstance(exc, sqlite3.Error):
+        return f'sqlite3: {exc}'
+    cause = exc.strerror or str(exc) or type(exc).__name__
+    if exc.filename is None:
+        return cause
+    if exc.filename2 is not None:
+        return f'{exc.filename} -> {exc.filename2}: {cause}'
+    return f'{exc.filename}: {cause}'
+
+
+def _resolved(path: str | Path) -> Path:
+    return Path(path).expanduser().resolve()
+
+
+def check_not_input(out: str | Path, inputs: Iterable[str | Path]) -> None:
+    """
+    Refuse an output that is, contains, or sits inside one of ``inputs``.
+
+    Paths are compared after resolving symbolic links, so a link to an input is the input.
+
+    Raises
+    ------
+    XirvioError
+        Naming the input and how the output would touch it.
+
+    """
+    target = _resolved(out)
+    for given in inputs:
+        inp = _resolved(given)
+        if target == inp:
+            relation = 'is the input'
+        elif inp.is_relative_to(target):
+            relation = 'contains the input'
+        elif target.is_relative_to(inp):
+            relation = 'sits inside the input'
+        else:
+            continue
+        raise XirvioError(
+            f'{out} {relation} {given}; writing it could destroy the input, so choose an output '
+            'outside the inputs'
+        )
+
+
+def check_parent(target: str | Path) -> None:
+    """
+    Check that ``target`` can be created: its nearest existing parent is a writable folder.
+
+    Raises
+    ------
+    XirvioError
+        Naming the parent that is a file, or that cannot be written.
+
+    """
+    path = Path(target)
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise XirvioError(f'{path}: cannot be created: {parent} is a file, not a folder')
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise XirvioError(f'{path}: cannot be created: no permission to write in {parent}')
+
+
+def check_folder(path: str | Path) -> None:
+    """
+    Check that files can be written into the folder ``path`` (which may exist).
+
+    Raises
+    ------
+    XirvioError
+        When ``path`` is a file, cannot be written, or cannot be created.
+
+    """
+    folder = Path(path)
+    if not folder.exists():
+        check_parent(folder)
+    elif not folder.is_dir():
+        raise XirvioError(f'{folder} is a file, not a folder')
+    elif not os.access(folder, os.W_OK | os.X_OK):
+        raise XirvioError(f'{folder}: no permission to write in it')
+
+
+def check_output(
+    out: str | Path,
+    overwrite: bool = False,
+    inputs: Iterable[str | Path] = (),
+    folder: bool = True,
+) -> None:
+    """
+    Check ``out`` before any work is done, so that a run fails at once, not after an hour.
+
+    Parameters
+    ----------
+    out
+        The output to create.
+    overwrite
+        Whether an existing ``out`` may be replaced.
+    inputs
+        What the writer reads; ``out`` may not be, contain or sit inside any of them.
+    folder
+        True when ``out`` is a folder, False for a file; an existing output of the other kind
+        is never replaced.
+
+    Raises
+    ------
+    XirvioError
+        Saying which of these checks failed.
+
+    """
+    target = Path(out)
+    check_not_input(target, inputs)
+    if target.exists() or target.is_symlink():
+        if not overwrite:
+            raise XirvioError(f'{target} already exists; pass --overwrite to replace it')
+        if target.is_dir() != folder:
+            have, want = ('folder', 'file') if target.is_dir() else ('file', 'folder')
+            raise XirvioError(
+                f'{target} is a {have} and the output is a {want}; --overwrite will not replace '
+                'one with the other, so remove it or choose another output'
+            )
+    check_parent(target)
+
+
+@contextmanager
+def atomic_dir(
+    final: str | Path,
+    overwrite: bool = False,
+    create: bool = True,
+    inputs: Iterable[str | Path] = (),
+) -> Iterator[Path]:
     """
     Yield a temporary path that is renamed to ``final`` on success.
 
     The path is ``.NAME.partial-XXXX/NAME`` beside ``final``, so it already carries the final
-    name (rosbag2 names its storage file after its folder). On any exception, Ctrl-C included,
-    the temporary folder is removed and ``final`` is untouched.
+    name (rosbag2 names its storage file after its folder). On any exception, Ctrl-C, SIGTERM and
+    SIGHUP included, the temporary folder is removed and ``final`` is untouched.
 
     Parameters
     ----------
@@ -43,31 +247,70 @@ def atomic_dir(final: str | Path, overwrite: bool = False, create: bool = True) 
     create
         Create the yielded folder; False leaves it to the caller (for writers that insist
         on creating their folder themselves).
+    inputs
+        What the writer reads: ``final`` may not be, contain or sit inside any of them.
 
     Raises
     ------
-        XirvioError: if ``final`` exists and ``overwrite`` is False.
+    XirvioError
+        If :func:`check_output` refuses ``final``, or if writing fails (the cause named; nothing
+        is left behind).
 
     """
     target = Path(final)
-    if target.exists() and not overwrite:
-        raise XirvioError(f'{target} already exists; pass --overwrite to replace it')
-    target.parent.mkdir(parents=True, exist_ok=True)
-    holder = Path(tempfile.mkdtemp(prefix=f'.{target.name}.partial-', dir=target.parent))
-    work = holder / target.name
-    try:
-        if create:
-            work.mkdir()
-        yield work
-        if not target.exists():
-            work.rename(target)
-            return
-        old = holder / f'{target.name}.old'
-        target.rename(old)
+    check_output(target, overwrite, inputs)
+    with signals_interrupt():
         try:
-            work.rename(target)
-        except OSError:
-            old.rename(target)
-            raise
-    finally:
-        shutil.rmtree(holder, ignore_errors=True)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            holder = Path(tempfile.mkdtemp(prefix=f'.{target.name}.partial-', dir=target.parent))
+        except OSError as exc:
+            cause = exc.strerror or describe_os_error(exc)
+            raise XirvioError(f'{target}: cannot be created ({cause})') from exc
+        try:
+            work = holder / target.name
+            if create:
+                work.mkdir()
+            yield work
+            with _signals_held():
+                _replace(work, target, holder)
+        except (OSError, sqlite3.Error) as exc:
+            full = isinstance(exc, sqlite3.Error) or getattr(exc, 'errno', None) == errno.ENOSPC
+            hint = '; free some space and run again' if full else ''
+            raise XirvioError(
+                f'{target}: not written ({describe_os_error(exc)}); nothing was left{hint}'
+            ) from exc
+        finally:
+            with _signals_held():
+                shutil.rmtree(holder, ignore_errors=True)
+
+
+def _replace(work: Path, target: Path, holder: Path) -> None:
+    if not target.exists() and not target.is_symlink():
+        work.rename(target)
+        return
+    old = holder / f'{target.name}.old'
+    target.rename(old)
+    try:
+        work.rename(target)
+    except OSError:
+        old.rename(target)
+        raise
+
+
+def read_text(path: str | Path) -> str:
+    """
+    Return the text of ``path`` (UTF-8).
+
+    Raises
+    ------
+    XirvioError
+        When the file is not text (binary or another encoding), naming it.
+
+    """
+    p = Path(path)
+    try:
+        return p.read_text(encoding='utf-8')
+    except UnicodeDecodeError as exc:
+        raise XirvioError(
+            f'{p}: not a text file (byte {exc.start} is not UTF-8); expected KITTI text'
+        ) from exc

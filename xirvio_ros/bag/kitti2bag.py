@@ -298,6 +298,38 @@ def _static_tf(source: KittiSource) -> Any:
     )
 
 
+def check_finite(source: KittiSource) -> None:
+    """
+    Refuse a source with a NaN or infinite number anywhere it would be written.
+
+    The KITTI readers already refuse such files (file and line named); this guards sources
+    built in code.
+
+    Raises
+    ------
+        XirvioError: naming the stream and the first bad row.
+
+    """
+    parts = {
+        'IMU samples': source.imu.samples,
+        'IMU orientations': source.imu.rot_enu_imu,
+        'ground-truth poses': None if source.truth is None else source.truth.t_odom_base,
+        'camera projection': source.frames.projection,
+        'camera extrinsic': source.t_base_cam,
+        'IMU extrinsic': source.t_base_imu,
+    }
+    for what, values in parts.items():
+        if values is None:
+            continue
+        ok = np.isfinite(np.asarray(values, dtype=np.float64))
+        if not ok.all():
+            row = int(np.argwhere(~ok)[0][0])
+            raise XirvioError(
+                f'{source.description}: {what} hold NaN or infinite values (row {row}); nothing '
+                'was written'
+            )
+
+
 def _bag_bytes(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob('*') if p.is_file())
 
@@ -314,15 +346,18 @@ def convert(
 
     Raises
     ------
-        XirvioError: on bad options, an existing ``out`` without ``overwrite``, or a bad image.
+        XirvioError: on bad options, an existing ``out`` without ``overwrite``, an ``out`` that
+            is, contains or sits inside one of the source's files, a NaN or infinite value, or a
+            bad image.
 
     """
     options.check()
+    check_finite(source)
     began = time.perf_counter()
     counts: dict[str, int] = {}
     shape: list[tuple[int, int]] = []
     final = Path(out)
-    with atomic_dir(final, overwrite, create=False) as work:
+    with atomic_dir(final, overwrite, create=False, inputs=source.inputs) as work:
         writer = Writer(work, version=9, storage_plugin=STORAGES[options.storage])
         if options.compress:
             writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)

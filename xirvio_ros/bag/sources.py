@@ -56,6 +56,7 @@ Array = NDArray[np.float64]
 CAMERA_NAMES = ('camera_gray_left', 'camera_gray_right', 'camera_color_left', 'camera_color_right')
 _DRIVE = re.compile(r'^\d{4}_\d{2}_\d{2}_drive_\d{4}_(sync|extract)$')
 _PREFERRED_CAMERAS = (2, 0, 3, 1)
+_CALIB_FILES = ('calib_cam_to_cam.txt', 'calib_imu_to_velo.txt', 'calib_velo_to_cam.txt')
 
 
 @dataclass(frozen=True)
@@ -129,6 +130,7 @@ class KittiSource:
         truth: Ground truth, or None when the source has none.
         t_base_cam: ``[4, 4]`` pose of the camera optical frame in ``base_link``.
         t_base_imu: ``[4, 4]`` pose of ``imu_link`` in ``base_link`` (identity: see module doc).
+        inputs: The files and folders read; an output may not be, contain or sit inside them.
 
     """
 
@@ -138,6 +140,7 @@ class KittiSource:
     truth: GroundTruth | None
     t_base_cam: Array
     t_base_imu: Array
+    inputs: tuple[Path, ...] = ()
 
 
 def _oxts_imu(oxts: OxtsData, origin: str) -> ImuStream:
@@ -178,7 +181,17 @@ def _from_raw(drive: RawDrive, camera: int | None) -> KittiSource:
         _oxts_truth(oxts),
         se3_inverse(drive.t_cam_imu(cam)),
         np.eye(4),
+        _raw_inputs(drive),
     )
+
+
+def _raw_inputs(drive: RawDrive) -> tuple[Path, ...]:
+    """Return the drive folder, the day's calibration files and the sibling extract drive."""
+    day = drive.drive_dir.parent
+    found = [drive.drive_dir, *(day / name for name in _CALIB_FILES)]
+    if drive.kind == 'sync' and drive.oxts_100hz is not None:
+        found.append(day / f'{drive.date}_drive_{drive.drive}_extract')
+    return tuple(found)
 
 
 def _mat_imu(seq: OdometrySequence, frame_t_ns: NDArray[np.int64]) -> ImuStream:
@@ -272,6 +285,9 @@ def _from_odometry(
         return _odometry_extrinsic(seq, c, t_velo_imu)
 
     frames = Frames(cam, frame_t_ns, seq.images[cam], seq.calib.projections[cam])
+    inputs = [seq_dir, seq.root / 'poses' / f'{seq.name}.txt']
+    inputs += [p for p in (seq.imu_mat, imu_calib) if p is not None]
+    inputs += list(_raw_inputs(drive)) if drive is not None else []
     return KittiSource(
         f'KITTI odometry sequence {seq.name} of {seq.root} (stamps from {stamps})',
         frames,
@@ -279,6 +295,7 @@ def _from_odometry(
         _odometry_truth(seq, frame_t_ns, se3_inverse(t_cam_imu(0))),
         se3_inverse(t_cam_imu(cam)),
         np.eye(4),
+        tuple(inputs),
     )
 
 
@@ -342,6 +359,10 @@ def open_source(
 
     """
     src = Path(path)
+    if sequence is not None and (sequence in ('', '.', '..') or Path(sequence).name != sequence):
+        raise XirvioError(
+            f'--sequence {sequence!r}: expected the name of a folder in sequences/, such as 05'
+        )
     if camera is not None and camera not in range(4):
         raise XirvioError(f'camera {camera}: KITTI cameras are 0, 1 (gray), 2, 3 (colour)')
     if not src.is_dir():

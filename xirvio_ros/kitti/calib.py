@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.errors import at_line, XirvioError
+from xirvio_ros.fsutil import read_text
 from xirvio_ros.geometry import make_pose
 
 
@@ -52,7 +53,7 @@ def read_calib_file(path: str | Path) -> tuple[dict[str, Array], dict[str, int]]
         raise XirvioError(f'{p}: calibration file not found')
     values: dict[str, Array] = {}
     lines: dict[str, int] = {}
-    for line_no, line in enumerate(p.read_text().splitlines(), start=1):
+    for line_no, line in enumerate(read_text(p).splitlines(), start=1):
         if not line.strip():
             continue
         key, sep, rest = line.partition(':')
@@ -65,6 +66,8 @@ def read_calib_file(path: str | Path) -> tuple[dict[str, Array], dict[str, int]]
             values[key] = np.array([float(v) for v in rest.split()], dtype=np.float64)
         except ValueError as exc:
             raise at_line(p, line_no, f'{key}: expected numbers, got {rest.strip()!r}') from exc
+        if not np.isfinite(values[key]).all():
+            raise at_line(p, line_no, f'{key}: NaN or infinite values; calibration must be finite')
         lines[key] = line_no
     return values, lines
 

@@ -53,8 +53,9 @@ def read_vsvio_imu(path: str | Path, frames: int | None = None) -> NDArray[np.fl
 
     Raises
     ------
-        XirvioError: on a missing or unreadable file, a missing variable, a wrong shape, or a row
-            count that does not match the frames.
+        XirvioError: on a missing or unreadable file, a missing variable, a wrong shape, infinite
+            values or a partly NaN row (row named), or a row count that does not match the
+            frames.
 
     """
     p = Path(path)
@@ -70,12 +71,25 @@ def read_vsvio_imu(path: str | Path, frames: int | None = None) -> NDArray[np.fl
     imu = np.asarray(content[VARIABLE], dtype=np.float64)
     if imu.ndim != 2 or imu.shape[1] != 6:
         raise XirvioError(f'{p}: {VARIABLE} has shape {imu.shape}, expected (N, 6)')
+    _check_values(p, imu)
     if frames is not None and imu.shape[0] != expected_rows(frames):
         raise XirvioError(
             f'{p}: {imu.shape[0]} IMU rows for {frames} frames; expected '
             f'(frames - 1) * 10 + 1 = {expected_rows(frames)}'
         )
     return imu
+
+
+def _check_values(path: Path, imu: NDArray[np.float64]) -> None:
+    """Refuse infinite values, and rows that are NaN in some columns only (a damaged file)."""
+    nan = np.isnan(imu)
+    bad = np.isinf(imu).any(axis=1) | (nan.any(axis=1) & ~nan.all(axis=1))
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise XirvioError(
+            f'{path}: row {row + 1} of {VARIABLE} is {imu[row].tolist()}; values must be finite '
+            '(a dropped sample is a row of six NaN)'
+        )
 
 
 def write_vsvio_imu(path: str | Path, imu: NDArray[np.float64]) -> None:

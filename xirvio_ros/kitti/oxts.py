@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.errors import at_line, XirvioError
+from xirvio_ros.fsutil import read_text
 from xirvio_ros.geometry import make_pose, matrix_from_euler_zyx
 from xirvio_ros.kitti.timestamps import read_utc_stamps, write_utc_stamps
 
@@ -113,7 +114,7 @@ def check_dataformat(path: str | Path) -> None:
     p = Path(path)
     if not p.is_file():
         raise XirvioError(f'{p}: file not found (expected the OXTS dataformat.txt)')
-    names = [line.split(':')[0].strip() for line in p.read_text().splitlines() if line.strip()]
+    names = [line.split(':')[0].strip() for line in read_text(p).splitlines() if line.strip()]
     if len(names) != len(FIELD_NAMES):
         raise XirvioError(f'{p}: expected {len(FIELD_NAMES)} OXTS fields, found {len(names)}')
     for i, name in enumerate(names):
@@ -122,7 +123,7 @@ def check_dataformat(path: str | Path) -> None:
 
 
 def _read_packet(path: Path) -> NDArray[np.float64]:
-    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+    lines = [ln for ln in read_text(path).splitlines() if ln.strip()]
     if len(lines) != 1:
         raise XirvioError(f'{path}: expected one line of 30 numbers, found {len(lines)} lines')
     try:
@@ -131,6 +132,12 @@ def _read_packet(path: Path) -> NDArray[np.float64]:
         raise at_line(path, 1, f'expected 30 numbers, got a non-number ({exc})') from exc
     if values.size != len(FIELD_NAMES):
         raise at_line(path, 1, f'expected {len(FIELD_NAMES)} numbers, got {values.size}')
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        i = int(bad[0])
+        raise at_line(
+            path, 1, f'field {i + 1} ({FIELD_NAMES[i]}) is {values[i]}; OXTS values must be finite'
+        )
     return values
 
 

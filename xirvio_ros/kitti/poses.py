@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.errors import at_line, XirvioError
+from xirvio_ros.fsutil import read_text
 from xirvio_ros.geometry import kitti_row_from_matrix, matrix_from_kitti_row
 
 
@@ -95,7 +96,7 @@ def read_poses(path: str | Path) -> PoseFile:
     indices: list[int] = []
     rows: list[list[float]] = []
     indexed: bool | None = None
-    for line_no, line in enumerate(p.read_text().splitlines(), start=1):
+    for line_no, line in enumerate(read_text(p).splitlines(), start=1):
         if not line.strip():
             continue
         index, values = _parse_pose_line(p, line_no, line)

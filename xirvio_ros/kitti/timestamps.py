@@ -29,8 +29,11 @@ import re
 import time
 
 from xirvio_ros.errors import at_line, XirvioError
+from xirvio_ros.fsutil import read_text
 
 
+#: The last second a ROS 2 stamp can hold (``builtin_interfaces/Time.sec`` is an int32).
+ROS_MAX_S = 2**31 - 1
 _STAMP = re.compile(r'^(\d{4})-(\d{2})-(\d{2}) (\d{2}):(\d{2}):(\d{2})(?:\.(\d{1,9}))?$')
 
 
@@ -40,7 +43,8 @@ def parse_utc_stamp(text: str) -> int:
 
     Raises
     ------
-        XirvioError: if the text does not have that form.
+        XirvioError: if the text does not have that form, or lies outside the range of a ROS 2
+            stamp (1970-01-01 00:00:00 to 2038-01-19 03:14:07 UTC).
 
     """
     match = _STAMP.match(text.strip())
@@ -57,6 +61,11 @@ def parse_utc_stamp(text: str) -> int:
         raise XirvioError(f'stamp {text.strip()!r} is not a valid date: {exc}') from exc
     if not (1 <= month <= 12 and 1 <= day <= 31 and hour < 24 and minute < 60 and sec < 61):
         raise XirvioError(f'stamp {text.strip()!r} is not a valid date and time')
+    if not 0 <= seconds <= ROS_MAX_S:
+        raise XirvioError(
+            f'stamp {text.strip()!r} is outside 1970-01-01 00:00:00 .. 2038-01-19 03:14:07 UTC, '
+            'the range of a ROS 2 stamp (int32 seconds)'
+        )
     return seconds * 1_000_000_000 + int(frac)
 
 
@@ -79,13 +88,15 @@ def parse_seconds_ns(text: str) -> int:
         raise XirvioError(f'expected a number of seconds, got {text.strip()!r}') from exc
     if not value.is_finite():
         raise XirvioError(f'expected a finite number of seconds, got {text.strip()!r}')
+    if not -ROS_MAX_S <= value <= ROS_MAX_S:
+        raise XirvioError(f'{text.strip()} seconds is beyond the range of a ROS 2 stamp')
     return int((value * 1_000_000_000).to_integral_value())
 
 
 def _read_lines(path: Path) -> list[str]:
     if not path.is_file():
         raise XirvioError(f'{path}: file not found')
-    lines = path.read_text().splitlines()
+    lines = read_text(path).splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
     return lines

@@ -23,20 +23,27 @@ give the same bytes. Output goes to a temporary folder renamed when complete (se
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
+import re
 import time
 
 import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import atomic_dir
+from xirvio_ros.fsutil import atomic_dir, check_output
 from xirvio_ros.kitti.calib import write_cam_to_cam, write_odometry_calib, write_rigid
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, write_vsvio_imu
 from xirvio_ros.kitti.odometry import IMU_CALIB_NAME
 from xirvio_ros.kitti.oxts import write_oxts
 from xirvio_ros.kitti.poses import read_poses, write_poses
-from xirvio_ros.kitti.timestamps import DEFAULT_START_NS, write_times_ns, write_utc_stamps
+from xirvio_ros.kitti.timestamps import (
+    DEFAULT_START_NS,
+    ROS_MAX_S,
+    write_times_ns,
+    write_utc_stamps,
+)
 from xirvio_ros.synth import writer
 from xirvio_ros.synth.degrade import (
     Degradation,
@@ -67,6 +74,14 @@ from xirvio_ros.synth.world import build_world
 
 #: Start of a synthetic drive when none is given: the UTC date and hour of KITTI's first raw drive.
 LAYOUTS = ('odometry', 'raw')
+#: KITTI's names: they become folder and file names, so nothing else may reach the paths.
+NAME_PATTERNS = {
+    'sequence': (re.compile(r'^\d{2}$'), 'two digits, such as 05'),
+    'date': (re.compile(r'^\d{4}_\d{2}_\d{2}$'), 'a date YYYY_MM_DD, such as 2011_09_26'),
+    'drive': (re.compile(r'^\d{4}$'), 'four digits, such as 0001'),
+}
+#: Random degradations last at least this many frames (and none starts on frame 0).
+MIN_DEGRADATION_FRAMES = 3
 
 
 @dataclass(frozen=True)
@@ -143,9 +158,33 @@ class SynthSummary:
         ]
 
 
+def _check_names(cfg: SynthConfig) -> None:
+    for name, (pattern, what) in NAME_PATTERNS.items():
+        value = getattr(cfg, name)
+        if not pattern.match(value):
+            raise XirvioError(f'--{name} {value!r}: expected {what}')
+    try:
+        datetime.strptime(cfg.date, '%Y_%m_%d')
+    except ValueError as exc:
+        raise XirvioError(f'--date {cfg.date!r}: expected a date YYYY_MM_DD ({exc})') from exc
+
+
 def _validate(cfg: SynthConfig) -> None:
     if cfg.frames < 2:
         raise XirvioError(f'--frames must be at least 2, got {cfg.frames}')
+    _check_names(cfg)
+    most = (cfg.frames - 1) // MIN_DEGRADATION_FRAMES
+    if not 0 <= cfg.random_degradations <= most:
+        raise XirvioError(
+            f'--random-degradations {cfg.random_degradations}: {cfg.frames} frames hold at most '
+            f'{most} (each lasts {MIN_DEGRADATION_FRAMES} frames or more, none on frame 0)'
+        )
+    end_s = cfg.start_ns // 1_000_000_000 + (cfg.frames - 1) // 10 + 1
+    if cfg.start_ns < 0 or end_s > ROS_MAX_S:
+        raise XirvioError(
+            '--start: the frames would end past 2038-01-19 03:14:07 UTC, the last ROS 2 stamp; '
+            'start earlier'
+        )
     if cfg.height < 16 or cfg.width < 16:
         raise XirvioError(f'--size must be at least 16x16, got {cfg.height}x{cfg.width}')
     if cfg.layout not in LAYOUTS:
@@ -201,7 +240,12 @@ class _Layout:
             self.name_fmt = '{:010d}.png'
         self.cams = cams
         self.depth_dir = self.seq_dir / 'depth' if cfg.depth else None
-        for folder in [*cams.values(), *([self.depth_dir] if self.depth_dir else [])]:
+        folders = [*cams.values(), *([self.depth_dir] if self.depth_dir else [])]
+        inside = root.resolve()
+        for path in [*folders, self.seq_dir]:
+            if not path.resolve().is_relative_to(inside):  # the names are checked; so is this
+                raise XirvioError(f'{path} is not inside the output {root}')
+        for folder in folders:
             folder.mkdir(parents=True)
 
     def write_frame(self, index: int, rgb: NDArray[np.uint8], depth: NDArray[np.float32]) -> None:
@@ -267,11 +311,14 @@ def synthesize(
 
     Raises
     ------
-        XirvioError: on a bad config, unreadable trajectory or IMU, or an existing ``out`` without
-            ``overwrite``.
+        XirvioError: on a bad config (names that are not KITTI's included), unreadable trajectory
+            or IMU, an existing ``out`` without ``overwrite``, or an ``out`` that is, contains
+            or sits inside the trajectory or IMU file.
 
     """
     _validate(cfg)
+    inputs = [p for p in (cfg.trajectory, cfg.imu_mat) if p is not None]
+    check_output(out, overwrite, inputs)  # before an hour of rendering, not after
     began = time.perf_counter()
     traj, real_imu = _trajectory(cfg)
     world = build_world(traj.poses_w_cam[:, :3, 3], cfg.seed)
@@ -280,7 +327,7 @@ def synthesize(
     degs = list(cfg.degradations) + random_degradations(
         np.random.default_rng([cfg.seed, 99]), cfg.frames, cfg.random_degradations
     )
-    with atomic_dir(out, overwrite) as root:
+    with atomic_dir(out, overwrite, inputs=inputs) as root:
         lay = _Layout(cfg, root)
         last_clean = None
         for i in tqdm(range(cfg.frames), desc='synth', unit='frame', disable=not progress):
