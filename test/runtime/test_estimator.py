@@ -1,0 +1,245 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""The estimator tells the truth: consecutive windows, gaps, errors, frames, covariance."""
+
+import time
+
+import numpy as np
+import pytest
+from xirvio_ros.bag.reader import read_topics
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.runtime.ros_messages import diagnostics_summary
+from xirvio_ros.runtime.sync import IMU_KEEP_NS, Synchronizer
+from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
+
+
+IMAGE = '/kitti/camera_color_left/image_raw'
+IMU = '/kitti/oxts/imu'
+#: The IMU turned x up, y right, z forward (as EuRoC's): columns are its axes in base_link.
+R_BASE_IMU_X_UP = np.array([[0.0, 0, 1], [0, -1, 0], [1, 0, 0]])
+
+
+@pytest.fixture(scope='module')
+def events(synth_bag):
+    msgs = read_topics(synth_bag, [IMAGE, IMU])
+    out = [('imu', stamp_ns(x.header), imu_to_numpy(x)) for _, x in msgs[IMU]]
+    out += [('image', stamp_ns(x.header), image_to_numpy(x)) for _, x in msgs[IMAGE]]
+    return sorted(out, key=lambda e: (e[1], e[0] == 'image'))
+
+
+def _run(model, events, timings=None, **cfg):
+    runtime = VioRuntime(RuntimeConfig(model, seed=0, threaded=False, **cfg))
+    estimates = []
+    for kind, t, value in events:
+        (runtime.add_image if kind == 'image' else runtime.add_imu)(t, value)
+        began = time.perf_counter()
+        got = runtime.poll()
+        if got and timings is not None:
+            timings.append(time.perf_counter() - began)
+        estimates += got
+    runtime.close()
+    return runtime, estimates
+
+
+@pytest.fixture(scope='module')
+def clean_steady(steady_model, events):
+    return _run(steady_model, events)
+
+
+@pytest.fixture(scope='module')
+def clean_tiny(tiny_model, events):
+    return _run(tiny_model, events)
+
+
+def _path(estimates):
+    """Return ``{t_ns: position}`` after every integrated step."""
+    return {t: p[:3, 3] for e in estimates for t, p in (e.extra or [(e.t_ns, e.pose)])}
+
+
+def _distance(path):
+    stamps = sorted(path)
+    steps = [np.linalg.norm(path[b] - path[a]) for a, b in zip(stamps, stamps[1:])]
+    first = np.linalg.norm(path[stamps[0]])  # from the origin, the first frame
+    return dict(zip(stamps, first + np.concatenate([[0.0], np.cumsum(steps)])))
+
+
+def _image_times(events):
+    return [t for k, t, _ in events if k == 'image']
+
+
+def test_twice_the_capacity_keeps_the_replay_estimates(steady_model, events, clean_steady):
+    _, reference = clean_steady  # every frame inferred, as xirvio replay does
+    ref = _path(reference)
+    dist = _distance(ref)
+    kept = []
+
+    def slow_publisher(est):  # inference and publishing take at least 0.2 s a frame
+        kept.append(est)
+        time.sleep(0.2)
+
+    runtime = VioRuntime(RuntimeConfig(steady_model, seed=0), on_estimate=slow_publisher)
+    for kind, t, value in events:  # a 10 Hz camera: at least twice what the node can infer
+        if kind == 'image':
+            time.sleep(0.1)
+            runtime.add_image(t, value)
+        else:
+            runtime.add_imu(t, value)
+    deadline = time.monotonic() + 60
+    while runtime.stats().processed + runtime.stats().errors < 12 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    st = runtime.stats()
+    runtime.close()
+    assert st.errors == 0 and st.skipped_inferences >= 1 and len(kept) >= 2
+    if st.dropped_frames == 0:
+        assert sum(e.steps for e in kept) == 11  # every step integrated once
+    for e in kept:
+        assert np.linalg.norm(e.pose[:3, 3] - ref[e.t_ns]) <= 0.02 * dist[e.t_ns]
+
+
+def test_forward_jump_starts_a_new_window(steady_model, events, clean_steady):
+    t = _image_times(events)
+    gap = [e for e in events if not (e[0] == 'image' and t[3] < e[1] < t[8])]  # 0.5 s gap
+    runtime, got = _run(steady_model, gap)
+    _, clean = clean_steady
+    st = runtime.stats()
+    assert st.window_restarts == 1 and st.bridged_steps == 1
+    after = [e for e in got if e.t_ns > t[3]]
+    assert after[0].bridged and after[0].degraded and after[0].steps == 4  # bridge + 3 steps
+    # Bridged with the last velocity: the same distance, not one 0.5 s model step.
+    end, ref = got[-1].pose[:3, 3], clean[-1].pose[:3, 3]
+    assert np.linalg.norm(end - ref) < 0.05 * np.linalg.norm(ref)
+
+
+def test_processing_error_keeps_the_pose(steady_model, events, clean_steady):
+    t = _image_times(events)
+    broken = [
+        (k, ts, np.zeros((0, 0), np.uint8) if k == 'image' and ts == t[6] else v)
+        for k, ts, v in events
+    ]
+    runtime, got = _run(steady_model, broken)
+    _, clean = clean_steady
+    st = runtime.stats()
+    assert st.errors == 1 and st.resets == 0 and 'flow between images' in st.last_error
+    x = [e.pose[0, 3] for e in got]
+    assert x == sorted(x)  # no jump back to the origin
+    assert any(e.degraded and e.bridged for e in got)
+    end, ref = got[-1].pose[:3, 3], clean[-1].pose[:3, 3]
+    assert np.linalg.norm(end - ref) < 0.05 * np.linalg.norm(ref)
+
+
+@pytest.mark.filterwarnings('ignore:overflow encountered in cast:RuntimeWarning')
+def test_non_finite_estimate_is_never_published(tiny_model, events):
+    t = _image_times(events)
+    huge = np.array([1e39, 0, 9.8, 0, 0, 0])  # finite in float64, inf in the model's float32
+    bad = [(k, ts, huge if k == 'imu' and t[5] < ts < t[7] else v) for k, ts, v in events]
+    runtime, got = _run(tiny_model, bad)
+    st = runtime.stats()
+    assert st.nonfinite_estimates >= 1 and st.errors == 0
+    assert got and all(np.isfinite(e.pose).all() and np.isfinite(e.pose_cov).all() for e in got)
+    assert any(e.degraded for e in got)
+
+
+def test_imu_buffer_is_bounded_when_images_stop_after_a_release():
+    sync = Synchronizer()
+    period = 5_000_000  # 200 Hz
+    for i in range(41):
+        sync.add_imu(i * period, np.zeros(6))
+    sync.add_image(100_000_000, np.zeros((4, 4), np.uint8))
+    sync.add_image(200_000_000, np.zeros((4, 4), np.uint8))
+    assert len(sync.ready()) == 2
+    for i in range(41, 20_000):  # 100 s more IMU, no image
+        sync.add_imu(i * period, np.zeros(6))
+    assert len(sync._imu_t) <= IMU_KEEP_NS // period + 2
+
+
+def test_mc_selected_is_the_iteration_most_draws_chose(tiny_model, events, clean_tiny):
+    _, one = clean_tiny
+    _, got = _run(tiny_model, events, mc_samples=4)
+    for e in got:
+        assert e.selected_per_draw.shape == (4,) and e.rel_cam_draws.shape == (4, 6)
+        counts = np.bincount(e.selected_per_draw)
+        assert e.selected == int(np.flatnonzero(counts == counts.max())[0])
+        np.testing.assert_allclose(e.rel_cam, e.rel_cam_draws.mean(axis=0), atol=1e-12)
+    # The spread of the draws adds to the floor, the only covariance of a single draw.
+    assert np.trace(got[-1].pose_cov) > np.trace(one[-1].pose_cov)
+    assert one[-1].selected_per_draw.shape == (1,)
+
+
+def test_degraded_steps_inflate_the_covariance(steady_model, events, clean_steady):
+    t0 = events[0][1]
+    gap = [e for e in events if not (e[0] == 'imu' and t0 + 400_000_000 < e[1] < t0 + 650_000_000)]
+    runtime, got = _run(steady_model, gap)
+    _, clean = clean_steady
+    assert runtime.stats().degraded_steps >= 2 and any(e.degraded for e in got)
+    assert np.trace(got[-1].pose_cov) > 5 * np.trace(clean[-1].pose_cov)
+
+
+def test_late_extrinsic_re_expresses_the_path(steady_model, events):
+    from xirvio_ros.geometry import make_pose
+
+    t_base_cam = make_pose(np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]]), [1.2, -0.3, 0.8])
+    _, known = _run(steady_model, events, t_base_cam=tuple(map(tuple, t_base_cam)))
+    runtime = VioRuntime(RuntimeConfig(steady_model, seed=0, threaded=False))
+    got, images = [], 0
+    for kind, t, value in events:
+        if kind == 'image':
+            images += 1
+            if images == 7:
+                runtime.set_extrinsic(t_base_cam)
+        (runtime.add_image if kind == 'image' else runtime.add_imu)(t, value)
+        got += runtime.poll()
+    runtime.close()
+    assert [e.extrinsic_changed for e in got].count(True) == 1
+    np.testing.assert_allclose(got[-1].pose, known[-1].pose, atol=1e-9)
+
+
+def test_imu_rotated_into_the_model_convention(tiny_model, events, clean_tiny):
+    turned = [
+        (k, t, np.concatenate([R_BASE_IMU_X_UP.T @ v[:3], R_BASE_IMU_X_UP.T @ v[3:]]))
+        if k == 'imu'
+        else (k, t, v)
+        for k, t, v in events
+    ]
+    clean_runtime, clean = clean_tiny
+    rows = tuple(map(tuple, R_BASE_IMU_X_UP))
+    _, fixed = _run(tiny_model, turned, r_base_imu=rows)
+    np.testing.assert_allclose([e.pose for e in fixed], [e.pose for e in clean], atol=1e-5)
+    runtime, raw = _run(tiny_model, turned)  # the x-up IMU as it is: wrong, and said so
+    assert not np.allclose([e.pose for e in raw], [e.pose for e in clean], atol=1e-5)
+    assert any('sigma off' in w for w in runtime.stats().warnings)
+    assert not any('sigma off' in w for w in clean_runtime.stats().warnings)
+
+
+def test_imu_rotation_must_be_a_rotation(tiny_model):
+    runtime = VioRuntime(RuntimeConfig(tiny_model, threaded=False))
+    with pytest.raises(XirvioError, match='rotation matrix'):
+        runtime.set_imu_rotation(np.diag([1.0, 1.0, -1.0]))
+
+
+def test_frame_rate_off_the_training_one_is_warned(tiny_model, events, clean_tiny):
+    t0 = events[0][1]
+    fast = [(k, t0 + (t - t0) // 2, v) for k, t, v in events]  # a 20 Hz camera
+    runtime, _ = _run(tiny_model, fast)
+    st = runtime.stats()
+    assert st.trained_frame_interval_s == pytest.approx(0.1)
+    assert st.frame_interval_s == pytest.approx(0.05, rel=0.01)
+    assert any('frame interval' in w for w in st.warnings)
+    level, message, values = diagnostics_summary(st, 0.0, 0.0)
+    assert level == 'WARN' and 'frame interval' in message
+    assert values['trained frame interval [s]'] == '0.100'
+    assert not any('frame interval' in w for w in clean_tiny[0].stats().warnings)
