@@ -27,4 +27,4 @@ test: lint
 	$(PY) -m pytest -n 2 -q
 
 clean:
-	rm -rf $(VENV) $(DEMO_OUT) .typing .mypy_cache .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(DEMO_OUT) .mypy_cache .pytest_cache .ruff_cache .hypothesis

@@ -12,11 +12,39 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Shared fixtures: the real KITTI reference data in ../shared/data (skipped when absent)."""
+"""
+Shared fixtures: the real KITTI reference data in ../shared/data (skipped when absent).
 
+Also the DDS settings of every test that starts rclpy, set before any context exists: the
+FastDDS profile ``fastdds_localhost.xml`` (UDPv4 on 127.0.0.1 only, builtin transports off),
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_ID`` drawn at random for each run
+(one per xdist worker), so nothing reaches another address or another run.
+"""
+
+import hashlib
+import os
 from pathlib import Path
+import random
 
 import pytest
+
+
+DDS_PROFILE = Path(__file__).resolve().parent / 'fastdds_localhost.xml'
+
+
+def _domain_id() -> int:
+    run = os.environ.get('PYTEST_XDIST_TESTRUNUID') or f'{random.random()}'
+    worker = os.environ.get('PYTEST_XDIST_WORKER', 'gw0')
+    base = int(hashlib.sha256(run.encode()).hexdigest(), 16) % 90
+    return 1 + (base + int(worker.lstrip('gw') or 0)) % 100
+
+
+os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(DDS_PROFILE)
+os.environ['FASTDDS_DEFAULT_PROFILES_FILE'] = str(DDS_PROFILE)
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['ROS_DOMAIN_ID'] = str(_domain_id())
+os.environ.pop('ROS_LOCALHOST_ONLY', None)
+os.environ.pop('ROS_STATIC_PEERS', None)
 
 
 SHARED_KITTI = Path(__file__).resolve().parents[1].parent / 'shared' / 'data' / 'kitti'
@@ -61,3 +89,40 @@ def synth_raw(tmp_path_factory) -> Path:
         SynthConfig(frames=12, height=64, width=128, seed=4, layout='raw'), out, progress=False
     )
     return out / '2011_09_26' / '2011_09_26_drive_0001_sync'
+
+
+@pytest.fixture(scope='session')
+def live_drive(tmp_path_factory) -> Path:
+    """Return a 60-frame synthetic drive at 128x256 (odometry layout) for the live tests."""
+    from xirvio_ros.synth.sequence import SynthConfig, synthesize
+
+    out = tmp_path_factory.mktemp('live') / 'odo'
+    synthesize(SynthConfig(frames=60, height=128, width=256, seed=7), out, progress=False)
+    return out
+
+
+@pytest.fixture(scope='session')
+def live_bag(live_drive, tmp_path_factory) -> Path:
+    """Return ``live_drive`` converted by kitti2bag (mcap, camera 2, 100 Hz IMU)."""
+    from xirvio_ros.bag.kitti2bag import convert
+    from xirvio_ros.bag.sources import open_source, select_frames
+
+    out = tmp_path_factory.mktemp('live_bag') / 'bag'
+    convert(select_frames(open_source(live_drive), None, None), out, progress=False)
+    return out
+
+
+@pytest.fixture(scope='session')
+def live_model(live_drive, tmp_path_factory) -> Path:
+    """Return a tiny dis model trained 2 steps on ``live_drive``, exported to a .ts file."""
+    from xirvio_ros.export import export_checkpoint
+    from xirvio_ros.train.loop import train, TrainConfig
+
+    base = tmp_path_factory.mktemp('live_model')
+    cfg = TrainConfig(
+        data=[live_drive], out=base / 'run', batch=4, iterations=4, max_steps=2,
+        progress=False, cache_dir=base / 'cache',
+    )  # fmt: skip
+    train(cfg)
+    export_checkpoint(base / 'run' / 'ckpt.pt', base / 'tiny.ts')
+    return base / 'tiny.ts'

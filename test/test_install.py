@@ -73,7 +73,9 @@ def _imported_packages(path: Path) -> set[str]:
 def test_package_xml_lists_every_ros_import_of_the_node_and_launch_files():
     execs = {e.text for e in ET.parse(ROOT / 'package.xml').getroot().findall('exec_depend')}
     python = {'sys', 'time', 'typing', 'pathlib', '__future__', 'numpy', 'xirvio_ros'}
-    files = [ROOT / 'xirvio_ros' / 'node.py', *sorted((ROOT / 'launch').glob('*.py'))]
+    python |= {'signal', 'threading', 'importlib', 'dataclasses', 'collections', 'tqdm'}
+    files = [ROOT / 'xirvio_ros' / n for n in ('node.py', 'vio_node.py', 'play.py')]
+    files += sorted((ROOT / 'launch').glob('*.py'))
     ros_names = {'tf2_ros': 'tf2_ros_py', 'numpy': 'python3-numpy'}
     for path in files:
         for name in _imported_packages(path) - python:
@@ -83,8 +85,7 @@ def test_package_xml_lists_every_ros_import_of_the_node_and_launch_files():
 def _mypy():
     if shutil.which('mypy', path=str(Path(sys.executable).parent)) is None:
         pytest.skip('mypy not installed (make setup installs it)')
-    if not (ROOT / '.typing' / 'rclpy').is_dir():
-        pytest.skip('rclpy-intellisense not in .typing/ (make setup installs it)')
+    pytest.importorskip('rclpy', reason='rclpy not installed (requirements-ros.txt)')
     return str(Path(sys.executable).parent / 'mypy')
 
 
@@ -105,7 +106,6 @@ def test_static_check_catches_a_wrong_rclpy_call(tmp_path):
     pkg.mkdir()
     (pkg / 'node.py').write_text(bad)
     shutil.copy(ROOT / 'mypy.ini', tmp_path / 'mypy.ini')
-    (tmp_path / '.typing').symlink_to(ROOT / '.typing')
     proc = subprocess.run(
         [mypy, 'xirvio_ros/node.py'], cwd=tmp_path, capture_output=True, text=True
     )

@@ -35,7 +35,7 @@ def test_package_xml_declares_what_the_node_needs():
         'builtin_interfaces',
         'tf2_ros_py',
         'diagnostic_msgs',
-        'diagnostic_updater',
+        'rosgraph_msgs',
         'launch',
         'launch_ros',
         'python3-numpy',
@@ -61,19 +61,25 @@ def test_pip_requirements_are_pinned():
 
 def test_console_scripts_and_ament_resource():
     setup = (ROOT / 'setup.py').read_text()
-    assert 'vio_node = xirvio_ros.node:main' in setup and 'xirvio = xirvio_ros.cli:main' in setup
+    assert (
+        'vio_node = xirvio_ros.vio_node:main' in setup and 'xirvio = xirvio_ros.cli:main' in setup
+    )
     assert (ROOT / 'resource' / 'xirvio_ros').is_file()
     assert 'install_scripts=$base/lib/xirvio_ros' in (ROOT / 'setup.cfg').read_text()
 
 
+#: vio_node's entry point in a Python where ``import rclpy`` fails (as without ROS).
+NO_RCLPY = (
+    "import sys; sys.modules['rclpy'] = None; from xirvio_ros.vio_node import main; "
+    'sys.exit(main())'
+)
+
+
 def test_vio_node_without_rclpy_fails_with_one_clear_line():
     proc = subprocess.run(
-        [sys.executable, '-c', 'import sys; from xirvio_ros.node import main; sys.exit(main())'],
+        [sys.executable, '-c', NO_RCLPY],
         capture_output=True,
         text=True,
     )
-    try:
-        import rclpy  # noqa: F401
-    except ImportError:
-        assert proc.returncode == 1 and 'rclpy not found' in proc.stderr
-        assert len(proc.stderr.strip().splitlines()) == 1
+    assert proc.returncode == 1 and 'rclpy not found' in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1

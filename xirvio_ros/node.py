@@ -36,9 +36,7 @@ nothing is published on a context that is gone.
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 import time
 from typing import Any
 
@@ -360,33 +358,32 @@ def _rclpy_types() -> Any:
     )  # fmt: skip
 
 
-def _install_stop_handlers(stop: threading.Event) -> None:
-    """Turn SIGINT, SIGTERM and SIGHUP into a stop request for the spin loop."""
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, lambda *_: stop.set())
-
-
-def _spin(node: VioNode, stop: threading.Event) -> None:
+def _spin(node: VioNode, stop: Any) -> None:
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
+    stop.interrupt = False  # from here on a signal ends the loop below
     try:
-        while not stop.is_set() and node.context.ok():
+        while not stop.event.is_set() and node.context.ok():
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
     finally:
         executor.shutdown(timeout_sec=SPIN_PERIOD_S)
 
 
-def main(args: list[str] | None = None) -> int:
-    """Run the node; 1 on a missing ROS, a bad model or bad parameters, else 0."""
+def run(args: list[str] | None, stop: Any) -> int:
+    """
+    Run the node until ``stop`` (a :class:`xirvio_ros.vio_node.StopRequest`) is set.
+
+    Returns 1 on a missing ROS, a bad model or bad parameters (one FATAL line), else 0.
+    """
     if rclpy is None:
+        if stop.event.is_set():  # the stop signal broke the import of rclpy itself
+            return 0
         print(
             'vio_node: error: rclpy not found; source a ROS 2 Jazzy installation (source '
             '/opt/ros/jazzy/setup.bash) or pip install -r requirements-ros.txt',
             file=sys.stderr,
         )
         return 1
-    stop = threading.Event()
-    _install_stop_handlers(stop)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = 0
@@ -398,15 +395,19 @@ def main(args: list[str] | None = None) -> int:
     except (XirvioError, ParameterException) as exc:
         rclpy.logging.get_logger('xirvio').fatal(' '.join(str(exc).split()))
         status = 1
-    except Exception as exc:  # a shutdown race inside rclpy is not a failure
-        if not stop.is_set():
-            raise
-        del exc
     finally:
+        stop.interrupt = False  # let the clean-up below finish
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run ``vio_node`` (the same as the ``vio_node`` entry point)."""
+    from xirvio_ros.vio_node import main as entry
+
+    return entry(args)
 
 
 if __name__ == '__main__':

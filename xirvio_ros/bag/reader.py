@@ -63,6 +63,28 @@ def bag_topics(path: str | Path) -> dict[str, BagTopic]:
         reader.close()
 
 
+def bag_custom_data(path: str | Path) -> dict[str, str]:
+    """
+    Return the ``custom_data`` of a rosbag2's ``metadata.yaml`` (empty when it has none).
+
+    Raises
+    ------
+    XirvioError
+        On a folder without a readable ``metadata.yaml``.
+
+    """
+    from ruamel.yaml import YAML, YAMLError
+
+    meta = Path(path) / 'metadata.yaml'
+    try:
+        doc = YAML(typ='safe').load(meta.read_text())
+    except (OSError, YAMLError) as exc:
+        raise XirvioError(f'{meta}: unreadable bag metadata ({exc})') from exc
+    info = (doc or {}).get('rosbag2_bagfile_information', {}) if isinstance(doc, dict) else {}
+    data = info.get('custom_data') or {}
+    return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
+
+
 def _connections(bag: Path, reader: AnyReader, topics: Sequence[str]) -> list[Any]:
     have = {c.topic for c in reader.connections}
     missing = [t for t in topics if t not in have]
