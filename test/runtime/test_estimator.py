@@ -72,9 +72,10 @@ def _path(estimates):
 
 def _distance(path):
     stamps = sorted(path)
-    steps = [np.linalg.norm(path[b] - path[a]) for a, b in zip(stamps, stamps[1:])]
+    pos = np.array([path[t] for t in stamps])
+    steps = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     first = np.linalg.norm(path[stamps[0]])  # from the origin, the first frame
-    return dict(zip(stamps, first + np.concatenate([[0.0], np.cumsum(steps)])))
+    return dict(zip(stamps, first + np.concatenate([[0.0], np.cumsum(steps)]), strict=True))
 
 
 def _image_times(events):
