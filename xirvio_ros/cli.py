@@ -234,8 +234,20 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
         'for several processes.',
     )
     p.add_argument('--data', type=Path, nargs='+', required=True, help='odometry-layout roots')
-    p.add_argument('--seqs', nargs='*', default=[], help='only these sequence names')
+    p.add_argument(
+        '--seqs',
+        nargs='*',
+        default=[],
+        help='only these sequence names (default: KITTI names follow the paper split, '
+        '00 01 02 06 08 09)',
+    )
     p.add_argument('--variant', choices=('tiny', 's', 'm', 'l'), default='tiny')
+    p.add_argument(
+        '--norm', choices=('batch', 'group', 'none'), default='batch', help='encoder norm'
+    )
+    p.add_argument(
+        '--pose-norm', action='store_true', help='divide each pose error by its training std'
+    )
     p.add_argument('--flow', choices=('dis', 'raft_small'), default='dis', help='flow backend')
     p.add_argument('--dis-preset', default='medium', help='ultrafast, fast or medium')
     p.add_argument('--flow-size', default='64x128', help='flow grid fed to the ResNet')
@@ -279,6 +291,8 @@ def _run_train(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         sequences=list(args.seqs),
         device=args.device,
+        norm=args.norm,
+        pose_norm=args.pose_norm,
     )
     summary = train(cfg, resume=args.resume)
     if int(os.environ.get('RANK', '0')) == 0:
@@ -410,17 +424,38 @@ def _add_replay(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--image-topic', help='default: the one sensor_msgs/Image topic')
     p.add_argument('--imu-topic', help='default: the one sensor_msgs/Imu topic')
     p.add_argument(
+        '--gt-topic',
+        default='/kitti/ground_truth/odom',
+        help="ground truth (nav_msgs/Odometry or a pose topic; default: kitti2bag's)",
+    )
+    p.add_argument(
+        '--extrinsic', type=float, nargs=7, metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
+        help='camera pose in base_link (default: from /tf_static, else identity)',
+    )  # fmt: skip
+    p.add_argument(
+        '--imu-extrinsic', type=float, nargs=7, metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
+        help='IMU pose in base_link; its rotation turns the samples into x forward, y left, '
+        'z up (default: from /tf_static, else identity)',
+    )  # fmt: skip
+    p.add_argument(
         '--plots', type=Path, default=Path('replay_plots'), help='plots folder (replay_plots)'
     )
     p.add_argument('--overwrite', action='store_true', help='replace an existing --out')
+    p.add_argument(
+        '--seed',
+        type=int,
+        default=0,
+        help='noise seed, as vio_node -p seed:=N (default 0; -1: random), so both agree',
+    )
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=_run_replay)
 
 
 def _run_replay(args: argparse.Namespace) -> int:
-    from xirvio_ros.bag.replay import replay
+    from xirvio_ros.bag.replay import pose_from_list, replay
     from xirvio_ros.plots import plot_replay
 
+    imu_pose = None if args.imu_extrinsic is None else pose_from_list(args.imu_extrinsic)
     summary = replay(
         args.bag,
         args.model,
@@ -430,8 +465,12 @@ def _run_replay(args: argparse.Namespace) -> int:
         device=args.device,
         image_topic=args.image_topic,
         imu_topic=args.imu_topic,
+        truth_topic=args.gt_topic,
+        t_base_cam=None if args.extrinsic is None else pose_from_list(args.extrinsic),
+        r_base_imu=None if imu_pose is None else imu_pose[:3, :3],
         overwrite=args.overwrite,
         progress=not args.quiet,
+        seed=None if args.seed < 0 else args.seed,
     )
     print('\n'.join(summary.lines()))
     if args.plots is not None and summary.estimates and summary.truth:
@@ -439,6 +478,55 @@ def _run_replay(args: argparse.Namespace) -> int:
         plot_replay(args.plots, summary)
         print(f'  plots in {args.plots}')
     return 0
+
+
+def _add_play(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'play',
+        help='publish a bag through rclpy (for machines without ros2 bag play)',
+        description="Publish BAG over DDS as the recorded CDR bytes, with each topic's recorded "
+        'QoS and timing. Needs rclpy (a Jazzy install or pip install -r requirements-ros.txt).',
+    )
+    p.add_argument('bag', type=Path, help='a rosbag2 folder (mcap or sqlite3)')
+    p.add_argument('--rate', type=float, default=1.0, help='speed factor in [0.01, 1000] (1.0)')
+    p.add_argument('--clock', action='store_true', help='publish /clock (for use_sim_time)')
+    p.add_argument('--loop', action='store_true', help='play again from the start until stopped')
+    p.add_argument('--topics', nargs='+', default=[], help='play only these topics')
+    p.add_argument(
+        '--wait-for-subscribers',
+        type=int,
+        default=0,
+        metavar='N',
+        help='start once the played topics together have N matched subscriptions '
+        '(vio_node counts 2: image and imu)',
+    )
+    p.add_argument(
+        '--wait-timeout', type=float, default=30.0, help='seconds to wait for them (30)'
+    )
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=_run_play)
+
+
+def _run_play(args: argparse.Namespace) -> int:
+    from xirvio_ros.play import PlayOptions, run
+
+    options = PlayOptions(
+        rate=args.rate,
+        clock=args.clock,
+        loop=args.loop,
+        topics=tuple(args.topics),
+        wait_for_subscribers=args.wait_for_subscribers,
+        wait_timeout_s=args.wait_timeout,
+        progress=not args.quiet,
+    )
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        raise XirvioError(
+            'rclpy not found; source /opt/ros/jazzy/setup.bash or pip install -r '
+            'requirements-ros.txt'
+        ) from None
+    return run(args.bag, options)
 
 
 def _add_demo(sub: argparse._SubParsersAction) -> None:
@@ -571,6 +659,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_export(sub)
     _add_eval(sub)
     _add_replay(sub)
+    _add_play(sub)
     _add_demo(sub)
     _add_bench(sub)
     cliargs.apply_limits(parser)

@@ -60,6 +60,8 @@ ODOM_FRAME = 'odom'
 IMU_TOPIC = '/kitti/oxts/imu'
 TRUTH_TOPIC = '/kitti/ground_truth/odom'
 TF_STATIC_TOPIC = '/tf_static'
+#: The bag metadata's custom_data key holding vio_node's ``extrinsic`` for the camera written.
+EXTRINSIC_KEY = 'xirvio.extrinsic'
 #: Frames decoded ahead of the writer.
 DECODE_AHEAD = 4
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -126,6 +128,7 @@ class BagSummary:
     duration_s: float
     size_bytes: int
     seconds: float
+    extrinsic: str = ''
 
     def lines(self) -> list[str]:
         """Return a human-readable report."""
@@ -138,6 +141,8 @@ class BagSummary:
             'frames/s)',
             f'  IMU: {self.imu_origin}',
         ]
+        if self.extrinsic:
+            out.append(f'  vio_node camera extrinsic: -p "extrinsic:={self.extrinsic}"')
         width = max(len(t.topic) for t in self.topics)
         for t in self.topics:
             rate = f'{t.rate_hz:7.2f} Hz' if t.count > 1 else '   once   '
@@ -288,6 +293,21 @@ def _frame_events(
         yield t, 0, info_topic, m.camera_info(t, frame_id, out_hw, projection)
 
 
+def extrinsic_parameter(t_base_cam: NDArray[np.float64]) -> str:
+    """
+    Return vio_node's ``extrinsic`` value ``[x, y, z, qx, qy, qz, qw]`` for a camera pose.
+
+    Every number carries a decimal point, so ``-p "extrinsic:=..."`` parses as a double array.
+    """
+    pose = np.asarray(t_base_cam, dtype=np.float64)
+    values = [*pose[:3, 3], *quat_xyzw_from_matrix(pose[:3, :3])]
+    text = []
+    for v in values:
+        digits = f'{float(v):.9f}'.rstrip('0')
+        text.append(digits + '0' if digits.endswith('.') else digits)
+    return '[' + ', '.join(text) + ']'
+
+
 def _static_tf(source: KittiSource) -> Any:
     t0 = int(source.frames.t_ns[0])
     return m.tf_message(
@@ -363,6 +383,7 @@ def convert(
             writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         writer.set_custom_data('xirvio.source', source.description)
         writer.set_custom_data('xirvio.imu', f'{source.imu.origin}, {source.imu.rate_hz():.0f} Hz')
+        writer.set_custom_data(EXTRINSIC_KEY, extrinsic_parameter(source.t_base_cam))
         with writer:
             conns = _Connections(writer, source)
             t0 = int(source.frames.t_ns[0])
@@ -426,4 +447,5 @@ def _summary(
         span,
         size,
         seconds,
+        extrinsic_parameter(source.t_base_cam),
     )
