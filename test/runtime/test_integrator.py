@@ -24,6 +24,7 @@ from xirvio_ros.runtime.integrator import (
     STEP_FLOOR_STD,
 )
 
+
 #: The camera optical frame (x right, y down, z forward) in base_link, with a lever arm.
 T_BASE_CAM = make_pose(np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]]), [1.2, -0.3, 0.8])
 STEP_COV_CAM = np.diag([0.02, 0.02, 0.05, 0.003, 0.01, 0.003]) ** 2

@@ -55,7 +55,7 @@ from xirvio_ros.bag.kitti2bag import BASE_FRAME, ODOM_FRAME
 from xirvio_ros.bag.reader import bag_topics, iter_messages
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
-from xirvio_ros.geometry import se3_inverse
+from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw, se3_inverse
 from xirvio_ros.metrics import evaluate, Metrics
 from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
 from xirvio_ros.runtime.estimator import Estimate
@@ -240,6 +240,22 @@ def _frames(
         else:
             r_base_imu = t_base_imu[:3, :3]
     return t_base_cam, r_base_imu, warnings
+
+
+def pose_from_list(values: list[float]) -> np.ndarray:
+    """
+    Return ``[4, 4]`` from ``[x, y, z, qx, qy, qz, qw]`` (the quaternion is normalised).
+
+    Raises
+    ------
+    XirvioError
+        For another length, a non-finite number or a zero quaternion.
+
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if v.shape != (7,) or not np.isfinite(v).all() or np.linalg.norm(v[3:]) < 1e-9:
+        raise XirvioError(f'a pose is x y z qx qy qz qw (a non-zero quaternion), got {values}')
+    return make_pose(matrix_from_quat_xyzw(v[3:] / np.linalg.norm(v[3:])), v[:3])
 
 
 def _rows(a: np.ndarray | None) -> tuple[tuple[float, ...], ...] | None:
