@@ -1,0 +1,158 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""``xirvio replay`` on bags from outside the project: topics, frames, truth, reports."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from xirvio_ros.bag import messages as m
+from xirvio_ros.bag.reader import bag_topics, iter_messages, read_topics
+from xirvio_ros.bag.replay import chain, pose_from_list, replay
+from xirvio_ros.cli import main
+from xirvio_ros.geometry import make_pose, quat_xyzw_from_matrix
+from xirvio_ros.runtime.convert import imu_to_numpy, stamp_ns
+
+
+GT = '/kitti/ground_truth/odom'
+IMU = '/kitti/oxts/imu'
+#: The IMU turned x up, y right, z forward (as EuRoC's): columns are its axes in base_link.
+R_BASE_IMU_X_UP = np.array([[0.0, 0, 1], [0, -1, 0], [1, 0, 0]])
+
+
+def _rewrite(src: Path, dst: Path, rename=None, drop=(), imu_rot=None, trailing_imu_s=0.0):
+    """
+    Copy the bag ``src`` to ``dst``, changed.
+
+    ``rename`` maps topics to new names, ``drop`` leaves topics out, ``imu_rot`` (the IMU's
+    orientation in base_link) turns the IMU samples into a frame ``imu_turned`` and adds
+    ``base_link -> imu_turned`` to ``/tf_static``; ``trailing_imu_s`` adds IMU after the images.
+    """
+    rename = rename or {}
+    have = bag_topics(src)
+    with Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {
+            t: writer.add_connection(
+                rename.get(t, t), i.msgtype, typestore=m.TYPESTORE, offered_qos_profiles=i.qos
+            )
+            for t, i in have.items()
+            if t not in drop
+        }
+        last_imu = None
+        for topic, t_log, msg in iter_messages(src, list(conns)):
+            if topic == IMU:
+                sample = imu_to_numpy(msg)
+                frame = msg.header.frame_id
+                if imu_rot is not None:
+                    sample = np.concatenate([imu_rot.T @ sample[:3], imu_rot.T @ sample[3:]])
+                    frame = 'imu_turned'
+                msg = m.imu(stamp_ns(msg.header), frame, sample, None)
+                last_imu = (t_log, sample, frame)
+            elif topic == '/tf_static' and imu_rot is not None:
+                turned = m.transform(
+                    t_log, 'base_link', 'imu_turned', make_pose(imu_rot, [0, 0, 0])
+                )
+                msg = m.tf_message(list(msg.transforms) + [turned])
+            writer.write(conns[topic], t_log, m.serialize(msg, have[topic].msgtype))
+        t_log, sample, frame = last_imu
+        for i in range(1, int(trailing_imu_s * 100) + 1):  # 100 Hz
+            t = t_log + i * 10_000_000
+            writer.write(conns[IMU], t, m.serialize(m.imu(t, frame, sample, None), m.IMU))
+    return dst
+
+
+@pytest.fixture(scope='module')
+def original(tiny_model, synth_bag):
+    return replay(synth_bag, tiny_model, progress=False)
+
+
+def test_bag_without_truth_or_tf_replays_and_writes(tiny_model, synth_bag, tmp_path):
+    bag = _rewrite(
+        synth_bag, tmp_path / 'bare', {'/kitti/camera_color_left/image_raw': '/cam0/image_raw',
+                                       IMU: '/imu0'}, drop=(GT, '/tf_static'),
+        trailing_imu_s=5.0,
+    )  # fmt: skip
+    summary = replay(bag, tiny_model, tmp_path / 'out', progress=False)
+    text = '\n'.join(summary.lines())
+    assert len(summary.estimates) == 9 and summary.metrics is None
+    assert 'no ground truth: the bag has no /kitti/ground_truth/odom' in text
+    assert 'camera extrinsic taken as the identity' in text and 'IMU taken as already' in text
+    out = read_topics(tmp_path / 'out', ['/xirvio/odom'])
+    assert len(out['/xirvio/odom']) == 9
+    # The real-time factor is over the 1.1 s of images, not the 5 s of IMU after them.
+    assert summary.bag_seconds == pytest.approx(1.1, abs=1e-6)
+    assert f'over {summary.bag_seconds:.1f} s of images' in text
+
+
+def test_renamed_truth_topic(tiny_model, synth_bag, tmp_path):
+    bag = _rewrite(synth_bag, tmp_path / 'renamed', {GT: '/gt/odom'})
+    missing = replay(bag, tiny_model, progress=False)
+    assert missing.metrics is None
+    assert any('pose topics: /gt/odom; pass --gt-topic' in w for w in missing.warnings)
+    found = replay(bag, tiny_model, truth_topic='/gt/odom', progress=False)
+    assert found.metrics is not None and found.matched == 12
+
+
+def test_short_drive_gives_the_reason_ate_and_rmses(original):
+    summary = original
+    line = summary.lines()[1]
+    assert 'nan' not in line
+    assert 'no t_rel/r_rel: they need a drive of at least 100 m' in line
+    assert 'ATE' in line and 't_rmse' in line and 'r_rmse' in line
+    assert summary.truth_length_m < 100 and np.isfinite(summary.ate_m) and summary.ate_m > 0
+
+
+def test_imu_turned_x_up_with_its_tf_gives_the_same_estimates(
+    tiny_model, synth_bag, tmp_path, original
+):
+    bag = _rewrite(synth_bag, tmp_path / 'x_up', imu_rot=R_BASE_IMU_X_UP)
+    turned = replay(bag, tiny_model, progress=False)
+    np.testing.assert_allclose(
+        [e.pose for e in turned.estimates], [e.pose for e in original.estimates], atol=1e-5
+    )
+    assert not any('IMU' in w for w in turned.warnings)
+
+
+def test_cli_frames_and_truth_options(tiny_model, synth_bag, tmp_path, capsys, original):
+    bag = _rewrite(synth_bag, tmp_path / 'x_up_no_tf', {GT: '/gt'}, drop=('/tf_static',),
+                   imu_rot=R_BASE_IMU_X_UP)  # fmt: skip
+    q = quat_xyzw_from_matrix(R_BASE_IMU_X_UP)
+    t_base_cam = chain(
+        {
+            (tf.header.frame_id, tf.child_frame_id): m.matrix_from_transform(tf.transform)
+            for _, _, msg in iter_messages(synth_bag, ['/tf_static'])
+            for tf in msg.transforms
+        },
+        'base_link',
+        'camera_color_left_optical_frame',
+    )
+    qc = quat_xyzw_from_matrix(t_base_cam[:3, :3])
+    args = ['replay', str(bag), '--model', str(tiny_model), '--quiet', '--plots', str(tmp_path)]
+    args += ['--gt-topic', '/gt', '--imu-extrinsic', '0', '0', '0', *map(str, q)]
+    args += ['--extrinsic', *map(str, t_base_cam[:3, 3]), *map(str, qc)]
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert 'against the ground truth (12 frames' in text and 'warning' not in text
+    assert f'{original.metrics.t_rmse:.4f} m' in text  # the same estimates as the original
+
+
+def test_pose_from_list_checks_its_input():
+    np.testing.assert_allclose(
+        pose_from_list([1, 2, 3, 0, 0, 0, 2]), make_pose(np.eye(3), [1, 2, 3])
+    )
+    with pytest.raises(Exception, match='x y z qx qy qz qw'):
+        pose_from_list([0, 0, 0, 0, 0, 0, 0])
