@@ -23,7 +23,15 @@ import pytest
 import torch
 from xirvio_ros.cli import main
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.export import check_metadata, export_model, load_exported, metadata
+from xirvio_ros.export import (
+    check_metadata,
+    export_model,
+    FORMAT_VERSION,
+    IMU_CONVENTION,
+    load_exported,
+    metadata,
+    METADATA_NAME,
+)
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
 
@@ -95,6 +103,30 @@ def test_metadata_has_the_contract_keys():
     assert meta['training']['steps'] == 7
 
 
+def test_metadata_records_the_frame_interval_and_the_imu_convention():
+    meta = metadata(preset('tiny'), {'frame_interval_s': 0.05})
+    assert meta['format_version'] == FORMAT_VERSION == 2
+    assert meta['frame_interval_s'] == 0.05
+    assert meta['imu_convention'] == IMU_CONVENTION == 'x forward, y left, z up (KITTI OXTS)'
+    assert metadata(preset('tiny'), {})['frame_interval_s'] == 0.1  # an older checkpoint
+
+
+def test_version_1_file_loads_and_says_what_it_assumes(tmp_path):
+    from xirvio_ros.runtime.engine import Engine
+
+    _, _, path = _export('tiny', tmp_path)
+    extra = {METADATA_NAME: ''}
+    module = torch.jit.load(str(path), _extra_files=extra)
+    meta = json.loads(extra[METADATA_NAME])
+    old = {k: v for k, v in meta.items() if k not in ('frame_interval_s', 'imu_convention')}
+    old['format_version'] = 1
+    v1 = tmp_path / 'v1.ts'
+    torch.jit.save(module, str(v1), _extra_files={METADATA_NAME: json.dumps(old)})
+    engine = Engine(v1, 'cpu', warmup=False)
+    assert engine.frame_interval_ns == 100_000_000 and engine.imu_convention == IMU_CONVENTION
+    assert any('no frame_interval_s: assuming 0.1 s' in a for a in engine.assumed)
+
+
 @pytest.mark.parametrize(
     ('change', 'match'),
     [
@@ -103,6 +135,7 @@ def test_metadata_has_the_contract_keys():
         ({'modalities': ['flow']}, 'modalities'),
         ({'flow_backend': {'name': 'pwc'}}, "flow backend 'pwc'"),
         ({'format_version': 99}, 'format_version 99'),
+        ({'imu_convention': 'x up, y right, z forward'}, 'IMU convention'),
     ],
 )
 def test_mismatched_metadata_is_refused(change, match):
@@ -164,6 +197,7 @@ def test_export_cli(synth_odometry, tmp_path, capsys):
     assert 'XIRVIO-tiny (dis flow), trained 1 steps with I = 3' in capsys.readouterr().out
     _, meta = load_exported(out)
     assert meta['iterations_trained'] == 3 and meta['training']['data'] == ['odo/00']
+    assert meta['frame_interval_s'] == pytest.approx(0.1)  # the fixture's 10 Hz, as trained
     assert main(['export', str(tmp_path / 'none.pt'), '-o', str(tmp_path / 'other.ts')]) == 1
     assert 'checkpoint not found' in capsys.readouterr().err
     assert main(['export', str(run / 'ckpt.pt'), '-o', str(out)]) == 1
