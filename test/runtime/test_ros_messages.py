@@ -121,3 +121,21 @@ def test_diagnostics_ok_and_warnings():
     assert level == 'WARN' and 'no input' in message
     level, message, _ = diagnostics_summary(_stats(), 3.0, 0.1)
     assert level == 'WARN' and 'no estimate' in message
+
+
+def test_diagnostics_say_what_the_runtime_hides_nothing_of():
+    level, message, values = diagnostics_summary(
+        _stats(
+            nonfinite_estimates=2, late_images=3, skipped_inferences=4, bridged_steps=1,
+            frame_interval_s=0.05, trained_frame_interval_s=0.1,
+            warnings=('camera frame interval 0.050 s is more than 20% off',),
+        ),
+        0.1,
+        0.1,
+    )  # fmt: skip
+    assert level == 'WARN'
+    assert '2 non-finite estimates' in message and '3 late images' in message
+    assert 'camera frame interval 0.050 s' in message
+    assert values['skipped inferences'] == '4' and values['bridged steps'] == '1'
+    assert values['frame interval [s]'] == '0.050'
+    assert values['trained frame interval [s]'] == '0.100'

@@ -175,6 +175,10 @@ def diagnostics_summary(
         problems.append('weight collapsed: ' + ', '.join(collapsed))
     if stats.errors:
         problems.append(f'{stats.errors} processing errors (last: {stats.last_error})')
+    if stats.late_images:
+        problems.append(
+            f'{stats.late_images} late images dropped (stamps went back by less than 1 s)'
+        )
     if stats.nonfinite_estimates:
         problems.append(f'{stats.nonfinite_estimates} non-finite estimates (not published)')
     problems += list(stats.warnings)
