@@ -133,6 +133,7 @@ def _float(lo: float, hi: float, lo_open: bool = True) -> Number:
 _SEED = _int(0, _SEED_MAX)
 _ITERATIONS = _int(1, 64)  # the node's range (runtime.ros_messages.RUNTIME_RANGES)
 _IMAGE = Size(16, 4096)
+_POSE = Number(float, -1e6, 1e6, lo_open=False)  # metres and quaternion parts: finite
 
 #: Accepted ranges by subcommand and option (argparse ``dest``).
 LIMITS: dict[str, dict[str, Callable[[str], Any]]] = {
@@ -157,7 +158,13 @@ LIMITS: dict[str, dict[str, Callable[[str], Any]]] = {
         'checkpoint_every': _int(1, 1_000_000_000),
     },
     'eval': {'iterations': _ITERATIONS, 'repeats': _int(1, 100)},
-    'replay': {'iterations': _ITERATIONS, 'samples': _int(1, 64), 'seed': _int(-1, _SEED_MAX)},
+    'replay': {
+        'iterations': _ITERATIONS,
+        'samples': _int(1, 64),
+        'seed': _int(-1, _SEED_MAX),
+        'extrinsic': _POSE,
+        'imu_extrinsic': _POSE,
+    },
     'play': {
         'rate': Number(float, 0.01, 1000.0),
         'wait_for_subscribers': _int(0, 10_000),

@@ -162,6 +162,12 @@ def check_parent(target: str | Path) -> None:
         raise XirvioError(f'{path}: cannot be created: {parent} is a file, not a folder')
     if not os.access(parent, os.W_OK | os.X_OK):
         raise XirvioError(f'{path}: cannot be created: no permission to write in {parent}')
+    try:  # what stops root too (a read-only file system, /sys, /proc) shows only when trying
+        os.rmdir(tempfile.mkdtemp(prefix='.xirvio-probe-', dir=parent))
+    except OSError as exc:
+        raise XirvioError(
+            f'{path}: cannot be created in {parent} ({exc.strerror or exc})'
+        ) from exc
 
 
 def check_folder(path: str | Path) -> None:

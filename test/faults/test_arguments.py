@@ -1,0 +1,86 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Fault class: unchecked arguments. Every number has a range, stated in --help; data caps."""
+
+import time
+
+import pytest
+from xirvio_ros.cli import build_parser
+
+
+TRAIN = ['train', '--data', 'nowhere', '--out', 'nowhere']
+REPLAY = ['replay', 'nowhere', '--model', 'nowhere.ts']
+EVAL = ['eval', '--gt', 'nowhere', '--results', 'nowhere', '--seqs', '00']
+
+
+@pytest.mark.parametrize(
+    ('args', 'match'),
+    [
+        ([*TRAIN, '--batch', '0'], '--batch: must be 1..4096'),
+        ([*TRAIN, '--batch', '-4'], '--batch: must be 1..4096'),
+        ([*TRAIN, '--max-steps', '0'], '--max-steps: must be 1..'),
+        ([*TRAIN, '--checkpoint-every', '0'], '--checkpoint-every: must be 1..'),
+        ([*TRAIN, '--lr', '-1'], '--lr: must be > 0'),
+        ([*TRAIN, '--lr', 'nan'], '--lr: must be > 0'),
+        ([*TRAIN, '--dropout', '2'], '--dropout: must be >= 0 and <= 0.95'),
+        ([*TRAIN, '--seed', '-1'], '--seed: must be 0..'),
+        ([*TRAIN, '--flow-size', '0x0'], '--flow-size: 0x0: each side 8..1024'),
+        ([*TRAIN, '--batch', 'many'], "--batch: expected an integer 1..4096, got 'many'"),
+        ([*EVAL, '--repeats', '0'], '--repeats: must be 1..100'),
+        ([*REPLAY, '--iterations', '-2'], '--iterations: must be 1..64'),
+        ([*REPLAY, '--iterations', '65'], '--iterations: must be 1..64'),
+        ([*REPLAY, '--samples', '0'], '--samples: must be 1..64'),
+        (['synth', '--out', 'nowhere', '--first-frame', '-5'], '--first-frame: must be 0..'),
+        (['synth', '--out', 'nowhere', '--size', '100000x100000'], 'each side 16..4096'),
+        (['bench', 'convert', '--repeats', '0'], '--repeats: must be 1..100'),
+        (['synth'], 'the following arguments are required: --out'),
+    ],
+)
+def test_bad_arguments_are_one_line_and_exit_1(xirvio, args, match):
+    began = time.perf_counter()
+    xirvio.fails(*args, match=match)
+    assert time.perf_counter() - began < 5  # refused at the command line, before any work
+
+
+def test_every_numeric_option_has_a_range_in_its_help():
+    from xirvio_ros.cliargs import subparsers
+
+    for name, sub in subparsers(build_parser()).items():
+        for action in sub._actions:
+            unchecked = action.type in (int, float) and action.choices is None
+            assert not unchecked, f'xirvio {name} {action.option_strings}: no range'
+            describe = getattr(action.type, 'describe', None)
+            if describe is not None:
+                assert describe() in (action.help or ''), (name, action.dest)
+
+
+def test_train_batch_is_capped_by_the_windows(xirvio, synth_odometry, flow_cache, tmp_path):
+    run = tmp_path / 'run'
+    xirvio.fails('train', '--data', synth_odometry, '--out', run, '--batch', 64, '--max-steps', 1,
+                 '--cache', flow_cache, '--quiet', match='more than the')  # fmt: skip
+    assert not run.exists()  # a failed start leaves no empty run folder
+
+
+def test_random_degradations_are_capped_by_the_frames(xirvio, tmp_path):
+    xirvio.fails('synth', '--frames', 3, '--size', '32x64', '--random-degradations', 1000,
+                 '--out', tmp_path / 's', '--quiet', match='hold at most 0')  # fmt: skip
+    assert not (tmp_path / 's').exists()
+
+
+def test_start_stamps_fit_a_ros_stamp(xirvio, tmp_path):
+    for start in ('9999-12-31 23:59:59', '2038-01-19 03:14:07', '1900-01-01 00:00:00'):
+        xirvio.fails('synth', '--frames', 3, '--size', '32x64', '--layout', 'raw', '--start',
+                     start, '--out', tmp_path / 's', '--quiet', match='2038-01-19')  # fmt: skip
+    assert list(tmp_path.iterdir()) == []

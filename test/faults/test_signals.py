@@ -1,0 +1,96 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Fault class: left behind. SIGTERM and SIGHUP (``timeout``, a closed shell) clean up too."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+
+def _stop_midway(args, partial_glob, folder, signum):
+    """Start ``xirvio ARGS``, wait for its partial output, send ``signum``; return the process."""
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'xirvio_ros.cli', *map(str, args)],
+        stderr=subprocess.PIPE,
+        text=True,
+        # A background job may be started with signals ignored; give the child the defaults.
+        preexec_fn=lambda: [signal.signal(s, signal.SIG_DFL) for s in (signal.SIGHUP,)],
+    )
+    deadline = time.time() + 60
+    while not list(folder.glob(partial_glob)) and time.time() < deadline:
+        if proc.poll() is not None:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    return proc, err
+
+
+@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGHUP], ids=['SIGTERM', 'SIGHUP'])
+def test_synth_cleans_up_on_signal(tmp_path, signum):
+    args = ['synth', '--frames', 300, '--size', '32x64', '--out', tmp_path / 'big', '--quiet']
+    proc, err = _stop_midway(args, '.big.partial-*/big/sequences/00/image_2/*.png', tmp_path,
+                             signum)  # fmt: skip
+    assert proc.returncode == 128 + signum, err
+    assert signal.Signals(signum).name in err and 'Traceback' not in err
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGHUP], ids=['SIGTERM', 'SIGHUP'])
+def test_kitti2bag_cleans_up_on_signal(synth_odometry, tmp_path, signum):
+    src = tmp_path / 'src'
+    _long_odometry(synth_odometry, src, 3000)
+    out = tmp_path / 'out'
+    out.mkdir()
+    args = ['kitti2bag', src, '-o', out / 'b', '--quiet']
+    proc, err = _stop_midway(args, '.b.partial-*/b/*.mcap', out, signum)
+    assert proc.returncode == 128 + signum, err
+    assert 'Traceback' not in err
+    assert os.listdir(out) == []
+
+
+def _long_odometry(synth_odometry, root, frames):
+    """Write an odometry sequence of ``frames`` frames cycling the fixture's images (links)."""
+    import shutil
+
+    import numpy as np
+    from xirvio_ros.kitti.imu_mat import write_vsvio_imu
+    from xirvio_ros.kitti.poses import write_poses
+    from xirvio_ros.kitti.timestamps import write_times_ns
+
+    seq, src = root / 'sequences' / '00', synth_odometry / 'sequences' / '00'
+    (seq / 'image_2').mkdir(parents=True)
+    pngs = sorted((src / 'image_2').glob('*.png'))
+    for i in range(frames):
+        (seq / 'image_2' / f'{i:06d}.png').symlink_to(pngs[i % len(pngs)])
+    for name in ('calib.txt', 'calib_imu_to_velo.txt'):
+        shutil.copy(src / name, seq / name)
+    write_times_ns(seq / 'times.txt', [i * 100_000_000 for i in range(frames)])
+    (root / 'imus').mkdir()
+    imu = np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], ((frames - 1) * 10 + 1, 1))
+    write_vsvio_imu(root / 'imus' / '00.mat', imu)
+    (root / 'poses').mkdir()
+    write_poses(root / 'poses' / '00.txt', np.tile(np.eye(4), (frames, 1, 1)))
+
+
+def test_export_leaves_no_temporary_file_on_failure(xirvio, fault_ckpt, tmp_path):
+    (tmp_path / 'models').mkdir()
+    xirvio.fails('export', fault_ckpt, '-o', tmp_path / 'models', '--overwrite',
+                 match='is a folder')  # fmt: skip
+    assert os.listdir(tmp_path) == ['models'] and os.listdir(tmp_path / 'models') == []
