@@ -87,7 +87,18 @@ def test_module_help_runs():
 
 @pytest.mark.parametrize(
     'command',
-    ['synth', 'kitti2bag', 'model-info', 'train', 'export', 'eval', 'replay', 'demo', 'bench'],
+    [
+        'synth',
+        'kitti2bag',
+        'model-info',
+        'train',
+        'export',
+        'eval',
+        'replay',
+        'play',
+        'demo',
+        'bench',
+    ],
 )
 def test_every_subcommand_has_help(command, capsys):
     with pytest.raises(SystemExit) as stop:

@@ -20,8 +20,11 @@
 2. Convert the test sequence to a Jazzy bag in ``bags/`` (``xirvio kitti2bag``).
 3. Train a tiny XIRVIO with the ``dis`` flow backend (``xirvio train``).
 4. Export it to ``models/`` (``xirvio export``).
-5. Replay the bag through the node's runtime (``xirvio replay``), print t_rel/r_rel beside the
-   IMU-only baseline, and write the plots.
+5. Play the bag into the real ``vio_node`` over DDS (``xirvio play``), with the shipped model
+   (``models/xirvio_synth.ts``; the demo's own model where none is shipped), and record and
+   score its ``/xirvio/odom``.
+6. Replay the bag offline through the same runtime with the demo's model (``xirvio replay``),
+   print t_rel/r_rel of both beside the IMU-only baseline, and write the plots.
 """
 
 from __future__ import annotations
@@ -75,6 +78,7 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     from xirvio_ros.bag.sources import open_source, select_frames
     from xirvio_ros.evaluation import imu_only_baseline
     from xirvio_ros.export import export_checkpoint
+    from xirvio_ros.live import run_node_on_bag
     from xirvio_ros.plots import plot_replay
     from xirvio_ros.train.loop import train, TrainConfig
 
@@ -84,7 +88,7 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     test_root = data / 'test'
     jobs = [(r, cfg.train_frames, 10 + i, cfg.size_hw, 3) for i, r in enumerate(train_roots)]
     jobs.append((test_root, cfg.test_frames, 99, cfg.size_hw, 0))
-    _say(f'[1/5] synthesising {len(jobs)} sequences at {cfg.size_hw[0]}x{cfg.size_hw[1]} ...')
+    _say(f'[1/6] synthesising {len(jobs)} sequences at {cfg.size_hw[0]}x{cfg.size_hw[1]} ...')
     with ProcessPoolExecutor(max_workers=2) as pool:
         bar = tqdm(
             pool.map(_synth, jobs),
@@ -95,7 +99,7 @@ def run_demo(cfg: DemoConfig) -> list[str]:
         )
         list(bar)
     bag = cfg.bags / 'demo_test'
-    _say(f'[2/5] converting the test sequence to {bag} ...')
+    _say(f'[2/6] converting the test sequence to {bag} ...')
     convert(
         select_frames(open_source(test_root), None, None),
         bag,
@@ -103,7 +107,7 @@ def run_demo(cfg: DemoConfig) -> list[str]:
         progress=cfg.progress,
     )
     run = cfg.out / 'run'
-    _say(f'[3/5] training XIRVIO-tiny (dis flow) for {cfg.train_minutes:g} min into {run} ...')
+    _say(f'[3/6] training XIRVIO-tiny (dis flow) for {cfg.train_minutes:g} min into {run} ...')
     if (run / 'ckpt.pt').exists():
         (run / 'ckpt.pt').unlink()
         (run / 'log.csv').unlink(missing_ok=True)
@@ -113,22 +117,37 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     )  # fmt: skip
     summary = train(tcfg)
     model = cfg.models / 'demo_tiny.ts'
-    _say(f'[4/5] exporting to {model} ...')
+    _say(f'[4/6] exporting to {model} ...')
     export_checkpoint(run / 'ckpt.pt', model, overwrite=True)
+    shipped = _shipped_or(model)
+    node_bag = cfg.bags / 'demo_test_vio_node'
+    _say(f'[5/6] playing {bag} into vio_node ({shipped.name}) over DDS with xirvio play ...')
+    live = run_node_on_bag(bag, shipped, node_bag, progress=cfg.progress)
     out_bag = cfg.bags / 'demo_test_xirvio'
-    _say(f'[5/5] replaying {bag} through the runtime ...')
+    _say(f'[6/6] replaying {bag} offline through the runtime with {model.name} ...')
     result = replay(bag, model, out_bag, overwrite=True, progress=cfg.progress)
-    if result.metrics is None:
-        raise XirvioError('the replay produced no estimate to score')
+    if result.metrics is None or live.metrics is None:
+        raise XirvioError('the demo produced no estimate to score')
     imu_metrics, _ = imu_only_baseline(test_root, '00')
     plot_replay(cfg.out, result, 'demo')
     seconds = time.perf_counter() - began
-    m = result.metrics
-    lines = summary.lines() + result.lines()
+    m, n = result.metrics, live.metrics
+    lines = summary.lines() + live.lines() + result.lines()
     lines += [
-        f'  {"":<14}{"t_rel [%]":>10}{"r_rel [deg/100m]":>18}',
-        f'  {"XIRVIO-tiny":<14}{m.t_rel:>10.2f}{m.r_rel:>18.2f}',
-        f'  {"IMU only":<14}{imu_metrics.t_rel:>10.2f}{imu_metrics.r_rel:>18.2f}',
+        f'  {"":<34}{"t_rel [%]":>10}{"r_rel [deg/100m]":>18}',
+        f'  {shipped.name + " in vio_node (DDS)":<34}{n.t_rel:>10.2f}{n.r_rel:>18.2f}',
+        f'  {model.name + " (3-min demo training)":<34}{m.t_rel:>10.2f}{m.r_rel:>18.2f}',
+        f'  {"IMU only":<34}{imu_metrics.t_rel:>10.2f}{imu_metrics.r_rel:>18.2f}',
         f'plots in {cfg.out}: demo_trajectory.png, demo_policy.png; demo took {seconds:.0f} s',
     ]
     return lines
+
+
+def _shipped_or(fallback: Path) -> Path:
+    """Return the shipped model (the node's default), or ``fallback`` where none is shipped."""
+    from xirvio_ros.shipped import default_model_path
+
+    try:
+        return default_model_path()
+    except XirvioError:
+        return fallback

@@ -1,0 +1,45 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The demo's live stage: a bag through vio_node over DDS, recorded, written, scored."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+
+pytest.importorskip('rclpy', reason='rclpy not installed (requirements-ros.txt)')
+
+from xirvio_ros.bag.reader import read_topics  # noqa: E402
+from xirvio_ros.errors import XirvioError  # noqa: E402
+from xirvio_ros.live import ODOM, run_node_on_bag  # noqa: E402
+
+
+pytestmark = pytest.mark.slow
+
+
+def test_node_run_is_recorded_and_scored(live_bag: Path, live_model: Path, tmp_path: Path) -> None:
+    run = run_node_on_bag(live_bag, live_model, tmp_path / 'rec', progress=False)
+    assert run.images == 60 and run.estimates == 57  # one per frame after the first window
+    assert run.metrics is not None and np.isfinite(run.metrics.t_rmse)
+    assert np.isfinite(run.ate_m)
+    recorded = read_topics(tmp_path / 'rec', [ODOM])[ODOM]
+    assert len(recorded) == 57
+    assert 'vio_node published 57 estimates for 60 images' in run.lines()[0]
+
+
+def test_a_node_that_cannot_start_is_one_error(live_bag: Path, tmp_path: Path) -> None:
+    with pytest.raises(XirvioError, match='model file not found'):
+        run_node_on_bag(live_bag, tmp_path / 'none.ts', progress=False)
