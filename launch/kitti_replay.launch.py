@@ -40,7 +40,9 @@ def generate_launch_description() -> LaunchDescription:
     camera = LaunchConfiguration('camera')
     args = [
         DeclareLaunchArgument('bag', description='a bag written by xirvio kitti2bag'),
-        DeclareLaunchArgument('model', description='exported XIRVIO .ts model'),
+        DeclareLaunchArgument(
+            'model', default_value='', description='exported .ts model ("": the shipped one)'
+        ),
         DeclareLaunchArgument('camera', default_value='camera_color_left'),
         DeclareLaunchArgument('rate', default_value='1.0', description='playback rate'),
         DeclareLaunchArgument('rviz', default_value='false'),

@@ -32,7 +32,9 @@ def generate_launch_description() -> LaunchDescription:
     """Return the node, its parameter file, and the topic remaps as arguments."""
     share = Path(get_package_share_directory('xirvio_ros'))
     args = [
-        DeclareLaunchArgument('model', description='exported XIRVIO .ts model'),
+        DeclareLaunchArgument(
+            'model', default_value='', description='exported .ts model ("": the shipped one)'
+        ),
         DeclareLaunchArgument('image', default_value='image', description='image topic'),
         DeclareLaunchArgument('imu', default_value='imu', description='IMU topic'),
         DeclareLaunchArgument('params', default_value=str(share / 'config' / 'xirvio.yaml')),

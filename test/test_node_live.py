@@ -19,6 +19,8 @@ The bag is a kitti2bag-converted synthetic drive (60 frames, 128x256); the model
 trained two steps and exported. The DDS settings come from ``conftest.py``.
 """
 
+import json
+import os
 from pathlib import Path
 import random
 import shutil
@@ -247,3 +249,55 @@ def test_no_dds_traffic_leaves_loopback(live_bag: Path, live_model: Path, extrin
         capture.terminate()
         packets, _ = capture.communicate(timeout=10)
     assert packets.strip() == '', packets
+
+
+STANDINS = Path(__file__).resolve().parent / 'standins'
+
+
+def _first_frames(bag: Path) -> tuple[str, str]:
+    msgs = read_topics(bag, [live_ros.IMAGE_TOPIC, live_ros.IMU_TOPIC])
+    return (msgs[live_ros.IMAGE_TOPIC][0][1].header.frame_id,
+            msgs[live_ros.IMU_TOPIC][0][1].header.frame_id)  # fmt: skip
+
+
+def _with_tf_standin(monkeypatch: pytest.MonkeyPatch, poses: dict[str, str],
+                     after_s: float) -> None:  # fmt: skip
+    """Give the node subprocess the tf2_ros stand-in (tf2_ros is not a wheel)."""
+    path = os.pathsep.join([str(STANDINS), os.environ.get('PYTHONPATH', '')])
+    monkeypatch.setenv('PYTHONPATH', path)
+    values = {frame: json.loads(pose) for frame, pose in poses.items()}
+    monkeypatch.setenv('XIRVIO_TEST_TF', json.dumps(values))
+    monkeypatch.setenv('XIRVIO_TEST_TF_AFTER_S', str(after_s))
+
+
+def test_images_wait_for_tf_then_estimates_follow(
+    monkeypatch: pytest.MonkeyPatch, live_bag: Path, live_model: Path, extrinsic: str
+) -> None:
+    camera, imu = _first_frames(live_bag)
+    identity = '[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]'
+    _with_tf_standin(monkeypatch, {camera: extrinsic, imu: identity}, after_s=5.6)
+    node = live_ros.start(live_ros.node_command(live_model, None, 'seed:=0'))
+    try:
+        with Recorder(live_ros.OUTPUTS) as rec:
+            live_ros.wait_matched(rec, '/xirvio/odom')
+            done = subprocess.run(live_ros.play_command(live_bag, '--wait-for-subscribers', '2'),
+                                  capture_output=True, text=True, timeout=120)  # fmt: skip
+            assert done.returncode == 0, done.stderr
+            time.sleep(1.5)
+    finally:
+        status, out, _ = live_ros.stop(node)
+    assert status == 0 and 'Traceback' not in out, out
+    assert f'no TF base_link -> {camera}' in out  # the WARN after 5 s
+    odom = rec.decoded('/xirvio/odom')
+    sources = [{kv.key: kv.value for kv in m.status[0].values}.get('camera extrinsic')
+               for m in rec.decoded('/diagnostics')]  # fmt: skip
+    held = [s for s in sources if s == 'waiting for TF']
+    assert held, 'no diagnostics while waiting for TF'
+    stamps = _image_stamps(live_bag)
+    first = stamps.index(live_ros.stamp_ns(odom[0].header))
+    assert first > 3 + 20  # the images before TF came were held back, not estimated
+    assert [live_ros.stamp_ns(m.header) for m in odom] == stamps[first:]
+    values = {kv.key: kv.value for kv in rec.decoded('/diagnostics')[-1].status[0].values}
+    assert values['camera extrinsic'] == f'TF base_link -> {camera}'
+    assert values['IMU orientation'] == f'TF base_link -> {imu}'
+    assert values['TF'] == 'on'

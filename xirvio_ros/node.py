@@ -100,10 +100,24 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         )
         self._tf = None if self._tf_module is None else self._tf_module.TransformBroadcaster(self)
         self._tf_buffer: Any = None
-        if extrinsic is None:  # _extrinsic_parameter made sure tf2_ros is there
+        self._imu_from_tf = self._runtime.cfg.r_base_imu is None and self._tf_module is not None
+        if extrinsic is None or self._imu_from_tf:  # both need tf2_ros, checked above
             self._tf_buffer = self._tf_module.Buffer()
             self._tf_listener = self._tf_module.TransformListener(self._tf_buffer, self)
         self._extrinsic_source = 'parameter' if extrinsic is not None else 'waiting for TF'
+        self._camera_known = extrinsic is not None
+        self._imu_frame = ''
+        if self._runtime.cfg.r_base_imu is not None:
+            self._imu_source = 'imu_extrinsic parameter'
+        elif self._imu_from_tf:
+            self._imu_source = 'waiting for TF'
+        else:
+            self._imu_source = 'as received (taken as x forward, y left, z up)'
+            self.get_logger().warn(
+                'no imu_extrinsic and no TF: IMU samples are taken as already x forward, y left, '
+                'z up (the model\'s KITTI OXTS convention); pass -p "imu_extrinsic:=[x, y, z, '
+                'qx, qy, qz, qw]" if the IMU is mounted otherwise'
+            )
         self._held_back = 0
         self._started = self._last_input = self._last_estimate = time.monotonic()
         self._tf_warned = False
@@ -142,19 +156,34 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         p('max_imu_gap', 0.05, _descriptor('IMU gap [s] that marks a step degraded', 0.001, 1.0))
         extrinsic_doc = 'camera pose in base_frame [x, y, z, qx, qy, qz, qw]; [0.0]: from TF'
         p('extrinsic', [0.0], _descriptor(extrinsic_doc, read_only=True))
+        imu_doc = (
+            'IMU pose in base_frame [x, y, z, qx, qy, qz, qw] (its rotation is used); [0.0]: TF'
+        )
+        p('imu_extrinsic', [0.0], _descriptor(imu_doc, read_only=True))
 
     def _str(self, name: str) -> str:
         return str(self.get_parameter(name).value)
 
-    def _extrinsic_parameter(self) -> tuple[tuple[float, ...], ...] | None:
+    def _pose_parameter(self, name: str) -> tuple[tuple[float, ...], ...] | None:
+        """Return the pose a 7-number parameter gives, or None for ``[0.0]`` (from TF)."""
         from xirvio_ros.runtime.ros_messages import validate_parameter
 
-        values = list(self.get_parameter('extrinsic').value)
+        values = list(self.get_parameter(name).value)
         reason = validate_parameter('extrinsic', values)
         if reason is not None:
-            raise XirvioError(f'{reason}; pass -p "{EXTRINSIC_HINT}"')
-        if len(values) == 7:
-            return _pose_from_list(values)
+            raise XirvioError(f'{name}: {reason}; pass -p "{name}:=[x, y, z, qx, qy, qz, qw]"')
+        return _pose_from_list(values) if len(values) == 7 else None
+
+    def _imu_rotation_parameter(self) -> tuple[tuple[float, ...], ...] | None:
+        pose = self._pose_parameter('imu_extrinsic')
+        if pose is None:
+            return None
+        return tuple(row[:3] for row in pose[:3])
+
+    def _extrinsic_parameter(self) -> tuple[tuple[float, ...], ...] | None:
+        pose = self._pose_parameter('extrinsic')
+        if pose is not None:
+            return pose
         if self._tf_module is None:
             raise XirvioError(
                 'no camera extrinsic: tf2_ros is not installed, so it cannot come from TF; pass '
@@ -180,6 +209,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
             max_imu_gap_ns=int(float(self.get_parameter('max_imu_gap').value) * 1e9),
             t_base_cam=extrinsic,
             seed=None if seed < 0 else seed,
+            r_base_imu=self._imu_rotation_parameter(),
         )
         return VioRuntime(cfg, on_estimate=self._publish)
 
@@ -207,7 +237,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         from xirvio_ros.runtime.convert import image_to_numpy, stamp_ns
 
         self._last_input = time.monotonic()
-        if self._tf_buffer is not None and not self._lookup_extrinsic(msg.header.frame_id):
+        if self._tf_buffer is not None and not self._frames_from_tf(msg.header.frame_id):
             self._held_back += 1
             return
         try:
@@ -219,32 +249,53 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         from xirvio_ros.runtime.convert import imu_to_numpy, stamp_ns
 
         self._last_input = time.monotonic()
+        self._imu_frame = self._imu_frame or msg.header.frame_id
         self._runtime.add_imu(stamp_ns(msg.header), imu_to_numpy(msg))
 
-    def _lookup_extrinsic(self, camera_frame: str) -> bool:
-        """Take the extrinsic from TF once it resolves; False while it does not."""
-        try:
-            tf = self._tf_buffer.lookup_transform(self._frames[1], camera_frame, rclpy.time.Time())
-        except Exception:  # tf2 raises LookupException and friends until TF arrives
-            waited = time.monotonic() - self._started
-            if waited > TF_WAIT_WARN_S and not self._tf_warned:
-                self._tf_warned = True
-                self.get_logger().warn(
-                    f'no TF {self._frames[1]} -> {camera_frame} after {waited:.0f} s: '
-                    f'{self._held_back} images held back; publish it or pass -p '
-                    f'"{EXTRINSIC_HINT}"'
-                )
-            return False
+    def _lookup(self, frame: str) -> Any:
+        """Return TF ``base_frame -> frame`` as ``[4, 4]``, or None while it does not resolve."""
         from xirvio_ros.bag.messages import matrix_from_transform
 
-        self._runtime.set_extrinsic(matrix_from_transform(tf.transform))
-        self._tf_buffer = None
-        self._extrinsic_source = f'TF {self._frames[1]} -> {camera_frame}'
-        self.get_logger().info(
-            f'camera extrinsic {self._frames[1]} -> {camera_frame} from TF '
-            f'({self._held_back} images held back before it)'
-        )
-        return True
+        try:
+            tf = self._tf_buffer.lookup_transform(self._frames[1], frame, rclpy.time.Time())
+        except Exception:  # tf2 raises LookupException and friends until TF arrives
+            return None
+        return matrix_from_transform(tf.transform)
+
+    def _frames_from_tf(self, camera_frame: str) -> bool:
+        """Take the extrinsics from TF once they resolve; False while one does not."""
+        base = self._frames[1]
+        if not self._camera_known:
+            t_base_cam = self._lookup(camera_frame)
+            if t_base_cam is not None:
+                self._runtime.set_extrinsic(t_base_cam)
+                self._camera_known = True
+                self._extrinsic_source = f'TF {base} -> {camera_frame}'
+                self.get_logger().info(f'camera extrinsic {base} -> {camera_frame} from TF')
+        if self._imu_from_tf and self._imu_frame:
+            t_base_imu = self._lookup(self._imu_frame)
+            if t_base_imu is not None:
+                self._runtime.set_imu_rotation(t_base_imu[:3, :3])
+                self._imu_from_tf = False
+                self._imu_source = f'TF {base} -> {self._imu_frame}'
+                self.get_logger().info(f'IMU orientation {base} -> {self._imu_frame} from TF')
+        if self._camera_known and not self._imu_from_tf:
+            self._tf_buffer = None
+            if self._held_back:
+                self.get_logger().info(f'{self._held_back} images were held back for TF')
+            return True
+        waited = time.monotonic() - self._started
+        if waited > TF_WAIT_WARN_S and not self._tf_warned:
+            self._tf_warned = True
+            missing = [] if self._camera_known else [camera_frame]
+            if self._imu_from_tf:
+                missing.append(self._imu_frame or 'the IMU frame')
+            self.get_logger().warn(
+                f'no TF {base} -> {", ".join(missing)} after {waited:.0f} s: {self._held_back} '
+                f'images held back; publish it, or pass -p "{EXTRINSIC_HINT}" and -p '
+                '"imu_extrinsic:=[x, y, z, qx, qy, qz, qw]"'
+            )
+        return False
 
     def _on_parameters(self, params: list[Parameter]) -> Any:
         from xirvio_ros.runtime.ros_messages import validate_parameter
@@ -303,6 +354,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
                 level, note = 'WARN', f'waiting for TF {self._frames[1]} -> camera'
                 message = note if message.endswith(' ms') else f'{message}; {note}'
         values['camera extrinsic'] = self._extrinsic_source
+        values['IMU orientation'] = self._imu_source
         values['TF'] = 'on' if self._tf_module is not None else 'off (tf2_ros not installed)'
         status = DiagnosticStatus()
         status.level = DiagnosticStatus.OK if level == 'OK' else DiagnosticStatus.WARN
