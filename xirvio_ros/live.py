@@ -35,7 +35,7 @@ import threading
 import time
 
 import numpy as np
-from xirvio_ros.bag.kitti2bag import EXTRINSIC_KEY, IMU_TOPIC, TRUTH_TOPIC
+from xirvio_ros.bag.kitti2bag import EXTRINSIC_KEY, IMU_EXTRINSIC_KEY, IMU_TOPIC, TRUTH_TOPIC
 from xirvio_ros.bag.messages import matrix_from_pose
 from xirvio_ros.bag.reader import bag_custom_data, bag_topics, read_topics
 from xirvio_ros.errors import XirvioError
@@ -91,7 +91,8 @@ def _image_topic(bag: Path) -> str:
 
 
 def _start_node(bag: Path, model: Path, env: dict[str, str], seed: int) -> subprocess.Popen[str]:
-    extrinsic = bag_custom_data(bag).get(EXTRINSIC_KEY)
+    custom = bag_custom_data(bag)
+    extrinsic = custom.get(EXTRINSIC_KEY)
     if extrinsic is None:
         raise XirvioError(f'{bag}: no {EXTRINSIC_KEY} in its metadata (write it with kitti2bag)')
     cmd = [
@@ -99,6 +100,8 @@ def _start_node(bag: Path, model: Path, env: dict[str, str], seed: int) -> subpr
         '-p', f'model_path:={model}', '-p', f'extrinsic:={extrinsic}', '-p', f'seed:={seed}',
         '-r', f'image:={_image_topic(bag)}', '-r', f'imu:={IMU_TOPIC}',
     ]  # fmt: skip
+    if IMU_EXTRINSIC_KEY in custom:
+        cmd[2:2] = ['-p', f'imu_extrinsic:={custom[IMU_EXTRINSIC_KEY]}']
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=env)  # fmt: skip
 

@@ -17,7 +17,7 @@
 import json
 
 import numpy as np
-from xirvio_ros.bag.kitti2bag import convert, EXTRINSIC_KEY, extrinsic_parameter
+from xirvio_ros.bag.kitti2bag import convert, EXTRINSIC_KEY, extrinsic_parameter, IMU_EXTRINSIC_KEY
 from xirvio_ros.bag.messages import matrix_from_transform
 from xirvio_ros.bag.reader import bag_custom_data, read_topics
 from xirvio_ros.bag.sources import open_source, select_frames
@@ -40,6 +40,8 @@ def test_stored_extrinsic_equals_the_static_tf(synth_odometry, tmp_path) -> None
                       progress=False)  # fmt: skip
     stored = bag_custom_data(tmp_path / 'b')[EXTRINSIC_KEY]
     assert f'-p "extrinsic:={stored}"' in '\n'.join(summary.lines())
+    imu = bag_custom_data(tmp_path / 'b')[IMU_EXTRINSIC_KEY]
+    assert f'-p "imu_extrinsic:={imu}"' in '\n'.join(summary.lines())
     tf = read_topics(tmp_path / 'b', ['/tf_static'])['/tf_static'][0][1].transforms[0]
     assert tf.header.frame_id == 'base_link'
     np.testing.assert_allclose(_pose(stored), matrix_from_transform(tf.transform), atol=1e-8)

@@ -62,6 +62,8 @@ TRUTH_TOPIC = '/kitti/ground_truth/odom'
 TF_STATIC_TOPIC = '/tf_static'
 #: The bag metadata's custom_data key holding vio_node's ``extrinsic`` for the camera written.
 EXTRINSIC_KEY = 'xirvio.extrinsic'
+#: The same for vio_node's ``imu_extrinsic`` (the IMU's pose in base_link).
+IMU_EXTRINSIC_KEY = 'xirvio.imu_extrinsic'
 #: Frames decoded ahead of the writer.
 DECODE_AHEAD = 4
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -129,6 +131,7 @@ class BagSummary:
     size_bytes: int
     seconds: float
     extrinsic: str = ''
+    imu_extrinsic: str = ''
 
     def lines(self) -> list[str]:
         """Return a human-readable report."""
@@ -142,7 +145,10 @@ class BagSummary:
             f'  IMU: {self.imu_origin}',
         ]
         if self.extrinsic:
-            out.append(f'  vio_node camera extrinsic: -p "extrinsic:={self.extrinsic}"')
+            out.append(
+                f'  vio_node extrinsics: -p "extrinsic:={self.extrinsic}" '
+                f'-p "imu_extrinsic:={self.imu_extrinsic}"'
+            )
         width = max(len(t.topic) for t in self.topics)
         for t in self.topics:
             rate = f'{t.rate_hz:7.2f} Hz' if t.count > 1 else '   once   '
@@ -350,6 +356,13 @@ def check_finite(source: KittiSource) -> None:
             )
 
 
+def earlier_bag(path: Path) -> str | None:
+    """Return why ``path`` is not a bag that ``--overwrite`` may replace (None: it is one)."""
+    if path.is_dir() and (not any(path.iterdir()) or (path / 'metadata.yaml').is_file()):
+        return None
+    return 'not a rosbag2 folder (no metadata.yaml)'
+
+
 def _bag_bytes(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob('*') if p.is_file())
 
@@ -377,13 +390,16 @@ def convert(
     counts: dict[str, int] = {}
     shape: list[tuple[int, int]] = []
     final = Path(out)
-    with atomic_dir(final, overwrite, create=False, inputs=source.inputs) as work:
+    with atomic_dir(
+        final, overwrite, create=False, inputs=source.inputs, replaceable=earlier_bag
+    ) as work:
         writer = Writer(work, version=9, storage_plugin=STORAGES[options.storage])
         if options.compress:
             writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         writer.set_custom_data('xirvio.source', source.description)
         writer.set_custom_data('xirvio.imu', f'{source.imu.origin}, {source.imu.rate_hz():.0f} Hz')
         writer.set_custom_data(EXTRINSIC_KEY, extrinsic_parameter(source.t_base_cam))
+        writer.set_custom_data(IMU_EXTRINSIC_KEY, extrinsic_parameter(source.t_base_imu))
         with writer:
             conns = _Connections(writer, source)
             t0 = int(source.frames.t_ns[0])
@@ -448,4 +464,5 @@ def _summary(
         size,
         seconds,
         extrinsic_parameter(source.t_base_cam),
+        extrinsic_parameter(source.t_base_imu),
     )
