@@ -13,17 +13,15 @@
 # limitations under the License.
 
 """
-Engine: the exported model, its flow backend, and the per-frame estimator.
+Engine: the exported model and its flow backend.
 
 :class:`Engine` loads a ``.ts`` file (refusing metadata the runtime cannot use), picks the device
 (``auto``: CUDA when available), warms up, and offers ``encode_pair`` (one flow and one encoding
-per new frame) and ``infer`` (with the run-time iteration count and Monte-Carlo samples).
-
-:class:`Estimator` turns released frames into estimates: it keeps the last frame, the encodings
-and resampled IMU of the last S steps (so each frame costs one flow computation), runs the
-model once a window is full, and integrates the newest step (all S steps for the first window,
-as the offline evaluation does). A step whose IMU has a gap longer than ``max_imu_gap_ns``, or
-no IMU at all, is marked degraded.
+per new frame), ``infer`` (the model's five outputs, with the run-time iteration count and
+Monte-Carlo samples) and ``infer_draws`` (each Monte-Carlo draw kept apart). It also reads what
+the runtime needs to know about the training data from the metadata: the frame interval, the
+IMU convention and normalisation (a version 1 file has no frame interval: 0.1 s is assumed, and
+:attr:`Engine.assumed` says so). The estimator is in :mod:`~xirvio_ros.runtime.estimator`.
 """
 
 from __future__ import annotations
@@ -96,7 +94,14 @@ class Engine:
         """Run every path once so the first real frame is not slow."""
         img = np.zeros((*self.image_hw, 3), dtype=np.uint8)
         self.encode_pair(img, img)
-        self.infer(torch.zeros(self.steps, self.width), np.zeros((self.steps, self.k, 6)), 1, 1)
+        # TorchScript's profiling executor optimises on the second call: warm up twice.
+        for _ in range(2):
+            self.infer(
+                torch.zeros(self.steps, self.width),
+                np.zeros((self.steps, self.k, 6)),
+                self.iterations_trained,
+                1,
+            )
 
     def prepare(self, image: NDArray[np.uint8]) -> Any:
         """
