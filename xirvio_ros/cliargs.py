@@ -40,6 +40,7 @@ from typing import Any, NoReturn
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import (
     check_folder,
+    check_not_input,
     check_output,
     describe_os_error,
     signals_interrupt,
@@ -224,20 +225,34 @@ def check_outputs(args: argparse.Namespace) -> None:
     """
     Fail fast: check every output of the chosen subcommand before it does any work.
 
-    The output of a tool with ``--overwrite`` may not exist without it, and may not be, contain
-    or sit inside one of the tool's inputs (:data:`INPUTS`); every output needs a writable
-    parent folder.
+    The output of a tool with ``--overwrite`` may not exist without it, may replace only an
+    earlier output of the same tool, and may not be, contain or sit inside one of the tool's
+    inputs (:data:`INPUTS`), nor may the plots of replay or the report of eval; every output
+    needs a writable folder.
     """
     scoring = args.command == 'eval' and getattr(args, 'model', None) is None  # writes nothing
     for name in () if scoring else WRITTEN.get(args.command, ()):
         if getattr(args, name, None) is not None:
             check_folder(getattr(args, name))
-    names = INPUTS.get(args.command)
-    out = getattr(args, 'out', None)
-    if names is None or out is None or not hasattr(args, 'overwrite'):
-        return
+    names = INPUTS.get(args.command, ())
     inputs = [getattr(args, n) for n in names if getattr(args, n, None) is not None]
-    check_output(out, args.overwrite, inputs, folder=args.command != 'export')
+    if args.command == 'replay' and getattr(args, 'plots', None) is not None:
+        check_not_input(args.plots, inputs)
+    if args.command == 'eval' and not scoring:
+        check_not_input(args.out, [*args.data, args.model])
+    out = getattr(args, 'out', None)
+    if not names or out is None or not hasattr(args, 'overwrite'):
+        return
+    if args.command == 'export':
+        from xirvio_ros.export import check_model_output
+
+        check_model_output(out, args.overwrite, tuple(inputs))
+        return
+    if args.command == 'synth':
+        from xirvio_ros.synth.sequence import earlier_output as replaceable
+    else:
+        from xirvio_ros.bag.kitti2bag import earlier_bag as replaceable
+    check_output(out, args.overwrite, inputs, replaceable=replaceable)
 
 
 def _one_line(exc: BaseException) -> str:

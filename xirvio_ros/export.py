@@ -39,7 +39,7 @@ import torch
 from torch import nn, Tensor
 from xirvio_ros import __version__
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import check_output
+from xirvio_ros.fsutil import check_not_input, check_output
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.xirvio import Xirvio
@@ -135,6 +135,35 @@ def metadata(cfg: XirvioConfig, ckpt: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def earlier_model(path: Path) -> str | None:
+    """Return why ``path`` is not a model that ``--overwrite`` may replace (None: it is one)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if any(n.endswith('/constants.pkl') for n in archive.namelist()):
+                return None
+    except (zipfile.BadZipFile, OSError):
+        pass
+    return 'not an exported TorchScript model'
+
+
+def check_model_output(
+    out: str | Path, overwrite: bool = False, inputs: tuple[str | Path, ...] = ()
+) -> None:
+    """
+    Check the output of an export before any work (see :func:`xirvio_ros.fsutil.check_output`).
+
+    Raises
+    ------
+    XirvioError
+        Also when ``out`` does not end in ``.ts``: eval and the node tell models by it.
+
+    """
+    check_not_input(out, inputs)
+    if Path(out).suffix != '.ts':
+        raise XirvioError(f'{out}: name the exported model NAME.ts (eval and the node expect it)')
+    check_output(out, overwrite, inputs, folder=False, replaceable=earlier_model)
+
+
 def export_model(
     model: Xirvio,
     cfg: XirvioConfig,
@@ -151,7 +180,7 @@ def export_model(
     model must give finite outputs on zeros (:func:`smoke_test`), or nothing is written.
     """
     path = Path(out)
-    check_output(path, overwrite, inputs, folder=False)
+    check_model_output(path, overwrite, inputs)
     raft = RaftBackend(cfg, raft_weights) if cfg.flow_backend == 'raft_small' else None
     wrapper = ExportedXirvio(model.eval(), raft).eval()
     scripted = torch.jit.script(wrapper)
@@ -178,7 +207,7 @@ def export_checkpoint(
     """Export a training checkpoint to a TorchScript file (``xirvio export``; see export_model)."""
     from xirvio_ros.checkpoint import checkpoint_config, model_from_checkpoint
 
-    check_output(out, overwrite, (ckpt_path,), folder=False)  # before the checkpoint is read
+    check_model_output(out, overwrite, (ckpt_path,))  # before the checkpoint is read
     model, ckpt = model_from_checkpoint(ckpt_path)
     cfg = checkpoint_config(ckpt, ckpt_path)
     return export_model(model, cfg, ckpt, out, raft_weights, overwrite, (ckpt_path,))

@@ -28,7 +28,7 @@ Outputs that appear whole or not at all, never over their inputs, and cleaned up
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 import errno
 import os
@@ -111,8 +111,25 @@ def describe_os_error(exc: OSError | sqlite3.Error) -> str:
     return f'{exc.filename}: {cause}'
 
 
+#: Says why an existing output may not be replaced (None: it may), e.g. "not a rosbag2 folder".
+Replaceable = Callable[[Path], str | None]
+
+
 def _resolved(path: str | Path) -> Path:
-    return Path(path).expanduser().resolve()
+    try:
+        return Path(path).expanduser().resolve()
+    except (OSError, RuntimeError):  # a symbolic-link loop: compare the path as written
+        return Path(os.path.abspath(Path(path).expanduser()))
+
+
+def _protected(target: Path) -> str | None:
+    """Return why ``target`` may never be replaced: the current folder, above it, or home."""
+    path = _resolved(target)
+    if _resolved(Path.cwd()).is_relative_to(path):
+        return 'the current folder or one above it'
+    if path == _resolved(Path.home()):
+        return 'the home folder'
+    return None
 
 
 def check_not_input(out: str | Path, inputs: Iterable[str | Path]) -> None:
@@ -194,6 +211,7 @@ def check_output(
     overwrite: bool = False,
     inputs: Iterable[str | Path] = (),
     folder: bool = True,
+    replaceable: Replaceable | None = None,
 ) -> None:
     """
     Check ``out`` before any work is done, so that a run fails at once, not after an hour.
@@ -209,6 +227,10 @@ def check_output(
     folder
         True when ``out`` is a folder, False for a file; an existing output of the other kind
         is never replaced.
+    replaceable
+        Says why an existing ``out`` is not an earlier output of this tool (None when it is);
+        ``--overwrite`` replaces only those. The current folder, the folders above it and the
+        home folder are never replaced.
 
     Raises
     ------
@@ -227,6 +249,12 @@ def check_output(
                 f'{target} is a {have} and the output is a {want}; --overwrite will not replace '
                 'one with the other, so remove it or choose another output'
             )
+        reason = _protected(target) or (replaceable(target) if replaceable else None)
+        if reason is not None:
+            raise XirvioError(
+                f'{target} is {reason}; --overwrite replaces only an earlier output of this '
+                'tool, so remove it yourself or choose another output'
+            )
     check_parent(target)
 
 
@@ -236,6 +264,7 @@ def atomic_dir(
     overwrite: bool = False,
     create: bool = True,
     inputs: Iterable[str | Path] = (),
+    replaceable: Replaceable | None = None,
 ) -> Iterator[Path]:
     """
     Yield a temporary path that is renamed to ``final`` on success.
@@ -255,6 +284,8 @@ def atomic_dir(
         on creating their folder themselves).
     inputs
         What the writer reads: ``final`` may not be, contain or sit inside any of them.
+    replaceable
+        See :func:`check_output`.
 
     Raises
     ------
@@ -264,7 +295,7 @@ def atomic_dir(
 
     """
     target = Path(final)
-    check_output(target, overwrite, inputs)
+    check_output(target, overwrite, inputs, replaceable=replaceable)
     with signals_interrupt():
         try:
             target.parent.mkdir(parents=True, exist_ok=True)

@@ -34,11 +34,16 @@ def test_synth_existing_output_fails_before_reading_the_trajectory(xirvio, tmp_p
                  '--quiet', match='already exists')  # fmt: skip
 
 
-def test_export_follows_the_overwrite_rule(xirvio, fault_ckpt, tmp_path):
+def test_export_follows_the_overwrite_rule(xirvio, fault_ckpt, fault_model, tmp_path):
     out = tmp_path / 'm.ts'
-    out.write_bytes(b'an older model')
+    out.write_bytes(fault_model.read_bytes())
+    before = out.stat()
     xirvio.fails('export', fault_ckpt, '-o', out, match='pass --overwrite')
-    assert out.read_bytes() == b'an older model'
+    assert out.stat() == before
     rc, printed, _ = xirvio('export', fault_ckpt, '-o', out, '--overwrite')
-    assert rc == 0 and 'wrote' in printed and out.read_bytes() != b'an older model'
+    assert rc == 0 and 'wrote' in printed and out.stat().st_ino != before.st_ino  # replaced
     assert sorted(p.name for p in tmp_path.iterdir()) == ['m.ts']  # no .m.ts.tmp left
+    notes = tmp_path / 'notes.ts'
+    notes.write_text('not a model\n')
+    xirvio.fails('export', fault_ckpt, '-o', notes, '--overwrite', match='not an exported')
+    assert notes.read_text() == 'not a model\n'

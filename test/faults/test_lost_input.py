@@ -24,7 +24,7 @@ import pytest
     [
         ('drive', 'is the input'),
         ('day', 'contains the input'),
-        ('extract', 'is the input'),  # the 100 Hz OXTS beside the drive are read too
+        ('extract', 'drive_0001_extract'),  # the 100 Hz OXTS beside the drive are read too
         ('inside', 'sits inside the input'),
     ],
 )

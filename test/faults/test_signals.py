@@ -89,8 +89,9 @@ def _long_odometry(synth_odometry, root, frames):
     write_poses(root / 'poses' / '00.txt', np.tile(np.eye(4), (frames, 1, 1)))
 
 
-def test_export_leaves_no_temporary_file_on_failure(xirvio, fault_ckpt, tmp_path):
-    (tmp_path / 'models').mkdir()
-    xirvio.fails('export', fault_ckpt, '-o', tmp_path / 'models', '--overwrite',
-                 match='is a folder')  # fmt: skip
-    assert os.listdir(tmp_path) == ['models'] and os.listdir(tmp_path / 'models') == []
+def test_export_onto_a_folder_leaves_no_temporary_file(xirvio, fault_ckpt, tmp_path):
+    for name, match in (('models', 'NAME.ts'), ('models.ts', 'is a folder')):
+        (tmp_path / name).mkdir()
+        xirvio.fails('export', fault_ckpt, '-o', tmp_path / name, '--overwrite', match=match)
+        assert os.listdir(tmp_path / name) == []
+    assert sorted(os.listdir(tmp_path)) == ['models', 'models.ts']

@@ -158,6 +158,18 @@ class SynthSummary:
         ]
 
 
+def earlier_output(path: Path) -> str | None:
+    """Return why ``path`` is not an output that ``--overwrite`` may replace (None: it is one)."""
+    if not path.is_dir():
+        return 'not a folder'
+    names = {p.name for p in path.iterdir()}
+    date = NAME_PATTERNS['date'][0]
+    if names <= {'sequences', 'poses', 'imus'} or all(date.match(n) for n in names):
+        return None
+    other = sorted(n for n in names if n not in ('sequences', 'poses', 'imus'))
+    return f'not a KITTI layout written by xirvio synth (it holds {other[0]})'
+
+
 def _check_names(cfg: SynthConfig) -> None:
     for name, (pattern, what) in NAME_PATTERNS.items():
         value = getattr(cfg, name)
@@ -318,7 +330,7 @@ def synthesize(
     """
     _validate(cfg)
     inputs = [p for p in (cfg.trajectory, cfg.imu_mat) if p is not None]
-    check_output(out, overwrite, inputs)  # before an hour of rendering, not after
+    check_output(out, overwrite, inputs, replaceable=earlier_output)  # before any rendering
     began = time.perf_counter()
     traj, real_imu = _trajectory(cfg)
     world = build_world(traj.poses_w_cam[:, :3, 3], cfg.seed)
@@ -327,7 +339,7 @@ def synthesize(
     degs = list(cfg.degradations) + random_degradations(
         np.random.default_rng([cfg.seed, 99]), cfg.frames, cfg.random_degradations
     )
-    with atomic_dir(out, overwrite, inputs=inputs) as root:
+    with atomic_dir(out, overwrite, inputs=inputs, replaceable=earlier_output) as root:
         lay = _Layout(cfg, root)
         last_clean = None
         for i in tqdm(range(cfg.frames), desc='synth', unit='frame', disable=not progress):
