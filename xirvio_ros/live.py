@@ -106,6 +106,11 @@ def _start_node(bag: Path, model: Path, env: dict[str, str], seed: int) -> subpr
                             env=env)  # fmt: skip
 
 
+def _stop_when_done(proc: subprocess.Popen[str], stop: threading.Event) -> None:
+    proc.wait()
+    stop.set()
+
+
 def score(bag: Path, odometry: list[object]) -> tuple[Metrics | None, float]:
     """Return the metrics and ATE [m] of recorded ``nav_msgs/Odometry`` against the bag's truth."""
     from xirvio_ros.bag.replay import ate_m
@@ -161,7 +166,7 @@ def run_node_on_bag(bag: Path, model: Path, record: Path | None = None, rate: fl
                 topics=(_image_topic(bag), IMU_TOPIC),
             )
             stop = threading.Event()  # set when the node exits early: play stops too
-            threading.Thread(target=lambda: (node.wait(), stop.set()), daemon=True).start()
+            threading.Thread(target=_stop_when_done, args=(node, stop), daemon=True).start()
             played = play(bag, options, stop)
             time.sleep(1.0)  # the last frame's estimate
         odometry = rec.decoded(ODOM)

@@ -40,8 +40,8 @@ def model_dirs() -> list[Path]:
 
         try:
             dirs.append(Path(get_package_share_directory(PACKAGE)) / 'models')
-        except PackageNotFoundError:
-            pass
+        except (PackageNotFoundError, OSError, KeyError, ValueError):
+            pass  # not installed with colcon, or no AMENT_PREFIX_PATH (pip wheels only)
     except ImportError:
         pass
     dirs.append(Path(__file__).resolve().parents[1] / 'models')  # a source checkout (pip -e)
