@@ -244,3 +244,14 @@ def test_frame_rate_off_the_training_one_is_warned(tiny_model, events, clean_tin
     assert level == 'WARN' and 'frame interval' in message
     assert values['trained frame interval [s]'] == '0.100'
     assert not any('frame interval' in w for w in clean_tiny[0].stats().warnings)
+
+
+def test_flush_releases_the_last_image_without_imu():
+    sync = Synchronizer()
+    for i in range(21):
+        sync.add_imu(i * 5_000_000, np.zeros(6))
+    sync.add_image(50_000_000, np.zeros((4, 4), np.uint8))
+    sync.add_image(150_000_000, np.zeros((4, 4), np.uint8))  # after the last IMU sample
+    assert [f.t_ns for f in sync.ready()] == [50_000_000]
+    (last,) = sync.ready(flush=True)
+    assert last.t_ns == 150_000_000 and last.imu_missing

@@ -18,7 +18,8 @@
 
 Any bag with one ``sensor_msgs/Image`` and one ``sensor_msgs/Imu`` topic works (or name them).
 Messages are read in log-time order and fed to :class:`~xirvio_ros.runtime.worker.VioRuntime`
-unthreaded (every frame is processed; as fast as the CPU allows). Frames of reference:
+unthreaded (every frame is processed; as fast as the CPU allows; at the end, images still
+waiting for IMU are released, degraded). Frames of reference:
 
 - camera: ``t_base_cam`` if given, else ``/tf_static`` ``base_link`` -> the image's frame
   (chains of static transforms are followed), else the identity, with a warning;
@@ -330,6 +331,7 @@ def replay(
             elif pose_of is not None:
                 truth[stamp_ns(msg.header)] = m.matrix_from_pose(pose_of(msg))
             estimates += runtime.poll()
+    runtime.flush()  # the last image may wait for IMU that the bag does not have
     estimates += runtime.poll()
     seconds = time.perf_counter() - began
     stats = runtime.stats()

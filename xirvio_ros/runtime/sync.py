@@ -150,14 +150,14 @@ class Synchronizer:
             return np.zeros(0, np.int64), np.zeros((0, 6))
         return np.array(t[a:b], dtype=np.int64), np.stack(self._imu[a:b])
 
-    def ready(self) -> list[FrameItem]:
-        """Frames that can be released now, oldest first."""
+    def ready(self, flush: bool = False) -> list[FrameItem]:
+        """Return the frames that can be released now, oldest first (``flush``: all of them)."""
         out = []
         while self._img_t:
             t = self._img_t[0]
             covered = self._newest_imu is not None and self._newest_imu >= t
             waited = self._newest_img is not None and self._newest_img - t > self.imu_wait_ns
-            if not covered and not waited:
+            if not covered and not waited and not flush:
                 break
             image = self._img.pop(0)
             self._img_t.pop(0)

@@ -215,8 +215,13 @@ class VioRuntime:
             self.sync.reset()
             self._queue.clear()
 
-    def _release(self) -> None:
-        for item in self.sync.ready():
+    def flush(self) -> None:
+        """Release every buffered image now (the end of a bag: those without IMU, degraded)."""
+        with self._lock:
+            self._release(flush=True)
+
+    def _release(self, flush: bool = False) -> None:
+        for item in self.sync.ready(flush):
             if self.cfg.threaded and len(self._queue) >= MAX_PENDING:
                 self.dropped += 1
                 oldest = self._queue.popleft()
