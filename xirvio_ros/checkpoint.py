@@ -24,6 +24,7 @@ before any of it runs. Train (``--resume``), export and eval read checkpoints on
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 import pickle
 from typing import Any
@@ -32,6 +33,7 @@ import zipfile
 
 import torch
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.fsutil import write_bytes_atomic
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
 
@@ -51,17 +53,12 @@ def write_checkpoint(ckpt: dict[str, Any], path: str | Path) -> None:
     """
     Write ``ckpt`` to ``path`` atomically: a hidden temporary file renamed over it.
 
-    On any failure, Ctrl-C and SIGTERM included, the temporary file is removed and ``path``
-    keeps its previous content.
+    On any failure, a full disk, Ctrl-C and SIGTERM included, the temporary file is removed and
+    ``path`` keeps its previous content.
     """
-    final = Path(path)
-    tmp = final.with_name(f'.{final.name}.tmp')
-    try:
-        torch.save(ckpt, tmp)
-        tmp.replace(final)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    buffer = io.BytesIO()
+    torch.save(ckpt, buffer)  # in memory: torch's file writer aborts the process on a full disk
+    write_bytes_atomic(final=Path(path), data=buffer.getbuffer())
 
 
 def _is_torchscript(path: Path) -> bool:

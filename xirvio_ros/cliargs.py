@@ -255,6 +255,15 @@ def check_outputs(args: argparse.Namespace) -> None:
     check_output(out, args.overwrite, inputs, replaceable=replaceable)
 
 
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush raises nothing."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout replaced by an object without a descriptor
+        pass
+
+
 def _one_line(exc: BaseException) -> str:
     lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
     return lines[0] if lines else type(exc).__name__
@@ -279,6 +288,9 @@ def run(args: argparse.Namespace) -> int:
             return int(args.func(args))
     except XirvioError as exc:
         message = _one_line(exc)
+    except BrokenPipeError:  # stdout went to `head` or a closed pager: stop quietly, as cat does
+        _silence_stdout()
+        return 128 + 13  # SIGPIPE
     except (OSError, sqlite3.Error) as exc:
         message = describe_os_error(exc)
     except MemoryError:

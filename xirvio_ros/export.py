@@ -29,6 +29,7 @@ DESIGN.md). Exported methods:
 with a message that names it.
 """
 
+import io
 import json
 from pathlib import Path
 from typing import Any
@@ -39,7 +40,7 @@ import torch
 from torch import nn, Tensor
 from xirvio_ros import __version__
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import check_not_input, check_output
+from xirvio_ros.fsutil import check_not_input, check_output, write_bytes_atomic
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.xirvio import Xirvio
@@ -187,14 +188,9 @@ def export_model(
     meta = metadata(cfg, ckpt)
     smoke_test(scripted, meta, path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f'.{path.name}.tmp')
-    try:
-        extra = {METADATA_NAME: json.dumps(meta, indent=1)}
-        torch.jit.save(scripted, str(tmp), _extra_files=extra)
-        tmp.replace(path)
-    except BaseException:  # a full disk, Ctrl-C, SIGTERM: no .NAME.tmp is left
-        tmp.unlink(missing_ok=True)
-        raise
+    buffer = io.BytesIO()  # in memory: torch's file writer aborts the process on a full disk
+    torch.jit.save(scripted, buffer, _extra_files={METADATA_NAME: json.dumps(meta, indent=1)})
+    write_bytes_atomic(path, buffer.getbuffer())  # no .NAME.tmp is left on any failure
     return meta
 
 

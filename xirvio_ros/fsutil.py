@@ -351,3 +351,33 @@ def read_text(path: str | Path) -> str:
         raise XirvioError(
             f'{p}: not a text file (byte {exc.start} is not UTF-8); expected KITTI text'
         ) from exc
+
+
+def write_bytes_atomic(final: str | Path, data: bytes | memoryview) -> None:
+    """
+    Write ``data`` to ``final`` through a hidden temporary file renamed over it.
+
+    On any failure, a full disk, Ctrl-C and SIGTERM included, the temporary file is removed and
+    ``final`` keeps its previous content.
+
+    Raises
+    ------
+    XirvioError
+        Naming ``final`` and the cause, when the file cannot be written.
+
+    """
+    path = Path(final)
+    tmp = path.with_name(f'.{path.name}.tmp')
+    try:
+        with tmp.open('wb') as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        hint = '; free some space and run again' if exc.errno == errno.ENOSPC else ''
+        raise XirvioError(f'{path}: not written ({exc.strerror or exc}){hint}') from exc
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise

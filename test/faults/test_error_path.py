@@ -99,7 +99,7 @@ def full_disk(tmp_path):
     mount.mkdir()
     if os.geteuid() != 0:
         pytest.skip('mounting a small tmpfs needs root')
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=64k', 'tmpfs', str(mount)],
+    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=96k', 'tmpfs', str(mount)],
                           capture_output=True)  # fmt: skip
     if done.returncode != 0:
         pytest.skip(f'cannot mount a tmpfs here: {done.stderr.decode().strip()}')
@@ -112,4 +112,11 @@ def test_full_disk_is_one_line_and_leaves_nothing(xirvio, synth_odometry, full_d
     line = xirvio.fails('kitti2bag', synth_odometry, '-o', full_disk / 'bag', '--storage',
                         storage, '--quiet')  # fmt: skip
     assert 'free some space' in line, line
+    assert os.listdir(full_disk) == []
+
+
+def test_full_disk_export_is_one_line_and_leaves_nothing(xirvio, fault_ckpt, full_disk):
+    # torch's own file writer aborts the whole process on a full disk (std::terminate).
+    line = xirvio.fails('export', fault_ckpt, '-o', full_disk / 'm.ts')
+    assert 'No space left on device' in line, line
     assert os.listdir(full_disk) == []

@@ -75,3 +75,29 @@ def test_synth_never_replaces_its_trajectory(xirvio, synth_odometry, tmp_path):
     args = ['--trajectory', poses, '--frames', 3, '--size', '32x64', '--out', tmp_path / 'kitti']
     xirvio.fails('synth', *args, '--overwrite', '--quiet', match='contains the input')
     assert poses.read_bytes() == before
+
+
+def test_overwrite_replaces_only_an_earlier_output(xirvio, synth_odometry, tmp_path, monkeypatch):
+    mine = tmp_path / 'mine'
+    mine.mkdir()
+    (mine / 'thesis.tex').write_text('years of work\n')
+    monkeypatch.chdir(mine)
+    synth = ['synth', '--frames', 2, '--size', '32x64', '--overwrite', '--quiet', '--out']
+    xirvio.fails(*synth, '.', match='the current folder')
+    xirvio.fails(*synth, tmp_path, match='the current folder or one above it')
+    xirvio.fails(*synth, mine, match='the current folder')
+    monkeypatch.chdir(tmp_path)
+    xirvio.fails(*synth, mine, match='not a KITTI layout written by xirvio synth')
+    xirvio.fails('kitti2bag', synth_odometry, '-o', mine, '--overwrite', '--quiet',
+                 match='not a rosbag2 folder')  # fmt: skip
+    assert (mine / 'thesis.tex').read_text() == 'years of work\n'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['mine']
+
+
+def test_replay_plots_never_go_into_the_bag(xirvio, fault_bag, fault_model, tmp_path):
+    bag = tmp_path / 'bag'
+    shutil.copytree(fault_bag, bag)
+    before = xirvio.tree(bag)
+    xirvio.fails('replay', bag, '--model', fault_model, '--plots', bag / 'plots', '--quiet',
+                 match='sits inside the input')  # fmt: skip
+    assert xirvio.tree(bag) == before

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 import scipy.io
+from scipy.io.matlab import MatReadError
 from xirvio_ros.errors import XirvioError
 
 
@@ -63,7 +64,7 @@ def read_vsvio_imu(path: str | Path, frames: int | None = None) -> NDArray[np.fl
         raise XirvioError(f'{p}: IMU .mat file not found')
     try:
         content = scipy.io.loadmat(p)
-    except (ValueError, OSError, TypeError, IndexError, NotImplementedError) as exc:
+    except (ValueError, OSError, TypeError, IndexError, NotImplementedError, MatReadError) as exc:
         raise XirvioError(f'{p}: not a readable MATLAB file ({exc})') from exc
     if VARIABLE not in content:
         found = ', '.join(k for k in content if not k.startswith('__')) or 'none'
