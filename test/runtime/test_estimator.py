@@ -255,3 +255,34 @@ def test_flush_releases_the_last_image_without_imu():
     assert [f.t_ns for f in sync.ready()] == [50_000_000]
     (last,) = sync.ready(flush=True)
     assert last.t_ns == 150_000_000 and last.imu_missing
+
+
+def test_sustained_overload_drops_in_blocks_and_keeps_making_windows(steady_model, events):
+    span = 12 * 100_000_000  # the fixture twice in a row: 24 frames at 10 Hz
+    long = events + [(k, t + span, v) for k, t, v in events]
+    _, reference = _run(steady_model, long)
+    ref = _path(reference)
+    kept = []
+
+    def slow_publisher(est):  # far slower than a camera at 50 Hz
+        kept.append(est)
+        time.sleep(0.25)
+
+    runtime = VioRuntime(RuntimeConfig(steady_model, seed=0), on_estimate=slow_publisher)
+    for kind, t, value in long:
+        if kind == 'image':
+            time.sleep(0.02)
+            runtime.add_image(t, value)
+        else:
+            runtime.add_imu(t, value)
+    deadline = time.monotonic() + 60
+    while runtime._queue and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    st = runtime.stats()
+    runtime.close()
+    assert st.errors == 0 and st.dropped_frames >= 1 and st.bridged_steps >= 1
+    assert len(kept) >= 2 and any(e.bridged for e in kept)
+    assert all(np.isfinite(e.pose).all() for e in kept)
+    last = kept[-1]  # bridged with the last velocity: close to the replay of every frame
+    assert np.linalg.norm(last.pose[:3, 3] - ref[last.t_ns]) < 0.1 * np.linalg.norm(ref[last.t_ns])

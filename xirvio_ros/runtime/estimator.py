@@ -88,6 +88,8 @@ BRIDGE_NO_GYRO_TURN_STD_RPS = 0.2
 IMU_SIGMA_WARN = 5.0
 IMU_ABS_WARN_MPS2 = 2.0
 IMU_CHECK_SAMPLES = 100
+#: Intermediate poses kept for the next estimate's ``extra`` (bridges while no window fills).
+MAX_SINCE = 100
 
 
 @dataclass
@@ -372,7 +374,7 @@ class Estimator:
         self.window_restarts += 1
         self.bridged_steps += 1
         self.degraded_steps += 1
-        self._since.append((t_ns, pose))
+        self._since = self._since[-MAX_SINCE:] + [(t_ns, pose)]  # bounded without estimates
         self._since_degraded = self._since_bridged = True
 
     def _infer(self, t_ns: int, began: float, publish: bool = True) -> Estimate | None:

@@ -22,8 +22,10 @@ queued and all processed by :meth:`poll`, as ``xirvio replay`` does). The worker
 frame, so windows are always made of consecutive frames, and skips only the inference of a frame
 while newer frames wait (the next inference integrates the skipped steps; see
 :mod:`~xirvio_ros.runtime.estimator`). Only when even encoding falls ``MAX_PENDING`` frames
-behind is the oldest waiting frame dropped (counted; its IMU samples go with the next frame,
-and the gap is bridged, degraded), so the node never builds a backlog. Estimates go to the
+behind are the waiting frames dropped, all of them (counted; their IMU samples go with the new
+frame, and the gap is bridged, degraded), so the node never builds a backlog, and the frames
+after the drop are consecutive again and make windows (dropping one frame at a time would leave
+a gap before every frame under a sustained overload). Estimates go to the
 callback; a non-finite one never does.
 
 A processing error does not reset the odometry: the pose is kept, the frame skipped, the error
@@ -223,9 +225,9 @@ class VioRuntime:
     def _release(self, flush: bool = False) -> None:
         for item in self.sync.ready(flush):
             if self.cfg.threaded and len(self._queue) >= MAX_PENDING:
-                self.dropped += 1
-                oldest = self._queue.popleft()
-                self._queue[0] = _merge(oldest, self._queue[0])
+                self.dropped += len(self._queue)
+                while self._queue:
+                    item = _merge(self._queue.pop(), item)
             self._queue.append(item)
         if self._queue:
             self._wake.notify()
