@@ -381,3 +381,41 @@ def write_bytes_atomic(final: str | Path, data: bytes | memoryview) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+@contextmanager
+def run_lock(folder: str | Path, enabled: bool = True) -> Iterator[None]:
+    """
+    Hold the lock of the run in ``folder``, so that a second run there fails at once.
+
+    The lock is ``.NAME.lock`` beside ``folder`` (``flock``; the kernel drops it when the process
+    dies, so a killed run leaves no stale lock). Does nothing unless ``enabled`` (other ranks).
+
+    Raises
+    ------
+    XirvioError
+        When another process holds the lock.
+
+    """
+    if not enabled:
+        yield
+        return
+    import fcntl
+
+    path = Path(folder)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = path.parent / f'.{path.name}.lock'
+    fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise XirvioError(
+            f'{path} is in use by another run (lock {lock}); wait for it to end, or choose '
+            'another --out'
+        ) from None
+    try:
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+        os.close(fd)

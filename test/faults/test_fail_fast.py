@@ -47,3 +47,13 @@ def test_export_follows_the_overwrite_rule(xirvio, fault_ckpt, fault_model, tmp_
     notes.write_text('not a model\n')
     xirvio.fails('export', fault_ckpt, '-o', notes, '--overwrite', match='not an exported')
     assert notes.read_text() == 'not a model\n'
+
+
+def test_second_train_on_the_same_folder_fails_at_once(xirvio, synth_odometry, tmp_path):
+    from xirvio_ros.fsutil import run_lock
+
+    run = tmp_path / 'run'
+    with run_lock(run):  # as a first `xirvio train --out run` holds it
+        xirvio.fails('train', '--data', synth_odometry, '--out', run, '--quiet',
+                     match='in use by another run')  # fmt: skip
+    assert not run.exists() and list(tmp_path.iterdir()) == []

@@ -67,6 +67,7 @@ from xirvio_ros import __version__
 from xirvio_ros.checkpoint import checkpoint_config, CKPT_FORMAT, read_checkpoint, write_checkpoint
 from xirvio_ros.device import pick_device
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.fsutil import run_lock
 from xirvio_ros.model.config import preset, XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.train.flowcache import FlowSettings
@@ -556,7 +557,13 @@ def _check_finite(terms: dict[str, float], step: float, ckpt_path: Path) -> None
 
 
 def train(cfg: TrainConfig, resume: bool = False) -> TrainSummary:
-    """Train (or, with ``resume``, continue) the run in ``cfg.out``."""
+    """Train (or, with ``resume``, continue) the run in ``cfg.out``; one run there at a time."""
+    _init_distributed()
+    with run_lock(cfg.out, enabled=_world()[0] == 0):
+        return _train(cfg, resume)
+
+
+def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
     _init_distributed()
     rank, _ = _world()
     out = Path(cfg.out)
