@@ -1,0 +1,79 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Option ranges and the one error path of the command line."""
+
+import argparse
+import io
+
+import pytest
+from xirvio_ros.cliargs import Number, run, Size, TRACEBACK_ENV
+
+
+def test_number_ranges():
+    batch = Number(int, 1, 4096)
+    assert batch('64') == 64
+    for bad in ('0', '4097', '2.5', 'x'):
+        with pytest.raises(argparse.ArgumentTypeError, match='1..4096'):
+            batch(bad)
+    lr = Number(float, 0.0, 1.0, lo_open=True)
+    assert lr('1e-4') == 1e-4
+    for bad in ('0', 'nan', 'inf', '-1'):
+        with pytest.raises(argparse.ArgumentTypeError, match='> 0 and <= 1'):
+            lr(bad)
+
+
+def test_size_keeps_its_text():
+    size = Size(16, 4096)
+    assert size('256x512') == '256x512'
+    with pytest.raises(argparse.ArgumentTypeError, match='each side 16..4096'):
+        size('8x512')
+
+
+def _args(func):
+    return argparse.Namespace(command='synth', func=func)
+
+
+def _raise(exc):
+    def func(args):
+        raise exc
+
+    return func
+
+
+@pytest.mark.parametrize(
+    ('exc', 'line'),
+    [
+        (PermissionError(13, 'Permission denied', '/x/y'), '/x/y: Permission denied'),
+        (OSError(28, 'No space left on device'), 'No space left on device'),
+        (KeyError('k'), "internal error KeyError: 'k'"),
+    ],
+)
+def test_every_error_is_one_line_and_exit_1(capsys, exc, line):
+    assert run(_args(_raise(exc))) == 1
+    err = capsys.readouterr().err
+    assert err == f'xirvio synth: error: {err.split(": error: ", 1)[1]}' and line in err
+    assert err.count('\n') == 1
+
+
+def test_an_internal_error_shows_its_traceback_on_request(monkeypatch):
+    monkeypatch.setenv(TRACEBACK_ENV, '1')
+    with pytest.raises(KeyError):
+        run(_args(_raise(KeyError('k'))))
+
+
+def test_a_closed_pipe_ends_quietly(capsys, monkeypatch):
+    monkeypatch.setattr('sys.stdout', io.StringIO())  # no descriptor: the test's stdout stays
+    assert run(_args(_raise(BrokenPipeError(32, 'Broken pipe')))) == 141
+    assert capsys.readouterr().err == ''
