@@ -36,6 +36,10 @@ from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
 
+#: The benchmark's training recipe beyond the paper's defaults (see the README's attempts):
+#: every pose error divided by its component's training spread, and rotation entering the
+#: networks 100x (so that one optimiser step moves a rotation by a fraction of its spread).
+RECIPE: dict[str, object] = {'pose_norm': True, 'rotation_scale': 100.0}
 TRAIN_SEQUENCES = ('00', '01', '02', '06', '08', '09')
 TEST_SEQUENCES = ('05', '07', '10')
 DEGRADED_TEST = '07'
@@ -146,6 +150,7 @@ def run_learning_benchmark(
     iteration_counts: tuple[int, ...] = (1, 2, 4, 8, 16),
 ) -> list[str]:
     """Render (or reuse) the data, train (or reuse ``out/run``), evaluate; the report lines."""
+    from xirvio_ros.checkpoint import read_checkpoint
     from xirvio_ros.evaluation import run_eval
     from xirvio_ros.train.flowcache import FlowSettings
     from xirvio_ros.train.loop import train, TrainConfig
@@ -157,7 +162,7 @@ def run_learning_benchmark(
     if not (run / 'ckpt.pt').is_file():
         cfg = TrainConfig(
             data=data.train, out=run, lr=lr, minutes=minutes, epochs=10_000, cache_dir=cache,
-            progress=progress, checkpoint_every=200, **(train_options or {}),
+            progress=progress, checkpoint_every=200, **{**RECIPE, **(train_options or {})},
         )  # fmt: skip
         print('\n'.join(train(cfg).lines()))
     settings = FlowSettings(out_hw=(64, 128))
@@ -166,10 +171,12 @@ def run_learning_benchmark(
         label = root.name + (' degraded' if root.parent.name == 'test_degraded' else '')
         seq = load_sequence(root, root.name, settings, cache_dir=cache, progress=progress)
         items.append((label, seq, root))
+    trained = read_checkpoint(run / 'ckpt.pt')['config']['iterations']
     report = run_eval(
         run / 'ckpt.pt',
         items,
         out / 'eval',
+        iterations=int(trained),
         repeats=repeats,
         mean_motion=training_mean_motion(data.train),
         iteration_counts=iteration_counts,

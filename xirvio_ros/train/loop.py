@@ -134,6 +134,7 @@ class TrainConfig:
     critic_centre: float = 1e-2
     norm: str = 'batch'
     imu_prior: bool = True
+    rotation_scale: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types (paths as strings) for the checkpoint."""
@@ -235,6 +236,8 @@ def model_config(cfg: TrainConfig, data: WindowSet) -> XirvioConfig:
     }
     if cfg.dropout is not None:
         changes['dropout'] = cfg.dropout
+    if cfg.rotation_scale is not None:
+        changes['rotation_scale'] = cfg.rotation_scale
     return preset(cfg.variant).with_(**changes)
 
 
