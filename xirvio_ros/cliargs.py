@@ -234,6 +234,8 @@ def check_outputs(args: argparse.Namespace) -> None:
     for name in () if scoring else WRITTEN.get(args.command, ()):
         if getattr(args, name, None) is not None:
             check_folder(getattr(args, name))
+    if args.command == 'bench' and args.what == 'learn':  # the other benchmarks write to /tmp
+        check_folder(args.out)
     names = INPUTS.get(args.command, ())
     inputs = [getattr(args, n) for n in names if getattr(args, n, None) is not None]
     if args.command == 'replay' and getattr(args, 'plots', None) is not None:

@@ -58,10 +58,14 @@ def _commands(target, synth_odometry, fault_ckpt, fault_model, fault_bag, cache,
         'replay --plots': ['replay', fault_bag, '--model', fault_model, '--quiet', '--plots',
                            target],
         'demo': ['demo', '--out', target, '--minutes', 0.01, '--quiet'],
+        'bench learn': ['bench', 'learn', '--kitti', tmp_path, '--out', target, '--minutes', 0.01],
     }  # fmt: skip
 
 
-COMMANDS = ['synth', 'kitti2bag', 'train', 'export', 'eval', 'replay', 'replay --plots', 'demo']
+COMMANDS = [
+    'synth', 'kitti2bag', 'train', 'export', 'eval', 'replay', 'replay --plots', 'demo',
+    'bench learn',
+]  # fmt: skip
 
 
 @pytest.mark.parametrize('where', ['parent-is-a-file', 'read-only'])
