@@ -141,7 +141,8 @@ def test_cli_frames_and_truth_options(tiny_model, synth_bag, tmp_path, capsys, o
         'camera_color_left_optical_frame',
     )
     qc = quat_xyzw_from_matrix(t_base_cam[:3, :3])
-    args = ['replay', str(bag), '--model', str(tiny_model), '--quiet', '--plots', str(tmp_path)]
+    args = ['replay', str(bag), '--model', str(tiny_model), '--quiet']
+    args += ['--plots', str(tmp_path / 'plots')]
     args += ['--gt-topic', '/gt', '--imu-extrinsic', '0', '0', '0', *map(str, q)]
     args += ['--extrinsic', *map(str, t_base_cam[:3, 3]), *map(str, qc)]
     assert main(args) == 0
