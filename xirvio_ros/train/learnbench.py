@@ -22,6 +22,12 @@ the policy-weight analysis). Every piece is an odometry-layout root ``OUT/{train
 (sequence named after its KITTI sequence), rendered at ``size`` with the KITTI pose file and the
 VSVIO ``.mat`` IMU of ``../shared/data``-style folders (``KITTI/poses/XX.txt``,
 ``KITTI/imus/XX.mat``). Existing roots are kept, so a second call costs nothing.
+
+:func:`run_learning_benchmark` trains XIRVIO-tiny on it with the paper's defaults, lr 1e-3 and
+:data:`RECIPE`, then evaluates with the trained iteration count: the KITTI table, the three
+iteration choices, the IMU-only and mean-motion baselines (t_rel and r_rel), the flow weight on
+degraded steps, and the check that the predicted rotation follows the integrated gyro on each
+camera axis (correlation and slope on every window of the held-out sequences).
 """
 
 from __future__ import annotations

@@ -368,7 +368,8 @@ class Trainer:
         total = 0.0
         with torch.no_grad():
             for a in range(0, n, 256):
-                part = idx[a : a + 256]
+                end = a + 256
+                part = idx[a:end]
                 flows, imu, target = (t.to(self.device) for t in data.batch(part))
                 b, s = flows.shape[:2]
                 z = torch.randn(b, s, self.model_cfg.noise_width, generator=gen).to(self.device)
