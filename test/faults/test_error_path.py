@@ -107,8 +107,11 @@ def full_disk(tmp_path):
                           capture_output=True)  # fmt: skip
     if done.returncode != 0:
         pytest.skip(f'cannot mount a tmpfs here: {done.stderr.decode().strip()}')
-    yield mount
-    subprocess.run(['umount', str(mount)], check=True)
+    try:
+        yield mount
+    finally:
+        if subprocess.run(['umount', str(mount)]).returncode != 0:
+            subprocess.run(['umount', '-l', str(mount)], check=True)  # busy: detach it lazily
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
@@ -119,8 +122,11 @@ def test_full_disk_is_one_line_and_leaves_nothing(xirvio, synth_odometry, full_d
     assert os.listdir(full_disk) == []
 
 
-def test_full_disk_export_is_one_line_and_leaves_nothing(xirvio, fault_ckpt, full_disk):
-    # torch's own file writer aborts the whole process on a full disk (std::terminate).
-    line = xirvio.fails('export', fault_ckpt, '-o', full_disk / 'm.ts')
-    assert 'No space left on device' in line, line
+def test_full_disk_export_is_one_line_and_leaves_nothing(fault_ckpt, full_disk):
+    # In a child process: torch's own file writer aborts the process on a full disk.
+    cmd = [sys.executable, '-m', 'xirvio_ros.cli', 'export', str(fault_ckpt), '-o',
+           str(full_disk / 'm.ts')]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1 and proc.stderr.count('\n') == 1, proc.stderr[-2000:]
+    assert 'No space left on device' in proc.stderr
     assert os.listdir(full_disk) == []

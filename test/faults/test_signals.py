@@ -44,7 +44,7 @@ def _stop_midway(args, partial_glob, folder, signum):
 
 @pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGHUP], ids=['SIGTERM', 'SIGHUP'])
 def test_synth_cleans_up_on_signal(tmp_path, signum):
-    args = ['synth', '--frames', 300, '--size', '32x64', '--out', tmp_path / 'big', '--quiet']
+    args = ['synth', '--frames', 150, '--size', '32x64', '--out', tmp_path / 'big', '--quiet']
     proc, err = _stop_midway(args, '.big.partial-*/big/sequences/00/image_2/*.png', tmp_path,
                              signum)  # fmt: skip
     assert proc.returncode == 128 + signum, err
