@@ -241,7 +241,7 @@ def check_outputs(args: argparse.Namespace) -> None:
     if args.command == 'replay' and getattr(args, 'plots', None) is not None:
         check_not_input(args.plots, inputs)
     if args.command == 'eval' and not scoring:
-        check_not_input(args.out, [*args.data, args.model])
+        check_not_input(args.out, [*args.data, args.model], only_same=True)  # adds files only
     out = getattr(args, 'out', None)
     if not names or out is None or not hasattr(args, 'overwrite'):
         return

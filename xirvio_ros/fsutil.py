@@ -132,11 +132,15 @@ def _protected(target: Path) -> str | None:
     return None
 
 
-def check_not_input(out: str | Path, inputs: Iterable[str | Path]) -> None:
+def check_not_input(
+    out: str | Path, inputs: Iterable[str | Path], only_same: bool = False
+) -> None:
     """
     Refuse an output that is, contains, or sits inside one of ``inputs``.
 
-    Paths are compared after resolving symbolic links, so a link to an input is the input.
+    Paths are compared after resolving symbolic links, so a link to an input is the input. With
+    ``only_same``, only an output that is an input is refused (for tools that add files to their
+    output folder and never remove any).
 
     Raises
     ------
@@ -149,6 +153,8 @@ def check_not_input(out: str | Path, inputs: Iterable[str | Path]) -> None:
         inp = _resolved(given)
         if target == inp:
             relation = 'is the input'
+        elif only_same:
+            continue
         elif inp.is_relative_to(target):
             relation = 'contains the input'
         elif target.is_relative_to(inp):
