@@ -48,7 +48,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'vio_node = xirvio_ros.vio_node:main',
+            'vio_node = xirvio_ros.vio_node:entry_point',
             'xirvio = xirvio_ros.cli:main',
         ],
     },

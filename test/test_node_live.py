@@ -25,6 +25,7 @@ from pathlib import Path
 import random
 import shutil
 import subprocess
+import threading
 import time
 
 import numpy as np
@@ -36,6 +37,7 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy not installed (requirements-r
 import live_ros  # noqa: E402, I100
 from xirvio_ros.bag.reader import bag_custom_data, read_topics  # noqa: E402
 from xirvio_ros.geometry import matrix_from_quat_xyzw  # noqa: E402
+from xirvio_ros.live import wait_until_settled  # noqa: E402
 from xirvio_ros.play import Recorder  # noqa: E402
 
 
@@ -65,7 +67,7 @@ def _run(bag: Path, model: Path, extrinsic: str, params: tuple[str, ...] = (),
                 capture_output=True, text=True, timeout=120,
             )  # fmt: skip
             assert done.returncode == 0, done.stderr
-            time.sleep(1.5)  # the last window, and one more /diagnostics
+            wait_until_settled(rec, '/xirvio/odom', threading.Event(), quiet_s=1.5)
     finally:
         status, out, _ = live_ros.stop(node)
     assert status == 0, out
@@ -175,21 +177,43 @@ def test_sim_time_with_clock_gives_the_same_stamps(live_run, live_bag: Path, liv
                                                    extrinsic: str) -> None:  # fmt: skip
     rec, _ = _run(live_bag, live_model, extrinsic, ('use_sim_time:=true', 'seed:=0'), ('--clock',))
     stamps = [live_ros.stamp_ns(m.header) for m in rec.decoded('/xirvio/odom')]
-    assert stamps == _image_stamps(live_bag)[3:]
+    images = _image_stamps(live_bag)
+    assert stamps == images[3:]
+    # the node's own clock followed /clock: diagnostics carry bag time, not the wall clock
+    diag = [live_ros.stamp_ns(m.header) for m in rec.decoded('/diagnostics')]
+    in_bag = [t for t in diag if images[0] <= t <= images[-1] + 1_000_000_000]
+    assert in_bag and in_bag == sorted(in_bag)
+
+
+def _sigint_once(model: Path, bag: Path, extrinsic: str, when: str, delay_s: float) -> None:
+    """SIGINT the node ``delay_s`` after start (``load``) or after its first estimate."""
+    node = live_ros.start(live_ros.node_command(model, extrinsic))
+    player = live_ros.start(
+        live_ros.play_command(bag, '--loop', '--rate', '2', '--wait-for-subscribers', '2')
+    )
+    try:
+        if when == 'streaming':
+            with Recorder({'/xirvio/odom': 'nav_msgs/msg/Odometry'}) as rec:
+                deadline = time.monotonic() + 60.0
+                while rec.count('/xirvio/odom') < 1 and time.monotonic() < deadline:
+                    time.sleep(0.02)
+                assert rec.count('/xirvio/odom') >= 1, 'no estimate to interrupt'
+        time.sleep(delay_s)
+        status, out, seconds = live_ros.stop(node)
+    finally:
+        live_ros.stop(player)
+    what = f'SIGINT {delay_s:.2f} s after {"start" if when == "load" else "the first estimate"}'
+    assert status == 0, f'{what}: {out}'
+    assert 'Traceback' not in out and 'RCLError' not in out, f'{what}: {out}'
+    assert seconds < 2.0, f'{what}: took {seconds:.2f} s to exit'
 
 
 def test_sigint_at_random_moments_exits_cleanly(live_bag: Path, live_model: Path,
                                                 extrinsic: str) -> None:  # fmt: skip
     rng = random.Random()
-    for _ in range(3):
-        node = live_ros.start(live_ros.node_command(live_model, extrinsic))
-        player = live_ros.start(live_ros.play_command(live_bag, '--rate', '4'))
-        time.sleep(rng.uniform(0.5, 6.0))  # start-up, model loading, or mid-stream
-        status, out, seconds = live_ros.stop(node)
-        live_ros.stop(player)
-        assert status == 0, out
-        assert 'Traceback' not in out and 'RCLError' not in out, out
-        assert seconds < 2.0, f'took {seconds:.2f} s to exit'
+    _sigint_once(live_model, live_bag, extrinsic, 'load', rng.uniform(0.2, 2.0))  # loading
+    _sigint_once(live_model, live_bag, extrinsic, 'streaming', rng.uniform(0.0, 0.5))
+    _sigint_once(live_model, live_bag, extrinsic, 'streaming', rng.uniform(0.5, 3.0))
 
 
 def _fatal(cmd: list[str]) -> str:
@@ -261,41 +285,54 @@ def _first_frames(bag: Path) -> tuple[str, str]:
 
 
 def _with_tf_standin(monkeypatch: pytest.MonkeyPatch, poses: dict[str, str],
-                     after_s: float) -> None:  # fmt: skip
-    """Give the node subprocess the tf2_ros stand-in (tf2_ros is not a wheel)."""
+                     trigger: Path) -> None:  # fmt: skip
+    """Give the node subprocess the tf2_ros stand-in; TF resolves once ``trigger`` exists."""
     path = os.pathsep.join([str(STANDINS), os.environ.get('PYTHONPATH', '')])
     monkeypatch.setenv('PYTHONPATH', path)
     values = {frame: json.loads(pose) for frame, pose in poses.items()}
     monkeypatch.setenv('XIRVIO_TEST_TF', json.dumps(values))
-    monkeypatch.setenv('XIRVIO_TEST_TF_AFTER_S', str(after_s))
+    monkeypatch.setenv('XIRVIO_TEST_TF_FILE', str(trigger))
+
+
+def _diagnostic_message(rec: Recorder, text: str, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if any(text in m.status[0].message for m in rec.decoded('/diagnostics')):
+            return True
+        time.sleep(0.2)
+    return False
 
 
 def test_images_wait_for_tf_then_estimates_follow(
-    monkeypatch: pytest.MonkeyPatch, live_bag: Path, live_model: Path, extrinsic: str
-) -> None:
+    monkeypatch: pytest.MonkeyPatch, live_bag: Path, live_model: Path, extrinsic: str,
+    tmp_path: Path,
+) -> None:  # fmt: skip
     camera, imu = _first_frames(live_bag)
     identity = '[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]'
-    _with_tf_standin(monkeypatch, {camera: extrinsic, imu: identity}, after_s=5.6)
+    trigger = tmp_path / 'tf_now'
+    _with_tf_standin(monkeypatch, {camera: extrinsic, imu: identity}, trigger)
     node = live_ros.start(live_ros.node_command(live_model, None, 'seed:=0'))
     try:
         with Recorder(live_ros.OUTPUTS) as rec:
             live_ros.wait_matched(rec, '/xirvio/odom')
-            done = subprocess.run(live_ros.play_command(live_bag, '--wait-for-subscribers', '2'),
-                                  capture_output=True, text=True, timeout=120)  # fmt: skip
-            assert done.returncode == 0, done.stderr
-            time.sleep(1.5)
+            player = live_ros.start(
+                live_ros.play_command(live_bag, '--rate', '0.5', '--wait-for-subscribers', '2')
+            )  # 12 s of images
+            assert _diagnostic_message(rec, 'waiting for TF', timeout_s=30.0)  # after 5 s
+            assert rec.count('/xirvio/odom') == 0  # held back, not estimated
+            trigger.touch()
+            out_play, _ = player.communicate(timeout=60)
+            assert player.returncode == 0, out_play
+            wait_until_settled(rec, '/xirvio/odom', threading.Event(), quiet_s=1.5)
     finally:
         status, out, _ = live_ros.stop(node)
     assert status == 0 and 'Traceback' not in out, out
     assert f'no TF base_link -> {camera}' in out  # the WARN after 5 s
     odom = rec.decoded('/xirvio/odom')
-    sources = [{kv.key: kv.value for kv in m.status[0].values}.get('camera extrinsic')
-               for m in rec.decoded('/diagnostics')]  # fmt: skip
-    held = [s for s in sources if s == 'waiting for TF']
-    assert held, 'no diagnostics while waiting for TF'
+    assert odom, 'no estimate after TF resolved'
     stamps = _image_stamps(live_bag)
     first = stamps.index(live_ros.stamp_ns(odom[0].header))
-    assert first > 3 + 20  # the images before TF came were held back, not estimated
+    assert first > 3 + 10  # the images before TF came were held back, not estimated
     assert [live_ros.stamp_ns(m.header) for m in odom] == stamps[first:]
     values = {kv.key: kv.value for kv in rec.decoded('/diagnostics')[-1].status[0].values}
     assert values['camera extrinsic'] == f'TF base_link -> {camera}'

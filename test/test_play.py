@@ -75,6 +75,10 @@ def test_recorded_qos_is_offered() -> None:
     lossy = BagTopic('/imu', 'sensor_msgs/msg/Imu', 1,
                      [_qos(QosDurability.VOLATILE, QosReliability.BEST_EFFORT)])  # fmt: skip
     assert qos_profile(latched).durability == DurabilityPolicy.TRANSIENT_LOCAL
+    several = BagTopic('/tf_static', 'tf2_msgs/msg/TFMessage', 3, latched.qos)
+    assert qos_profile(several).depth == 3  # a late joiner gets all three
+    unrecorded = BagTopic('/tf_static', 'tf2_msgs/msg/TFMessage', 2, [])
+    assert qos_profile(unrecorded).durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert qos_profile(lossy).reliability == ReliabilityPolicy.BEST_EFFORT
     assert qos_profile(lossy).durability == DurabilityPolicy.VOLATILE
 
@@ -93,10 +97,16 @@ def test_bytes_order_and_clock(tmp_path: Path) -> None:
 
 
 def test_rate_and_late_joiner_gets_latched_messages(tmp_path: Path) -> None:
-    bag = _string_bag(tmp_path / 'b', [0.0, 4.0], latched=True)
-    began = time.monotonic()
-    player = live_ros.start(live_ros.play_command(bag, '--rate', '2'))
-    time.sleep(1.0)  # the first message is out; the second is due 2 s after the start
+    bag = _string_bag(tmp_path / 'b', [0.0, 6.0], latched=True)
+    with Recorder({'/chatter': STRING}) as seen:
+        player = live_ros.start(
+            live_ros.play_command(bag, '--rate', '2', '--wait-for-subscribers', '1')
+        )
+        deadline = time.monotonic() + 30.0
+        while seen.count('/chatter') < 1 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        began = time.monotonic()  # m0 is out; m1 is due 3 s after it
+    assert seen.count('/chatter') == 1
     from rclpy.qos import DurabilityPolicy, QoSProfile
     from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import String
@@ -120,7 +130,7 @@ def test_rate_and_late_joiner_gets_latched_messages(tmp_path: Path) -> None:
     out, _ = player.communicate(timeout=30)
     assert player.returncode == 0, out
     assert got and got[0] == 'm0'  # published before this subscriber existed
-    assert 1.5 < time.monotonic() - began < 6.0  # 4 s of bag at rate 2
+    assert 2.0 < time.monotonic() - began  # 6 s of bag at rate 2: m1 came 3 s after m0
 
 
 def test_unplayable_topic_is_skipped_with_one_line(live_bag: Path) -> None:

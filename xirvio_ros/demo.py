@@ -122,7 +122,7 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     shipped = _shipped_or(model)
     node_bag = cfg.bags / 'demo_test_vio_node'
     _say(f'[5/6] playing {bag} into vio_node ({shipped.name}) over DDS with xirvio play ...')
-    live = run_node_on_bag(bag, shipped, node_bag, progress=cfg.progress)
+    live = run_node_on_bag(bag, shipped, node_bag, progress=cfg.progress, echo=True)
     out_bag = cfg.bags / 'demo_test_xirvio'
     _say(f'[6/6] replaying {bag} offline through the runtime with {model.name} ...')
     result = replay(bag, model, out_bag, overwrite=True, progress=cfg.progress)

@@ -33,6 +33,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
 import numpy as np
 from xirvio_ros.bag.kitti2bag import EXTRINSIC_KEY, IMU_EXTRINSIC_KEY, IMU_TOPIC, TRUTH_TOPIC
@@ -106,6 +107,37 @@ def _start_node(bag: Path, model: Path, env: dict[str, str], seed: int) -> subpr
                             env=env)  # fmt: skip
 
 
+def _read_log(proc: subprocess.Popen[str], log: list[str], echo: bool) -> None:
+    """Keep the node's output (read as it comes, so that its pipe never fills)."""
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        log.append(line.rstrip())
+        if echo:
+            print(f'[vio_node] {line.rstrip()}', flush=True)
+
+
+def wait_for_publisher(rec: Any, topic: str, stop: threading.Event) -> None:
+    """Wait until ``rec`` (a Recorder) has matched a publisher of ``topic``."""
+    deadline = time.monotonic() + 120.0
+    while rec.matched_publishers(topic) < 1 and not stop.is_set():
+        if time.monotonic() > deadline:
+            raise XirvioError(f'vio_node did not advertise {topic} within 120 s')
+        stop.wait(0.05)
+
+
+def wait_until_settled(rec: Any, topic: str, stop: threading.Event,
+                       quiet_s: float = 1.0, timeout_s: float = 30.0) -> None:  # fmt: skip
+    """Wait until no message has arrived on ``topic`` for ``quiet_s`` (the last frames)."""
+    deadline = time.monotonic() + timeout_s
+    count, since = rec.count(topic), time.monotonic()
+    while time.monotonic() < deadline and not stop.is_set():
+        stop.wait(0.1)
+        if rec.count(topic) != count:
+            count, since = rec.count(topic), time.monotonic()
+        elif time.monotonic() - since >= quiet_s:
+            return
+
+
 def _stop_when_done(proc: subprocess.Popen[str], stop: threading.Event) -> None:
     proc.wait()
     stop.set()
@@ -131,10 +163,19 @@ def score(bag: Path, odometry: list[object]) -> tuple[Metrics | None, float]:
     return evaluate(gt, est), ate_m(gt, est)
 
 
-def run_node_on_bag(bag: Path, model: Path, record: Path | None = None, rate: float = 1.0,
-                    seed: int = 0, progress: bool = True) -> LiveRun:  # fmt: skip
+def run_node_on_bag(
+    bag: Path,
+    model: Path,
+    record: Path | None = None,
+    rate: float = 1.0,
+    seed: int = 0,
+    progress: bool = True,
+    echo: bool = False,
+) -> LiveRun:
     """
     Play ``bag`` into a fresh ``vio_node`` with ``model`` and score what it publishes.
+
+    With ``echo``, the node's own log lines are printed as they come, prefixed ``[vio_node]``.
 
     Raises
     ------
@@ -155,9 +196,15 @@ def run_node_on_bag(bag: Path, model: Path, record: Path | None = None, rate: fl
 
     began = time.monotonic()
     node = _start_node(bag, model, env, seed)
+    log: list[str] = []
+    reader = threading.Thread(target=_read_log, args=(node, log, echo), daemon=True)
+    reader.start()
+    stop = threading.Event()  # set when the node exits: waiting and playing stop too
+    threading.Thread(target=_stop_when_done, args=(node, stop), daemon=True).start()
     try:
         topics = {ODOM: 'nav_msgs/msg/Odometry', WEIGHTS: 'geometry_msgs/msg/Vector3Stamped'}
         with Recorder(topics) as rec:
+            wait_for_publisher(rec, ODOM, stop)
             options = PlayOptions(
                 rate=rate,
                 wait_for_subscribers=2,
@@ -165,17 +212,15 @@ def run_node_on_bag(bag: Path, model: Path, record: Path | None = None, rate: fl
                 progress=progress,
                 topics=(_image_topic(bag), IMU_TOPIC),
             )
-            stop = threading.Event()  # set when the node exits early: play stops too
-            threading.Thread(target=_stop_when_done, args=(node, stop), daemon=True).start()
             played = play(bag, options, stop)
-            time.sleep(1.0)  # the last frame's estimate
+            wait_until_settled(rec, ODOM, stop)
         odometry = rec.decoded(ODOM)
         recorded = rec.write(record, overwrite=True) if record is not None else None
     finally:
         if node.poll() is None:
             node.send_signal(signal.SIGINT)
-        out, _ = node.communicate(timeout=30)
-    log = out.strip().splitlines()
+        node.wait(timeout=30)
+        reader.join(timeout=5)
     if node.returncode != 0 or not odometry:
         tail = ' | '.join(log[-3:])
         raise XirvioError(f'vio_node (exit {node.returncode}) published nothing: {tail}')

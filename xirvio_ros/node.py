@@ -36,6 +36,7 @@ nothing is published on a context that is gone.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Any
@@ -119,6 +120,8 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
                 'qx, qy, qz, qw]" if the IMU is mounted otherwise'
             )
         self._held_back = 0
+        self._first_held_back = 0.0
+        self._closing = False
         self._started = self._last_input = self._last_estimate = time.monotonic()
         self._tf_warned = False
         self._subscribe()
@@ -169,10 +172,20 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         from xirvio_ros.runtime.ros_messages import validate_parameter
 
         values = list(self.get_parameter(name).value)
+        hint = f'pass -p "{name}:=[x, y, z, qx, qy, qz, qw]"'
         reason = validate_parameter('extrinsic', values)
+        if reason is None and len(values) == 1 and values[0] != 0.0:
+            reason = f'a single number must be 0.0 (from TF), got {values[0]}'
         if reason is not None:
-            raise XirvioError(f'{name}: {reason}; pass -p "{name}:=[x, y, z, qx, qy, qz, qw]"')
-        return _pose_from_list(values) if len(values) == 7 else None
+            raise XirvioError(f'{name}: {reason}; {hint}')
+        if len(values) == 1:
+            return None
+        norm = math.sqrt(sum(float(v) ** 2 for v in values[3:7]))
+        if not 0.5 < norm < 2.0:
+            raise XirvioError(
+                f'{name}: quaternion {values[3:7]} has norm {norm:.3g}, not 1; {hint}'
+            )
+        return _pose_from_list([*values[:3], *(float(v) / norm for v in values[3:7])])
 
     def _imu_rotation_parameter(self) -> tuple[tuple[float, ...], ...] | None:
         pose = self._pose_parameter('imu_extrinsic')
@@ -228,7 +241,8 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         from diagnostic_msgs.msg import DiagnosticArray
 
         pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_timer(1.0, self._publish_diagnostics)
+        steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)  # also under sim time
         return pub
 
     # Callbacks -----------------------------------------------------------------------
@@ -239,6 +253,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         self._last_input = time.monotonic()
         if self._tf_buffer is not None and not self._frames_from_tf(msg.header.frame_id):
             self._held_back += 1
+            self._first_held_back = self._first_held_back or time.monotonic()
             return
         try:
             self._runtime.add_image(stamp_ns(msg.header), image_to_numpy(msg))
@@ -284,7 +299,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
             if self._held_back:
                 self.get_logger().info(f'{self._held_back} images were held back for TF')
             return True
-        waited = time.monotonic() - self._started
+        waited = time.monotonic() - (self._first_held_back or time.monotonic())
         if waited > TF_WAIT_WARN_S and not self._tf_warned:
             self._tf_warned = True
             missing = [] if self._camera_known else [camera_frame]
@@ -322,14 +337,16 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
 
         odom_frame, base_frame = self._frames
         self._last_estimate = time.monotonic()
+        if self._closing:
+            return
         try:
             self._odom_pub.publish(odometry_msg(self._types, est, odom_frame, base_frame))
             self._weights_pub.publish(weights_msg(self._types, est, base_frame))
             if self._tf is not None and bool(self.get_parameter('publish_tf').value):
                 self._tf.sendTransform(transform_msg(self._types, est, odom_frame, base_frame))
-        except Exception:
-            if self.context.ok():
-                raise
+        except Exception as exc:
+            if self.context.ok() and not self._closing:
+                self.get_logger().error(f'publish failed: {exc}', throttle_duration_sec=5.0)
 
     def _publish_diagnostics(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
@@ -350,8 +367,11 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         )
         if self._tf_buffer is not None:
             values['images held back for TF'] = str(self._held_back)
-            if now - self._started > TF_WAIT_WARN_S:
-                level, note = 'WARN', f'waiting for TF {self._frames[1]} -> camera'
+            if self._first_held_back and now - self._first_held_back > TF_WAIT_WARN_S:
+                waiting = [] if self._camera_known else ['camera']
+                waiting += ['IMU'] if self._imu_from_tf else []
+                note = f'waiting for TF {self._frames[1]} -> {" and ".join(waiting)} frame'
+                level = 'WARN'
                 message = note if message.endswith(' ms') else f'{message}; {note}'
         values['camera extrinsic'] = self._extrinsic_source
         values['IMU orientation'] = self._imu_source
@@ -365,7 +385,8 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         return status
 
     def destroy_node(self) -> None:
-        """Stop the worker, then the node."""
+        """Stop the worker, then the node; a publish from here on is dropped quietly."""
+        self._closing = True
         self._runtime.close()
         super().destroy_node()
 
@@ -436,10 +457,14 @@ def run(args: list[str] | None, stop: Any) -> int:
             file=sys.stderr,
         )
         return 1
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = 0
     try:
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:  # RCLError: malformed --ros-args, bad remap names
+            print(f'vio_node: error: {" ".join(str(exc).split())}', file=sys.stderr)
+            return 1
         node = VioNode()
         _spin(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):

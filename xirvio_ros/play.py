@@ -44,6 +44,8 @@ from xirvio_ros.errors import XirvioError
 
 #: The longest the player sleeps between two /clock messages [s].
 CLOCK_PERIOD_S = 0.01
+#: Topics that are transient-local even in a bag recorded without QoS profiles.
+LATCHED_TOPICS = ('/tf_static',)
 
 
 @dataclass(frozen=True)
@@ -134,16 +136,20 @@ def qos_profile(topic: BagTopic) -> Any:
 
     profile = QoSProfile(depth=10)
     if not topic.qos:
+        if topic.name in LATCHED_TOPICS:  # recorded without QoS: what tf_static always offers
+            profile.durability = DurabilityPolicy.TRANSIENT_LOCAL
+            profile.depth = max(1, topic.count)
         return profile
     offered = topic.qos[0]
     if offered.reliability == QosReliability.BEST_EFFORT:
         profile.reliability = ReliabilityPolicy.BEST_EFFORT
-    if offered.durability == QosDurability.TRANSIENT_LOCAL:
-        profile.durability = DurabilityPolicy.TRANSIENT_LOCAL
     if offered.history == QosHistory.KEEP_ALL:
         profile.history = HistoryPolicy.KEEP_ALL
     elif offered.depth > 0:
         profile.depth = int(offered.depth)
+    if offered.durability == QosDurability.TRANSIENT_LOCAL:
+        profile.durability = DurabilityPolicy.TRANSIENT_LOCAL
+        profile.depth = max(profile.depth, topic.count)  # a late joiner gets every one
     return profile
 
 
@@ -295,7 +301,7 @@ def _play_loops(path: Path, options: PlayOptions, pubs: dict[str, Any],
                 bar.update(1)
             summary.bag_seconds += (last - (first or last)) * 1e-9
             summary.loops += 1
-            if not options.loop:
+            if not options.loop or first is None:  # nothing to loop over
                 break
             bar.reset()
     summary.seconds = time.monotonic() - began

@@ -23,6 +23,7 @@ stops its worker before the context goes away.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -62,5 +63,13 @@ def main(args: list[str] | None = None) -> int:
         return 0
 
 
+def entry_point() -> None:
+    """Run :func:`main` and leave at once: the node is shut down, so skip torch's teardown."""
+    status = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    entry_point()

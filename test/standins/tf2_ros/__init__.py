@@ -17,8 +17,9 @@ A stand-in for tf2_ros (not a wheel), for the live tests of vio_node's TF paths 
 
 The real tf2_ros is not installable here, so this fakes the few calls the node makes.
 ``XIRVIO_TEST_TF`` holds JSON ``{child_frame: [x, y, z, qx, qy, qz, qw]}`` of transforms from
-the base frame; they resolve ``XIRVIO_TEST_TF_AFTER_S`` seconds after the buffer is made
-(never when negative). ``sendTransform`` counts what the node broadcasts.
+the base frame; they resolve once the file ``XIRVIO_TEST_TF_FILE`` exists, or else
+``XIRVIO_TEST_TF_AFTER_S`` seconds after the buffer is made. ``sendTransform`` counts what the
+node broadcasts.
 """
 
 import json
@@ -39,11 +40,15 @@ class Buffer:
         """Read the environment."""
         self.poses = json.loads(os.environ.get('XIRVIO_TEST_TF', '{}'))
         self.after_s = float(os.environ.get('XIRVIO_TEST_TF_AFTER_S', '0'))
+        self.trigger = os.environ.get('XIRVIO_TEST_TF_FILE', '')
         self.made = time.monotonic()
 
     def lookup_transform(self, target: str, source: str, when: object) -> TransformStamped:
         """Return ``target -> source`` once due, else raise :class:`LookupException`."""
-        due = self.after_s >= 0 and time.monotonic() - self.made >= self.after_s
+        if self.trigger:
+            due = os.path.exists(self.trigger)
+        else:
+            due = time.monotonic() - self.made >= self.after_s
         if not due or source not in self.poses:
             raise LookupException(f'{target} -> {source} not known')
         x, y, z, qx, qy, qz, qw = self.poses[source]
