@@ -173,7 +173,7 @@ LIMITS: dict[str, dict[str, Callable[[str], Any]]] = {
     },
     'demo': {'minutes': _float(0.0, 10_000.0)},
     'bench': {
-        'frames': _int(2, 100_000),
+        'frames': _int(2, 1000),  # runtime: this many images at the model's size, in memory
         'size': _IMAGE,
         'repeats': _int(1, 100),
         'minutes': _float(0.0, 100_000.0),
