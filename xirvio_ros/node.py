@@ -122,6 +122,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         self._held_back = 0
         self._first_held_back = 0.0
         self._closing = False
+        self._warned: set[str] = set()
         self._started = self._last_input = self._last_estimate = time.monotonic()
         self._tf_warned = False
         self._subscribe()
@@ -362,8 +363,14 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         from xirvio_ros.runtime.ros_messages import diagnostics_summary
 
         now = time.monotonic()
+        stats = self._runtime.stats()
+        for warning in stats.warnings:  # each kind of runtime warning reaches the log once
+            kind = ' '.join(warning.split()[:3])  # its numbers change from second to second
+            if kind not in self._warned:
+                self._warned.add(kind)
+                self.get_logger().warn(warning)
         level, message, values = diagnostics_summary(
-            self._runtime.stats(), now - self._last_estimate, now - self._last_input
+            stats, now - self._last_estimate, now - self._last_input
         )
         if self._tf_buffer is not None:
             values['images held back for TF'] = str(self._held_back)
