@@ -84,4 +84,4 @@ def test_run_lock_admits_one_run(tmp_path):
             pass
     with run_lock(tmp_path / 'run'):
         pass
-    assert list(tmp_path.iterdir()) == []  # the lock file goes with the run
+    assert list(tmp_path.iterdir()) == []  # nothing is written near the run

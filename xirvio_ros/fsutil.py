@@ -394,8 +394,10 @@ def run_lock(folder: str | Path, enabled: bool = True) -> Iterator[None]:
     """
     Hold the lock of the run in ``folder``, so that a second run there fails at once.
 
-    The lock is ``.NAME.lock`` beside ``folder`` (``flock``; the kernel drops it when the process
-    dies, so a killed run leaves no stale lock). Does nothing unless ``enabled`` (other ranks).
+    The lock is an ``flock`` on a file in the temporary folder named after the resolved path
+    (nothing is written near ``folder``, which may not exist yet); the kernel drops it when the
+    process dies, so a killed run leaves no stale lock. Does nothing unless ``enabled`` (the
+    other ranks of a distributed run), or where no lock file can be opened.
 
     Raises
     ------
@@ -407,11 +409,16 @@ def run_lock(folder: str | Path, enabled: bool = True) -> Iterator[None]:
         yield
         return
     import fcntl
+    import hashlib
 
     path = Path(folder)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    lock = path.parent / f'.{path.name}.lock'
-    fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
+    key = hashlib.sha1(str(_resolved(path)).encode()).hexdigest()[:16]
+    lock = Path(tempfile.gettempdir()) / f'xirvio-run-{key}.lock'
+    try:
+        fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o666)
+    except OSError:  # another user's lock file, a read-only /tmp: run without the lock
+        yield
+        return
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -423,5 +430,4 @@ def run_lock(folder: str | Path, enabled: bool = True) -> Iterator[None]:
     try:
         yield
     finally:
-        lock.unlink(missing_ok=True)
-        os.close(fd)
+        os.close(fd)  # the file stays: removing it would let two runs lock two files
