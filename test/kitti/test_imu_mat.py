@@ -49,3 +49,19 @@ def test_round_trip_and_errors(tmp_path):
     (tmp_path / 'd.mat').write_bytes(b'not a mat file at all')
     with pytest.raises(XirvioError, match='not a readable MATLAB file'):
         read_vsvio_imu(tmp_path / 'd.mat')
+
+
+def test_dropped_rows_read_and_damaged_rows_are_refused(tmp_path):
+    imu = np.zeros((expected_rows(3), 6))
+    imu[4] = np.nan  # a dropped sample, as xirvio synth writes it
+    write_vsvio_imu(tmp_path / 'a.mat', imu)
+    assert np.isnan(read_vsvio_imu(tmp_path / 'a.mat', 3)[4]).all()
+    for row, value in ((7, np.inf), (9, np.nan)):
+        bad = imu.copy()
+        bad[row, 2] = value  # one column only
+        write_vsvio_imu(tmp_path / 'b.mat', bad)
+        with pytest.raises(XirvioError, match=f'row {row + 1} of imu_data_interp'):
+            read_vsvio_imu(tmp_path / 'b.mat')
+    (tmp_path / 'c.mat').write_bytes(b'MATLAB 5.0 MAT-file' + bytes(120))  # a truncated header
+    with pytest.raises(XirvioError, match='not a readable MATLAB file'):
+        read_vsvio_imu(tmp_path / 'c.mat')
