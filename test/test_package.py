@@ -62,7 +62,8 @@ def test_pip_requirements_are_pinned():
 def test_console_scripts_and_ament_resource():
     setup = (ROOT / 'setup.py').read_text()
     assert (
-        'vio_node = xirvio_ros.vio_node:main' in setup and 'xirvio = xirvio_ros.cli:main' in setup
+        'vio_node = xirvio_ros.vio_node:entry_point' in setup
+        and 'xirvio = xirvio_ros.cli:main' in setup
     )
     assert (ROOT / 'resource' / 'xirvio_ros').is_file()
     assert 'install_scripts=$base/lib/xirvio_ros' in (ROOT / 'setup.cfg').read_text()
