@@ -73,6 +73,7 @@ def _imported_packages(path: Path) -> set[str]:
 def test_package_xml_lists_every_ros_import_of_the_node_and_launch_files():
     execs = {e.text for e in ET.parse(ROOT / 'package.xml').getroot().findall('exec_depend')}
     python = set(sys.stdlib_module_names) | {'__future__', 'numpy', 'tqdm', 'xirvio_ros'}
+    python |= {'rosbags', 'torch'}  # from pip (requirements.txt), as package.xml notes
     files = [ROOT / 'xirvio_ros' / n for n in ('node.py', 'vio_node.py', 'play.py')]
     files += sorted((ROOT / 'launch').glob('*.py'))
     ros_names = {'tf2_ros': 'tf2_ros_py', 'numpy': 'python3-numpy'}
