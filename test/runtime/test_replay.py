@@ -157,3 +157,17 @@ def test_pose_from_list_checks_its_input():
     )
     with pytest.raises(Exception, match='x y z qx qy qz qw'):
         pose_from_list([0, 0, 0, 0, 0, 0, 0])
+
+
+def test_image_topic_without_messages_is_one_error(tiny_model, synth_bag, tmp_path):
+    from xirvio_ros.errors import XirvioError
+
+    image = '/kitti/camera_color_left/image_raw'
+    bag = tmp_path / 'no_images'
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        writer.add_connection(image, m.IMAGE, typestore=m.TYPESTORE)  # advertised, never sent
+        imu = writer.add_connection(IMU, m.IMU, typestore=m.TYPESTORE)
+        for _, t_log, msg in iter_messages(synth_bag, [IMU]):
+            writer.write(imu, t_log, m.serialize(msg, m.IMU))
+    with pytest.raises(XirvioError, match=f'no message on {image}'):
+        replay(bag, tiny_model, progress=False)

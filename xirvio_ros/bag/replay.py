@@ -211,6 +211,13 @@ def ate_m(gt: np.ndarray, est: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((g[:, :3, 3] - e[:, :3, 3]) ** 2, axis=1))))
 
 
+def _first_message(bag: Path, topic: str) -> Any:
+    """Return the first message of ``topic``; an empty topic is a :class:`XirvioError`."""
+    for _, _, msg in iter_messages(bag, [topic]):
+        return msg
+    raise XirvioError(f'{bag}: no message on {topic}; nothing to replay')
+
+
 def _frames(
     bag: Path,
     topics: dict[str, Any],
@@ -223,7 +230,7 @@ def _frames(
     warnings = []
     statics = static_transforms(bag) if t_base_cam is None or r_base_imu is None else {}
     if t_base_cam is None:
-        cam_frame = next(iter_messages(bag, [img_topic]))[2].header.frame_id
+        cam_frame = _first_message(bag, img_topic).header.frame_id
         t_base_cam = chain(statics, BASE_FRAME, cam_frame)
         if t_base_cam is None:
             warnings.append(
@@ -231,7 +238,7 @@ def _frames(
                 'as the identity (pass --extrinsic)'
             )
     if r_base_imu is None:
-        imu_frame = next(iter_messages(bag, [imu_topic]))[2].header.frame_id
+        imu_frame = _first_message(bag, imu_topic).header.frame_id
         t_base_imu = chain(statics, BASE_FRAME, imu_frame)
         if t_base_imu is None:
             warnings.append(
