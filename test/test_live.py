@@ -31,7 +31,7 @@ pytestmark = pytest.mark.slow
 
 
 def test_node_run_is_recorded_and_scored(live_bag: Path, live_model: Path, tmp_path: Path) -> None:
-    run = run_node_on_bag(live_bag, live_model, tmp_path / 'rec', progress=False)
+    run = run_node_on_bag(live_bag, live_model, tmp_path / 'rec', rate=0.5, progress=False)
     assert run.images == 60 and run.estimates == 57  # one per frame after the first window
     assert run.metrics is not None and np.isfinite(run.metrics.t_rmse)
     assert np.isfinite(run.ate_m)
