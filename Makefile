@@ -24,7 +24,7 @@ lint: setup
 	$(VENV)/bin/mypy xirvio_ros/node.py xirvio_ros/vio_node.py xirvio_ros/play.py xirvio_ros/live.py
 
 test: lint
-	$(PY) -m pytest -n 2 -q
+	$(PY) -m pytest -n 2 --dist loadgroup -q
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .mypy_cache .pytest_cache .ruff_cache .hypothesis

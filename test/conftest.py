@@ -101,28 +101,48 @@ def live_drive(tmp_path_factory) -> Path:
     return out
 
 
-@pytest.fixture(scope='session')
-def live_bag(live_drive, tmp_path_factory) -> Path:
-    """Return ``live_drive`` converted by kitti2bag (mcap, camera 2, 100 Hz IMU)."""
+def _bag(root: Path, out: Path) -> Path:
+    """Convert the synthetic ``root`` with kitti2bag (mcap, camera 2, 100 Hz IMU) to ``out``."""
     from xirvio_ros.bag.kitti2bag import convert
     from xirvio_ros.bag.sources import open_source, select_frames
 
-    out = tmp_path_factory.mktemp('live_bag') / 'bag'
-    convert(select_frames(open_source(live_drive), None, None), out, progress=False)
+    convert(select_frames(open_source(root), None, None), out, progress=False)
     return out
 
 
-@pytest.fixture(scope='session')
-def live_model(live_drive, tmp_path_factory) -> Path:
-    """Return a tiny dis model trained 2 steps on ``live_drive``, exported to a .ts file."""
+def _tiny_model(root: Path, base: Path) -> Path:
+    """Train a tiny dis model 2 steps on ``root`` under ``base``; return its exported .ts."""
     from xirvio_ros.export import export_checkpoint
     from xirvio_ros.train.loop import train, TrainConfig
 
-    base = tmp_path_factory.mktemp('live_model')
     cfg = TrainConfig(
-        data=[live_drive], out=base / 'run', batch=4, iterations=4, max_steps=2,
+        data=[root], out=base / 'run', batch=4, iterations=4, max_steps=2,
         progress=False, cache_dir=base / 'cache',
     )  # fmt: skip
     train(cfg)
     export_checkpoint(base / 'run' / 'ckpt.pt', base / 'tiny.ts')
     return base / 'tiny.ts'
+
+
+@pytest.fixture(scope='session')
+def synth_bag(synth_odometry, tmp_path_factory) -> Path:
+    """Return the synthetic fixture converted with kitti2bag (camera 2, 100 Hz IMU)."""
+    return _bag(synth_odometry, tmp_path_factory.mktemp('bag') / 'synth')
+
+
+@pytest.fixture(scope='session')
+def tiny_model(synth_odometry, tmp_path_factory) -> Path:
+    """Return a tiny dis model trained 2 steps on the synthetic fixture, exported to a .ts file."""
+    return _tiny_model(synth_odometry, tmp_path_factory.mktemp('model'))
+
+
+@pytest.fixture(scope='session')
+def live_bag(live_drive, tmp_path_factory) -> Path:
+    """Return ``live_drive`` converted by kitti2bag (mcap, camera 2, 100 Hz IMU)."""
+    return _bag(live_drive, tmp_path_factory.mktemp('live_bag') / 'bag')
+
+
+@pytest.fixture(scope='session')
+def live_model(live_drive, tmp_path_factory) -> Path:
+    """Return a tiny dis model trained 2 steps on ``live_drive``, exported to a .ts file."""
+    return _tiny_model(live_drive, tmp_path_factory.mktemp('live_model'))

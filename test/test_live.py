@@ -27,7 +27,8 @@ from xirvio_ros.errors import XirvioError  # noqa: E402
 from xirvio_ros.live import ODOM, run_node_on_bag  # noqa: E402
 
 
-pytestmark = pytest.mark.slow
+# Timing-sensitive (a node at 1x): one xdist worker runs all of these, one after another.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group('realtime')]
 
 
 def test_node_run_is_recorded_and_scored(live_bag: Path, live_model: Path, tmp_path: Path) -> None:

@@ -41,7 +41,8 @@ from xirvio_ros.live import wait_until_settled  # noqa: E402
 from xirvio_ros.play import Recorder  # noqa: E402
 
 
-pytestmark = pytest.mark.slow
+# Timing-sensitive (a node at 1x): one xdist worker runs all of these, one after another.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group('realtime')]
 
 
 @pytest.fixture(scope='module')

@@ -120,6 +120,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
                 'qx, qy, qz, qw]" if the IMU is mounted otherwise'
             )
         self._held_back = 0
+        self._camera_frame = ''
         self._first_held_back = 0.0
         self._closing = False
         self._warned: set[str] = set()
@@ -300,18 +301,24 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
             if self._held_back:
                 self.get_logger().info(f'{self._held_back} images were held back for TF')
             return True
-        waited = time.monotonic() - (self._first_held_back or time.monotonic())
-        if waited > TF_WAIT_WARN_S and not self._tf_warned:
-            self._tf_warned = True
-            missing = [] if self._camera_known else [camera_frame]
-            if self._imu_from_tf:
-                missing.append(self._imu_frame or 'the IMU frame')
-            self.get_logger().warn(
-                f'no TF {base} -> {", ".join(missing)} after {waited:.0f} s: {self._held_back} '
-                f'images held back; publish it, or pass -p "{EXTRINSIC_HINT}" and -p '
-                '"imu_extrinsic:=[x, y, z, qx, qy, qz, qw]"'
-            )
+        self._camera_frame = camera_frame
+        self._warn_tf_wait()
         return False
+
+    def _warn_tf_wait(self) -> None:
+        """WARN once when images have been held back for TF longer than TF_WAIT_WARN_S."""
+        waited = time.monotonic() - (self._first_held_back or time.monotonic())
+        if waited <= TF_WAIT_WARN_S or self._tf_warned or self._tf_buffer is None:
+            return
+        self._tf_warned = True
+        missing = [] if self._camera_known else [self._camera_frame or 'the camera frame']
+        if self._imu_from_tf:
+            missing.append(self._imu_frame or 'the IMU frame')
+        self.get_logger().warn(
+            f'no TF {self._frames[1]} -> {", ".join(missing)} after {waited:.0f} s: '
+            f'{self._held_back} images held back; publish it, or pass -p "{EXTRINSIC_HINT}" '
+            'and -p "imu_extrinsic:=[x, y, z, qx, qy, qz, qw]"'
+        )
 
     def _on_parameters(self, params: list[Parameter]) -> Any:
         from xirvio_ros.runtime.ros_messages import validate_parameter
@@ -375,6 +382,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         if self._tf_buffer is not None:
             values['images held back for TF'] = str(self._held_back)
             if self._first_held_back and now - self._first_held_back > TF_WAIT_WARN_S:
+                self._warn_tf_wait()  # the log says it no later than /diagnostics does
                 waiting = [] if self._camera_known else ['camera']
                 waiting += ['IMU'] if self._imu_from_tf else []
                 note = f'waiting for TF {self._frames[1]} -> {" and ".join(waiting)} frame'

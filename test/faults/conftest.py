@@ -55,14 +55,9 @@ def fault_model(fault_ckpt, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope='session')
-def fault_bag(synth_odometry, tmp_path_factory) -> Path:
-    """Return the synthetic sequence as a bag."""
-    from xirvio_ros.bag.kitti2bag import convert
-    from xirvio_ros.bag.sources import open_source, select_frames
-
-    out = tmp_path_factory.mktemp('faults_bag') / 'bag'
-    convert(select_frames(open_source(synth_odometry), None, None), out, progress=False)
-    return out
+def fault_bag(synth_bag) -> Path:
+    """Return the synthetic sequence as a bag (the shared ``synth_bag``)."""
+    return synth_bag
 
 
 @pytest.fixture(scope='session')

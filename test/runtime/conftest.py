@@ -12,39 +12,11 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Fixtures for runtime tests: a tiny trained model exported to TorchScript, and its bag."""
+"""Fixtures for runtime tests (``tiny_model`` and ``synth_bag`` come from ``test/conftest.py``)."""
 
 from pathlib import Path
 
 import pytest
-
-
-@pytest.fixture(scope='session')
-def tiny_model(synth_odometry, tmp_path_factory) -> Path:
-    """Return a tiny dis model trained 2 steps on the synthetic fixture, exported to a .ts file."""
-    from xirvio_ros.export import export_checkpoint
-    from xirvio_ros.train.loop import train, TrainConfig
-
-    base = tmp_path_factory.mktemp('model')
-    cfg = TrainConfig(
-        data=[synth_odometry], out=base / 'run', batch=4, iterations=4, max_steps=2,
-        progress=False, cache_dir=base / 'cache',
-    )  # fmt: skip
-    train(cfg)
-    path = base / 'tiny.ts'
-    export_checkpoint(base / 'run' / 'ckpt.pt', path)
-    return path
-
-
-@pytest.fixture(scope='session')
-def synth_bag(synth_odometry, tmp_path_factory) -> Path:
-    """Return the synthetic fixture converted with kitti2bag (camera 2, 100 Hz IMU)."""
-    from xirvio_ros.bag.kitti2bag import convert
-    from xirvio_ros.bag.sources import open_source, select_frames
-
-    out = tmp_path_factory.mktemp('bag') / 'synth'
-    convert(select_frames(open_source(synth_odometry), None, None), out, progress=False)
-    return out
 
 
 @pytest.fixture(scope='session')

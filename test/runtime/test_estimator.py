@@ -27,6 +27,10 @@ from xirvio_ros.runtime.sync import IMU_KEEP_NS, Synchronizer
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 
 
+# Timing-sensitive (capacity, overload): on the same xdist worker as the live node tests.
+pytestmark = pytest.mark.xdist_group('realtime')
+
+
 IMAGE = '/kitti/camera_color_left/image_raw'
 IMU = '/kitti/oxts/imu'
 #: The IMU turned x up, y right, z forward (as EuRoC's): columns are its axes in base_link.
