@@ -334,7 +334,10 @@ def test_images_wait_for_tf_then_estimates_follow(
     stamps = _image_stamps(live_bag)
     first = stamps.index(live_ros.stamp_ns(odom[0].header))
     assert first > 3 + 10  # the images before TF came were held back, not estimated
-    assert [live_ros.stamp_ns(m.header) for m in odom] == stamps[first:]
+    got = [live_ros.stamp_ns(m.header) for m in odom]
+    # every frame from there on; the very last one needs IMU after it, which best-effort
+    # delivery at the end of the bag may lose (seen once in a fresh clone)
+    assert got in (stamps[first:], stamps[first:-1])
     values = {kv.key: kv.value for kv in rec.decoded('/diagnostics')[-1].status[0].values}
     assert values['camera extrinsic'] == f'TF base_link -> {camera}'
     assert values['IMU orientation'] == f'TF base_link -> {imu}'
