@@ -33,12 +33,14 @@ pytestmark = [pytest.mark.slow, pytest.mark.xdist_group('realtime')]
 
 def test_node_run_is_recorded_and_scored(live_bag: Path, live_model: Path, tmp_path: Path) -> None:
     run = run_node_on_bag(live_bag, live_model, tmp_path / 'rec', rate=0.5, progress=False)
-    assert run.images == 60 and run.estimates == 57  # one per frame after the first window
+    # one per frame after the first window; the bag's last frame may lack the IMU after it
+    # (best-effort delivery at the end of the bag)
+    assert run.images == 60 and run.estimates in (56, 57)
     assert run.metrics is not None and np.isfinite(run.metrics.t_rmse)
     assert np.isfinite(run.ate_m)
     recorded = read_topics(tmp_path / 'rec', [ODOM])[ODOM]
-    assert len(recorded) == 57
-    assert 'vio_node published 57 estimates for 60 images' in run.lines()[0]
+    assert len(recorded) == run.estimates
+    assert f'vio_node published {run.estimates} estimates for 60 images' in run.lines()[0]
 
 
 def test_a_node_that_cannot_start_is_one_error(live_bag: Path, tmp_path: Path) -> None:
