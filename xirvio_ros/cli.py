@@ -508,7 +508,7 @@ def _add_play(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_play(args: argparse.Namespace) -> int:
-    from xirvio_ros.play import PlayOptions, run
+    from xirvio_ros.play import PlayOptions, require_rclpy, run
 
     options = PlayOptions(
         rate=args.rate,
@@ -519,13 +519,7 @@ def _run_play(args: argparse.Namespace) -> int:
         wait_timeout_s=args.wait_timeout,
         progress=not args.quiet,
     )
-    try:
-        import rclpy  # noqa: F401
-    except ImportError:
-        raise XirvioError(
-            'rclpy not found; source /opt/ros/jazzy/setup.bash or pip install -r '
-            'requirements-ros.txt'
-        ) from None
+    require_rclpy('xirvio play')
     return run(args.bag, options)
 
 

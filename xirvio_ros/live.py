@@ -183,16 +183,11 @@ def run_node_on_bag(
         When rclpy is missing, the node fails to start, or nothing is published.
 
     """
-    try:
-        import rclpy  # noqa: F401
-    except ImportError:
-        raise XirvioError(
-            'rclpy not found: the live stage needs ROS 2 Jazzy (source /opt/ros/jazzy/setup.bash '
-            'or pip install -r requirements-ros.txt)'
-        ) from None
+    from xirvio_ros.play import play, PlayOptions, Recorder, require_rclpy
+
+    require_rclpy('the live stage')
     env = _dds_environment()
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
-    from xirvio_ros.play import play, PlayOptions, Recorder
 
     began = time.monotonic()
     node = _start_node(bag, model, env, seed)

@@ -117,6 +117,17 @@ class PlaySummary:
         return out
 
 
+def require_rclpy(what: str) -> None:
+    """Raise :class:`XirvioError` saying how to get rclpy where ``what`` needs it."""
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        raise XirvioError(
+            f'rclpy not found: {what} needs ROS 2 Jazzy (source /opt/ros/jazzy/setup.bash or '
+            'pip install -r requirements-ros.txt)'
+        ) from None
+
+
 def message_class(msgtype: str) -> Any:
     """Return the rclpy message class of ``pkg/msg/Name``, or None when it is not installed."""
     package, _, name = msgtype.rpartition('/msg/')
