@@ -248,6 +248,15 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--pose-norm', action='store_true', help='divide each pose error by its training std'
     )
+    p.add_argument(
+        '--critic-rank',
+        type=float,
+        default=20.0,
+        help="weight of the critic's ranking of each window's iterations by their error (0: off)",
+    )
+    p.add_argument(
+        '--pose-bias', type=float, default=0.0, help='weight of the batch-mean pose error (0: off)'
+    )
     p.add_argument('--flow', choices=('dis', 'raft_small'), default='dis', help='flow backend')
     p.add_argument('--dis-preset', default='medium', help='ultrafast, fast or medium')
     p.add_argument('--flow-size', default='64x128', help='flow grid fed to the ResNet')
@@ -293,6 +302,8 @@ def _run_train(args: argparse.Namespace) -> int:
         device=args.device,
         norm=args.norm,
         pose_norm=args.pose_norm,
+        critic_rank=args.critic_rank,
+        pose_bias=args.pose_bias,
     )
     summary = train(cfg, resume=args.resume)
     if int(os.environ.get('RANK', '0')) == 0:

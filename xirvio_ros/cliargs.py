@@ -157,6 +157,8 @@ LIMITS: dict[str, dict[str, Callable[[str], Any]]] = {
         'minutes': _float(0.0, 1_000_000.0),
         'seed': _SEED,
         'checkpoint_every': _int(1, 1_000_000_000),
+        'critic_rank': _float(0.0, 1e6, lo_open=False),
+        'pose_bias': _float(0.0, 1e6, lo_open=False),
     },
     'eval': {'iterations': _ITERATIONS, 'repeats': _int(1, 100)},
     'replay': {

@@ -178,3 +178,46 @@ def test_raft_backend_random_weights_shapes():
     assert flow.shape == (1, 2, 128, 256)
     assert not any(p.requires_grad for p in raft.parameters())
     assert not raft.train().training
+
+
+STD6 = (0.02, 0.03, 0.5, 0.003, 0.015, 0.002)
+
+
+def test_critic_sees_poses_in_units_of_their_spread():
+    # With critic_pose_std the score depends on pose / std only: doubling both changes nothing.
+    torch.manual_seed(0)
+    cfg = preset('tiny').with_(critic_pose_std=STD6)
+    critic = Critic(cfg).eval()
+    doubled = Critic(cfg.with_(critic_pose_std=tuple(2 * v for v in STD6))).eval()
+    doubled.load_state_dict(critic.state_dict())
+    n = cfg.feature_width
+    poses = torch.randn(4, S, 6) * torch.tensor(STD6)
+    feats, cond = torch.randn(4, S, 3 * n), torch.randn(4, S, 2 * n)
+    torch.testing.assert_close(doubled(2 * poses, feats, cond), critic(poses, feats, cond))
+    with pytest.raises(Exception, match='critic_pose_std'):
+        cfg.with_(critic_pose_std=(1.0, 0.0, 1.0, 1.0, 1.0, 1.0))
+
+
+def test_critic_has_no_dropout_by_default():
+    torch.manual_seed(0)
+    cfg = preset('tiny')
+    critic = Critic(cfg)
+    n = cfg.feature_width
+    poses, feats, cond = torch.randn(4, S, 6), torch.randn(4, S, 3 * n), torch.randn(4, S, 2 * n)
+    train_scores = critic.train()(poses, feats, cond)
+    torch.testing.assert_close(train_scores, critic.eval()(poses, feats, cond))
+    noisy = Critic(cfg.with_(critic_dropout=0.5)).train()
+    assert not torch.equal(noisy(poses, feats, cond), noisy(poses, feats, cond))
+
+
+def test_eager_and_scripted_agree_with_a_normalising_critic():
+    torch.manual_seed(0)
+    model = Xirvio(preset('tiny').with_(critic_pose_std=STD6)).eval()
+    scripted = torch.jit.script(model)
+    vis, imu = torch.randn(2, S, model.feature_width), torch.randn(2, S, K, 6)
+    torch.manual_seed(1)
+    eager = model.infer(vis, imu, 4, 2)
+    torch.manual_seed(1)
+    script = scripted.infer(vis, imu, 4, 2)
+    for a, b in zip(eager, script, strict=True):
+        torch.testing.assert_close(b, a, atol=1e-5, rtol=0)

@@ -18,7 +18,13 @@ import math
 
 import pytest
 import torch
-from xirvio_ros.train.losses import adversarial_loss, critic_loss, iteration_weights, pose_losses
+from xirvio_ros.train.losses import (
+    adversarial_loss,
+    critic_loss,
+    iteration_weights,
+    pose_losses,
+    ranking_loss,
+)
 
 
 def test_iteration_weights_by_hand():
@@ -118,3 +124,63 @@ def test_critic_penalty_uses_interpolates():
     )
     x = 0.75  # eps * real + (1 - eps) * fake
     assert terms.penalty.item() == pytest.approx((2 * x * math.sqrt(6) - 1) ** 2, rel=1e-6)
+
+
+def test_ranking_loss_by_hand():
+    # One window, three iterations with errors 1, 2, 4: pairs (better, worse) with gaps 1, 3, 2.
+    weight = torch.tensor([[1.0, 2.0, 4.0]])
+    scores = torch.tensor([[0.5, 0.0, 1.0]])
+    sp = torch.nn.functional.softplus
+    expected = (
+        1 * sp(torch.tensor(0.0 - 0.5))
+        + 3 * sp(torch.tensor(1.0 - 0.5))
+        + 2 * sp(torch.tensor(1.0 - 0.0))
+    ) / 6
+    assert ranking_loss(scores, weight).item() == pytest.approx(expected.item(), rel=1e-6)
+    # Scores ordered like the errors (best highest) lose less than the reverse order.
+    right = ranking_loss(torch.tensor([[3.0, 2.0, 1.0]]), weight)
+    wrong = ranking_loss(torch.tensor([[1.0, 2.0, 3.0]]), weight)
+    assert right.item() < wrong.item()
+    # Equal errors: no pair, no loss.
+    assert ranking_loss(scores, torch.ones(1, 3)).item() == 0.0
+
+
+def test_critic_loss_adds_the_weighted_ranking_term():
+    real = torch.zeros(2, 3, 6)
+    fake = torch.rand(2, 4, 3, 6, generator=torch.Generator().manual_seed(1))
+    feats, cond = torch.zeros(2, 3, 4), torch.zeros(2, 3, 2)
+    eps = torch.full((8,), 0.5)
+    plain = critic_loss(_sum_critic, fake, real, feats, cond, 10.0, eps, beta=10.0)
+    ranked = critic_loss(_sum_critic, fake, real, feats, cond, 10.0, eps, beta=10.0, rank=2.0)
+    w = (fake[..., :3] ** 2).mean(dim=(2, 3)) + 10 * (fake[..., 3:] ** 2).mean(dim=(2, 3))
+    expected = ranking_loss(fake.sum(dim=(2, 3)), w)
+    assert ranked.rank.item() == pytest.approx(expected.item(), rel=1e-5)
+    assert ranked.loss.item() == pytest.approx(plain.loss.item() + 2.0 * expected.item(), rel=1e-5)
+
+
+def test_ranking_term_teaches_a_critic_to_prefer_the_better_iteration():
+    # A critic trained on the ranking term alone learns to score the iteration nearer the
+    # target higher (the wrong sign would teach it the opposite).
+    gen = torch.Generator().manual_seed(0)
+    target = torch.zeros(32, 3, 6)
+    good = 0.1 * torch.randn(32, 1, 3, 6, generator=gen)
+    bad = good + 1.0
+    fake = torch.cat([bad, good], dim=1)  # [B, 2, S, 6]: iteration 1 worse
+    net = torch.nn.Linear(6, 1)
+
+    def critic(poses, features, cond):
+        return net(poses).mean(dim=(1, 2))
+
+    opt = torch.optim.SGD(net.parameters(), lr=0.5)
+    feats, cond = torch.zeros(32, 3, 1), torch.zeros(32, 3, 1)
+    for _ in range(50):
+        r = ranking_loss(
+            critic(fake.flatten(0, 1), None, None).view(32, 2),
+            (fake - target.unsqueeze(1)).pow(2).mean(dim=(2, 3)),
+        )
+        opt.zero_grad()
+        r.backward()
+        opt.step()
+    with torch.no_grad():
+        scores = critic(fake.flatten(0, 1), feats, cond).view(32, 2)
+    assert bool((scores.argmax(dim=1) == 1).all())

@@ -80,6 +80,11 @@ class XirvioConfig:
         norm: Encoder and policy normalisation: ``batch`` (default), ``group`` or ``none``.
         imu_prior: The refinement starts from a pose linear in the step's mean gyro (fitted
             to the training data) instead of zero.
+        critic_dropout: Dropout in the critic (0: none; a dropout mask moved the score more
+            than a pose did, and the scores then ignored the pose).
+        critic_pose_std: Six per-component spreads the critic divides the poses by (the
+            training targets' std under pose normalisation); empty: ``rotation_scale`` as in
+            G_T.
 
     """
 
@@ -106,6 +111,8 @@ class XirvioConfig:
     imu_std: tuple[float, ...] = (1.0, 1.0, 1.0, 0.05, 0.05, 0.05)
     norm: str = 'batch'
     imu_prior: bool = True
+    critic_dropout: float = 0.0
+    critic_pose_std: tuple[float, ...] = ()
     modalities: tuple[str, ...] = field(default=MODALITIES)
 
     @property
@@ -129,6 +136,9 @@ class XirvioConfig:
             raise XirvioError('iterations >= 1, window_frames >= 2 and imu_samples >= 2 needed')
         if len(self.imu_mean) != 6 or len(self.imu_std) != 6 or min(self.imu_std) <= 0:
             raise XirvioError('imu_mean and imu_std need 6 values each, std > 0')
+        std = self.critic_pose_std
+        if std and (len(std) != 6 or min(std) <= 0):
+            raise XirvioError('critic_pose_std needs 6 values > 0 (or none)')
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types, for checkpoints and JSON."""

@@ -15,10 +15,17 @@
 """
 Critic C: the G_T encoder architecture over (pose sequence, encodings) to one unbounded score.
 
+Poses enter divided by ``critic_pose_std`` when the config has it (each component at unit
+spread, so a lateral error of 2 cm counts like its spread, not like 2 % of a metre), otherwise
+with rotation multiplied by ``rotation_scale``. The critic has its own dropout,
+``critic_dropout`` (0 by default).
+
 ``forward(poses [B, S, 6], features [B, S, C N_C], cond [B, S, 2 N_C])`` -> ``[B]``; higher
 means more like a real (ground-truth) pose sequence (WGAN-GP sign). :func:`score_iterations`
 scores all I iterations of a generator output at once: ``[B, I, S, 6]`` -> ``[B, I]``.
 """
+
+from dataclasses import replace
 
 import torch
 from torch import nn, Tensor
@@ -29,21 +36,29 @@ from xirvio_ros.model.transformer import TransformerEncoder
 class Critic(nn.Module):
     """Pre-LN transformer encoder with FiLM, mean-pooled over steps, linear score."""
 
-    rotation_scale: float
+    pose_weight: list[float]
 
     def __init__(self, cfg: XirvioConfig) -> None:
         """Build the critic for ``cfg``."""
         super().__init__()
-        self.rotation_scale = cfg.rotation_scale
-        in_width = 6 + len(cfg.modalities) * cfg.feature_width
-        self.encoder = TransformerEncoder(cfg, in_width, cfg.critic_layers)
+        r = cfg.rotation_scale
+        if cfg.critic_pose_std:
+            self.pose_weight = [1.0 / float(v) for v in cfg.critic_pose_std]
+        else:
+            self.pose_weight = [1.0, 1.0, 1.0, r, r, r]
+        own = replace(cfg, dropout=cfg.critic_dropout)
+        # The pose has its own embedding, added to the encodings' projection (the README's
+        # critic experiments: with the pose concatenated to the encodings, a critic trained the
+        # same way selected worse iterations).
+        self.pose_embed = nn.Linear(6, cfg.feature_width)
+        features = len(cfg.modalities) * cfg.feature_width
+        self.encoder = TransformerEncoder(own, features, cfg.critic_layers)
         self.score = nn.Linear(cfg.feature_width, 1)
 
     def forward(self, poses: Tensor, features: Tensor, cond: Tensor) -> Tensor:
         """Score ``poses`` ``[B, S, 6]`` given ``features`` and ``cond``: ``[B]``."""
-        r = self.rotation_scale
-        scale = torch.tensor([1.0, 1.0, 1.0, r, r, r], device=poses.device, dtype=poses.dtype)
-        h = self.encoder(torch.cat([poses * scale, features], dim=-1), cond)  # [B, S, N_C]
+        scale = torch.tensor(self.pose_weight, device=poses.device, dtype=poses.dtype)
+        h = self.encoder(features, cond, self.pose_embed(poses * scale))  # [B, S, N_C]
         return self.score(h.mean(dim=1)).squeeze(-1)  # [B]
 
     def score_iterations(self, poses: Tensor, features: Tensor, cond: Tensor) -> Tensor:

@@ -124,9 +124,11 @@ class TransformerEncoder(nn.Module):
         )
         self.norm = nn.LayerNorm(width)
 
-    def forward(self, x: Tensor, cond: Tensor) -> Tensor:
-        """Encode ``x``."""
+    def forward(self, x: Tensor, cond: Tensor, extra: Tensor | None = None) -> Tensor:
+        """Encode ``x``; ``extra`` ``[B, S, N_C]``, when given, is added to its projection."""
         h = self.proj(x) + self.pos
+        if extra is not None:
+            h = h + extra
         for layer in self.layers:
             h = layer(h, cond)
         return self.norm(h)

@@ -28,7 +28,11 @@ gamma 0.8, I = 16, psi 10.
 - With ``imu_prior`` the refinement starts from a pose linear in the step's mean gyro, fitted
   to the training data before the first step (:func:`fit_prior`) and fixed.
 - ``pose_norm``: every pose error (pose loss, critic weight) is divided by the training
-  targets' standard deviation of its component; alpha, beta and gamma stay the paper's.
+  targets' standard deviation of its component; alpha, beta and gamma stay the paper's. The
+  critic then sees the poses in the same units (``critic_pose_std``).
+- ``critic_rank`` (20 by default, a deviation from the paper): the critic also learns to order
+  each window's iterations by their error (``losses.ranking_loss``), since it selects one.
+- ``pose_bias`` (0 by default): weight of the batch-mean error term (``losses.bias_losses``).
 
 - The critic steps use the generator's poses of this batch, computed once without gradients.
 - The adversarial term reaches the generator through its poses only (encodings detached).
@@ -73,6 +77,7 @@ from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.losses import (
     adversarial_loss,
+    bias_losses,
     critic_loss,
     iteration_weights,
     pose_losses,
@@ -86,8 +91,9 @@ from xirvio_ros.train.windows import (
 
 
 LOG_FIELDS = (
-    'step', 'epoch', 'lr', 'loss_g', 'loss_pose', 'loss_t', 'loss_r', 'loss_adv',
-    'loss_c', 'critic_real', 'critic_fake', 'penalty', 'critic_weight', 'val_pose', 'seconds',
+    'step', 'epoch', 'lr', 'loss_g', 'loss_pose', 'loss_t', 'loss_r', 'loss_bias', 'loss_adv',
+    'loss_c', 'critic_real', 'critic_fake', 'penalty', 'critic_weight', 'critic_rank', 'val_pose',
+    'seconds',
 )  # fmt: skip
 #: The paper's KITTI split: the training sequences (04 is never used) and the evaluated ones.
 PAPER_TRAIN = ('00', '01', '02', '06', '08', '09')
@@ -132,6 +138,8 @@ class TrainConfig:
     val_windows: int = 512
     pose_norm: bool = False
     critic_centre: float = 1e-2
+    critic_rank: float = 20.0
+    pose_bias: float = 0.0
     norm: str = 'batch'
     imu_prior: bool = True
     rotation_scale: float | None = None
@@ -238,6 +246,8 @@ def model_config(cfg: TrainConfig, data: WindowSet) -> XirvioConfig:
         changes['dropout'] = cfg.dropout
     if cfg.rotation_scale is not None:
         changes['rotation_scale'] = cfg.rotation_scale
+    if cfg.pose_norm:
+        changes['critic_pose_std'] = tuple(data.target_std())
     return preset(cfg.variant).with_(**changes)
 
 
@@ -328,7 +338,7 @@ class Trainer:
         for k in range(cfg.critic_steps):
             terms = critic_loss(
                 self.model.critic, fake, target, enc, cond, cfg.psi, eps[k], cfg.beta,
-                self.pose_scale, cfg.critic_centre,
+                self.pose_scale, cfg.critic_centre, cfg.critic_rank,
             )  # fmt: skip
             self.opt_c.zero_grad(set_to_none=True)
             terms.loss.backward()
@@ -337,9 +347,11 @@ class Trainer:
         poses, _, enc, cond = generate()
         loss_t, loss_r = pose_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
         loss_pose = loss_t + cfg.beta * loss_r
+        bias_t, bias_r = bias_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
+        loss_bias = bias_t + cfg.beta * bias_r
         scores = self.model.critic.score_iterations(poses, enc.detach(), cond.detach())
         loss_adv = adversarial_loss(scores, self.lam)
-        loss_g = cfg.alpha * loss_pose + loss_adv
+        loss_g = cfg.alpha * (loss_pose + cfg.pose_bias * loss_bias) + loss_adv
         self.opt_g.zero_grad(set_to_none=True)
         self.opt_c.zero_grad(set_to_none=True)
         loss_g.backward()
@@ -348,8 +360,10 @@ class Trainer:
         self.opt_c.zero_grad(set_to_none=True)
         out = {
             'loss_g': loss_g, 'loss_pose': loss_pose, 'loss_t': loss_t, 'loss_r': loss_r,
+            'loss_bias': loss_bias,
             'loss_adv': loss_adv, 'loss_c': terms.loss, 'critic_real': terms.real,
             'critic_fake': terms.fake, 'penalty': terms.penalty, 'critic_weight': terms.weight,
+            'critic_rank': terms.rank,
         }  # fmt: skip
         values = torch.stack([v.detach().float() for v in out.values()])
         if self.world > 1:

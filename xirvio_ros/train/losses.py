@@ -22,6 +22,11 @@ Shapes: generator poses ``[B, I, S, 6]``, targets ``[B, S, 6]``, critic scores `
 - ``L_t = sum_i lambda_i mean((y_t - y_hat_t,i)^2)``, ``L_r`` likewise on the rotation,
   ``L_pose = L_t + beta L_r``.
 - ``L_adv = -mean_b sum_i lambda_i C(x, y_hat_i)`` and ``L_G = alpha L_pose + L_adv``.
+- Bias (``bias`` > 0, a deviation from the paper): ``L_bias = sum_i lambda_i (mean_t(e_t^2) +
+  beta mean_r(e_r^2))`` with ``e`` the batch-mean error of each component (over windows and
+  steps), added as ``alpha bias L_bias``. A per-step error that keeps its sign is what
+  accumulates into drift, and ``L_pose`` counts it only as its square next to the much larger
+  per-step noise; ``L_bias`` makes the generator remove it from every batch.
 - Critic: every one of the B x I iterations is a sample:
   ``L_C = mean(w (C(y_hat) - m)) - mean(C(y) - m) + psi GP + centre m^2`` with
   ``w = mean_t((y - y_hat)^2) + beta mean_r((y - y_hat)^2)`` per sample (over steps, detached:
@@ -31,6 +36,14 @@ Shapes: generator poses ``[B, I, S, 6]``, targets ``[B, S, 6]``, critic scores `
   one window's iterations, does not depend on it) and the WGAN-GP penalty
   ``GP = mean((||grad_x C(x)||_2 - 1)^2)`` at ``x = eps y + (1 - eps) y_hat``, eps ~ U(0, 1)
   per sample, the gradient taken with respect to the pose input.
+- Ranking (``rank`` > 0, a deviation from the paper): the critic's score selects an iteration,
+  so it is also trained to order one window's iterations by their error: over every pair
+  (i, j) of a window with ``w_i < w_j``, ``softplus(C_j - C_i)`` weighted by ``w_j - w_i``
+  (pairs whose errors differ more count more; scale-free in w), averaged per window and then
+  over windows, times ``rank``. The WGAN terms
+  alone rate each sample against the real one, and with the gyro start pose the first
+  iteration's rotation is so good that they ranked it first (65-74 % of the selections) though
+  its translation is the worst.
 - Optional per-component target normalisation: every error is divided by the training
   targets' standard deviation of its component before squaring (``scale``).
 """
@@ -73,6 +86,21 @@ def pose_losses(
     return (lam * per_t).sum(), (lam * per_r).sum()
 
 
+def bias_losses(
+    poses: Tensor, target: Tensor, lam: Tensor, scale: Tensor | None = None
+) -> tuple[Tensor, Tensor]:
+    """
+    ``(L_bias_t, L_bias_r)``: the squared batch-mean error per component, iteration-weighted.
+
+    Shapes as :func:`pose_losses`; the mean is over windows and steps, ``[I, 6]``.
+    """
+    err = poses - target.unsqueeze(1)
+    if scale is not None:
+        err = err / scale
+    mean2 = err.mean(dim=(0, 2)) ** 2  # [I, 6]
+    return (lam * mean2[:, :3].mean(dim=1)).sum(), (lam * mean2[:, 3:].mean(dim=1)).sum()
+
+
 def adversarial_loss(scores: Tensor, lam: Tensor) -> Tensor:
     """``L_adv = -mean_b sum_i lambda_i C_bi`` for scores ``[B, I]``."""
     return -(scores * lam).sum(dim=1).mean()
@@ -87,6 +115,22 @@ class CriticTerms:
     fake: Tensor
     penalty: Tensor
     weight: Tensor
+    rank: Tensor
+
+
+def ranking_loss(scores: Tensor, weight: Tensor) -> Tensor:
+    """
+    Pairwise ranking loss of critic ``scores`` ``[B, I]`` against errors ``weight`` ``[B, I]``.
+
+    Every pair (i, j) of one window with ``w_i < w_j`` adds ``softplus(C_j - C_i)`` with the
+    weight ``w_j - w_i``; each window gives the weighted mean of its pairs (0 when all its errors
+    are equal) and the result is the mean over windows (so ranks of a batch average to it).
+    """
+    gap = (weight.unsqueeze(1) - weight.unsqueeze(2)).clamp(min=0.0)  # [B, I, I]: w_j - w_i
+    diff = scores.unsqueeze(2) - scores.unsqueeze(1)  # [B, I, I]: C_i - C_j
+    total = gap.sum(dim=(1, 2))  # [B]
+    per_window = (gap * torch.nn.functional.softplus(-diff)).sum(dim=(1, 2))
+    return (per_window / total.clamp(min=1e-12)).mean()
 
 
 def critic_loss(
@@ -100,6 +144,7 @@ def critic_loss(
     beta: float = 1.0,
     scale: Tensor | None = None,
     centre: float = 0.0,
+    rank: float = 0.0,
 ) -> CriticTerms:
     """
     Return the critic loss of the module doc.
@@ -126,6 +171,8 @@ def critic_loss(
         ``[6]`` per-component error divisors (target normalisation), or None.
     centre
         Weight of the squared mean score (bounds the scores' common offset).
+    rank
+        Weight of :func:`ranking_loss` over each window's iterations (0: off).
 
     """
     b, i, s, d = fake.shape
@@ -155,4 +202,6 @@ def critic_loss(
     m = torch.cat([c_fake, c_real]).mean()
     loss = (weight * (c_fake - m)).mean() - (c_real - m).mean() + psi * penalty
     loss = loss + centre * m * m
-    return CriticTerms(loss, c_real.mean(), c_fake.mean(), penalty, weight.mean())
+    ranked = ranking_loss(c_fake.view(b, i), weight.view(b, i)) if rank > 0 else m * 0.0
+    loss = loss + rank * ranked
+    return CriticTerms(loss, c_real.mean(), c_fake.mean(), penalty, weight.mean(), ranked)
