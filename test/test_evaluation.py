@@ -72,6 +72,9 @@ def test_eval_cli_writes_table_plots_and_results(synth_odometry, tmp_path, capsy
     assert sum(report['selected']['00']) == 9  # one selection per window
     assert 'imu_only' in report['baselines_r']['00']  # NaN here: no 100 m segment
     assert set(report['gyro']['00']) == {'x', 'y', 'z'}
+    # The ground truth's own correlation with the gyro, printed under the model's.
+    assert set(report['gyro_truth']['00']) == {'x', 'y', 'z'}
+    assert '(the ground truth)' in text
 
 
 def test_eval_needs_a_mode(capsys):

@@ -264,6 +264,7 @@ class EvalReport:
     choices_r: dict[str, dict[str, float]] = field(default_factory=dict)  # as choices, r_rel
     baselines_r: dict[str, dict[str, float]] = field(default_factory=dict)  # as baselines
     gyro: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)  # see below
+    gyro_truth: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """Return the paper-style table, then the comparisons."""
@@ -296,6 +297,10 @@ class EvalReport:
         for seq, g in self.gyro.items():
             cells = [f'{a}: {g[a][0]:.4f}, {g[a][1]:.3f}' for a in ('x', 'y', 'z')]
             out.append(f'  {seq:<6} ' + '   '.join(cells))
+            truth = self.gyro_truth.get(seq)
+            if truth:
+                cells = [f'{a}: {truth[a][0]:.4f}, {truth[a][1]:.3f}' for a in ('x', 'y', 'z')]
+                out.append(f'  {"":<6} ' + '   '.join(cells) + '   (the ground truth)')
         for seq, w in self.weights.items():
             out.append(
                 f'  {seq}: mean flow weight {w["flow_degraded"]:.3f} on '
@@ -370,6 +375,8 @@ def run_eval(
             paths['IMU only'] = imu_traj
             gyro = gyro_in_camera(root, seq.sequence, seq)[: first.relative.shape[0]]
             rep.gyro[label] = gyro_follow(first.relative, gyro)
+            truth = seq.targets[: gyro.shape[0]].astype(np.float32)
+            rep.gyro_truth[label] = gyro_follow(truth, gyro)
         if mean_motion is not None:
             mm, mm_traj = mean_motion_baseline(seq, mean_motion)
             base['mean_motion'] = mm.t_rel

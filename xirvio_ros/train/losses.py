@@ -35,7 +35,9 @@ Shapes: generator poses ``[B, I, S, 6]``, targets ``[B, S, 6]``, critic scores `
   ``centre m^2`` holds it near zero, so the scores cannot drift; the selection, an argmax over
   one window's iterations, does not depend on it) and the WGAN-GP penalty
   ``GP = mean((||grad_x C(x)||_2 - 1)^2)`` at ``x = eps y + (1 - eps) y_hat``, eps ~ U(0, 1)
-  per sample, the gradient taken with respect to the pose input.
+  per sample, the gradient taken with respect to the pose input (with ``scale``, the normalised
+  pose: the critic then sees poses in units of their spread, and a penalty on the raw gradient
+  would hold its slope per spread near the spread itself, 0.0026 for pitch).
 - Ranking (``rank`` > 0, a deviation from the paper): the critic's score selects an iteration,
   so it is also trained to order one window's iterations by their error: over every pair
   (i, j) of a window with ``w_i < w_j``, ``softplus(C_j - C_i)`` weighted by ``w_j - w_i``
@@ -195,6 +197,8 @@ def critic_loss(
     with sdpa_kernel(SDPBackend.MATH):
         c_mixed = critic(mixed, feats, conds)
         (grad,) = torch.autograd.grad(c_mixed.sum(), mixed, create_graph=True)
+    if scale is not None:
+        grad = grad * scale  # the gradient with respect to the normalised pose
     penalty = ((grad.flatten(1).norm(dim=1) - 1.0) ** 2).mean()
     # Centring: the loss sees scores relative to their batch mean m, so a constant offset earns
     # nothing, and centre * m^2 pulls the offset back to zero. The argmax over iterations (the
