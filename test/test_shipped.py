@@ -12,13 +12,25 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Where vio_node's default model is found."""
+"""
+Where vio_node's default model is found, and what it does on held-out windows.
+
+The held-out piece: KITTI 10 (never trained on) from frame 790, with a 140 deg turn, 120
+synthetic frames along the real trajectory with the real IMU, as the learning benchmark renders
+them.
+"""
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.evaluation import evaluate_sequence, gyro_follow, gyro_in_camera
+from xirvio_ros.export import load_exported
 from xirvio_ros.shipped import default_model_path, model_dirs
+from xirvio_ros.synth.sequence import SynthConfig, synthesize
+from xirvio_ros.train.flowcache import FlowSettings
+from xirvio_ros.train.windows import load_sequence, SequenceSteps
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,3 +56,40 @@ def test_no_model_says_where_it_looked() -> None:
     with pytest.raises(XirvioError, match='model_path:=PATH') as err:
         default_model_path('none.ts')
     assert str(ROOT / 'models') in str(err.value)
+
+
+MODEL = ROOT / 'models' / 'xirvio_synth.ts'
+
+
+@pytest.fixture(scope='module')
+def turn(kitti_data: Path, tmp_path_factory) -> tuple[Path, SequenceSteps]:
+    root = tmp_path_factory.mktemp('turn') / 'odometry'
+    cfg = SynthConfig(
+        frames=120, first_frame=790, height=128, width=256, sequence='10', seed=210,
+        trajectory=kitti_data / 'poses' / '10.txt', imu_mat=kitti_data / 'imus' / '10.mat',
+    )  # fmt: skip
+    synthesize(cfg, root, progress=False)
+    seq = load_sequence(
+        root, '10', FlowSettings(out_hw=(64, 128)), cache_dir=root.parent / 'flows', progress=False
+    )
+    return root, seq
+
+
+@pytest.mark.slow
+def test_rotation_follows_the_integrated_gyro(turn: tuple[Path, SequenceSteps]) -> None:
+    root, seq = turn
+    model = load_exported(MODEL)[0].model
+    result = evaluate_sequence(model, seq, 16, seed=0)
+    gyro = gyro_in_camera(root, '10', seq)[: result.relative.shape[0]]
+    pred = gyro_follow(result.relative, gyro)
+    truth = gyro_follow(seq.targets[: gyro.shape[0]].astype(np.float32), gyro)
+    # Yaw (the camera's y axis), where the car turns: as the issue asks.
+    corr, slope = pred['y']
+    assert corr >= 0.99 and abs(slope - 1.0) <= 0.05, pred
+    # Pitch and roll rates are a few mrad a step, and there the ground truth itself follows
+    # the gyro with a correlation of only 0.86-0.88 (KITTI 05, 07, 10): a model that learned
+    # the true rotation cannot reach 0.99. It must follow the gyro at least as closely as the
+    # ground truth does, at the gyro's size.
+    for axis in ('x', 'z'):
+        corr, slope = pred[axis]
+        assert corr >= truth[axis][0] - 0.02 and abs(slope - 1.0) <= 0.1, (axis, pred, truth)

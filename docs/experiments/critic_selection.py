@@ -51,12 +51,15 @@ def _trainer(args: argparse.Namespace, data_root: Path) -> Trainer:
     )  # fmt: skip
     train, val = split_validation(load_data(cfg), cfg.val_fraction)
     ckpt = read_checkpoint(args.ckpt)
-    model_cfg = checkpoint_config(ckpt, args.ckpt).with_(
-        critic_pose_std=tuple(train.target_std())
-    )
+    model_cfg = checkpoint_config(ckpt, args.ckpt).with_(critic_pose_std=tuple(train.target_std()))
     trainer = Trainer(cfg, train, model_cfg, val)
     generator = {k: v for k, v in ckpt['model'].items() if not k.startswith('critic.')}
-    trainer.model.load_state_dict(generator, strict=False)
+    result = trainer.model.load_state_dict(generator, strict=False)
+    stray = [k for k in result.missing_keys if not k.startswith('critic.')]
+    if stray or result.unexpected_keys:
+        raise SystemExit(
+            f'{args.ckpt}: generator weights do not fit: {stray or result.unexpected_keys}'
+        )
     for group in trainer.opt_g.param_groups:
         group['lr'] = 1.25e-4  # where the benchmark run's schedule ended
     trainer.state.step = int(ckpt['state']['step'])

@@ -16,6 +16,7 @@
 
 import pytest
 import torch
+from xirvio_ros.errors import XirvioError
 from xirvio_ros.model.config import preset, xirvio_l, xirvio_m, xirvio_s, XirvioConfig
 from xirvio_ros.model.critic import Critic
 from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder, RaftBackend
@@ -194,8 +195,13 @@ def test_critic_sees_poses_in_units_of_their_spread():
     poses = torch.randn(4, S, 6) * torch.tensor(STD6)
     feats, cond = torch.randn(4, S, 3 * n), torch.randn(4, S, 2 * n)
     torch.testing.assert_close(doubled(2 * poses, feats, cond), critic(poses, feats, cond))
-    with pytest.raises(Exception, match='critic_pose_std'):
-        cfg.with_(critic_pose_std=(1.0, 0.0, 1.0, 1.0, 1.0, 1.0))
+    assert XirvioConfig.from_dict(cfg.to_dict()) == cfg
+    for bad in ((1.0, 0.0, 1.0, 1.0, 1.0, 1.0), (1.0,) * 5, (float('nan'),) * 6):
+        with pytest.raises(XirvioError, match='critic_pose_std'):
+            cfg.with_(critic_pose_std=bad)
+    for bad_p in (-0.1, 1.0):
+        with pytest.raises(XirvioError, match='critic_dropout'):
+            cfg.with_(critic_dropout=bad_p)
 
 
 def test_critic_has_no_dropout_by_default():

@@ -20,6 +20,7 @@ import pytest
 import torch
 from xirvio_ros.train.losses import (
     adversarial_loss,
+    bias_losses,
     critic_loss,
     iteration_weights,
     pose_losses,
@@ -184,3 +185,20 @@ def test_ranking_term_teaches_a_critic_to_prefer_the_better_iteration():
     with torch.no_grad():
         scores = critic(fake.flatten(0, 1), feats, cond).view(32, 2)
     assert bool((scores.argmax(dim=1) == 1).all())
+
+
+def test_bias_loss_by_hand_and_blind_to_zero_mean_noise():
+    target = torch.zeros(2, 1, 6)
+    poses = torch.zeros(2, 2, 1, 6)
+    poses[:, 0, 0, 0] = torch.tensor([1.0, -1.0])  # iteration 1: +-1 on tx, mean 0
+    poses[:, 1, 0, 2] = 3.0  # iteration 2: +3 on tz in both windows
+    poses[:, 1, 0, 3] = torch.tensor([0.2, 0.4])  # and rx, mean 0.3
+    lam = torch.tensor([0.25, 0.75])
+    bias_t, bias_r = bias_losses(poses, target, lam)
+    # Iteration 1 has a zero batch mean (pose_losses sees it, bias_losses does not).
+    assert bias_t.item() == pytest.approx(0.75 * 9 / 3)
+    assert bias_r.item() == pytest.approx(0.75 * 0.09 / 3)
+    loss_t, _ = pose_losses(poses, target, lam)
+    assert loss_t.item() > bias_t.item()
+    scaled_t, _ = bias_losses(poses, target, lam, torch.tensor([1.0, 1, 3, 1, 1, 1]))
+    assert scaled_t.item() == pytest.approx(0.75 * 1 / 3)

@@ -24,7 +24,15 @@ from xirvio_ros.model.config import preset
 from xirvio_ros.model.encoders import RaftBackend, resize_flow
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.train.flowcache import _raft_flows, FlowSettings
-from xirvio_ros.train.loop import fit_prior, train, TrainConfig, training_sequences
+from xirvio_ros.train.loop import (
+    _Log,
+    fit_prior,
+    LOG_FIELDS,
+    model_config,
+    train,
+    TrainConfig,
+    training_sequences,
+)
 from xirvio_ros.train.windows import load_sequence, SequenceSteps, split_validation, WindowSet
 
 
@@ -140,3 +148,26 @@ def test_raft_cache_and_runtime_give_the_encoder_equal_inputs(synth_odometry):
             torch.testing.assert_close(
                 model.encode_flow(cache_input), model.encode_flow(full), atol=1e-3, rtol=1e-3
             )
+
+
+def test_pose_normalisation_gives_the_critic_the_target_spread(synth_odometry, tmp_path):
+    seq = load_sequence(synth_odometry, '00', FlowSettings(out_hw=(16, 32)), cache_dir=tmp_path)
+    data = WindowSet([seq])
+    plain = model_config(TrainConfig(data=[synth_odometry], out=tmp_path / 'r'), data)
+    normed = model_config(
+        TrainConfig(data=[synth_odometry], out=tmp_path / 'r', pose_norm=True), data
+    )
+    assert plain.critic_pose_std == ()
+    assert normed.critic_pose_std == pytest.approx(tuple(data.target_std()))
+
+
+def test_a_resumed_log_keeps_the_columns_it_was_started_with(tmp_path):
+    # A log.csv from a version without the newer loss terms: new rows follow its header.
+    old = [f for f in LOG_FIELDS if f not in ('loss_bias', 'critic_rank')]
+    (tmp_path / 'log.csv').write_text(','.join(old) + '\n' + ','.join('0' for _ in old) + '\n')
+    log = _Log(tmp_path, enabled=True)
+    log.write({f: float(i) for i, f in enumerate(LOG_FIELDS)})
+    log.close()
+    rows = list(csv.DictReader((tmp_path / 'log.csv').open()))
+    assert list(rows[1]) == old and len(rows) == 2
+    assert all(float(rows[1][f]) == LOG_FIELDS.index(f) for f in old)

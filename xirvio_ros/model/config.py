@@ -30,15 +30,17 @@ Decisions the paper leaves open (also in the README):
 - Normalisation: BatchNorm (``norm``), which keeps each sample's magnitude (see encoders).
 - ``imu_prior``: p_0 = W g + b for the step's mean gyro g (rad/s) instead of the paper's p_0 = 0,
   a path that carries the gyro's rotation to the output at its full size; W and b are fitted
-  before training (``train.loop.fit_prior``) and keep training.
-- Poses enter the decoder and critic as ``[t, r * rotation_scale]`` and each iteration's delta is
+  before training (``train.loop.fit_prior``) and then stay fixed.
+- Poses enter the decoder as ``[t, r * rotation_scale]`` and each iteration's delta is
   predicted in those units, so translation (metres) and rotation (radians) have similar size.
+  The critic takes them the same way, or divided by ``critic_pose_std`` when that is set.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
 import json
+import math
 from typing import Any
 
 from xirvio_ros.errors import XirvioError
@@ -63,7 +65,7 @@ class XirvioConfig:
         critic_layers: Critic encoder layers.
         hidden_width: Feed-forward width of G_T and the critic.
         heads: Attention heads.
-        dropout: Dropout in the transformer and critic.
+        dropout: Dropout in G_T (the critic has ``critic_dropout``).
         noise_width: Width of the noise vector z per step.
         iterations: I, refinement iterations the model is trained with.
         window_frames: W, frames per window (S = W - 1 steps).
@@ -137,8 +139,10 @@ class XirvioConfig:
         if len(self.imu_mean) != 6 or len(self.imu_std) != 6 or min(self.imu_std) <= 0:
             raise XirvioError('imu_mean and imu_std need 6 values each, std > 0')
         std = self.critic_pose_std
-        if std and (len(std) != 6 or min(std) <= 0):
-            raise XirvioError('critic_pose_std needs 6 values > 0 (or none)')
+        if std and (len(std) != 6 or not all(math.isfinite(v) and v > 0 for v in std)):
+            raise XirvioError('critic_pose_std needs 6 finite values > 0 (or none)')
+        if not 0.0 <= self.critic_dropout < 1.0:
+            raise XirvioError(f'critic_dropout {self.critic_dropout}: expected 0 <= p < 1')
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types, for checkpoints and JSON."""

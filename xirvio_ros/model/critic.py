@@ -39,7 +39,12 @@ class Critic(nn.Module):
     pose_weight: list[float]
 
     def __init__(self, cfg: XirvioConfig) -> None:
-        """Build the critic for ``cfg``."""
+        """
+        Build the critic for ``cfg``.
+
+        ``pose_embed``: weighted poses ``[B, S, 6]`` -> ``[B, S, N_C]``, added to the encoder's
+        projection of the encodings ``[B, S, C N_C]``; ``score``: ``[B, N_C]`` -> ``[B, 1]``.
+        """
         super().__init__()
         r = cfg.rotation_scale
         if cfg.critic_pose_std:

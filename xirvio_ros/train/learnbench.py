@@ -43,10 +43,11 @@ from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
 
 #: The benchmark's training recipe beyond the paper's defaults (see the README's attempts):
-#: every pose error divided by its component's training spread, rotation entering the
-#: networks 100x (so that one optimiser step moves a rotation by a fraction of its spread), and
-#: the batch-mean error term (a per-step bias is what accumulates into drift).
-RECIPE: dict[str, object] = {'pose_norm': True, 'rotation_scale': 100.0, 'pose_bias': 10.0}
+#: every pose error divided by its component's training spread, and rotation entering the
+#: networks 100x (so that one optimiser step moves a rotation by a fraction of its spread).
+#: The batch-mean error term (``pose_bias``) is off: from scratch, at 10, it doubled the
+#: validation pose loss (attempt 9).
+RECIPE: dict[str, object] = {'pose_norm': True, 'rotation_scale': 100.0}
 TRAIN_SEQUENCES = ('00', '01', '02', '06', '08', '09')
 TEST_SEQUENCES = ('05', '07', '10')
 DEGRADED_TEST = '07'

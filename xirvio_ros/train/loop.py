@@ -68,7 +68,13 @@ import torch
 import torch.distributed as dist
 from tqdm import tqdm
 from xirvio_ros import __version__
-from xirvio_ros.checkpoint import checkpoint_config, CKPT_FORMAT, read_checkpoint, write_checkpoint
+from xirvio_ros.checkpoint import (
+    checkpoint_config,
+    CKPT_FORMAT,
+    read_checkpoint,
+    upgrade_state,
+    write_checkpoint,
+)
 from xirvio_ros.device import pick_device
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import run_lock
@@ -441,7 +447,8 @@ class Trainer:
 
     def load(self, ckpt: dict[str, Any]) -> None:
         """Restore a checkpoint written by :meth:`save`."""
-        self.model.load_state_dict({k: v.to(self.device) for k, v in ckpt['model'].items()})
+        state = upgrade_state(ckpt['model'])
+        self.model.load_state_dict({k: v.to(self.device) for k, v in state.items()})
         self.opt_g.load_state_dict(ckpt['opt_g'])
         self.opt_c.load_state_dict(ckpt['opt_c'])
         self.sched_g.load_state_dict(ckpt['sched_g'])
@@ -452,6 +459,13 @@ class Trainer:
             torch.cuda.set_rng_state_all(ckpt['rng_cuda'])
 
 
+def _header(path: Path) -> list[str]:
+    """Return the column names on the first line of the CSV file at ``path``."""
+    with path.open(newline='') as f:
+        first = next(csv.reader(f), [])
+    return first or list(LOG_FIELDS)
+
+
 class _Log:
     def __init__(self, out: Path, enabled: bool) -> None:
         self.enabled = enabled
@@ -459,9 +473,14 @@ class _Log:
         self.tb = None
         if not enabled:
             return
-        new = not self.path.is_file()
+        new = not self.path.is_file() or self.path.stat().st_size == 0
+        columns = list(LOG_FIELDS) if new else _header(self.path)
         self.file = self.path.open('a', newline='')
-        self.writer = csv.DictWriter(self.file, fieldnames=LOG_FIELDS)
+        # A resumed run keeps the columns its log.csv was started with (an older version's
+        # log lacks the newer terms): rows stay aligned with the header.
+        self.writer = csv.DictWriter(
+            self.file, fieldnames=columns, extrasaction='ignore', restval=''
+        )
         if new:
             self.writer.writeheader()
         try:
@@ -474,7 +493,7 @@ class _Log:
     def write(self, row: dict[str, float]) -> None:
         if not self.enabled:
             return
-        self.writer.writerow({k: row[k] for k in LOG_FIELDS})
+        self.writer.writerow(row)
         self.file.flush()
         if self.tb is not None:
             for k in LOG_FIELDS[2:-1]:
