@@ -44,6 +44,8 @@ from xirvio_ros.errors import XirvioError
 
 #: The longest the player sleeps between two /clock messages [s].
 CLOCK_PERIOD_S = 0.01
+#: Seconds the publishers live on after the last message (see :func:`play`).
+DRAIN_S = 0.5
 #: Topics that are transient-local even in a bag recorded without QoS profiles.
 LATCHED_TOPICS = ('/tf_static',)
 
@@ -267,6 +269,11 @@ def play(bag: str | Path, options: PlayOptions = PlayOptions(),
         if options.wait_for_subscribers:
             _wait_for_subscribers(pubs, options.wait_for_subscribers, options.wait_timeout_s, stop)
         _play_loops(path, options, pubs, clock, stop, summary)
+        if not stop.is_set():
+            # The last messages may still sit in DDS's send queues; destroying the publishers
+            # at once could drop them. A bag's last message is often the IMU sample at its
+            # last image's stamp, without which a node cannot estimate that frame.
+            stop.wait(DRAIN_S)
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
