@@ -257,6 +257,18 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--pose-bias', type=float, default=0.0, help='weight of the batch-mean pose error (0: off)'
     )
+    p.add_argument(
+        '--critic-stage',
+        type=int,
+        default=0,
+        help='critic-only steps on the frozen generator (eval mode) after training (0: none)',
+    )
+    p.add_argument(
+        '--critic-stage-lr',
+        type=float,
+        default=1e-3,
+        help="the critic stage's first learning rate (falls linearly to 0 over the stage)",
+    )
     p.add_argument('--flow', choices=('dis', 'raft_small'), default='dis', help='flow backend')
     p.add_argument('--dis-preset', default='medium', help='ultrafast, fast or medium')
     p.add_argument('--flow-size', default='64x128', help='flow grid fed to the ResNet')
@@ -304,6 +316,8 @@ def _run_train(args: argparse.Namespace) -> int:
         pose_norm=args.pose_norm,
         critic_rank=args.critic_rank,
         pose_bias=args.pose_bias,
+        critic_stage=args.critic_stage,
+        critic_stage_lr=args.critic_stage_lr,
     )
     summary = train(cfg, resume=args.resume)
     if int(os.environ.get('RANK', '0')) == 0:

@@ -159,6 +159,8 @@ LIMITS: dict[str, dict[str, Callable[[str], Any]]] = {
         'checkpoint_every': _int(1, 1_000_000_000),
         'critic_rank': _float(0.0, 1e6, lo_open=False),
         'pose_bias': _float(0.0, 1e6, lo_open=False),
+        'critic_stage': _int(0, 1_000_000),
+        'critic_stage_lr': _float(0.0, 1.0),
     },
     'eval': {'iterations': _ITERATIONS, 'repeats': _int(1, 100)},
     'replay': {

@@ -18,13 +18,19 @@ Train a fresh critic on a trained generator and measure the critic's selection.
 The README's critic experiments (attempt 8): the generator of a learning-benchmark checkpoint
 is kept, the critic is rebuilt with the current code (poses in units of their spread, own pose
 embedding, no dropout) and trained for ``--steps`` batches with the ranking weight ``--rank``,
-either alone (generator frozen, eval mode) or, with ``--joint``, together with the generator
+either alone (generator frozen, eval mode: ``Trainer.critic_stage_step``, the recipe's
+critic stage) or, with ``--joint``, together with the generator
 (``Trainer.train_step``, generator lr 1.25e-4, ``--pose-bias``). Then every window of the
 synthetic 05, 07 and 10 is run and t_rel / r_rel are printed for the critic's choice and the
-last iteration, with how often the critic picks each iteration.
+last iteration, with how often the critic picks each iteration. ``--keep-critic`` trains the
+checkpoint's own critic on instead of a fresh one (attempt 11); ``--ckpt`` may be an exported
+model (``.ts``), whose weights and configuration are read back; ``--save`` writes the result
+as a checkpoint that ``xirvio bench learn`` evaluates and ``xirvio export`` exports.
 
     python docs/experiments/critic_selection.py --ckpt runs/learn/run/ckpt.pt --rank 20 \
         --steps 800
+    python docs/experiments/critic_selection.py --ckpt models/xirvio_synth.ts --keep-critic \
+        --steps 400 --save runs/learn3/run/ckpt.pt
 """
 
 import argparse
@@ -32,30 +38,46 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from xirvio_ros.checkpoint import checkpoint_config, read_checkpoint
+from xirvio_ros.checkpoint import checkpoint_config, read_checkpoint, upgrade_state
 from xirvio_ros.evaluation import encode_visual, run_windows, step_owner, trajectory
+from xirvio_ros.export import read_metadata
 from xirvio_ros.metrics import evaluate
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.learnbench import RECIPE, render_learning_data
 from xirvio_ros.train.loop import load_data, TrainConfig, Trainer
-from xirvio_ros.train.losses import critic_loss
 from xirvio_ros.train.windows import load_sequence, split_validation
+
+
+def _read(path: Path) -> dict:
+    """Return the checkpoint parts this script needs, from a checkpoint or an exported model."""
+    if path.suffix != '.ts':
+        return read_checkpoint(path)
+    module, meta = read_metadata(path)
+    state = {k: v.clone() for k, v in module.model.state_dict().items()}
+    return {
+        'config': meta['config'],
+        'model': state,
+        'state': {'step': meta['training']['steps']},
+    }
 
 
 def _trainer(args: argparse.Namespace, data_root: Path) -> Trainer:
     data = render_learning_data(args.kitti, data_root / 'data')
-    recipe = {**RECIPE, 'pose_bias': args.pose_bias}
+    recipe = {**RECIPE, 'pose_bias': args.pose_bias, 'critic_stage': args.steps}
     cfg = TrainConfig(
         data=data.train, out=Path('/nonexistent'), lr=1e-3, cache_dir=data_root / 'flows',
-        progress=False, critic_rank=args.rank, **recipe,
+        progress=False, critic_rank=args.rank, critic_stage_lr=args.stage_lr, **recipe,
     )  # fmt: skip
     train, val = split_validation(load_data(cfg), cfg.val_fraction)
-    ckpt = read_checkpoint(args.ckpt)
-    model_cfg = checkpoint_config(ckpt, args.ckpt).with_(critic_pose_std=tuple(train.target_std()))
+    ckpt = _read(args.ckpt)
+    model_cfg = checkpoint_config(ckpt, args.ckpt)
+    if not args.keep_critic:
+        model_cfg = model_cfg.with_(critic_pose_std=tuple(train.target_std()))
     trainer = Trainer(cfg, train, model_cfg, val)
-    generator = {k: v for k, v in ckpt['model'].items() if not k.startswith('critic.')}
-    result = trainer.model.load_state_dict(generator, strict=False)
-    stray = [k for k in result.missing_keys if not k.startswith('critic.')]
+    state = upgrade_state(ckpt['model'])
+    kept = {k: v for k, v in state.items() if args.keep_critic or not k.startswith('critic.')}
+    result = trainer.model.load_state_dict(kept, strict=False)
+    stray = [k for k in result.missing_keys if args.keep_critic or not k.startswith('critic.')]
     if stray or result.unexpected_keys:
         raise SystemExit(
             f'{args.ckpt}: generator weights do not fit: {stray or result.unexpected_keys}'
@@ -64,27 +86,6 @@ def _trainer(args: argparse.Namespace, data_root: Path) -> Trainer:
         group['lr'] = 1.25e-4  # where the benchmark run's schedule ended
     trainer.state.step = int(ckpt['state']['step'])
     return trainer
-
-
-def _critic_step(trainer: Trainer, rng: np.random.Generator) -> float:
-    model, cfg = trainer.model, trainer.cfg
-    idx = rng.choice(len(trainer.data), cfg.batch, replace=False)
-    flows, imu, target = trainer.data.batch(idx)
-    b, s = flows.shape[:2]
-    model.eval()  # the generator is frozen: its BatchNorm statistics stay as trained
-    with torch.no_grad():
-        visual = model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)
-        z = model.noise(b, visual.device)
-        fake, _, enc, cond = model.generate(visual, imu, trainer.model_cfg.iterations, z)
-    model.critic.train()
-    terms = critic_loss(
-        model.critic, fake, target, enc, cond, cfg.psi, None, cfg.beta, trainer.pose_scale,
-        cfg.critic_centre, cfg.critic_rank,
-    )  # fmt: skip
-    trainer.opt_c.zero_grad(set_to_none=True)
-    terms.loss.backward()
-    trainer.opt_c.step()
-    return float(terms.rank.detach())
 
 
 def main() -> None:
@@ -96,19 +97,25 @@ def main() -> None:
     parser.add_argument('--steps', type=int, default=800)
     parser.add_argument('--joint', action='store_true', help='train the generator too')
     parser.add_argument('--pose-bias', type=float, default=0.0)
+    parser.add_argument('--stage-lr', type=float, default=1e-3, help='critic-only: first lr')
+    parser.add_argument('--keep-critic', action='store_true', help="train the model's critic on")
+    parser.add_argument('--save', type=Path, help='write the result as a checkpoint here')
     args = parser.parse_args()
     torch.manual_seed(0)
     trainer = _trainer(args, args.learn)
-    rng = np.random.default_rng(0)
     for k in range(args.steps):
         if args.joint:
             terms = trainer.train_step()
             trainer.end_step(terms['loss_pose'])
             rank = terms['critic_rank']
         else:
-            rank = _critic_step(trainer, rng)
+            rank = trainer.critic_stage_step()['critic_rank']  # the recipe's critic stage
         if k % 100 == 0:
             print(f'step {k}: ranking loss {rank:.4f}', flush=True)
+    if args.save is not None:
+        args.save.parent.mkdir(parents=True, exist_ok=True)
+        trainer.save(args.save)
+        print(f'wrote {args.save}', flush=True)
     model = trainer.model.eval()
     data = render_learning_data(args.kitti, args.learn / 'data')
     settings = FlowSettings(out_hw=(64, 128))

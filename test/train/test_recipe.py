@@ -16,21 +16,28 @@
 
 import csv
 from pathlib import Path
+import time
 
 import numpy as np
 import pytest
 import torch
+from xirvio_ros.checkpoint import read_checkpoint
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.encoders import RaftBackend, resize_flow
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.train.flowcache import _raft_flows, FlowSettings
 from xirvio_ros.train.loop import (
     _Log,
+    _stage_reserve_s,
     fit_prior,
     LOG_FIELDS,
     model_config,
+    STAGE_FIELDS,
+    STAGE_SPEED_EDGES_M,
+    STAGE_STEP_COST,
     train,
     TrainConfig,
+    Trainer,
     training_sequences,
 )
 from xirvio_ros.train.windows import load_sequence, SequenceSteps, split_validation, WindowSet
@@ -171,3 +178,95 @@ def test_a_resumed_log_keeps_the_columns_it_was_started_with(tmp_path):
     rows = list(csv.DictReader((tmp_path / 'log.csv').open()))
     assert list(rows[1]) == old and len(rows) == 2
     assert all(float(rows[1][f]) == LOG_FIELDS.index(f) for f in old)
+
+
+def _stage_cfg(data: Path, out: Path, cache: Path, **kw) -> TrainConfig:
+    base = {
+        'batch': 4, 'iterations': 3, 'progress': False, 'cache_dir': cache, 'max_steps': 2,
+        'checkpoint_every': 1, 'pose_norm': True,
+    }  # fmt: skip
+    return TrainConfig(data=[data], out=out, **{**base, **kw})
+
+
+def _split_state(path: Path) -> tuple[dict, dict]:
+    state = read_checkpoint(path)['model']
+    critic = {k: v for k, v in state.items() if k.startswith('critic.')}
+    return {k: v for k, v in state.items() if k not in critic}, critic
+
+
+def test_the_critic_stage_trains_the_critic_alone(synth_odometry, tmp_path):
+    cache = tmp_path / 'c'
+    train(_stage_cfg(synth_odometry, tmp_path / 'joint', cache))
+    summary = train(_stage_cfg(synth_odometry, tmp_path / 'staged', cache, critic_stage=3))
+    assert summary.steps == 2 and summary.stage_steps == 3
+    assert 'and 3 critic-stage steps' in summary.lines()[0]
+    gen_a, critic_a = _split_state(tmp_path / 'joint' / 'ckpt.pt')
+    gen_b, critic_b = _split_state(tmp_path / 'staged' / 'ckpt.pt')
+    for name, value in gen_a.items():  # weights and BatchNorm statistics: untouched
+        torch.testing.assert_close(gen_b[name], value, rtol=0, atol=0, msg=name)
+    assert any(not torch.equal(critic_a[k], critic_b[k]) for k in critic_a)
+    staged = read_checkpoint(tmp_path / 'staged' / 'ckpt.pt')
+    assert staged['state']['stage_step'] == 3
+    # The rate falls linearly from critic_stage_lr: 1, 2/3, 1/3 of it at the three steps.
+    assert staged['opt_c']['param_groups'][0]['lr'] == pytest.approx(1e-3 / 3)
+    rows = list(csv.DictReader((tmp_path / 'staged' / 'critic_stage.csv').open()))
+    assert [int(r['stage_step']) for r in rows] == [1, 2, 3]
+    assert list(rows[0]) == list(STAGE_FIELDS)
+    assert all(np.isfinite(float(r[f])) for r in rows for f in STAGE_FIELDS)
+    assert not (tmp_path / 'joint' / 'critic_stage.csv').exists()
+
+
+def test_a_resumed_critic_stage_continues_exactly(synth_odometry, tmp_path):
+    cache = tmp_path / 'c'
+    train(_stage_cfg(synth_odometry, tmp_path / 'straight', cache, critic_stage=3))
+    split = tmp_path / 'split'
+    train(_stage_cfg(synth_odometry, split, cache, critic_stage=1))
+    # Resumed with more joint steps allowed: a started stage means the generator is final.
+    train(_stage_cfg(synth_odometry, split, cache, critic_stage=3, max_steps=5), resume=True)
+    a = read_checkpoint(tmp_path / 'straight' / 'ckpt.pt')
+    b = read_checkpoint(split / 'ckpt.pt')
+    assert b['state']['step'] == 2 and b['state']['stage_step'] == 3
+    for name, value in a['model'].items():
+        torch.testing.assert_close(b['model'][name], value, rtol=0, atol=0, msg=name)
+    rows = list(csv.DictReader((split / 'critic_stage.csv').open()))
+    straight = list(csv.DictReader((tmp_path / 'straight' / 'critic_stage.csv').open()))
+    assert [r['loss_c'] for r in rows] == [r['loss_c'] for r in straight]
+
+
+def test_a_time_limit_keeps_room_for_the_critic_stage(synth_odometry, tmp_path):
+    seq = load_sequence(synth_odometry, '00', FlowSettings(out_hw=(64, 128)), cache_dir=tmp_path)
+    data = WindowSet([seq])
+    cfg = TrainConfig(
+        data=[synth_odometry], out=tmp_path / 'r', batch=4, minutes=1.0, critic_stage=40
+    )
+    trainer = Trainer(cfg, data, model_config(cfg, data))
+    assert _stage_reserve_s(cfg, trainer, time.perf_counter()) == 0.0  # no step timed yet
+    trainer.state.step = 10
+    began = time.perf_counter() - 5.0  # 10 joint steps in 5 s: 0.5 s a step
+    reserve = _stage_reserve_s(cfg, trainer, began)
+    assert reserve == pytest.approx(40 * STAGE_STEP_COST * 0.5, rel=0.05)
+    trainer.state.stage_step = 30
+    assert _stage_reserve_s(cfg, trainer, began) == pytest.approx(reserve / 4, rel=0.05)
+    untimed = TrainConfig(data=[synth_odometry], out=tmp_path / 'r', critic_stage=40)
+    assert _stage_reserve_s(untimed, trainer, began) == 0.0
+
+
+def test_the_critic_stage_balances_its_batches_over_speed(tmp_path):
+    # 400 steps at 1 m a step and 20 at rest (KITTI's training split, roughly): uniform batches
+    # would hold about 4 % windows at rest, the stage's a quarter (one of 4 non-empty bins).
+    targets = np.zeros((420, 6))
+    targets[:400, 2] = 1.2
+    gyro = np.zeros((420, 3))
+    data = WindowSet([_steps(gyro, targets)])
+    speeds = data.window_speeds()
+    assert speeds.shape == (len(data),) and speeds[0] == pytest.approx(1.2)
+    assert speeds[-1] == 0.0
+    cfg = TrainConfig(data=[tmp_path], out=tmp_path / 'r', batch=64, imu_prior=False)
+    trainer = Trainer(cfg, data, preset('tiny').with_(flow_input_hw=(4, 8), imu_prior=False))
+    draws = np.concatenate([trainer._stage_indices(k) for k in range(20)])
+    bins = np.digitize(speeds, STAGE_SPEED_EDGES_M)  # at rest, the 2 windows into the stop, moving
+    assert np.unique(bins).tolist() == [0, 2, 3, 4]
+    shares = np.bincount(bins[draws], minlength=5)[[0, 2, 3, 4]] / draws.size
+    np.testing.assert_allclose(shares, 0.25, atol=0.06)
+    assert np.array_equal(trainer._stage_indices(3), trainer._stage_indices(3))
+    assert not np.array_equal(trainer._stage_indices(3), trainer._stage_indices(4))

@@ -46,8 +46,9 @@ from xirvio_ros.synth.sequence import SynthConfig, synthesize
 #: every pose error divided by its component's training spread, and rotation entering the
 #: networks 100x (so that one optimiser step moves a rotation by a fraction of its spread).
 #: The batch-mean error term (``pose_bias``) is off: from scratch, at 10, it doubled the
-#: validation pose loss (attempt 9).
-RECIPE: dict[str, object] = {'pose_norm': True, 'rotation_scale': 100.0}
+#: validation pose loss (attempt 9). After the joint training, 400 critic-only steps on the
+#: frozen generator in eval mode (attempt 11), within the same time limit.
+RECIPE: dict[str, object] = {'pose_norm': True, 'rotation_scale': 100.0, 'critic_stage': 400}
 TRAIN_SEQUENCES = ('00', '01', '02', '06', '08', '09')
 TEST_SEQUENCES = ('05', '07', '10')
 DEGRADED_TEST = '07'

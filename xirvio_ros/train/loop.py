@@ -33,6 +33,14 @@ gamma 0.8, I = 16, psi 10.
 - ``critic_rank`` (20 by default, a deviation from the paper): the critic also learns to order
   each window's iterations by their error (``losses.ranking_loss``), since it selects one.
 - ``pose_bias`` (0 by default): weight of the batch-mean error term (``losses.bias_losses``).
+- ``critic_stage`` (0 by default; 400 in the learning benchmark's recipe): after the joint
+  training, that many critic-only steps on the frozen generator in eval mode, the mode the
+  critic selects in, the critic's rate falling linearly from ``critic_stage_lr`` to 0 (a
+  settled critic at the end). In joint training the critic sees the generator in train mode
+  (BatchNorm batch statistics, dropout); trained only so, it picked iteration 1 or 2 in 3-6 %
+  of the windows at selection (README, attempt 11). With a time limit the joint stage ends
+  early by the stage's estimated time (``STAGE_STEP_COST`` joint steps a stage step), so that
+  both fit.
 
 - The critic steps use the generator's poses of this batch, computed once without gradients.
 - The adversarial term reaches the generator through its poses only (encodings detached).
@@ -49,7 +57,8 @@ gamma 0.8, I = 16, psi 10.
   its own slice, so N CPU ranks equal one process only with ``norm='group'``.
 
 Outputs in the run folder: ``ckpt.pt`` (latest, resumable), ``log.csv`` (every loss term per
-step), TensorBoard events when ``tensorboard`` is installed.
+step), ``critic_stage.csv`` (the critic stage's terms per step), TensorBoard events when
+``tensorboard`` is installed.
 """
 
 from __future__ import annotations
@@ -105,6 +114,13 @@ LOG_FIELDS = (
 PAPER_TRAIN = ('00', '01', '02', '06', '08', '09')
 EVAL_SEQUENCES = ('05', '07', '10')
 KITTI_NAMES = tuple(f'{i:02d}' for i in range(22))
+STAGE_FIELDS = (
+    'stage_step', 'loss_c', 'critic_real', 'critic_fake', 'penalty', 'critic_rank', 'seconds'
+)  # fmt: skip
+#: Upper edges of the critic stage's speed bins, m a step (1, 3, 6 and 10 m/s at 10 Hz).
+STAGE_SPEED_EDGES_M = (0.1, 0.3, 0.6, 1.0)
+#: The time of one critic-stage step in joint steps (measured here: tiny, batch 64, 2 cores).
+STAGE_STEP_COST = 0.3
 
 
 @dataclass
@@ -149,6 +165,8 @@ class TrainConfig:
     norm: str = 'batch'
     imu_prior: bool = True
     rotation_scale: float | None = None
+    critic_stage: int = 0
+    critic_stage_lr: float = 1e-3
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types (paths as strings) for the checkpoint."""
@@ -160,6 +178,7 @@ class _State:
     step: int = 0
     epoch: int = 0
     epoch_pose: list[float] = field(default_factory=list)
+    stage_step: int = 0
 
 
 def _frame_interval_s(data: WindowSet) -> float:
@@ -294,6 +313,8 @@ class Trainer:
         self.sched_c = torch.optim.lr_scheduler.ReduceLROnPlateau(self.opt_c, **sched)
         self.lam = iteration_weights(model_cfg.iterations, cfg.gamma).to(self.device)
         self.state = _State()
+        self.first_step = 0  # the step this process began at (a resumed run's is later)
+        self._speed_bins: list[np.ndarray] | None = None
         rank, world = _world()
         if world > 1:
             for p in self.model.parameters():
@@ -370,6 +391,67 @@ class Trainer:
             'loss_adv': loss_adv, 'loss_c': terms.loss, 'critic_real': terms.real,
             'critic_fake': terms.fake, 'penalty': terms.penalty, 'critic_weight': terms.weight,
             'critic_rank': terms.rank,
+        }  # fmt: skip
+        values = torch.stack([v.detach().float() for v in out.values()])
+        if self.world > 1:
+            dist.all_reduce(values)
+            values /= self.world
+        return dict(zip(out, values.tolist(), strict=True))
+
+    def _stage_indices(self, step: int) -> np.ndarray:
+        """
+        Return a batch balanced over speed: per window a non-empty speed bin, then one of its.
+
+        KITTI's training split barely stops (45 of 17060 steps under 0.05 m), the evaluated
+        sequences do (05, 07, 10: 73, 77, 22 steps), and a critic trained on uniform batches
+        picked iteration 1 in almost exactly those windows (README, attempt 11).
+        """
+        if self._speed_bins is None:
+            bins = np.digitize(self.data.window_speeds(), STAGE_SPEED_EDGES_M)
+            self._speed_bins = [np.flatnonzero(bins == b) for b in np.unique(bins)]
+        rng = np.random.default_rng([self.cfg.seed, 1, step])
+        chosen = rng.integers(len(self._speed_bins), size=self.cfg.batch)
+        return np.array([rng.choice(self._speed_bins[c]) for c in chosen], dtype=np.int64)
+
+    def critic_stage_step(self) -> dict[str, float]:
+        """
+        One critic-only step on the frozen generator in eval mode; returns the critic's terms.
+
+        The batch is balanced over speed (:meth:`_stage_indices`); it, the noise and the
+        penalty factors are drawn from ``state.step + state.stage_step`` (so a resumed stage
+        continues exactly).
+        """
+        cfg = self.cfg
+        step = self.state.step + self.state.stage_step
+        idx = self._stage_indices(step)
+        done = min(self.state.stage_step / max(cfg.critic_stage, 1), 1.0)
+        for group in self.opt_c.param_groups:  # from critic_stage_lr down to 0 at the end
+            group['lr'] = cfg.critic_stage_lr * (1.0 - done)
+        z, eps = self._draws(step, len(idx))
+        mine = slice(self.rank, None, self.world)
+        flows, imu, target = (t.to(self.device) for t in self.data.batch(idx[mine]))
+        iterations = self.model_cfg.iterations
+        eps = eps[0].view(len(idx), iterations)[mine].reshape(-1).to(self.device)
+        b, s = flows.shape[:2]  # [B, S, 2, h, w]
+        self.model.eval()  # BatchNorm running statistics, no dropout: as at selection
+        z = z[mine].to(self.device)
+        with torch.no_grad():
+            visual = self.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)  # [B, S, N_C]
+            fake, _, enc, cond = self.model.generate(visual, imu, iterations, z)
+        self.model.critic.train()
+        terms = critic_loss(
+            self.model.critic, fake, target, enc, cond, cfg.psi, eps, cfg.beta,
+            self.pose_scale, cfg.critic_centre, cfg.critic_rank,
+        )  # fmt: skip
+        self.opt_c.zero_grad(set_to_none=True)
+        terms.loss.backward()
+        _average_grads(self.critic_params)
+        self.opt_c.step()
+        self.opt_c.zero_grad(set_to_none=True)
+        self.state.stage_step += 1
+        out = {
+            'loss_c': terms.loss, 'critic_real': terms.real, 'critic_fake': terms.fake,
+            'penalty': terms.penalty, 'critic_rank': terms.rank,
         }  # fmt: skip
         values = torch.stack([v.detach().float() for v in out.values()])
         if self.world > 1:
@@ -454,6 +536,7 @@ class Trainer:
         self.sched_g.load_state_dict(ckpt['sched_g'])
         self.sched_c.load_state_dict(ckpt['sched_c'])
         self.state = _State(**ckpt['state'])
+        self.first_step = self.state.step
         torch.set_rng_state(ckpt['rng_torch'])
         if torch.cuda.is_available() and ckpt.get('rng_cuda'):
             torch.cuda.set_rng_state_all(ckpt['rng_cuda'])
@@ -515,6 +598,7 @@ class TrainSummary:
     windows: int
     seconds: float
     last: dict[str, float]
+    stage_steps: int = 0
 
     def lines(self) -> list[str]:
         """Human-readable report."""
@@ -525,9 +609,10 @@ class TrainSummary:
             if self.last
             else '  no step taken: the run had reached its stop (raise --max-steps or --epochs)'
         )
+        stage = f' and {self.stage_steps} critic-stage steps' if self.stage_steps else ''
         return [
-            f'trained {self.steps} steps on {self.windows} windows in {self.seconds:.0f} s '
-            f'({rate:.2f} s/step); checkpoint {self.out / "ckpt.pt"}',
+            f'trained {self.steps} steps{stage} on {self.windows} windows in {self.seconds:.0f}'
+            f' s ({rate:.2f} s/step); checkpoint {self.out / "ckpt.pt"}',
             last,
         ]
 
@@ -636,7 +721,12 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
     )
     row: dict[str, float] = {}
     try:
-        while trainer.state.step < stop and time.perf_counter() < deadline:
+        # A started critic stage means the generator is final: it is not trained on.
+        while (
+            trainer.state.stage_step == 0
+            and trainer.state.step < stop
+            and time.perf_counter() < deadline - _stage_reserve_s(cfg, trainer, began)
+        ):
             terms = trainer.train_step()
             row = {
                 'step': trainer.state.step,
@@ -659,4 +749,54 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
         bar.close()
         log.close()
     trainer.save(ckpt_path)
-    return TrainSummary(out, trainer.state.step, len(data), time.perf_counter() - began, row)
+    _critic_stage(cfg, trainer, ckpt_path, began)
+    return TrainSummary(
+        out, trainer.state.step, len(data), time.perf_counter() - began, row,
+        trainer.state.stage_step,
+    )  # fmt: skip
+
+
+def _stage_reserve_s(cfg: TrainConfig, trainer: Trainer, began: float) -> float:
+    """Seconds to keep for the critic stage: its steps at the joint steps' mean rate."""
+    left = cfg.critic_stage - trainer.state.stage_step
+    done = trainer.state.step - trainer.first_step
+    if left <= 0 or not cfg.minutes or done == 0:
+        return 0.0
+    return left * STAGE_STEP_COST * (time.perf_counter() - began) / done
+
+
+def _critic_stage(cfg: TrainConfig, trainer: Trainer, ckpt_path: Path, began: float) -> None:
+    """Run what is left of the critic stage, logging to ``critic_stage.csv``."""
+    if trainer.state.stage_step >= cfg.critic_stage:
+        return
+    path = ckpt_path.parent / 'critic_stage.csv'
+    enabled = trainer.rank == 0
+    bar = tqdm(
+        total=cfg.critic_stage,
+        initial=trainer.state.stage_step,
+        desc='critic stage',
+        unit='step',
+        disable=not cfg.progress or not enabled,
+    )
+    new = not path.is_file() or path.stat().st_size == 0
+    with path.open('a', newline='') if enabled else open(os.devnull, 'w') as f:
+        writer = csv.DictWriter(f, fieldnames=STAGE_FIELDS, extrasaction='ignore')
+        if new:
+            writer.writeheader()
+        try:
+            while trainer.state.stage_step < cfg.critic_stage:
+                terms = trainer.critic_stage_step()
+                row = {
+                    'stage_step': trainer.state.stage_step,
+                    **terms,
+                    'seconds': time.perf_counter() - began,
+                }
+                writer.writerow(row)
+                f.flush()
+                _check_finite(terms, trainer.state.step, ckpt_path)
+                bar.update(1)
+                if trainer.state.stage_step % cfg.checkpoint_every == 0:
+                    trainer.save(ckpt_path)
+        finally:
+            bar.close()
+    trainer.save(ckpt_path)

@@ -180,6 +180,15 @@ class WindowSet:
             torch.from_numpy(np.stack(targets)),
         )
 
+    def window_speeds(self) -> NDArray[np.float64]:
+        """Return each window's mean translation per step ``[N]`` (m a step)."""
+        out = np.empty(len(self), dtype=np.float64)
+        for k, (s, i) in enumerate(self.index):
+            sl = slice(int(i), int(i) + self.steps)
+            steps = self.sequences[s].targets[sl, :3]  # [S, 3]
+            out[k] = float(np.linalg.norm(steps, axis=1).mean())
+        return out
+
     def target_std(self) -> list[float]:
         """Return each component's standard deviation over all steps' relative poses (>= 1e-6)."""
         allt = np.concatenate([s.targets for s in self.sequences])
