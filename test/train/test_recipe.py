@@ -21,7 +21,7 @@ import time
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.checkpoint import read_checkpoint
+from xirvio_ros.checkpoint import read_checkpoint, write_checkpoint
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.encoders import RaftBackend, resize_flow
 from xirvio_ros.model.xirvio import Xirvio
@@ -258,7 +258,7 @@ def test_the_critic_stage_balances_its_batches_over_speed(tmp_path):
     targets[:400, 2] = 1.2
     gyro = np.zeros((420, 3))
     data = WindowSet([_steps(gyro, targets)])
-    speeds = data.window_speeds()
+    speeds = data.window_speeds_m()
     assert speeds.shape == (len(data),) and speeds[0] == pytest.approx(1.2)
     assert speeds[-1] == 0.0
     cfg = TrainConfig(data=[tmp_path], out=tmp_path / 'r', batch=64, imu_prior=False)
@@ -270,3 +270,36 @@ def test_the_critic_stage_balances_its_batches_over_speed(tmp_path):
     np.testing.assert_allclose(shares, 0.25, atol=0.06)
     assert np.array_equal(trainer._stage_indices(3), trainer._stage_indices(3))
     assert not np.array_equal(trainer._stage_indices(3), trainer._stage_indices(4))
+
+
+def test_a_stage_cut_before_its_first_checkpoint_resumes_as_a_stage(synth_odometry, tmp_path):
+    run = tmp_path / 'run'
+    train(_stage_cfg(synth_odometry, run, tmp_path / 'c', critic_stage=3))
+    done = read_checkpoint(run / 'ckpt.pt')
+    assert done['state']['joint_done'] is True
+    # The checkpoint as written when the stage began (killed before its first save).
+    cut = {**done, 'state': {**done['state'], 'stage_step': 0}}
+    write_checkpoint(cut, run / 'ckpt.pt')
+    train(_stage_cfg(synth_odometry, run, tmp_path / 'c', critic_stage=3, max_steps=5), True)
+    again = read_checkpoint(run / 'ckpt.pt')
+    assert again['state']['step'] == 2 and again['state']['stage_step'] == 3  # no joint step
+    gen_a, _ = _split_state(run / 'ckpt.pt')
+    for name, value in done['model'].items():
+        if not name.startswith('critic.'):
+            torch.testing.assert_close(gen_a[name], value, rtol=0, atol=0, msg=name)
+    rows = list(csv.DictReader((run / 'critic_stage.csv').open()))
+    assert [int(r['stage_step']) for r in rows] == [1, 2, 3]  # the rows past the cut replaced
+
+
+def test_a_time_limit_ends_the_joint_stage_early_for_the_critic_stage(
+    synth_odometry, tmp_path, monkeypatch
+):
+    from xirvio_ros.train import loop
+
+    monkeypatch.setattr(loop, 'STAGE_STEP_COST', 1e6)  # the stage would need all the time
+    cfg = _stage_cfg(
+        synth_odometry, tmp_path / 'run', tmp_path / 'c', critic_stage=2, max_steps=50,
+        minutes=10.0,
+    )  # fmt: skip
+    summary = train(cfg)
+    assert summary.steps == 1 and summary.stage_steps == 2

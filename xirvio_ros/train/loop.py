@@ -73,6 +73,7 @@ import time
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 import torch
 import torch.distributed as dist
 from tqdm import tqdm
@@ -94,6 +95,7 @@ from xirvio_ros.train.losses import (
     adversarial_loss,
     bias_losses,
     critic_loss,
+    CriticTerms,
     iteration_weights,
     pose_losses,
 )
@@ -179,6 +181,7 @@ class _State:
     epoch: int = 0
     epoch_pose: list[float] = field(default_factory=list)
     stage_step: int = 0
+    joint_done: bool = False  # the critic stage has begun: the generator is final
 
 
 def _frame_interval_s(data: WindowSet) -> float:
@@ -339,6 +342,30 @@ class Trainer:
         eps = torch.rand(self.cfg.critic_steps, batch * self.model_cfg.iterations, generator=gen)
         return z, eps
 
+    def _critic_update(
+        self, fake: torch.Tensor, target: torch.Tensor, enc: torch.Tensor, cond: torch.Tensor,
+        eps: torch.Tensor,
+    ) -> CriticTerms:  # fmt: skip
+        """One optimiser step of the critic on these poses (``critic_loss``'s terms)."""
+        cfg = self.cfg
+        terms = critic_loss(
+            self.model.critic, fake, target, enc, cond, cfg.psi, eps, cfg.beta,
+            self.pose_scale, cfg.critic_centre, cfg.critic_rank,
+        )  # fmt: skip
+        self.opt_c.zero_grad(set_to_none=True)
+        terms.loss.backward()
+        _average_grads(self.critic_params)
+        self.opt_c.step()
+        return terms
+
+    def _averaged(self, terms: dict[str, torch.Tensor]) -> dict[str, float]:
+        """Return the logged terms as floats, averaged over the ranks."""
+        values = torch.stack([v.detach().float() for v in terms.values()])
+        if self.world > 1:
+            dist.all_reduce(values)
+            values /= self.world
+        return dict(zip(terms, values.tolist(), strict=True))
+
     def train_step(self) -> dict[str, float]:
         """One global batch: critic steps, then a generator step. Returns the logged terms."""
         cfg, step = self.cfg, self.state.step
@@ -363,14 +390,7 @@ class Trainer:
         with torch.no_grad():
             fake, _, enc, cond = generate()
         for k in range(cfg.critic_steps):
-            terms = critic_loss(
-                self.model.critic, fake, target, enc, cond, cfg.psi, eps[k], cfg.beta,
-                self.pose_scale, cfg.critic_centre, cfg.critic_rank,
-            )  # fmt: skip
-            self.opt_c.zero_grad(set_to_none=True)
-            terms.loss.backward()
-            _average_grads(self.critic_params)
-            self.opt_c.step()
+            terms = self._critic_update(fake, target, enc, cond, eps[k])
         poses, _, enc, cond = generate()
         loss_t, loss_r = pose_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
         loss_pose = loss_t + cfg.beta * loss_r
@@ -392,22 +412,18 @@ class Trainer:
             'critic_fake': terms.fake, 'penalty': terms.penalty, 'critic_weight': terms.weight,
             'critic_rank': terms.rank,
         }  # fmt: skip
-        values = torch.stack([v.detach().float() for v in out.values()])
-        if self.world > 1:
-            dist.all_reduce(values)
-            values /= self.world
-        return dict(zip(out, values.tolist(), strict=True))
+        return self._averaged(out)
 
-    def _stage_indices(self, step: int) -> np.ndarray:
+    def _stage_indices(self, step: int) -> NDArray[np.int64]:
         """
-        Return a batch balanced over speed: per window a non-empty speed bin, then one of its.
+        Return a batch balanced over speed: for each window a non-empty speed bin, then a window.
 
         KITTI's training split barely stops (45 of 17060 steps under 0.05 m), the evaluated
         sequences do (05, 07, 10: 73, 77, 22 steps), and a critic trained on uniform batches
         picked iteration 1 in almost exactly those windows (README, attempt 11).
         """
         if self._speed_bins is None:
-            bins = np.digitize(self.data.window_speeds(), STAGE_SPEED_EDGES_M)
+            bins = np.digitize(self.data.window_speeds_m(), STAGE_SPEED_EDGES_M)
             self._speed_bins = [np.flatnonzero(bins == b) for b in np.unique(bins)]
         rng = np.random.default_rng([self.cfg.seed, 1, step])
         chosen = rng.integers(len(self._speed_bins), size=self.cfg.batch)
@@ -439,25 +455,14 @@ class Trainer:
             visual = self.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)  # [B, S, N_C]
             fake, _, enc, cond = self.model.generate(visual, imu, iterations, z)
         self.model.critic.train()
-        terms = critic_loss(
-            self.model.critic, fake, target, enc, cond, cfg.psi, eps, cfg.beta,
-            self.pose_scale, cfg.critic_centre, cfg.critic_rank,
-        )  # fmt: skip
-        self.opt_c.zero_grad(set_to_none=True)
-        terms.loss.backward()
-        _average_grads(self.critic_params)
-        self.opt_c.step()
+        terms = self._critic_update(fake, target, enc, cond, eps)
         self.opt_c.zero_grad(set_to_none=True)
         self.state.stage_step += 1
         out = {
             'loss_c': terms.loss, 'critic_real': terms.real, 'critic_fake': terms.fake,
             'penalty': terms.penalty, 'critic_rank': terms.rank,
         }  # fmt: skip
-        values = torch.stack([v.detach().float() for v in out.values()])
-        if self.world > 1:
-            dist.all_reduce(values)
-            values /= self.world
-        return dict(zip(out, values.tolist(), strict=True))
+        return self._averaged(out)
 
     def validate(self) -> float:
         """Return the pose loss ``L_t + beta L_r`` of the held-out windows (eval, fixed noise)."""
@@ -605,7 +610,11 @@ class TrainSummary:
         rate = self.seconds / max(self.steps, 1)
         last = (
             '  last step: '
-            + ', '.join(f'{k} {self.last[k]:.4g}' for k in ('loss_pose', 'loss_adv', 'loss_c'))
+            + ', '.join(
+                f'{k} {self.last[k]:.4g}'
+                for k in ('loss_pose', 'loss_adv', 'loss_c', 'critic_rank')
+                if k in self.last
+            )
             if self.last
             else '  no step taken: the run had reached its stop (raise --max-steps or --epochs)'
         )
@@ -662,7 +671,9 @@ def _check_batch(cfg: TrainConfig, windows: int) -> None:
         raise XirvioError(f'--batch {cfg.batch} is less than the {world} processes; raise it')
 
 
-def _check_finite(terms: dict[str, float], step: float, ckpt_path: Path) -> None:
+def _check_finite(
+    terms: dict[str, float], step: float, ckpt_path: Path, what: str = 'step', rate: str = '--lr'
+) -> None:
     """Stop the run at a NaN or infinite loss, before it is saved over the last good state."""
     bad = [k for k, v in terms.items() if not math.isfinite(v)]
     if not bad:
@@ -673,8 +684,8 @@ def _check_finite(terms: dict[str, float], step: float, ckpt_path: Path) -> None
         else 'no checkpoint was written'
     )
     raise XirvioError(
-        f'step {int(step)}: non-finite {", ".join(bad)}; training stopped and {kept} (lower '
-        '--lr, or check the data and the checkpoint)'
+        f'{what} {int(step)}: non-finite {", ".join(bad)}; training stopped and {kept} (lower '
+        f'{rate}, or check the data and the checkpoint)'
     )
 
 
@@ -721,9 +732,9 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
     )
     row: dict[str, float] = {}
     try:
-        # A started critic stage means the generator is final: it is not trained on.
+        # Once the critic stage has begun the generator is final: it is not trained on.
         while (
-            trainer.state.stage_step == 0
+            not trainer.state.joint_done
             and trainer.state.step < stop
             and time.perf_counter() < deadline - _stage_reserve_s(cfg, trainer, began)
         ):
@@ -748,10 +759,12 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
     finally:
         bar.close()
         log.close()
+    if cfg.critic_stage > trainer.state.stage_step:
+        trainer.state.joint_done = True
     trainer.save(ckpt_path)
-    _critic_stage(cfg, trainer, ckpt_path, began)
+    stage_row = _critic_stage(cfg, trainer, ckpt_path, began)
     return TrainSummary(
-        out, trainer.state.step, len(data), time.perf_counter() - began, row,
+        out, trainer.state.step, len(data), time.perf_counter() - began, row or stage_row,
         trainer.state.stage_step,
     )  # fmt: skip
 
@@ -765,10 +778,26 @@ def _stage_reserve_s(cfg: TrainConfig, trainer: Trainer, began: float) -> float:
     return left * STAGE_STEP_COST * (time.perf_counter() - began) / done
 
 
-def _critic_stage(cfg: TrainConfig, trainer: Trainer, ckpt_path: Path, began: float) -> None:
-    """Run what is left of the critic stage, logging to ``critic_stage.csv``."""
+def _stage_log(path: Path, kept_steps: int) -> bool:
+    """Keep the rows of ``path`` up to stage step ``kept_steps``; return whether it is new."""
+    if not path.is_file() or path.stat().st_size == 0:
+        return True
+    with path.open(newline='') as f:
+        rows = [r for r in csv.DictReader(f) if int(r['stage_step']) <= kept_steps]
+    with path.open('w', newline='') as f:  # rows past the checkpoint are written again
+        writer = csv.DictWriter(f, fieldnames=STAGE_FIELDS, extrasaction='ignore')
+        writer.writeheader()
+        writer.writerows(rows)
+    return False
+
+
+def _critic_stage(
+    cfg: TrainConfig, trainer: Trainer, ckpt_path: Path, began: float
+) -> dict[str, float]:
+    """Run what is left of the critic stage, logging to ``critic_stage.csv``; its last terms."""
+    row: dict[str, float] = {}
     if trainer.state.stage_step >= cfg.critic_stage:
-        return
+        return row
     path = ckpt_path.parent / 'critic_stage.csv'
     enabled = trainer.rank == 0
     bar = tqdm(
@@ -778,7 +807,7 @@ def _critic_stage(cfg: TrainConfig, trainer: Trainer, ckpt_path: Path, began: fl
         unit='step',
         disable=not cfg.progress or not enabled,
     )
-    new = not path.is_file() or path.stat().st_size == 0
+    new = _stage_log(path, trainer.state.stage_step) if enabled else False
     with path.open('a', newline='') if enabled else open(os.devnull, 'w') as f:
         writer = csv.DictWriter(f, fieldnames=STAGE_FIELDS, extrasaction='ignore')
         if new:
@@ -793,10 +822,14 @@ def _critic_stage(cfg: TrainConfig, trainer: Trainer, ckpt_path: Path, began: fl
                 }
                 writer.writerow(row)
                 f.flush()
-                _check_finite(terms, trainer.state.step, ckpt_path)
+                _check_finite(
+                    terms, trainer.state.stage_step, ckpt_path, 'critic-stage step',
+                    '--critic-stage-lr',
+                )  # fmt: skip
                 bar.update(1)
                 if trainer.state.stage_step % cfg.checkpoint_every == 0:
                     trainer.save(ckpt_path)
         finally:
             bar.close()
     trainer.save(ckpt_path)
+    return row

@@ -180,7 +180,7 @@ class WindowSet:
             torch.from_numpy(np.stack(targets)),
         )
 
-    def window_speeds(self) -> NDArray[np.float64]:
+    def window_speeds_m(self) -> NDArray[np.float64]:
         """Return each window's mean translation per step ``[N]`` (m a step)."""
         out = np.empty(len(self), dtype=np.float64)
         for k, (s, i) in enumerate(self.index):
