@@ -118,22 +118,27 @@ def test_existing_run_needs_resume(synth_odometry, tmp_path, capsys):
     assert '--resume' in capsys.readouterr().err
 
 
-def _gloo_run(data: Path, out: Path, cache: Path, nproc: int) -> list[float]:
+def _gloo_run(data: Path, out: Path, cache: Path, nproc: int) -> tuple[list[float], list[float]]:
     cmd = [sys.executable, '-m', 'torch.distributed.run', '--nproc_per_node', str(nproc)]
     cmd += ['--master_port', str(29500 + os.getpid() % 1000 + nproc), '-m', 'xirvio_ros.cli']
     cmd += ['train', '--data', str(data), '--out', str(out), '--quiet', '--max-steps', '5']
     cmd += ['--batch', '4', '--iterations', '3', '--dropout', '0', '--cache', str(cache)]
     cmd += ['--norm', 'group']  # BatchNorm would normalise each rank's slice on its own
+    cmd += ['--critic-stage', '3']
     env = {**os.environ, 'OMP_NUM_THREADS': '1'}
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return [float(r['loss_g']) for r in csv.DictReader((out / 'log.csv').open())]
+    joint = [float(r['loss_g']) for r in csv.DictReader((out / 'log.csv').open())]
+    stage = [float(r['loss_c']) for r in csv.DictReader((out / 'critic_stage.csv').open())]
+    return joint, stage
 
 
 @pytest.mark.slow
 def test_two_gloo_processes_match_one(synth_odometry, tmp_path):
     cache = tmp_path / 'c'
-    one = _gloo_run(synth_odometry, tmp_path / 'one', cache, 1)
-    two = _gloo_run(synth_odometry, tmp_path / 'two', cache, 2)
+    one, one_stage = _gloo_run(synth_odometry, tmp_path / 'one', cache, 1)
+    two, two_stage = _gloo_run(synth_odometry, tmp_path / 'two', cache, 2)
     assert len(one) == len(two) == 5
     np.testing.assert_allclose(two, one, rtol=1e-4)
+    assert len(one_stage) == len(two_stage) == 3  # the critic stage splits its batches alike
+    np.testing.assert_allclose(two_stage, one_stage, rtol=1e-4)

@@ -216,13 +216,15 @@ def test_the_critic_stage_trains_the_critic_alone(synth_odometry, tmp_path):
     assert not (tmp_path / 'joint' / 'critic_stage.csv').exists()
 
 
-def test_a_resumed_critic_stage_continues_exactly(synth_odometry, tmp_path):
+def test_a_resumed_critic_stage_continues_exactly(synth_odometry, tmp_path, capsys):
     cache = tmp_path / 'c'
     train(_stage_cfg(synth_odometry, tmp_path / 'straight', cache, critic_stage=3))
     split = tmp_path / 'split'
     train(_stage_cfg(synth_odometry, split, cache, critic_stage=1))
     # Resumed with more joint steps allowed: a started stage means the generator is final.
     train(_stage_cfg(synth_odometry, split, cache, critic_stage=3, max_steps=5), resume=True)
+    out = capsys.readouterr().out
+    assert 'critic stage begun with --critic-stage 1; resuming it with 3' in out
     a = read_checkpoint(tmp_path / 'straight' / 'ckpt.pt')
     b = read_checkpoint(split / 'ckpt.pt')
     assert b['state']['step'] == 2 and b['state']['stage_step'] == 3

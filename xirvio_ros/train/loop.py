@@ -716,6 +716,7 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
                 f'{ckpt_path}: cannot resume from it ({first}); it was written by xirvio '
                 f'{ckpt.get("package_version", "unknown")}'
             ) from exc
+        _warn_stage_change(ckpt, cfg, trainer.state.stage_step, ckpt_path, rank)
     else:
         trainer = Trainer(cfg, data, model_config(cfg, data), val)
     out.mkdir(parents=True, exist_ok=True)  # only now: a failed start leaves no empty folder
@@ -767,6 +768,24 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
         out, trainer.state.step, len(data), time.perf_counter() - began, row or stage_row,
         trainer.state.stage_step,
     )  # fmt: skip
+
+
+def _warn_stage_change(
+    ckpt: dict[str, Any], cfg: TrainConfig, stage_step: int, ckpt_path: Path, rank: int
+) -> None:
+    """Print a warning when a begun critic stage is resumed with another length or rate."""
+    if stage_step == 0 or rank != 0:
+        return
+    before = ckpt.get('train', {})
+    flags = (('critic_stage', '--critic-stage'), ('critic_stage_lr', '--critic-stage-lr'))
+    for key, flag in flags:
+        old, new = before.get(key), getattr(cfg, key)
+        if old is not None and old != new:
+            print(
+                f'warning: {ckpt_path} is {stage_step} steps into a critic stage begun with '
+                f'{flag} {old}; resuming it with {new} changes its rate schedule',
+                flush=True,
+            )
 
 
 def _stage_reserve_s(cfg: TrainConfig, trainer: Trainer, began: float) -> float:
