@@ -132,6 +132,28 @@ class SequenceResult:
     relative: NDArray[np.float32]  # [N-1, 6] the critic-selected relative poses
 
 
+def window_pose_loss(
+    poses: NDArray[np.float32],
+    targets: NDArray[np.float32],
+    beta: float,
+    scale: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """
+    Return the pose loss ``L_t + beta L_r`` of every window and iteration ``[W, I]``.
+
+    ``poses`` ``[W, I, S, 6]`` are :func:`run_windows`' outputs and ``targets`` ``[N - 1, 6]``
+    the sequence's relative poses; with ``scale`` ``[6]`` every error is first divided by it
+    (the critic's normalised weight ``w``).
+    """
+    w_count, steps = poses.shape[0], poses.shape[2]
+    win_targets = np.stack([targets[i:][:steps] for i in range(w_count)])  # [W, S, 6]
+    err = poses - win_targets[:, None]  # [W, I, S, 6]
+    if scale is not None:
+        err = err / scale
+    err2 = err**2
+    return err2[..., :3].mean(axis=(2, 3)) + beta * err2[..., 3:].mean(axis=(2, 3))
+
+
 def evaluate_sequence(
     model: Xirvio,
     seq: SequenceSteps,
@@ -145,10 +167,7 @@ def evaluate_sequence(
     out = run_windows(model, vis, seq.imu, iterations, seed)
     w_count, steps = out.poses.shape[0], out.poses.shape[2]
     owner, index = step_owner(w_count, steps)
-    # Pose loss of every window and iteration over its steps (the oracle's criterion).
-    win_targets = np.stack([seq.targets[i:][:steps] for i in range(w_count)])  # [W, S, 6]
-    err2 = (out.poses - win_targets[:, None]) ** 2  # [W, I, S, 6]
-    loss = err2[..., :3].mean(axis=(2, 3)) + beta * err2[..., 3:].mean(axis=(2, 3))  # [W, I]
+    loss = window_pose_loss(out.poses, seq.targets, beta)  # [W, I]: the oracle's criterion
     choices = {
         'critic': out.scores.argmax(axis=1),
         'last': np.full(w_count, iterations - 1),

@@ -36,12 +36,10 @@ as a checkpoint that ``xirvio bench learn`` evaluates and ``xirvio export`` expo
 import argparse
 from pathlib import Path
 
-import numpy as np
 import torch
 from xirvio_ros.checkpoint import checkpoint_config, read_checkpoint, upgrade_state
-from xirvio_ros.evaluation import encode_visual, run_windows, step_owner, trajectory
+from xirvio_ros.evaluation import evaluate_sequence
 from xirvio_ros.export import read_metadata
-from xirvio_ros.metrics import evaluate
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.learnbench import RECIPE, render_learning_data
 from xirvio_ros.train.loop import load_data, TrainConfig, Trainer
@@ -123,17 +121,13 @@ def main() -> None:
         seq = load_sequence(
             root, root.name, settings, cache_dir=args.learn / 'flows', progress=False
         )
-        out = run_windows(model, encode_visual(model, seq.flows), seq.imu, 16, 0)
-        w, _, s, _ = out.poses.shape
-        owner, index = step_owner(w, s)
-        gt = seq.poses[: owner.size + 1]
-        critic = out.scores.argmax(axis=1)
-        row = []
-        for name, chosen in (('critic', critic), ('last', np.full(w, 15))):
-            rel = out.poses[owner, chosen[owner], index]
-            m = evaluate(gt, trajectory(rel, gt[0]))
-            row.append(f'{name} {m.t_rel:.2f} % / {m.r_rel:.2f} deg/100m')
-        picks = np.bincount(critic, minlength=16).tolist()
+        result = evaluate_sequence(model, seq, trainer.model_cfg.iterations, seed=0)
+        row = [
+            f'{name} {result.metrics[name].t_rel:.2f} % / {result.metrics[name].r_rel:.2f} '
+            'deg/100m'
+            for name in ('critic', 'last')
+        ]
+        picks = result.selected_hist.tolist()
         print(f'{root.name}: ' + ' | '.join(row) + f' | picks {picks}', flush=True)
 
 

@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 from xirvio_ros.checkpoint import model_from_checkpoint
-from xirvio_ros.evaluation import encode_visual, run_windows
+from xirvio_ros.evaluation import encode_visual, run_windows, window_pose_loss
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.learnbench import TEST_SEQUENCES
-from xirvio_ros.train.windows import load_sequence
+from xirvio_ros.train.windows import load_sequence, WindowSet
 
 
 STANDING_M = 0.1
@@ -55,12 +55,10 @@ def main() -> None:
             progress=False,
         )  # fmt: skip
         out = run_windows(model, encode_visual(model, seq.flows), seq.imu, iterations, 0)
-        w, _, s, _ = out.poses.shape
-        target = np.stack([seq.targets[k : k + s] for k in range(w)])  # [W, S, 6]
-        err = (out.poses - target[:, None]) / std  # [W, I, S, 6]
-        loss = (err[..., :3] ** 2).mean(axis=(2, 3)) + beta * (err[..., 3:] ** 2).mean(axis=(2, 3))
+        loss = window_pose_loss(out.poses, seq.targets, beta, std)  # [W, I]
         pick = out.scores.argmax(axis=1)
-        standing = np.linalg.norm(target[..., :3], axis=2).mean(axis=1) < STANDING_M
+        # The same windows as run_windows': every start of the sequence.
+        standing = WindowSet([seq], model.steps + 1).window_speeds_m() < STANDING_M
         early = pick <= 1
         first = pick == 0
         print(

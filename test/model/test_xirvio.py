@@ -26,6 +26,7 @@ from xirvio_ros.model.xirvio import parameter_counts, Xirvio
 
 
 B, S, K = 2, 3, 11
+STD6 = (0.02, 0.03, 0.5, 0.003, 0.015, 0.002)
 
 
 @pytest.fixture(scope='module')
@@ -145,11 +146,14 @@ def test_trained_for_16_runs_any_count(tiny, iterations):
     assert scores.shape == (1, iterations) and 0 <= int(selected) < iterations
 
 
-@pytest.mark.parametrize('variant', ['tiny', 's'])
-@pytest.mark.parametrize('iterations', [1, 4, 16])
-def test_eager_and_scripted_agree(variant, iterations):
+@pytest.mark.parametrize(
+    ('variant', 'iterations', 'pose_std'),
+    [(v, i, ()) for v in ('tiny', 's') for i in (1, 4, 16)] + [('tiny', 4, STD6)],
+)
+def test_eager_and_scripted_agree(variant, iterations, pose_std):
+    # pose_std: a critic that divides the poses by their spread (pose normalisation).
     torch.manual_seed(0)
-    model = Xirvio(preset(variant)).eval()
+    model = Xirvio(preset(variant).with_(critic_pose_std=pose_std)).eval()
     scripted = torch.jit.script(model)
     n = model.feature_width
     flow = torch.randn(2, 2, 64, 128) * 5
@@ -179,9 +183,6 @@ def test_raft_backend_random_weights_shapes():
     assert flow.shape == (1, 2, 128, 256)
     assert not any(p.requires_grad for p in raft.parameters())
     assert not raft.train().training
-
-
-STD6 = (0.02, 0.03, 0.5, 0.003, 0.015, 0.002)
 
 
 def test_critic_sees_poses_in_units_of_their_spread():
@@ -214,16 +215,3 @@ def test_critic_has_no_dropout_by_default():
     torch.testing.assert_close(train_scores, critic.eval()(poses, feats, cond))
     noisy = Critic(cfg.with_(critic_dropout=0.5)).train()
     assert not torch.equal(noisy(poses, feats, cond), noisy(poses, feats, cond))
-
-
-def test_eager_and_scripted_agree_with_a_normalising_critic():
-    torch.manual_seed(0)
-    model = Xirvio(preset('tiny').with_(critic_pose_std=STD6)).eval()
-    scripted = torch.jit.script(model)
-    vis, imu = torch.randn(2, S, model.feature_width), torch.randn(2, S, K, 6)
-    torch.manual_seed(1)
-    eager = model.infer(vis, imu, 4, 2)
-    torch.manual_seed(1)
-    script = scripted.infer(vis, imu, 4, 2)
-    for a, b in zip(eager, script, strict=True):
-        torch.testing.assert_close(b, a, atol=1e-5, rtol=0)

@@ -366,32 +366,38 @@ class Trainer:
             values /= self.world
         return dict(zip(terms, values.tolist(), strict=True))
 
+    def _local_batch(self, idx: NDArray[np.int64], step: int) -> tuple[torch.Tensor, ...]:
+        """
+        Return this rank's share of the global batch ``idx``, with the draws of ``step``.
+
+        That is flows ``[b, S, 2, h, w]``, IMU ``[b, S, K, 6]``, targets ``[b, S, 6]``, noise
+        ``[b, S, noise]`` and penalty factors ``[critic_steps, b I]``, on the device.
+        """
+        z, eps = self._draws(step, len(idx))
+        mine = slice(self.rank, None, self.world)
+        flows, imu, target = self.data.batch(idx[mine])
+        steps = self.cfg.critic_steps
+        eps = eps.view(steps, len(idx), self.model_cfg.iterations)[:, mine].reshape(steps, -1)
+        return tuple(t.to(self.device) for t in (flows, imu, target, z[mine], eps))
+
+    def _generate(
+        self, flows: torch.Tensor, imu: torch.Tensor, z: torch.Tensor
+    ) -> tuple[torch.Tensor, ...]:
+        """Encode ``flows`` ``[B, S, 2, h, w]`` and run G with the trained iteration count."""
+        b, s = flows.shape[:2]
+        visual = self.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)  # [B, S, N_C]
+        return self.model.generate(visual, imu, self.model_cfg.iterations, z)
+
     def train_step(self) -> dict[str, float]:
         """One global batch: critic steps, then a generator step. Returns the logged terms."""
         cfg, step = self.cfg, self.state.step
-        idx = self._batch_indices(step)
-        z, eps = self._draws(step, len(idx))
-        mine = slice(self.rank, None, self.world)
-        dev = self.device
-        flows, imu, target = (t.to(dev) for t in self.data.batch(idx[mine]))
-        z = z[mine].to(dev)
-        iterations = self.model_cfg.iterations
-        eps = eps.view(cfg.critic_steps, len(idx), iterations)[:, mine].reshape(
-            cfg.critic_steps, -1
-        )
-        eps = eps.to(dev)
+        flows, imu, target, z, eps = self._local_batch(self._batch_indices(step), step)
         self.model.train()
-        b, s = flows.shape[:2]  # [B, S, 2, h, w]
-
-        def generate() -> tuple[torch.Tensor, ...]:
-            visual = self.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)  # [B, S, N_C]
-            return self.model.generate(visual, imu, iterations, z)
-
         with torch.no_grad():
-            fake, _, enc, cond = generate()
+            fake, _, enc, cond = self._generate(flows, imu, z)
         for k in range(cfg.critic_steps):
             terms = self._critic_update(fake, target, enc, cond, eps[k])
-        poses, _, enc, cond = generate()
+        poses, _, enc, cond = self._generate(flows, imu, z)
         loss_t, loss_r = pose_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
         loss_pose = loss_t + cfg.beta * loss_r
         bias_t, bias_r = bias_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
@@ -439,23 +445,15 @@ class Trainer:
         """
         cfg = self.cfg
         step = self.state.step + self.state.stage_step
-        idx = self._stage_indices(step)
         done = min(self.state.stage_step / max(cfg.critic_stage, 1), 1.0)
         for group in self.opt_c.param_groups:  # from critic_stage_lr down to 0 at the end
             group['lr'] = cfg.critic_stage_lr * (1.0 - done)
-        z, eps = self._draws(step, len(idx))
-        mine = slice(self.rank, None, self.world)
-        flows, imu, target = (t.to(self.device) for t in self.data.batch(idx[mine]))
-        iterations = self.model_cfg.iterations
-        eps = eps[0].view(len(idx), iterations)[mine].reshape(-1).to(self.device)
-        b, s = flows.shape[:2]  # [B, S, 2, h, w]
+        flows, imu, target, z, eps = self._local_batch(self._stage_indices(step), step)
         self.model.eval()  # BatchNorm running statistics, no dropout: as at selection
-        z = z[mine].to(self.device)
         with torch.no_grad():
-            visual = self.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)  # [B, S, N_C]
-            fake, _, enc, cond = self.model.generate(visual, imu, iterations, z)
+            fake, _, enc, cond = self._generate(flows, imu, z)
         self.model.critic.train()
-        terms = self._critic_update(fake, target, enc, cond, eps)
+        terms = self._critic_update(fake, target, enc, cond, eps[0])
         self.opt_c.zero_grad(set_to_none=True)
         self.state.stage_step += 1
         out = {
@@ -480,8 +478,7 @@ class Trainer:
                 flows, imu, target = (t.to(self.device) for t in data.batch(part))
                 b, s = flows.shape[:2]
                 z = torch.randn(b, s, self.model_cfg.noise_width, generator=gen).to(self.device)
-                visual = self.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)
-                poses = self.model.generate(visual, imu, self.model_cfg.iterations, z)[0]
+                poses = self._generate(flows, imu, z)[0]
                 lt, lr = pose_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
                 total += float(lt + self.cfg.beta * lr) * len(part)
         self.model.train(was_training)
