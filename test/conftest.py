@@ -104,7 +104,7 @@ def live_drive(tmp_path_factory) -> Path:
 def _bag(root: Path, out: Path) -> Path:
     """Convert the synthetic ``root`` with kitti2bag (mcap, camera 2, 100 Hz IMU) to ``out``."""
     from xirvio_ros.bag.kitti2bag import convert
-    from xirvio_ros.bag.sources import open_source, select_frames
+    from xirvio_ros.kitti.sources import open_source, select_frames
 
     convert(select_frames(open_source(root), None, None), out, progress=False)
     return out

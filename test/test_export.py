@@ -23,17 +23,16 @@ import pytest
 import torch
 from xirvio_ros.cli import main
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.export import (
+from xirvio_ros.export import export_model, metadata
+from xirvio_ros.model.config import preset
+from xirvio_ros.model.xirvio import Xirvio
+from xirvio_ros.modelfile import (
     check_metadata,
-    export_model,
     FORMAT_VERSION,
     IMU_CONVENTION,
     load_exported,
-    metadata,
     METADATA_NAME,
 )
-from xirvio_ros.model.config import preset
-from xirvio_ros.model.xirvio import Xirvio
 
 
 FRESH = """

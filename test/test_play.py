@@ -33,8 +33,8 @@ from rosbags.interfaces import (  # noqa: E402  # noqa: E402
     QosTime,
 )
 from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
-from xirvio_ros.bag.messages import TYPESTORE  # noqa: E402
 from xirvio_ros.bag.reader import bag_topics, iter_raw  # noqa: E402
+from xirvio_ros.messages.build import TYPESTORE  # noqa: E402
 from xirvio_ros.play import PlayOptions, qos_profile, Recorder  # noqa: E402
 
 

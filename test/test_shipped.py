@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.evaluation import evaluate_sequence, gyro_follow, gyro_in_camera
-from xirvio_ros.export import load_exported
+from xirvio_ros.modelfile import load_exported
 from xirvio_ros.shipped import default_model_path, model_dirs
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
 from xirvio_ros.train.flowcache import FlowSettings

@@ -15,8 +15,45 @@
 """
 xirvio_ros: XIRVIO visual-inertial odometry as a ROS 2 Jazzy package.
 
-The package is split by concern (see ``DESIGN.md`` of the project): ``geometry`` and ``kitti``
-are pure libraries, ``synth`` writes synthetic KITTI-format data, and only ``node`` imports rclpy.
+The package is built in layers (:data:`LAYERS`, lowest first). A module imports only modules of
+its own layer and of the layers its row names; ``test/test_layers.py`` derives the import graph
+of the whole package, function-local imports included, and fails on any other edge and on any
+circle.
+
+- ``core``: errors, files, geometry, names of frames and topics, option ranges, IMU maths,
+  metrics, DIS flow, plots. No torch model, no ROS.
+- ``data``: the KITTI readers. ``synth``: the synthetic world that writes KITTI-format data.
+- ``modelfile``: loading a ``.ts`` model file with ``torch.jit`` and its metadata contract, and
+  the one inference path (Monte-Carlo draws, their mean and covariance) shared by runtime
+  and evaluation.
+- ``model``: the eager PyTorch model. ``learning``: training, checkpoints, export, evaluation.
+- ``runtime``: the ROS-free core of the node (sync, engine, estimator, integrator, extrinsic).
+  It sees a model only through ``modelfile``; it never imports the eager model or training.
+- ``messages``: ROS messages without rclpy (message <-> numpy, builders, diagnostics).
+- ``bag``: rosbag2 through ``rosbags``: kitti2bag, reading, replay.
+- ``ros``: the only modules that import rclpy: the node, its entry point, ``xirvio play``.
+- ``app``: the ``xirvio`` command, the demo and the benchmarks.
 """
 
 __version__ = '0.1.0'
+
+#: (layer, its modules and subpackages, the layers it may import), lowest first.
+LAYERS = (
+    ('core', ('errors', 'fsutil', 'geometry', 'names', 'options', 'imu', 'metrics', 'device',
+              'shipped', 'dis_flow', 'plots'), ()),
+    ('data', ('kitti',), ('core',)),
+    ('synth', ('synth',), ('core', 'data')),
+    ('modelfile', ('modelfile', 'inference'), ('core',)),
+    ('model', ('model',), ('core',)),
+    ('learning', ('train', 'checkpoint', 'export', 'evaluation'),
+     ('core', 'data', 'synth', 'modelfile', 'model')),
+    ('runtime', ('runtime',), ('core', 'modelfile')),
+    ('messages', ('messages',), ('core', 'runtime')),
+    ('bag', ('bag',), ('core', 'data', 'runtime', 'messages')),
+    ('ros', ('node', 'vio_node', 'play', 'live'), ('core', 'runtime', 'messages', 'bag')),
+    ('app', ('cli', 'demo', 'bench'),
+     ('core', 'data', 'synth', 'modelfile', 'model', 'learning', 'runtime', 'messages', 'bag',
+      'ros')),
+)  # fmt: skip
+#: The layers that may import rclpy.
+ROS_LAYERS = ('ros',)

@@ -75,9 +75,9 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     """Run the five stages; returns the final report lines."""
     from xirvio_ros.bag.kitti2bag import convert
     from xirvio_ros.bag.replay import replay
-    from xirvio_ros.bag.sources import open_source, select_frames
     from xirvio_ros.evaluation import imu_only_baseline
     from xirvio_ros.export import export_checkpoint
+    from xirvio_ros.kitti.sources import open_source, select_frames
     from xirvio_ros.live import run_node_on_bag
     from xirvio_ros.plots import plot_replay
     from xirvio_ros.train.loop import train, TrainConfig

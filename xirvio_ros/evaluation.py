@@ -37,7 +37,6 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 import torch
-from xirvio_ros.bag.sources import open_source
 from xirvio_ros.geometry import (
     accumulate_relative,
     matrix_from_pose6,
@@ -46,6 +45,7 @@ from xirvio_ros.geometry import (
 )
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.odometry import read_odometry_sequence
+from xirvio_ros.kitti.sources import open_source
 from xirvio_ros.metrics import evaluate, Metrics
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.synth.imu import GRAVITY_W
@@ -331,7 +331,7 @@ class EvalReport:
 def _load_model(path: Path) -> Xirvio:
     """Return a checkpoint's model, or the network inside an exported ``.ts`` file."""
     if path.suffix == '.ts':
-        from xirvio_ros.export import load_exported
+        from xirvio_ros.modelfile import load_exported
 
         module, _ = load_exported(path)
         return module.model

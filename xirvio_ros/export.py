@@ -33,8 +33,6 @@ import io
 import json
 from pathlib import Path
 from typing import Any
-import warnings
-import zipfile
 
 import torch
 from torch import nn, Tensor
@@ -44,23 +42,14 @@ from xirvio_ros.fsutil import check_not_input, check_output, write_bytes_atomic
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.xirvio import Xirvio
-
-
-# torch 2.14 marks TorchScript deprecated; it is the export contract here (DESIGN.md), so its
-# notices would only be noise on every load.
-warnings.filterwarnings(
-    'ignore', message=r'`torch\.jit\.\w+` is deprecated', category=FutureWarning
+from xirvio_ros.modelfile import (
+    DEFAULT_FRAME_INTERVAL_S,
+    earlier_model,
+    FORMAT_VERSION,
+    IMU_CONVENTION,
+    METADATA_NAME,
+    smoke_test,
 )
-
-#: 2 added ``frame_interval_s`` and ``imu_convention``; version 1 files still load, and the
-#: runtime assumes KITTI's 0.1 s and the OXTS convention for them (and says so).
-FORMAT_VERSION = 2
-READABLE_VERSIONS = (1, 2)
-#: The frame interval assumed when a checkpoint or a version 1 file does not say (KITTI 10 Hz).
-DEFAULT_FRAME_INTERVAL_S = 0.1
-#: The axes the model's IMU samples are in (training data: KITTI OXTS, the vehicle frame).
-IMU_CONVENTION = 'x forward, y left, z up (KITTI OXTS)'
-METADATA_NAME = 'xirvio.json'
 
 
 class _NoFlowBackend(nn.Module):
@@ -136,17 +125,6 @@ def metadata(cfg: XirvioConfig, ckpt: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def earlier_model(path: Path) -> str | None:
-    """Return why ``path`` is not a model that ``--overwrite`` may replace (None: it is one)."""
-    try:
-        with zipfile.ZipFile(path) as archive:
-            if any(n.endswith('/constants.pkl') for n in archive.namelist()):
-                return None
-    except (zipfile.BadZipFile, OSError):
-        pass
-    return 'not an exported TorchScript model'
-
-
 def check_model_output(
     out: str | Path, overwrite: bool = False, inputs: tuple[str | Path, ...] = ()
 ) -> None:
@@ -207,136 +185,3 @@ def export_checkpoint(
     model, ckpt = model_from_checkpoint(ckpt_path)
     cfg = checkpoint_config(ckpt, ckpt_path)
     return export_model(model, cfg, ckpt, out, raft_weights, overwrite, (ckpt_path,))
-
-
-def _non_finite_tensor(module: Any) -> str | None:
-    for name, tensor in [*module.named_parameters(), *module.named_buffers()]:
-        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
-            return str(name)
-    return None
-
-
-def smoke_test(module: Any, meta: dict[str, Any], path: str | Path) -> None:
-    """
-    Refuse a model whose weights are not finite, or whose inference on zeros is not.
-
-    A damaged ``.ts`` file (bytes overwritten on disk) still loads; its outputs are NaN. This
-    check runs ``encode_flow`` and ``infer`` on zeros at the sizes of ``meta``.
-
-    Raises
-    ------
-    XirvioError
-        ``PATH: corrupt model: ...`` naming the first bad weight or output.
-
-    """
-    bad = _non_finite_tensor(module)
-    if bad is not None:
-        raise XirvioError(
-            f'{path}: corrupt model: weight {bad} holds NaN or infinite values; export it again'
-        )
-    try:
-        steps = int(meta['window_frames']) - 1
-        height, width = (int(v) for v in meta['image_size'])
-        with torch.no_grad():
-            encoding = module.encode_flow(torch.zeros(1, 2, height, width))
-            visual = torch.zeros(1, steps, int(meta['feature_width']))
-            imu = torch.zeros(1, steps, int(meta['imu_samples_per_step']), 6)
-            outputs = (encoding, *module.infer(visual, imu, int(meta['iterations_trained']), 1))
-    except Exception as exc:  # TorchScript raises RuntimeError; bad metadata KeyError/ValueError
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise XirvioError(f'{path}: corrupt model: inference on zeros fails ({first})') from exc
-    names = ('encoding', 'pose', 'covariance', 'weights', 'scores', 'selected')
-    for name, value in zip(names, outputs, strict=False):
-        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
-            raise XirvioError(
-                f'{path}: corrupt model: inference on zeros gives a non-finite {name}; export '
-                'it again from its checkpoint'
-            )
-
-
-REQUIRED = {'window_frames': 4, 'imu_samples_per_step': 11}
-
-
-def _is_checkpoint(path: Path) -> bool:
-    try:
-        with zipfile.ZipFile(path) as archive:
-            names = archive.namelist()
-    except (zipfile.BadZipFile, OSError):
-        return False
-    return any(n.endswith('/data.pkl') for n in names) and not any(
-        n.endswith('/constants.pkl') for n in names
-    )
-
-
-def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
-    """Load the scripted module and its metadata; a clear error for a bad or missing file."""
-    p = Path(path)
-    if not p.is_file():
-        raise XirvioError(f'{p}: model file not found (export one with xirvio export)')
-    extra = {METADATA_NAME: ''}
-    try:
-        module = torch.jit.load(str(p), map_location='cpu', _extra_files=extra)
-    except Exception as exc:  # torch raises RuntimeError, ValueError, zipfile errors...
-        if _is_checkpoint(p):
-            raise XirvioError(
-                f'{p}: a training checkpoint, not an exported model; export it first with '
-                f'xirvio export {p} -o NAME.ts'
-            ) from exc
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
-        raise XirvioError(f'{p}: not a TorchScript model ({type(exc).__name__}: {first})') from exc
-    if not extra[METADATA_NAME]:
-        raise XirvioError(f'{p}: no {METADATA_NAME} inside; export it with xirvio export')
-    try:
-        meta = json.loads(extra[METADATA_NAME])
-    except json.JSONDecodeError as exc:
-        raise XirvioError(f'{p}: {METADATA_NAME} is not JSON ({exc})') from exc
-    return module, meta
-
-
-def check_metadata(
-    meta: dict[str, Any],
-    path: str | Path,
-    backends: tuple[str, ...] = ('dis', 'raft_small'),
-    required: dict[str, Any] | None = None,
-) -> None:
-    """Refuse metadata that the runtime cannot use, naming the first mismatch."""
-    if meta.get('format_version') not in READABLE_VERSIONS:
-        raise XirvioError(
-            f'{path}: metadata format_version {meta.get("format_version")!r}, this runtime '
-            f'reads {", ".join(map(str, READABLE_VERSIONS))}; export the model again with '
-            'this version'
-        )
-    convention = meta.get('imu_convention', IMU_CONVENTION)
-    if convention != IMU_CONVENTION:
-        raise XirvioError(
-            f'{path}: model IMU convention {convention!r}, the runtime rotates IMU samples into '
-            f'{IMU_CONVENTION!r} only'
-        )
-    for key, want in {**REQUIRED, **(required or {})}.items():
-        if meta.get(key) != want:
-            raise XirvioError(
-                f'{path}: model has {key} = {meta.get(key)!r}, the runtime needs {want!r}'
-            )
-    modalities = meta.get('modalities')
-    if modalities != ['flow', 'imu_rotation', 'imu_translation']:
-        raise XirvioError(
-            f'{path}: model modalities {modalities!r}, the runtime needs '
-            "['flow', 'imu_rotation', 'imu_translation']"
-        )
-    name = (meta.get('flow_backend') or {}).get('name')
-    if name not in backends:
-        raise XirvioError(
-            f'{path}: flow backend {name!r}, the runtime here supports {", ".join(backends)}'
-        )
-
-
-def load_exported(
-    path: str | Path,
-    backends: tuple[str, ...] = ('dis', 'raft_small'),
-    required: dict[str, Any] | None = None,
-) -> tuple[Any, dict[str, Any]]:
-    """Return the scripted model and its checked metadata; refuse a corrupt model."""
-    module, meta = read_metadata(path)
-    check_metadata(meta, path, backends, required)
-    smoke_test(module, meta, path)
-    return module, meta

@@ -36,16 +36,16 @@ import time
 from typing import Any
 
 import numpy as np
-from xirvio_ros.bag.kitti2bag import EXTRINSIC_KEY, IMU_EXTRINSIC_KEY, IMU_TOPIC, TRUTH_TOPIC
-from xirvio_ros.bag.messages import matrix_from_pose
+from xirvio_ros.bag.kitti2bag import EXTRINSIC_KEY, IMU_EXTRINSIC_KEY
 from xirvio_ros.bag.reader import bag_custom_data, bag_topics, read_topics
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.metrics import evaluate, Metrics
-from xirvio_ros.runtime.convert import stamp_ns
-
-
-ODOM = '/xirvio/odom'
-WEIGHTS = '/xirvio/policy_weights'
+from xirvio_ros.messages.build import matrix_from_pose
+from xirvio_ros.messages.convert import stamp_ns
+from xirvio_ros.metrics import ate_m, evaluate, Metrics
+from xirvio_ros.names import KITTI_IMU_TOPIC as IMU_TOPIC
+from xirvio_ros.names import KITTI_TRUTH_TOPIC as TRUTH_TOPIC
+from xirvio_ros.names import ODOM_TOPIC as ODOM
+from xirvio_ros.names import WEIGHTS_TOPIC as WEIGHTS
 
 
 @dataclass
@@ -145,8 +145,6 @@ def _stop_when_done(proc: subprocess.Popen[str], stop: threading.Event) -> None:
 
 def score(bag: Path, odometry: list[object]) -> tuple[Metrics | None, float]:
     """Return the metrics and ATE [m] of recorded ``nav_msgs/Odometry`` against the bag's truth."""
-    from xirvio_ros.bag.replay import ate_m
-
     truth = {
         stamp_ns(msg.header): matrix_from_pose(msg.pose.pose)
         for _, msg in read_topics(bag, [TRUTH_TOPIC])[TRUTH_TOPIC]

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Odometry metrics: KITTI devkit t_rel / r_rel, VSVIO t_rmse / r_rmse, and pose-file scoring.
+Odometry metrics: KITTI devkit t_rel / r_rel, VSVIO t_rmse / r_rmse, ATE.
 
 t_rel (%) and r_rel (deg / 100 m) follow the KITTI odometry devkit's ``evaluate_odometry.cpp``:
 segments of 100, 200, ..., 800 m starting every 10th frame; path distances of the ground truth
@@ -31,13 +31,11 @@ motion, translation and ZYX Euler angles, ``sqrt(mean ||v_est - v_gt||^2)``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import euler_zyx_from_matrix, se3_inverse
-from xirvio_ros.kitti.poses import read_poses
 
 
 LENGTHS_M = (100, 200, 300, 400, 500, 600, 700, 800)
@@ -176,37 +174,8 @@ def pooled(results: list[tuple[Array, Array, NDArray[np.bool_] | None]]) -> Metr
     return Metrics(t_rel, r_rel, float(np.sqrt(sq_t / n)), float(np.sqrt(sq_r / n)), len(segments))
 
 
-def aligned_result(gt_path: Path, result_path: Path) -> tuple[Array, Array, NDArray[np.bool_]]:
-    """Ground truth, the result on the ground truth's frames, and which frames have a result."""
-    gt = read_poses(gt_path)
-    if gt.indexed:
-        raise XirvioError(f'{gt_path}: ground truth needs one pose per frame (12 numbers a line)')
-    res = read_poses(result_path)
-    n = gt.poses_w_cam.shape[0]
-    if res.frame_index.size and int(res.frame_index.max()) >= n:
-        raise XirvioError(
-            f'{result_path}: frame {int(res.frame_index.max())} is beyond the {n} frames of '
-            f'{gt_path}'
-        )
-    if not res.indexed and res.frame_index.size != n:
-        raise XirvioError(
-            f'{result_path}: {res.frame_index.size} poses for {n} frames of {gt_path}'
-        )
-    est = np.tile(np.eye(4), (n, 1, 1))
-    est[res.frame_index] = res.poses_w_cam
-    ok = np.zeros(n, dtype=bool)
-    ok[res.frame_index] = True
-    return gt.poses_w_cam, est, ok
-
-
-def score_files(gt_dir: Path, results_dir: Path, seqs: list[str]) -> dict[str, Metrics]:
-    """Metrics of ``results_dir/XX.txt`` against ``gt_dir/XX.txt`` per sequence, and pooled."""
-    out: dict[str, Metrics] = {}
-    triples = []
-    for seq in seqs:
-        triple = aligned_result(gt_dir / f'{seq}.txt', results_dir / f'{seq}.txt')
-        triples.append(triple)
-        out[seq] = evaluate(*triple)
-    if len(seqs) > 1:
-        out['all'] = pooled(triples)
-    return out
+def ate_m(gt: Array, est: Array) -> float:
+    """Return the RMSE of the positions (m), both paths starting at their first pose."""
+    g = se3_inverse(gt[0]) @ gt
+    e = se3_inverse(est[0]) @ est
+    return float(np.sqrt(np.mean(np.sum((g[:, :3, 3] - e[:, :3, 3]) ** 2, axis=1))))

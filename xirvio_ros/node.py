@@ -144,7 +144,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
     # Set-up --------------------------------------------------------------------------
 
     def _declare_parameters(self) -> None:
-        from xirvio_ros.runtime.ros_messages import RUNTIME_RANGES
+        from xirvio_ros.messages.estimate import RUNTIME_RANGES
 
         it_hi = RUNTIME_RANGES['iterations'][1]
         mc_lo, mc_hi = RUNTIME_RANGES['mc_samples']
@@ -171,7 +171,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
 
     def _pose_parameter(self, name: str) -> tuple[tuple[float, ...], ...] | None:
         """Return the pose a 7-number parameter gives, or None for ``[0.0]`` (from TF)."""
-        from xirvio_ros.runtime.ros_messages import validate_parameter
+        from xirvio_ros.messages.estimate import validate_parameter
 
         values = list(self.get_parameter(name).value)
         hint = f'pass -p "{name}:=[x, y, z, qx, qy, qz, qw]"'
@@ -250,7 +250,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
     # Callbacks -----------------------------------------------------------------------
 
     def _on_image(self, msg: Any) -> None:
-        from xirvio_ros.runtime.convert import image_to_numpy, stamp_ns
+        from xirvio_ros.messages.convert import image_to_numpy, stamp_ns
 
         self._last_input = time.monotonic()
         if self._tf_buffer is not None and not self._frames_from_tf(msg.header.frame_id):
@@ -263,7 +263,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
             self.get_logger().error(str(exc), throttle_duration_sec=5.0)
 
     def _on_imu(self, msg: Any) -> None:
-        from xirvio_ros.runtime.convert import imu_to_numpy, stamp_ns
+        from xirvio_ros.messages.convert import imu_to_numpy, stamp_ns
 
         self._last_input = time.monotonic()
         self._imu_frame = self._imu_frame or msg.header.frame_id
@@ -271,7 +271,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
 
     def _lookup(self, frame: str) -> Any:
         """Return TF ``base_frame -> frame`` as ``[4, 4]``, or None while it does not resolve."""
-        from xirvio_ros.bag.messages import matrix_from_transform
+        from xirvio_ros.messages.build import matrix_from_transform
 
         try:
             tf = self._tf_buffer.lookup_transform(self._frames[1], frame, rclpy.time.Time())
@@ -321,7 +321,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         )
 
     def _on_parameters(self, params: list[Parameter]) -> Any:
-        from xirvio_ros.runtime.ros_messages import validate_parameter
+        from xirvio_ros.messages.estimate import validate_parameter
 
         for param in params:
             reason = validate_parameter(param.name, param.value)
@@ -341,7 +341,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
 
     def _publish(self, est: Any) -> None:
         """Publish one estimate (worker thread); dropped quietly once the context is gone."""
-        from xirvio_ros.runtime.ros_messages import odometry_msg, transform_msg, weights_msg
+        from xirvio_ros.messages.estimate import odometry_msg, transform_msg, weights_msg
 
         odom_frame, base_frame = self._frames
         self._last_estimate = time.monotonic()
@@ -367,7 +367,7 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
     def diagnostic_status(self) -> Any:
         """Return the node's ``diagnostic_msgs/DiagnosticStatus`` from the runtime's statistics."""
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-        from xirvio_ros.runtime.ros_messages import diagnostics_summary
+        from xirvio_ros.messages.estimate import diagnostics_summary
 
         now = time.monotonic()
         stats = self._runtime.stats()
@@ -438,7 +438,7 @@ def _rclpy_types() -> Any:
     )
     from nav_msgs.msg import Odometry
     from std_msgs.msg import Header
-    from xirvio_ros.runtime.ros_messages import MessageTypes
+    from xirvio_ros.messages.estimate import MessageTypes
 
     return MessageTypes(
         Header, Time, Odometry, PoseWithCovariance, Pose, Point, Quaternion,
@@ -493,14 +493,3 @@ def run(args: list[str] | None, stop: Any) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return status
-
-
-def main(args: list[str] | None = None) -> int:
-    """Run ``vio_node`` (the same as the ``vio_node`` entry point)."""
-    from xirvio_ros.vio_node import main as entry
-
-    return entry(args)
-
-
-if __name__ == '__main__':
-    sys.exit(main())

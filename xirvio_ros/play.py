@@ -40,6 +40,7 @@ from typing import Any
 from tqdm import tqdm
 from xirvio_ros.bag.reader import bag_topics, BagTopic, iter_raw
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.names import TF_STATIC_TOPIC
 
 
 #: The longest the player sleeps between two /clock messages [s].
@@ -47,7 +48,7 @@ CLOCK_PERIOD_S = 0.01
 #: Seconds the publishers live on after the last message (see :func:`play`).
 DRAIN_S = 0.5
 #: Topics that are transient-local even in a bag recorded without QoS profiles.
-LATCHED_TOPICS = ('/tf_static',)
+LATCHED_TOPICS = (TF_STATIC_TOPIC,)
 
 
 @dataclass(frozen=True)
@@ -418,7 +419,7 @@ class Recorder:
 
     def decoded(self, topic: str) -> list[Any]:
         """Return the messages of ``topic`` deserialised with the rosbags Jazzy type store."""
-        from xirvio_ros.bag.messages import TYPESTORE
+        from xirvio_ros.messages.build import TYPESTORE
 
         msgtype = self.topics[topic]
         with self._lock:
@@ -428,8 +429,8 @@ class Recorder:
     def write(self, out: str | Path, overwrite: bool = False) -> Path:
         """Write what was recorded as a rosbag2 at ``out`` (atomically); return its path."""
         from rosbags.rosbag2 import StoragePlugin, Writer
-        from xirvio_ros.bag.messages import TYPESTORE
         from xirvio_ros.fsutil import atomic_dir
+        from xirvio_ros.messages.build import TYPESTORE
 
         final = Path(out)
         with atomic_dir(final, overwrite, create=False) as work:

@@ -36,7 +36,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
-from xirvio_ros.model.config import MODALITIES  # noqa: E402
+from xirvio_ros.names import MODALITIES  # noqa: E402
 
 
 LABELS = {

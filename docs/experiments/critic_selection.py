@@ -37,11 +37,11 @@ import argparse
 from pathlib import Path
 
 import torch
+from xirvio_ros.bench.learn import RECIPE, render_learning_data
 from xirvio_ros.checkpoint import checkpoint_config, read_checkpoint, upgrade_state
 from xirvio_ros.evaluation import evaluate_sequence
-from xirvio_ros.export import read_metadata
+from xirvio_ros.modelfile import read_metadata
 from xirvio_ros.train.flowcache import FlowSettings
-from xirvio_ros.train.learnbench import RECIPE, render_learning_data
 from xirvio_ros.train.loop import load_data, TrainConfig, Trainer
 from xirvio_ros.train.windows import load_sequence, split_validation
 

@@ -19,17 +19,17 @@ import numpy as np
 import pytest
 from rosbags.interfaces import QosDurability
 from ruamel.yaml import YAML
-from xirvio_ros.bag import messages as m
 from xirvio_ros.bag.kitti2bag import BagOptions, camera_topics, convert, scaled_projection
 from xirvio_ros.bag.reader import bag_topics, read_topics
-from xirvio_ros.bag.sources import open_source, select_frames
 from xirvio_ros.geometry import matrix_from_euler_zyx, matrix_from_quat_xyzw, se3_inverse
 from xirvio_ros.kitti.calib import read_cam_to_cam
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.oxts import read_oxts
 from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.kitti.raw import read_raw_drive
+from xirvio_ros.kitti.sources import open_source, select_frames
 from xirvio_ros.kitti.timestamps import DEFAULT_START_NS, read_times_ns, read_utc_stamps
+from xirvio_ros.messages import build as m
 from xirvio_ros.synth.imu import T_CAM_IMU
 
 
@@ -269,7 +269,7 @@ def test_odometry_through_raw_root(synth_odometry, tmp_path):
 
 
 def test_bench_convert_reports_each_storage(synth_raw):
-    from xirvio_ros.bag.bench import bench_convert
+    from xirvio_ros.bench.convert import bench_convert
 
     result = bench_convert(synth_raw, repeats=1)
     assert result.frames == 12 and result.size_hw == (64, 128)

@@ -55,7 +55,7 @@ def test_bad_arguments_are_one_line_and_exit_1(xirvio, args, match):
 
 
 def test_every_numeric_option_has_a_range_in_its_help():
-    from xirvio_ros.cliargs import subparsers
+    from xirvio_ros.cli.args import subparsers
 
     for name, sub in subparsers(build_parser()).items():
         for action in sub._actions:

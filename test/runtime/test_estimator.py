@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
-from xirvio_ros.runtime.ros_messages import diagnostics_summary
+from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.messages.estimate import diagnostics_summary
 from xirvio_ros.runtime.sync import IMU_KEEP_NS, Synchronizer
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 

@@ -20,12 +20,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
-from xirvio_ros.bag import messages as m
 from xirvio_ros.bag.reader import bag_topics, iter_messages, read_topics
 from xirvio_ros.bag.replay import chain, pose_from_list, replay
 from xirvio_ros.cli import main
 from xirvio_ros.geometry import make_pose, quat_xyzw_from_matrix
-from xirvio_ros.runtime.convert import imu_to_numpy, stamp_ns
+from xirvio_ros.messages import build as m
+from xirvio_ros.messages.convert import imu_to_numpy, stamp_ns
 
 
 GT = '/kitti/ground_truth/odom'

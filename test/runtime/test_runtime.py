@@ -17,14 +17,14 @@
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.bag import messages as m
 from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.bag.replay import replay
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.evaluation import step_owner, trajectory
-from xirvio_ros.export import load_exported
 from xirvio_ros.geometry import se3_inverse
-from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.messages import build as m
+from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.modelfile import load_exported
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.windows import load_sequence

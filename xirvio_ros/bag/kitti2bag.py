@@ -47,19 +47,23 @@ import numpy as np
 from numpy.typing import NDArray
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from tqdm import tqdm
-from xirvio_ros.bag import messages as m
-from xirvio_ros.bag.sources import CAMERA_NAMES, KittiSource
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
 from xirvio_ros.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
+from xirvio_ros.kitti.sources import CAMERA_NAMES, KittiSource
+from xirvio_ros.messages import build as m
+from xirvio_ros.names import (
+    BASE_FRAME,
+    IMU_FRAME,
+    kitti_camera_frame,
+    kitti_camera_topics,
+    ODOM_FRAME,
+    TF_STATIC_TOPIC,
+)
+from xirvio_ros.names import KITTI_IMU_TOPIC as IMU_TOPIC
+from xirvio_ros.names import KITTI_TRUTH_TOPIC as TRUTH_TOPIC
 
 
-BASE_FRAME = 'base_link'
-IMU_FRAME = 'imu_link'
-ODOM_FRAME = 'odom'
-IMU_TOPIC = '/kitti/oxts/imu'
-TRUTH_TOPIC = '/kitti/ground_truth/odom'
-TF_STATIC_TOPIC = '/tf_static'
 #: The bag metadata's custom_data key holding vio_node's ``extrinsic`` for the camera written.
 EXTRINSIC_KEY = 'xirvio.extrinsic'
 #: The same for vio_node's ``imu_extrinsic`` (the IMU's pose in base_link).
@@ -71,13 +75,12 @@ STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 def camera_topics(camera: int) -> tuple[str, str]:
     """Return the image and camera-info topics of KITTI camera ``camera``."""
-    name = CAMERA_NAMES[camera]
-    return f'/kitti/{name}/image_raw', f'/kitti/{name}/camera_info'
+    return kitti_camera_topics(CAMERA_NAMES[camera])
 
 
 def camera_frame(camera: int) -> str:
     """Return the optical frame id of KITTI camera ``camera``."""
-    return f'{CAMERA_NAMES[camera]}_optical_frame'
+    return kitti_camera_frame(CAMERA_NAMES[camera])
 
 
 @dataclass(frozen=True)

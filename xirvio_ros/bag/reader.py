@@ -23,8 +23,8 @@ from typing import Any
 
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos
-from xirvio_ros.bag.messages import TYPESTORE
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.messages.build import TYPESTORE
 
 
 @dataclass(frozen=True)

@@ -51,24 +51,27 @@ from typing import Any
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from tqdm import tqdm
-from xirvio_ros.bag import messages as m
-from xirvio_ros.bag.kitti2bag import BASE_FRAME, ODOM_FRAME
 from xirvio_ros.bag.reader import bag_topics, iter_messages
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
 from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw, se3_inverse
-from xirvio_ros.metrics import evaluate, Metrics
-from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.messages import build as m
+from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.messages.estimate import odometry_msg, rosbags_types, transform_msg, weights_msg
+from xirvio_ros.metrics import ate_m, evaluate, Metrics
+from xirvio_ros.names import (
+    BASE_FRAME,
+    ODOM_FRAME,
+    ODOM_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    WEIGHTS_TOPIC,
+)
+from xirvio_ros.names import KITTI_TRUTH_TOPIC as DEFAULT_TRUTH_TOPIC
 from xirvio_ros.runtime.estimator import Estimate
-from xirvio_ros.runtime.ros_messages import odometry_msg, rosbags_types, transform_msg, weights_msg
 from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
 
 
-ODOM_TOPIC = '/xirvio/odom'
-WEIGHTS_TOPIC = '/xirvio/policy_weights'
-TF_TOPIC = '/tf'
-TF_STATIC_TOPIC = '/tf_static'
-DEFAULT_TRUTH_TOPIC = '/kitti/ground_truth/odom'
 MATCH_NS = 20_000_000
 #: The shortest KITTI segment: t_rel and r_rel need a drive at least this long.
 MIN_SEGMENT_M = 100.0
@@ -202,13 +205,6 @@ def _trajectory_pairs(
             gt_poses.append(truth[int(stamps[j])])
             used.append(t)
     return np.array(gt_poses), np.array(est_poses), used
-
-
-def ate_m(gt: np.ndarray, est: np.ndarray) -> float:
-    """Return the RMSE of the positions, both paths starting at their first pose."""
-    g = se3_inverse(gt[0]) @ gt
-    e = se3_inverse(est[0]) @ est
-    return float(np.sqrt(np.mean(np.sum((g[:, :3, 3] - e[:, :3, 3]) ** 2, axis=1))))
 
 
 def _first_message(bag: Path, topic: str) -> Any:

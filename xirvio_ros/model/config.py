@@ -44,9 +44,9 @@ import math
 from typing import Any
 
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.names import MODALITIES
 
 
-MODALITIES = ('flow', 'imu_rotation', 'imu_translation')
 VARIANTS = ('tiny', 's', 'm', 'l')
 NORMS = ('batch', 'group', 'none')
 

@@ -35,12 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 import torch
 from xirvio_ros.device import pick_device
-from xirvio_ros.export import (
-    DEFAULT_FRAME_INTERVAL_S,
-    IMU_CONVENTION,
-    load_exported,
-)
-from xirvio_ros.model.dis_flow import DisFlow, to_gray
+from xirvio_ros.dis_flow import DisFlow, to_gray
+from xirvio_ros.modelfile import DEFAULT_FRAME_INTERVAL_S, IMU_CONVENTION, load_exported
 
 
 @dataclass

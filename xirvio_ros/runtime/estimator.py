@@ -66,8 +66,8 @@ from numpy.typing import NDArray
 import torch
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import so3_exp
+from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS, resample_step
 from xirvio_ros.runtime.engine import Engine
-from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS, resample_step
 from xirvio_ros.runtime.integrator import bridge_step, draw_covariance, Integrator
 from xirvio_ros.runtime.sync import FrameItem, IMU_KEEP_NS
 

@@ -48,9 +48,9 @@ import time
 
 import numpy as np
 from numpy.typing import NDArray
+from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate, Estimator
-from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS
 from xirvio_ros.runtime.sync import FrameItem, Synchronizer
 
 

@@ -37,8 +37,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
+from xirvio_ros.dis_flow import DisFlow
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.model.dis_flow import DisFlow
 
 
 def default_cache_dir() -> Path:

@@ -36,9 +36,9 @@ from numpy.typing import NDArray
 import torch
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import pose6_from_matrix, relative_poses
+from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS, resample_steps
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, row_times_ns
 from xirvio_ros.kitti.odometry import read_odometry_sequence
-from xirvio_ros.runtime.imu import DEFAULT_MAX_IMU_GAP_NS, resample_steps
 from xirvio_ros.synth.degrade import degraded_frames, read_sidecar, SIDECAR
 from xirvio_ros.train.flowcache import cached_flows, FlowSettings
 

@@ -29,7 +29,7 @@ import tempfile
 import time
 
 from xirvio_ros.bag.kitti2bag import BagOptions, convert, read_image
-from xirvio_ros.bag.sources import KittiSource, open_source, select_frames
+from xirvio_ros.kitti.sources import KittiSource, open_source, select_frames
 
 
 @dataclass(frozen=True)

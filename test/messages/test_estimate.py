@@ -18,10 +18,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-from xirvio_ros.bag import messages as m
 from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw, so3_exp
-from xirvio_ros.runtime.estimator import Estimate
-from xirvio_ros.runtime.ros_messages import (
+from xirvio_ros.messages import build as m
+from xirvio_ros.messages.estimate import (
     diagnostics_summary,
     odometry_msg,
     rosbags_types,
@@ -29,6 +28,7 @@ from xirvio_ros.runtime.ros_messages import (
     validate_parameter,
     weights_msg,
 )
+from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.worker import RuntimeStats
 
 

@@ -43,7 +43,7 @@ from xirvio_ros.geometry import (
     se3_inverse,
     se3_log,
 )
-from xirvio_ros.runtime.convert import stamp_ns  # noqa: F401  (one definition, used by both)
+from xirvio_ros.messages.convert import stamp_ns  # noqa: F401  (one definition, used by both)
 
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)

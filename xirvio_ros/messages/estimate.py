@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 from xirvio_ros.geometry import quat_xyzw_from_matrix
-from xirvio_ros.model.config import MODALITIES
+from xirvio_ros.names import MODALITIES
 from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.worker import RuntimeStats
 
@@ -55,7 +55,7 @@ class MessageTypes:
 
 def rosbags_types() -> MessageTypes:
     """Return the Jazzy classes of the ``rosbags`` type store."""
-    from xirvio_ros.bag.messages import TYPESTORE
+    from xirvio_ros.messages.build import TYPESTORE
 
     t = TYPESTORE.types
     g = 'geometry_msgs/msg/'

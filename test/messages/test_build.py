@@ -16,7 +16,6 @@
 
 import numpy as np
 import pytest
-from xirvio_ros.bag import messages as m
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import (
     make_pose,
@@ -25,6 +24,7 @@ from xirvio_ros.geometry import (
     se3_exp,
     so3_exp,
 )
+from xirvio_ros.messages import build as m
 
 
 def _roundtrip(msg, msgtype):

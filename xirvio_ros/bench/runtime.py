@@ -35,9 +35,9 @@ import time
 
 import numpy as np
 import torch
+from xirvio_ros.dis_flow import DisFlow, to_gray
 from xirvio_ros.export import export_model
 from xirvio_ros.model.config import preset
-from xirvio_ros.model.dis_flow import DisFlow, to_gray
 from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.policy import apply_weights
 from xirvio_ros.model.xirvio import Xirvio

@@ -16,7 +16,8 @@ import subprocess
 import sys
 
 import pytest
-from xirvio_ros.cli import main, parse_size
+from xirvio_ros.cli import main
+from xirvio_ros.cli.args import parse_size
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.raw import read_raw_drive
 

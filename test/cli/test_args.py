@@ -18,7 +18,7 @@ import argparse
 import io
 
 import pytest
-from xirvio_ros.cliargs import Number, run, Size, TRACEBACK_ENV
+from xirvio_ros.cli.args import Number, run, Size, TRACEBACK_ENV
 
 
 def test_number_ranges():

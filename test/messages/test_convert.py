@@ -17,9 +17,9 @@
 import cv2
 import numpy as np
 import pytest
-from xirvio_ros.bag import messages as m
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.runtime.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.messages import build as m
+from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
 
 
 RGB = np.random.default_rng(0).integers(0, 256, (5, 7, 3), dtype=np.uint8)

@@ -316,3 +316,24 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f'{where}: error: {message}', file=sys.stderr)
     return 1
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """Parse ``HxW`` (e.g. ``256x512``) into ``(height, width)``."""
+    parts = text.lower().split('x')
+    if len(parts) != 2 or not all(p.isdigit() for p in parts):
+        raise XirvioError(f'size {text!r}: expected HEIGHTxWIDTH such as 256x512')
+    return int(parts[0]), int(parts[1])
+
+
+def parse_frame_range(text: str) -> tuple[int | None, int | None]:
+    """Parse ``START:STOP`` (Python slice; either may be empty, STOP exclusive)."""
+    start, sep, stop = text.partition(':')
+    try:
+        if not sep:
+            raise ValueError(text)
+        return (int(start) if start else None, int(stop) if stop else None)
+    except ValueError as exc:
+        raise XirvioError(
+            f'frame range {text!r}: expected START:STOP such as 0:100 or 50: (STOP exclusive)'
+        ) from exc

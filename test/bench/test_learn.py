@@ -15,8 +15,8 @@
 """The learning benchmark's plan: which KITTI trajectories, which pieces, which seeds."""
 
 import numpy as np
+from xirvio_ros.bench.learn import plan_learning_data, TEST_SEQUENCES, TRAIN_SEQUENCES
 from xirvio_ros.kitti.poses import read_poses
-from xirvio_ros.train.learnbench import plan_learning_data, TEST_SEQUENCES, TRAIN_SEQUENCES
 
 
 def test_plan_covers_the_paper_split(kitti_data, tmp_path):

@@ -1,0 +1,134 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""The package's layers hold: every import edge, function-local ones included, follows LAYERS."""
+
+import ast
+from pathlib import Path
+
+import pytest
+import xirvio_ros
+from xirvio_ros import LAYERS, ROS_LAYERS
+
+
+PACKAGE = Path(xirvio_ros.__file__).resolve().parent
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for path in PACKAGE.rglob('*.py'):
+        name = '.'.join(path.relative_to(PACKAGE.parent).with_suffix('').parts)
+        out[name.removesuffix('.__init__')] = path
+    return out
+
+
+def _imports(path: Path) -> set[str]:
+    """Return every module name ``path`` imports anywhere (absolute names)."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+            names |= {f'{node.module}.{a.name}' for a in node.names}
+        elif isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+    return names
+
+
+def _graph() -> dict[str, set[str]]:
+    """Return module -> the project modules it imports."""
+    mods = _modules()
+    return {
+        name: {d for d in _imports(path) if d in mods and d != name} for name, path in mods.items()
+    }
+
+
+def _layer_of(module: str) -> str:
+    """Return the layer of ``xirvio_ros.X[.Y]`` from its first component ``X``."""
+    parts = module.split('.')
+    if len(parts) == 1:
+        return 'core'  # the package's own __init__: the version and this table
+    for layer, members, _ in LAYERS:
+        if parts[1] in members:
+            return layer
+    raise AssertionError(f'{module} is in no layer of xirvio_ros.LAYERS: add it to one')
+
+
+def _violations(graph: dict[str, set[str]]) -> list[str]:
+    allowed = {layer: {layer, *below} for layer, _, below in LAYERS}
+    bad = []
+    for module, deps in sorted(graph.items()):
+        own = _layer_of(module)
+        for dep in sorted(deps):
+            if _layer_of(dep) not in allowed[own]:
+                bad.append(f'{module} ({own}) imports {dep} ({_layer_of(dep)})')
+    return bad
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str]:
+    """Return one import circle of ``graph`` (empty when there is none)."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(v: str) -> list[str]:
+        state[v] = 1
+        path.append(v)
+        for w in sorted(graph.get(v, ())):
+            if state.get(w) == 1:
+                return path[path.index(w) :] + [w]  # noqa: E203
+            if w not in state and (found := visit(w)):
+                return found
+        state[v] = 2
+        path.pop()
+        return []
+
+    for v in sorted(graph):
+        if v not in state and (found := visit(v)):
+            return found
+    return []
+
+
+def test_layers_table_is_ordered():
+    seen: set[str] = set()
+    for layer, _, below in LAYERS:
+        assert set(below) <= seen, f'{layer} may import a layer above it: {set(below) - seen}'
+        seen.add(layer)
+
+
+def test_every_import_follows_the_layers():
+    assert _violations(_graph()) == []
+
+
+def test_package_has_no_import_circle():
+    assert _cycle(_graph()) == []
+
+
+def test_rclpy_only_in_the_ros_layer():
+    ros = [
+        name
+        for name, path in _modules().items()
+        if any(i == 'rclpy' or i.startswith('rclpy.') for i in _imports(path))
+    ]
+    assert ros and all(_layer_of(m) in ROS_LAYERS for m in ros), ros
+
+
+def test_the_checks_find_a_circle_and_a_bad_edge():
+    assert _cycle({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == ['a', 'b', 'c', 'a']
+    assert _cycle({'a': {'b'}, 'b': set()}) == []
+    edge = {'xirvio_ros.runtime.engine': {'xirvio_ros.model.xirvio'}}
+    assert _violations(edge) == [
+        'xirvio_ros.runtime.engine (runtime) imports xirvio_ros.model.xirvio (model)'
+    ]
+    with pytest.raises(AssertionError, match='in no layer'):
+        _layer_of('xirvio_ros.nowhere')

@@ -1,0 +1,155 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Running commands: ``xirvio replay`` (a bag through the runtime), ``play`` and ``demo``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_replay(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'replay',
+        help='replay a bag through the node runtime (no ROS) and score it',
+        description='Read BAG in stamp order through the same runtime as vio_node, write '
+        '/xirvio/odom, /xirvio/policy_weights and /tf to a new bag, and print t_rel/r_rel '
+        "against the bag's ground truth.",
+    )
+    p.add_argument('bag', type=Path, help='a rosbag2 folder (e.g. from xirvio kitti2bag)')
+    p.add_argument('--model', type=Path, required=True, help='an exported .ts model')
+    p.add_argument('-o', '--out', type=Path, help='output bag folder')
+    p.add_argument('--iterations', type=int, help='I (default: as trained)')
+    p.add_argument('--samples', type=int, default=1, help='Monte-Carlo samples per frame')
+    p.add_argument('--device', default='auto', help='auto, cpu or cuda')
+    p.add_argument('--image-topic', help='default: the one sensor_msgs/Image topic')
+    p.add_argument('--imu-topic', help='default: the one sensor_msgs/Imu topic')
+    p.add_argument(
+        '--gt-topic',
+        default='/kitti/ground_truth/odom',
+        help="ground truth (nav_msgs/Odometry or a pose topic; default: kitti2bag's)",
+    )
+    p.add_argument(
+        '--extrinsic', type=float, nargs=7, metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
+        help='camera pose in base_link (default: from /tf_static, else identity)',
+    )  # fmt: skip
+    p.add_argument(
+        '--imu-extrinsic', type=float, nargs=7, metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
+        help='IMU pose in base_link; its rotation turns the samples into x forward, y left, '
+        'z up (default: from /tf_static, else identity)',
+    )  # fmt: skip
+    p.add_argument(
+        '--plots', type=Path, default=Path('replay_plots'), help='plots folder (replay_plots)'
+    )
+    p.add_argument('--overwrite', action='store_true', help='replace an existing --out')
+    p.add_argument(
+        '--seed',
+        type=int,
+        default=0,
+        help='noise seed, as vio_node -p seed:=N (default 0; -1: random), so both agree',
+    )
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=_run_replay)
+
+
+def _run_replay(args: argparse.Namespace) -> int:
+    from xirvio_ros.bag.replay import pose_from_list, replay
+    from xirvio_ros.plots import plot_replay
+
+    imu_pose = None if args.imu_extrinsic is None else pose_from_list(args.imu_extrinsic)
+    summary = replay(
+        args.bag,
+        args.model,
+        args.out,
+        iterations=args.iterations,
+        samples=args.samples,
+        device=args.device,
+        image_topic=args.image_topic,
+        imu_topic=args.imu_topic,
+        truth_topic=args.gt_topic,
+        t_base_cam=None if args.extrinsic is None else pose_from_list(args.extrinsic),
+        r_base_imu=None if imu_pose is None else imu_pose[:3, :3],
+        overwrite=args.overwrite,
+        progress=not args.quiet,
+        seed=None if args.seed < 0 else args.seed,
+    )
+    print('\n'.join(summary.lines()))
+    if args.plots is not None and summary.estimates and summary.truth:
+        args.plots.mkdir(parents=True, exist_ok=True)
+        plot_replay(args.plots, summary)
+        print(f'  plots in {args.plots}')
+    return 0
+
+
+def add_play(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'play',
+        help='publish a bag through rclpy (for machines without ros2 bag play)',
+        description="Publish BAG over DDS as the recorded CDR bytes, with each topic's recorded "
+        'QoS and timing. Needs rclpy (a Jazzy install or pip install -r requirements-ros.txt).',
+    )
+    p.add_argument('bag', type=Path, help='a rosbag2 folder (mcap or sqlite3)')
+    p.add_argument('--rate', type=float, default=1.0, help='speed factor in [0.01, 1000] (1.0)')
+    p.add_argument('--clock', action='store_true', help='publish /clock (for use_sim_time)')
+    p.add_argument('--loop', action='store_true', help='play again from the start until stopped')
+    p.add_argument('--topics', nargs='+', default=[], help='play only these topics')
+    p.add_argument(
+        '--wait-for-subscribers',
+        type=int,
+        default=0,
+        metavar='N',
+        help='start once the played topics together have N matched subscriptions '
+        '(vio_node counts 2: image and imu)',
+    )
+    p.add_argument(
+        '--wait-timeout', type=float, default=30.0, help='seconds to wait for them (30)'
+    )
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=_run_play)
+
+
+def _run_play(args: argparse.Namespace) -> int:
+    from xirvio_ros.play import PlayOptions, require_rclpy, run
+
+    options = PlayOptions(
+        rate=args.rate,
+        clock=args.clock,
+        loop=args.loop,
+        topics=tuple(args.topics),
+        wait_for_subscribers=args.wait_for_subscribers,
+        wait_timeout_s=args.wait_timeout,
+        progress=not args.quiet,
+    )
+    require_rclpy('xirvio play')
+    return run(args.bag, options)
+
+
+def add_demo(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'demo',
+        help='synthesise, convert, train, export and replay, end to end (a few minutes)',
+    )
+    p.add_argument('--out', type=Path, default=Path('demo_out'), help='data, run and plots')
+    p.add_argument('--minutes', type=float, default=3.0, help='training wall time (default 3)')
+    p.add_argument('--quiet', action='store_true', help='no progress bars')
+    p.set_defaults(func=_run_demo)
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    from xirvio_ros.demo import DemoConfig, run_demo
+
+    cfg = DemoConfig(out=args.out, train_minutes=args.minutes, progress=not args.quiet)
+    print('\n'.join(run_demo(cfg)))
+    return 0
