@@ -43,6 +43,7 @@ from xirvio_ros.geometry import (
     se3_inverse,
     so3_exp,
 )
+from xirvio_ros.imu import gyro_step_mean_np
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.odometry import read_odometry_sequence
 from xirvio_ros.kitti.sources import open_source
@@ -198,9 +199,7 @@ def integrated_gyro(imu: NDArray[np.float32], t_ns: NDArray[np.int64]) -> Array:
     """Return each step's gyro integral (trapezoid over its K samples), ``[N-1, 3]`` rad."""
     gyro = imu[..., 3:].astype(np.float64)  # [N-1, K, 3], IMU axes
     dt = np.diff(t_ns.astype(np.float64) * 1e-9)[: gyro.shape[0]]
-    k = gyro.shape[1]
-    mean = (gyro.sum(axis=1) - 0.5 * (gyro[:, 0] + gyro[:, -1])) / (k - 1)
-    return mean * dt[:, None]
+    return gyro_step_mean_np(gyro) * dt[:, None]
 
 
 def gyro_in_camera(root: Path, sequence: str, seq: SequenceSteps) -> Array:

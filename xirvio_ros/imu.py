@@ -13,7 +13,10 @@
 # limitations under the License.
 
 """
-IMU resampling shared by training and the runtime, so that both see the same K samples.
+The IMU maths every part shares: resampling to K samples a step, the step's gyro mean.
+
+Training, evaluation, the runtime and the model all take these from here, so that each sees the
+same K samples and the same mean rate.
 
 A step from frame time ``t0`` to ``t1`` gets K samples linearly interpolated at
 ``t0 + j (t1 - t0) / (K - 1)``, j = 0..K-1 (both ends included; neighbouring steps share the
@@ -24,6 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+import torch
+from torch import Tensor
 from xirvio_ros.errors import XirvioError
 
 
@@ -91,3 +96,21 @@ def resample_steps(
         for a, b in zip(frame_t_ns[:-1], frame_t_ns[1:], strict=True)
     ]
     return np.stack([x for x, _ in steps]), np.array([g for _, g in steps], dtype=np.int64)
+
+
+def gyro_step_mean(gyro: Tensor) -> Tensor:
+    """
+    Trapezoid mean rate of each step's K gyro samples: ``[..., K, 3]`` -> ``[..., 3]`` rad/s.
+
+    Times the step's duration this is the step's integrated rotation. TorchScript compiles it
+    into the model; numpy callers use :func:`gyro_step_mean_np`.
+    """
+    k = gyro.shape[-2]
+    first = gyro.select(-2, 0)
+    last = gyro.select(-2, k - 1)
+    return (gyro.sum(dim=-2) - 0.5 * (first + last)) / float(k - 1)
+
+
+def gyro_step_mean_np(gyro: NDArray[np.floating]) -> NDArray[np.float64]:
+    """:func:`gyro_step_mean` of a numpy ``[..., K, 3]`` array, in float64."""
+    return gyro_step_mean(torch.from_numpy(np.asarray(gyro, np.float64))).numpy()

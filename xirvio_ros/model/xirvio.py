@@ -33,6 +33,7 @@ scores are averaged over draws and ``selected`` is their argmax.
 
 import torch
 from torch import nn, Tensor
+from xirvio_ros.imu import gyro_step_mean
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.critic import Critic
 from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder
@@ -93,10 +94,7 @@ class Xirvio(nn.Module):
     @torch.jit.export
     def start_pose(self, imu: Tensor) -> Tensor:
         """Return the refinement's start ``[B, S, 6]``: linear in the step's mean gyro, or 0."""
-        gyro = imu[..., 3:]  # [B, S, K, 3] rad/s
-        k = gyro.shape[2]
-        # Trapezoid mean over the step's K samples (times the step, this is the integral).
-        mean = (gyro.sum(dim=2) - 0.5 * (gyro[:, :, 0] + gyro[:, :, k - 1])) / float(k - 1)
+        mean = gyro_step_mean(imu[..., 3:])  # [B, S, K, 3] -> [B, S, 3] rad/s
         p0 = mean @ self.prior_weight.t() + self.prior_bias  # [B, S, 6]
         if not self.use_prior:
             p0 = p0 * 0.0

@@ -88,6 +88,7 @@ from xirvio_ros.checkpoint import (
 from xirvio_ros.device import pick_device
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import run_lock
+from xirvio_ros.imu import gyro_step_mean_np
 from xirvio_ros.model.config import preset, XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.train.flowcache import FlowSettings
@@ -634,9 +635,7 @@ def fit_prior(model: Xirvio, data: WindowSet) -> None:
     """
     gyro, target = [], []
     for seq in data.sequences:
-        g = seq.imu[..., 3:].astype(np.float64)  # [N-1, K, 3]
-        k = g.shape[1]
-        gyro.append((g.sum(axis=1) - 0.5 * (g[:, 0] + g[:, -1])) / (k - 1))
+        gyro.append(gyro_step_mean_np(seq.imu[..., 3:]))  # [N-1, K, 3] -> [N-1, 3]
         target.append(seq.targets.astype(np.float64))
     g, t = np.concatenate(gyro), np.concatenate(target)  # [N, 3], [N, 6]
     gc, rc = g - g.mean(axis=0), t[:, 3:] - t[:, 3:].mean(axis=0)
