@@ -188,3 +188,25 @@ def test_loop_plays_again_until_stopped(tmp_path: Path) -> None:
         status, out, seconds = live_ros.stop(player)
     assert status == 0 and 'Traceback' not in out and seconds < 2.0, out
     assert rec.count('/chatter') > 6 and 'stopped after' in out
+
+
+@pytest.mark.parametrize(
+    ('flag', 'field', 'inside', 'outside'),
+    [
+        ('--rate', 'rate', 1000.0, 1000.5),
+        ('--wait-for-subscribers', 'wait_for_subscribers', 10_000, 10_001),
+        ('--wait-timeout', 'wait_timeout_s', 3600.0, 5000.0),
+    ],
+)
+def test_options_and_the_command_line_accept_the_same(flag, field, inside, outside) -> None:
+    from xirvio_ros.cli import build_parser
+    from xirvio_ros.cli.args import UsageError
+    from xirvio_ros.errors import XirvioError
+
+    parser = build_parser()
+    args = parser.parse_args(['play', 'bag', flag, str(inside)])
+    PlayOptions(**{field: getattr(args, field.removesuffix('_s'))}).check()
+    with pytest.raises(UsageError, match=flag):
+        parser.parse_args(['play', 'bag', flag, str(outside)])
+    with pytest.raises(XirvioError, match=flag):
+        PlayOptions(**{field: outside}).check()

@@ -41,6 +41,7 @@ from tqdm import tqdm
 from xirvio_ros.bag.reader import bag_topics, BagTopic, iter_raw
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.names import TF_STATIC_TOPIC
+from xirvio_ros.options import PLAY_RATE, WAIT_FOR_SUBSCRIBERS, WAIT_TIMEOUT_S
 
 
 #: The longest the player sleeps between two /clock messages [s].
@@ -84,15 +85,10 @@ class PlayOptions:
     progress: bool = True
 
     def check(self) -> None:
-        """Raise :class:`XirvioError` on options out of range."""
-        if not 0.01 <= self.rate <= 1000.0:
-            raise XirvioError(f'--rate must be in [0.01, 1000], got {self.rate}')
-        if self.wait_for_subscribers < 0:
-            raise XirvioError(
-                f'--wait-for-subscribers must be >= 0, got {self.wait_for_subscribers}'
-            )
-        if not 0.0 < self.wait_timeout_s <= 3600.0:
-            raise XirvioError(f'--wait-timeout must be in (0, 3600] s, got {self.wait_timeout_s}')
+        """Raise :class:`XirvioError` on options out of range (the CLI's ranges)."""
+        PLAY_RATE.check(self.rate, '--rate')
+        WAIT_FOR_SUBSCRIBERS.check(self.wait_for_subscribers, '--wait-for-subscribers')
+        WAIT_TIMEOUT_S.check(self.wait_timeout_s, '--wait-timeout')
 
 
 @dataclass

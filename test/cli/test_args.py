@@ -18,7 +18,8 @@ import argparse
 import io
 
 import pytest
-from xirvio_ros.cli.args import Number, run, Size, TRACEBACK_ENV
+from xirvio_ros.cli.args import run, TRACEBACK_ENV
+from xirvio_ros.options import Number, Size
 
 
 def test_number_ranges():

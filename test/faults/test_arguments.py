@@ -14,6 +14,7 @@
 
 """Fault class: unchecked arguments. Every number has a range, stated in --help; data caps."""
 
+import argparse
 import time
 
 import pytest
@@ -54,10 +55,17 @@ def test_bad_arguments_are_one_line_and_exit_1(xirvio, args, match):
     assert time.perf_counter() - began < 5  # refused at the command line, before any work
 
 
-def test_every_numeric_option_has_a_range_in_its_help():
-    from xirvio_ros.cli.args import subparsers
+def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
 
-    for name, sub in subparsers(build_parser()).items():
+
+def test_every_numeric_option_has_a_range_in_its_help():
+    subs = _subcommands(build_parser())
+    assert {'synth', 'train', 'replay', 'play', 'bench'} <= set(subs)
+    for name, sub in subs.items():
         for action in sub._actions:
             unchecked = action.type in (int, float) and action.choices is None
             assert not unchecked, f'xirvio {name} {action.option_strings}: no range'

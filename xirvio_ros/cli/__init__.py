@@ -45,7 +45,6 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_play(sub)
     run.add_demo(sub)
     bench.add_bench(sub)
-    cliargs.apply_limits(parser)
     return parser
 
 

@@ -15,9 +15,10 @@
 """
 Argument checks and the one error path of the ``xirvio`` command.
 
-- :data:`LIMITS` states the accepted range of every numeric and size option, by subcommand.
-  :func:`apply_limits` installs them as the options' argparse types and appends each range to
-  the option's ``--help`` text, so a value outside is refused before any work starts.
+- Every numeric and size option declares its range at the option, as its argparse ``type``
+  (a :class:`~xirvio_ros.options.Number` or :class:`~xirvio_ros.options.Size`): a value outside
+  is refused before any work starts. :class:`Parser` appends each range to the option's
+  ``--help`` text.
 - :class:`Parser` reports a bad argument as one line and exit status 1, like every other error
   (``--help`` and ``--version`` still exit 0).
 - :func:`check_outputs` is the fail-fast output check of the tools that take ``--overwrite``.
@@ -29,9 +30,7 @@ Argument checks and the one error path of the ``xirvio`` command.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-import math
+from collections.abc import Sequence
 import os
 import sqlite3
 import sys
@@ -50,7 +49,6 @@ from xirvio_ros.fsutil import (
 
 #: Set to 1 to see the traceback of an unexpected error instead of its one-line summary.
 TRACEBACK_ENV = 'XIRVIO_TRACEBACK'
-_SEED_MAX = 2**32 - 1
 
 
 class UsageError(Exception):
@@ -60,151 +58,17 @@ class UsageError(Exception):
 class Parser(argparse.ArgumentParser):
     """An argument parser whose errors become :class:`UsageError` (one line, exit status 1)."""
 
+    def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:
+        """Add an option; a ranged ``type`` states its range at the end of the ``--help`` text."""
+        describe = getattr(kwargs.get('type'), 'describe', None)
+        if describe is not None:
+            help_text = kwargs.get('help')
+            kwargs['help'] = f'{help_text}; {describe()}' if help_text else describe()
+        return super().add_argument(*args, **kwargs)
+
     def error(self, message: str) -> NoReturn:
         """Raise :class:`UsageError` with ``PROG: error: MESSAGE``."""
         raise UsageError(f'{self.prog}: error: {message} (see {self.prog} --help)')
-
-
-@dataclass(frozen=True)
-class Number:
-    """
-    An int or float option accepted in ``[lo, hi]`` (or an open end, with ``lo_open``).
-
-    Used as the option's argparse ``type``: returns the parsed number, or raises
-    :class:`argparse.ArgumentTypeError` naming the range.
-    """
-
-    kind: type
-    lo: float
-    hi: float
-    lo_open: bool = False
-
-    def describe(self) -> str:
-        """Return the range as text, e.g. ``1..4096`` or ``> 0 and <= 1``."""
-        if self.kind is int:
-            return f'{self.lo:d}..{self.hi:d}'
-        low = f'> {self.lo:g}' if self.lo_open else f'>= {self.lo:g}'
-        return f'{low} and <= {self.hi:g}'
-
-    def __call__(self, text: str) -> int | float:
-        """Parse and check ``text``."""
-        try:
-            value = self.kind(text)
-        except ValueError:
-            kind = 'an integer' if self.kind is int else 'a number'
-            message = f'expected {kind} {self.describe()}, got {text!r}'
-            raise argparse.ArgumentTypeError(message) from None
-        too_low = value <= self.lo if self.lo_open else value < self.lo
-        if not math.isfinite(value) or too_low or value > self.hi:
-            raise argparse.ArgumentTypeError(f'must be {self.describe()}, got {text}')
-        return value
-
-
-@dataclass(frozen=True)
-class Size:
-    """An ``HxW`` option with each side in ``[lo, hi]``; returns the text unchanged."""
-
-    lo: int
-    hi: int
-
-    def describe(self) -> str:
-        """Return the range as text."""
-        return f'each side {self.lo}..{self.hi}'
-
-    def __call__(self, text: str) -> str:
-        """Check ``text``."""
-        parts = text.lower().split('x')
-        if len(parts) != 2 or not all(p.isdigit() for p in parts):
-            raise argparse.ArgumentTypeError(
-                f'expected HEIGHTxWIDTH such as 256x512, got {text!r}'
-            )
-        if not all(self.lo <= int(p) <= self.hi for p in parts):
-            raise argparse.ArgumentTypeError(f'{text}: {self.describe()}')
-        return text
-
-
-def _int(lo: int, hi: int) -> Number:
-    return Number(int, lo, hi)
-
-
-def _float(lo: float, hi: float, lo_open: bool = True) -> Number:
-    return Number(float, lo, hi, lo_open)
-
-
-_SEED = _int(0, _SEED_MAX)
-_ITERATIONS = _int(1, 64)  # the node's range (runtime.ros_messages.RUNTIME_RANGES)
-_IMAGE = Size(16, 4096)
-_POSE = Number(float, -1e6, 1e6, lo_open=False)  # metres and quaternion parts: finite
-
-#: Accepted ranges by subcommand and option (argparse ``dest``).
-LIMITS: dict[str, dict[str, Callable[[str], Any]]] = {
-    'synth': {
-        'frames': _int(2, 100_000),
-        'size': _IMAGE,
-        'seed': _SEED,
-        'first_frame': _int(0, 10_000_000),
-        'random_degradations': _int(0, 10_000),
-    },
-    'kitti2bag': {'resize': Size(8, 4096)},
-    'train': {
-        'flow_size': Size(8, 1024),
-        'iterations': _ITERATIONS,
-        'batch': _int(1, 4096),
-        'lr': _float(0.0, 1.0),
-        'dropout': Number(float, 0.0, 0.95),
-        'epochs': _int(1, 1_000_000),
-        'max_steps': _int(1, 1_000_000_000),
-        'minutes': _float(0.0, 1_000_000.0),
-        'seed': _SEED,
-        'checkpoint_every': _int(1, 1_000_000_000),
-        'critic_rank': _float(0.0, 1e6, lo_open=False),
-        'pose_bias': _float(0.0, 1e6, lo_open=False),
-        'critic_stage': _int(0, 1_000_000),
-        'critic_stage_lr': _float(0.0, 1.0),
-    },
-    'eval': {'iterations': _ITERATIONS, 'repeats': _int(1, 100)},
-    'replay': {
-        'iterations': _ITERATIONS,
-        'samples': _int(1, 64),
-        'seed': _int(-1, _SEED_MAX),
-        'extrinsic': _POSE,
-        'imu_extrinsic': _POSE,
-    },
-    'play': {
-        'rate': Number(float, 0.01, 1000.0),
-        'wait_for_subscribers': _int(0, 10_000),
-        'wait_timeout': Number(float, 0.0, 86_400.0),
-    },
-    'demo': {'minutes': _float(0.0, 10_000.0)},
-    'bench': {
-        'frames': _int(2, 1000),  # runtime: this many images at the model's size, in memory
-        'size': _IMAGE,
-        'repeats': _int(1, 100),
-        'minutes': _float(0.0, 100_000.0),
-        'lr': _float(0.0, 1.0),
-    },
-}
-
-
-def subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
-    """Return the subcommand parsers of ``parser`` by name."""
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            return dict(action.choices)
-    return {}
-
-
-def apply_limits(parser: argparse.ArgumentParser) -> None:
-    """Install :data:`LIMITS` as option types and state each range in its ``--help``."""
-    for name, sub in subparsers(parser).items():
-        limits = LIMITS.get(name, {})
-        for action in sub._actions:
-            check = limits.get(action.dest)
-            if check is None:
-                continue
-            action.type = check
-            text = check.describe()  # type: ignore[attr-defined]
-            action.help = f'{action.help}; {text}' if action.help else text
 
 
 #: The input arguments of each tool that takes ``--overwrite``: its output may not touch them.

@@ -24,6 +24,7 @@ import time
 
 from xirvio_ros.cli.args import parse_size
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.options import IMAGE_SIZE, integers, positive
 
 
 def add_bench(sub: argparse._SubParsersAction) -> None:
@@ -35,22 +36,31 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
         'rate of only decoding the same images; learn: train on the synthetic world along the '
         'KITTI trajectories and evaluate on 05, 07, 10',
     )
-    p.add_argument('--frames', type=int, default=50, help='frames to time (default 50)')
-    p.add_argument('--size', default='256x512', help='image size HxW (default 256x512)')
+    p.add_argument(
+        '--frames', type=integers(2, 1000), default=50, help='frames to time (default 50)'
+    )
+    p.add_argument(
+        '--size', type=IMAGE_SIZE, default='256x512', help='image size HxW (default 256x512)'
+    )
     p.add_argument(
         '--source',
         type=Path,
         help='convert: a KITTI source (default: a synthetic raw drive of --frames at --size)',
     )
     p.add_argument(
-        '--repeats', type=int, default=3, help='convert: best of this many; learn: MC repeats'
+        '--repeats',
+        type=integers(1, 100),
+        default=3,
+        help='convert: best of this many; learn: MC repeats',
     )
     p.add_argument(
         '--kitti', type=Path, help='learn: folder with poses/XX.txt and imus/XX.mat (real KITTI)'
     )
     p.add_argument('--out', type=Path, default=Path('runs/learn'), help='learn: output folder')
-    p.add_argument('--minutes', type=float, default=30.0, help='learn: training wall time')
-    p.add_argument('--lr', type=float, default=1e-3, help='learn: learning rate')
+    p.add_argument(
+        '--minutes', type=positive(100_000.0), default=30.0, help='learn: training wall time'
+    )
+    p.add_argument('--lr', type=positive(1.0), default=1e-3, help='learn: learning rate')
     p.add_argument('--variant', default='s', help='runtime: model variant (default s)')
     p.set_defaults(func=_run_bench)
 

@@ -20,6 +20,7 @@ import argparse
 from pathlib import Path
 
 from xirvio_ros.cli.args import parse_frame_range, parse_size
+from xirvio_ros.options import IMAGE_SIZE, integers, SEED, Size
 
 
 def add_synth(sub: argparse._SubParsersAction) -> None:
@@ -30,13 +31,18 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
         'it in the KITTI odometry or raw layout.',
     )
     p.add_argument(
-        '--frames', type=int, default=100, help='number of images at 10 Hz (default 100)'
+        '--frames',
+        type=integers(2, 100_000),
+        default=100,
+        help='number of images at 10 Hz (default 100)',
     )
     p.add_argument(
         '--out', type=Path, required=True, help='output folder (created whole, or not at all)'
     )
-    p.add_argument('--size', default='256x512', help='image size HxW (default 256x512)')
-    p.add_argument('--seed', type=int, default=0, help='seed of path, world, noise (default 0)')
+    p.add_argument(
+        '--size', type=IMAGE_SIZE, default='256x512', help='image size HxW (default 256x512)'
+    )
+    p.add_argument('--seed', type=SEED, default=0, help='seed of path, world, noise (default 0)')
     p.add_argument(
         '--layout',
         choices=('odometry', 'raw'),
@@ -48,7 +54,12 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--drive', default='0001', help='raw-layout four-digit drive number')
     p.add_argument('--trajectory', type=Path, help='drive along this KITTI pose file')
     p.add_argument('--imu', type=Path, help='the VSVIO .mat IMU of --trajectory (else simulated)')
-    p.add_argument('--first-frame', type=int, default=0, help='first frame of --trajectory to use')
+    p.add_argument(
+        '--first-frame',
+        type=integers(0, 10_000_000),
+        default=0,
+        help='first frame of --trajectory to use',
+    )
     p.add_argument(
         '--degrade',
         action='append',
@@ -58,7 +69,10 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
         'imu_spike, imu_dropout',
     )
     p.add_argument(
-        '--random-degradations', type=int, default=0, help='number of extra random degradations'
+        '--random-degradations',
+        type=integers(0, 10_000),
+        default=0,
+        help='number of extra random degradations',
     )
     p.add_argument('--gray', action='store_true', help='also write the grayscale camera 0')
     p.add_argument(
@@ -120,7 +134,9 @@ def add_kitti2bag(sub: argparse._SubParsersAction) -> None:
         choices=range(4),
         help='KITTI camera: 0, 1 gray; 2, 3 colour (default 2 if present, else 0)',
     )
-    p.add_argument('--resize', metavar='HxW', help='downscale images, e.g. 256x512')
+    p.add_argument(
+        '--resize', type=Size(8, 4096), metavar='HxW', help='downscale images, e.g. 256x512'
+    )
     p.add_argument('--frames', metavar='START:STOP', help='frame range, Python slice (e.g. 0:100)')
     p.add_argument('--sequence', help='odometry sequence when the root holds several')
     p.add_argument(

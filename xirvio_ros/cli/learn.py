@@ -22,6 +22,7 @@ from pathlib import Path
 
 from xirvio_ros.cli.args import parse_size
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.options import integers, ITERATIONS, Number, positive, SEED, Size
 
 
 def add_model_info(sub: argparse._SubParsersAction) -> None:
@@ -78,38 +79,52 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--critic-rank',
-        type=float,
+        type=Number(float, 0.0, 1e6),
         default=20.0,
         help="weight of the critic's ranking of each window's iterations by their error (0: off)",
     )
     p.add_argument(
-        '--pose-bias', type=float, default=0.0, help='weight of the batch-mean pose error (0: off)'
+        '--pose-bias',
+        type=Number(float, 0.0, 1e6),
+        default=0.0,
+        help='weight of the batch-mean pose error (0: off)',
     )
     p.add_argument(
         '--critic-stage',
-        type=int,
+        type=integers(0, 1_000_000),
         default=0,
         help='critic-only steps on the frozen generator (eval mode) after training (0: none)',
     )
     p.add_argument(
         '--critic-stage-lr',
-        type=float,
+        type=positive(1.0),
         default=1e-3,
         help="the critic stage's first learning rate (falls linearly to 0 over the stage)",
     )
     p.add_argument('--flow', choices=('dis', 'raft_small'), default='dis', help='flow backend')
     p.add_argument('--dis-preset', default='medium', help='ultrafast, fast or medium')
-    p.add_argument('--flow-size', default='64x128', help='flow grid fed to the ResNet')
+    p.add_argument(
+        '--flow-size', type=Size(8, 1024), default='64x128', help='flow grid fed to the ResNet'
+    )
     p.add_argument('--out', type=Path, required=True, help='run folder (ckpt.pt, log.csv)')
-    p.add_argument('--iterations', type=int, default=16, help='I (default 16)')
-    p.add_argument('--batch', type=int, default=64, help='global batch (default 64)')
-    p.add_argument('--lr', type=float, default=1e-4)
-    p.add_argument('--dropout', type=float, help="override the variant's dropout")
-    p.add_argument('--epochs', type=int, default=10)
-    p.add_argument('--max-steps', type=int, help='stop after this many steps')
-    p.add_argument('--minutes', type=float, help='stop after this much wall time')
-    p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--checkpoint-every', type=int, default=100, help='steps between checkpoints')
+    p.add_argument('--iterations', type=ITERATIONS, default=16, help='I (default 16)')
+    p.add_argument('--batch', type=integers(1, 4096), default=64, help='global batch (default 64)')
+    p.add_argument('--lr', type=positive(1.0), default=1e-4)
+    p.add_argument(
+        '--dropout', type=Number(float, 0.0, 0.95), help="override the variant's dropout"
+    )
+    p.add_argument('--epochs', type=integers(1, 1_000_000), default=10)
+    p.add_argument(
+        '--max-steps', type=integers(1, 1_000_000_000), help='stop after this many steps'
+    )
+    p.add_argument('--minutes', type=positive(1_000_000.0), help='stop after this much wall time')
+    p.add_argument('--seed', type=SEED, default=0)
+    p.add_argument(
+        '--checkpoint-every',
+        type=integers(1, 1_000_000_000),
+        default=100,
+        help='steps between checkpoints',
+    )
     p.add_argument('--cache', type=Path, help='flow cache folder (default ~/.cache/xirvio/flows)')
     p.add_argument('--resume', action='store_true', help='continue the run in --out')
     p.add_argument('--device', default='auto', help='auto (CUDA if any), cpu or cuda')
@@ -190,8 +205,10 @@ def add_eval(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--model', type=Path, help='a training checkpoint (ckpt.pt) or an exported .ts')
     p.add_argument('--data', type=Path, nargs='*', default=[], help='odometry-layout roots')
     p.add_argument('--seqs', nargs='+', required=True, help='sequence names, e.g. 05 07 10')
-    p.add_argument('--iterations', type=int, help='I at inference (default: as trained)')
-    p.add_argument('--repeats', type=int, default=3, help='Monte-Carlo repeats (default 3)')
+    p.add_argument('--iterations', type=ITERATIONS, help='I at inference (default: as trained)')
+    p.add_argument(
+        '--repeats', type=integers(1, 100), default=3, help='Monte-Carlo repeats (default 3)'
+    )
     p.add_argument('--out', type=Path, default=Path('eval_out'), help='plots and report folder')
     p.add_argument('--cache', type=Path, help='flow cache folder')
     p.add_argument('--quiet', action='store_true', help='no progress bars')

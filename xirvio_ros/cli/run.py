@@ -19,6 +19,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from xirvio_ros.options import (
+    ITERATIONS,
+    MC_SAMPLES,
+    NOISE_SEED,
+    PLAY_RATE,
+    POSE_PART,
+    positive,
+    WAIT_FOR_SUBSCRIBERS,
+    WAIT_TIMEOUT_S,
+)
+
 
 def add_replay(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -31,8 +42,8 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
     p.add_argument('bag', type=Path, help='a rosbag2 folder (e.g. from xirvio kitti2bag)')
     p.add_argument('--model', type=Path, required=True, help='an exported .ts model')
     p.add_argument('-o', '--out', type=Path, help='output bag folder')
-    p.add_argument('--iterations', type=int, help='I (default: as trained)')
-    p.add_argument('--samples', type=int, default=1, help='Monte-Carlo samples per frame')
+    p.add_argument('--iterations', type=ITERATIONS, help='I (default: as trained)')
+    p.add_argument('--samples', type=MC_SAMPLES, default=1, help='Monte-Carlo samples per frame')
     p.add_argument('--device', default='auto', help='auto, cpu or cuda')
     p.add_argument('--image-topic', help='default: the one sensor_msgs/Image topic')
     p.add_argument('--imu-topic', help='default: the one sensor_msgs/Imu topic')
@@ -42,11 +53,12 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
         help="ground truth (nav_msgs/Odometry or a pose topic; default: kitti2bag's)",
     )
     p.add_argument(
-        '--extrinsic', type=float, nargs=7, metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
+        '--extrinsic', type=POSE_PART, nargs=7, metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
         help='camera pose in base_link (default: from /tf_static, else identity)',
     )  # fmt: skip
     p.add_argument(
-        '--imu-extrinsic', type=float, nargs=7, metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
+        '--imu-extrinsic', type=POSE_PART, nargs=7,
+        metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
         help='IMU pose in base_link; its rotation turns the samples into x forward, y left, '
         'z up (default: from /tf_static, else identity)',
     )  # fmt: skip
@@ -56,7 +68,7 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--overwrite', action='store_true', help='replace an existing --out')
     p.add_argument(
         '--seed',
-        type=int,
+        type=NOISE_SEED,
         default=0,
         help='noise seed, as vio_node -p seed:=N (default 0; -1: random), so both agree',
     )
@@ -101,20 +113,22 @@ def add_play(sub: argparse._SubParsersAction) -> None:
         'QoS and timing. Needs rclpy (a Jazzy install or pip install -r requirements-ros.txt).',
     )
     p.add_argument('bag', type=Path, help='a rosbag2 folder (mcap or sqlite3)')
-    p.add_argument('--rate', type=float, default=1.0, help='speed factor in [0.01, 1000] (1.0)')
+    p.add_argument(
+        '--rate', type=PLAY_RATE, default=1.0, help='speed factor in [0.01, 1000] (1.0)'
+    )
     p.add_argument('--clock', action='store_true', help='publish /clock (for use_sim_time)')
     p.add_argument('--loop', action='store_true', help='play again from the start until stopped')
     p.add_argument('--topics', nargs='+', default=[], help='play only these topics')
     p.add_argument(
         '--wait-for-subscribers',
-        type=int,
+        type=WAIT_FOR_SUBSCRIBERS,
         default=0,
         metavar='N',
         help='start once the played topics together have N matched subscriptions '
         '(vio_node counts 2: image and imu)',
     )
     p.add_argument(
-        '--wait-timeout', type=float, default=30.0, help='seconds to wait for them (30)'
+        '--wait-timeout', type=WAIT_TIMEOUT_S, default=30.0, help='seconds to wait for them (30)'
     )
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=_run_play)
@@ -142,7 +156,9 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
         help='synthesise, convert, train, export and replay, end to end (a few minutes)',
     )
     p.add_argument('--out', type=Path, default=Path('demo_out'), help='data, run and plots')
-    p.add_argument('--minutes', type=float, default=3.0, help='training wall time (default 3)')
+    p.add_argument(
+        '--minutes', type=positive(10_000.0), default=3.0, help='training wall time (default 3)'
+    )
     p.add_argument('--quiet', action='store_true', help='no progress bars')
     p.set_defaults(func=_run_demo)
 

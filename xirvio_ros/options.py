@@ -1,0 +1,162 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Option ranges, each declared once and used wherever the option is taken.
+
+A :class:`Number` or :class:`Size` is the ``type=`` of its ``xirvio`` option (the CLI's parser
+appends :meth:`Number.describe` to the option's ``--help``), :meth:`Number.check` checks the same
+range in library options such as :class:`xirvio_ros.play.PlayOptions`, and the node builds its
+parameter descriptors from :attr:`Number.lo` and :attr:`Number.hi`. The ranges that more than
+one of these share are the named constants below; options of one command only declare theirs at
+the option.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, replace
+import math
+from typing import Any
+
+from xirvio_ros.errors import XirvioError
+
+
+@dataclass(frozen=True)
+class Number:
+    """
+    An int or float accepted in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``).
+
+    As an argparse ``type`` it returns the parsed number or raises
+    :class:`argparse.ArgumentTypeError` naming the range.
+    """
+
+    kind: type
+    lo: float
+    hi: float
+    lo_open: bool = False
+
+    def describe(self) -> str:
+        """Return the range as text, e.g. ``1..4096`` or ``> 0 and <= 1``."""
+        if self.kind is int:
+            return f'{self.lo:d}..{self.hi:d}'
+        low = f'> {self.lo:g}' if self.lo_open else f'>= {self.lo:g}'
+        return f'{low} and <= {self.hi:g}'
+
+    def contains(self, value: Any) -> bool:
+        """Return whether ``value`` is a number of this kind inside the range."""
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return False
+        if self.kind is int and not isinstance(value, int):
+            return False
+        too_low = value <= self.lo if self.lo_open else value < self.lo
+        return math.isfinite(value) and not too_low and value <= self.hi
+
+    def reason(self, value: Any, name: str) -> str | None:
+        """Return None when ``value`` is in range, else why not (naming ``name``)."""
+        if self.contains(value):
+            return None
+        kind = 'an integer' if self.kind is int else 'a number'
+        return f'{name} must be {kind} {self.describe()}, got {value!r}'
+
+    def check(self, value: Any, name: str) -> None:
+        """Raise :class:`XirvioError` when ``value`` is out of range."""
+        reason = self.reason(value, name)
+        if reason is not None:
+            raise XirvioError(reason)
+
+    def __call__(self, text: str) -> int | float:
+        """Parse and check ``text`` (argparse ``type``)."""
+        try:
+            value = self.kind(text)
+        except ValueError:
+            kind = 'an integer' if self.kind is int else 'a number'
+            message = f'expected {kind} {self.describe()}, got {text!r}'
+            raise argparse.ArgumentTypeError(message) from None
+        if not self.contains(value):
+            raise argparse.ArgumentTypeError(f'must be {self.describe()}, got {text}')
+        return value
+
+
+@dataclass(frozen=True)
+class Size:
+    """An ``HxW`` text with each side in ``[lo, hi]``; as an argparse type it returns the text."""
+
+    lo: int
+    hi: int
+
+    def describe(self) -> str:
+        """Return the range as text."""
+        return f'each side {self.lo}..{self.hi}'
+
+    def __call__(self, text: str) -> str:
+        """Check ``text``."""
+        parts = text.lower().split('x')
+        if len(parts) != 2 or not all(p.isdigit() for p in parts):
+            raise argparse.ArgumentTypeError(
+                f'expected HEIGHTxWIDTH such as 256x512, got {text!r}'
+            )
+        if not all(self.lo <= int(p) <= self.hi for p in parts):
+            raise argparse.ArgumentTypeError(f'{text}: {self.describe()}')
+        return text
+
+
+def integers(lo: int, hi: int) -> Number:
+    """Return the integers ``lo..hi``."""
+    return Number(int, lo, hi)
+
+
+def positive(hi: float) -> Number:
+    """Return the numbers ``> 0 and <= hi``."""
+    return Number(float, 0.0, hi, lo_open=True)
+
+
+#: Refinement iterations at inference (the CLI, replay, the node, eval).
+ITERATIONS = integers(1, 64)
+#: The node's ``iterations`` parameter: 0 stands for "as trained".
+NODE_ITERATIONS = replace(ITERATIONS, lo=0)
+#: Monte-Carlo noise samples per window.
+MC_SAMPLES = integers(1, 64)
+#: Seed of training and of the synthetic world.
+SEED = integers(0, 2**32 - 1)
+#: Seed of the inference noise; -1: a random seed each run (node and replay).
+NOISE_SEED = integers(-1, 2**31 - 1)
+#: An IMU gap (s) longer than this marks a step degraded.
+MAX_IMU_GAP_S = Number(float, 0.001, 1.0)
+#: One number of an ``[x, y, z, qx, qy, qz, qw]`` pose: metres and quaternion parts, finite.
+POSE_PART = Number(float, -1e6, 1e6)
+#: ``xirvio play``: speed factor, subscribers to wait for, and how long (s).
+PLAY_RATE = Number(float, 0.01, 1000.0)
+WAIT_FOR_SUBSCRIBERS = integers(0, 10_000)
+WAIT_TIMEOUT_S = positive(3600.0)
+#: Image sizes written or read by the tools.
+IMAGE_SIZE = Size(16, 4096)
+
+#: The node's parameters that can change at run time, with their ranges.
+RUNTIME_PARAMETERS = {'iterations': NODE_ITERATIONS, 'mc_samples': MC_SAMPLES}
+
+
+def validate_parameter(name: str, value: Any) -> str | None:
+    """Return None when ``value`` is acceptable for the node's parameter ``name``, else why not."""
+    if name in RUNTIME_PARAMETERS:
+        return RUNTIME_PARAMETERS[name].reason(value, name)
+    if name == 'device':
+        return None if value in ('auto', 'cpu', 'cuda') else 'device must be auto, cpu or cuda'
+    if name == 'max_imu_gap':
+        return MAX_IMU_GAP_S.reason(value, 'max_imu_gap (s)')
+    if name in ('extrinsic', 'imu_extrinsic'):
+        ok = isinstance(value, list | tuple) and len(value) in (1, 7)
+        ok = ok and all(POSE_PART.contains(v) for v in value)
+        return None if ok else f'{name} must be [0.0] (from TF) or [x, y, z, qx, qy, qz, qw]'
+    return None
