@@ -19,6 +19,7 @@ import io
 
 import pytest
 from xirvio_ros.cli.args import run, TRACEBACK_ENV
+from xirvio_ros.errors import XirvioError
 from xirvio_ros.options import Number, Size
 
 
@@ -54,18 +55,26 @@ def _raise(exc):
 
 
 @pytest.mark.parametrize(
-    ('exc', 'line'),
+    ('exc', 'message'),
     [
         (PermissionError(13, 'Permission denied', '/x/y'), '/x/y: Permission denied'),
         (OSError(28, 'No space left on device'), 'No space left on device'),
-        (KeyError('k'), "internal error KeyError: 'k'"),
+        (
+            XirvioError('bad.txt line 3: expected 12 numbers\nsecond line'),
+            'bad.txt line 3: expected 12 numbers',
+        ),
     ],
 )
-def test_every_error_is_one_line_and_exit_1(capsys, exc, line):
+def test_every_error_is_one_line_and_exit_1(capsys, exc, message):
     assert run(_args(_raise(exc))) == 1
+    assert capsys.readouterr().err == f'xirvio synth: error: {message}\n'
+
+
+def test_an_internal_error_is_one_line_that_says_how_to_see_more(capsys):
+    assert run(_args(_raise(KeyError('k')))) == 1
     err = capsys.readouterr().err
-    assert err == f'xirvio synth: error: {err.split(": error: ", 1)[1]}' and line in err
-    assert err.count('\n') == 1
+    assert err.startswith("xirvio synth: error: internal error KeyError: 'k' (please report it")
+    assert f'{TRACEBACK_ENV}=1' in err and err.count('\n') == 1
 
 
 def test_an_internal_error_shows_its_traceback_on_request(monkeypatch):
