@@ -15,7 +15,7 @@
 """
 Train a fresh critic on a trained generator and measure the critic's selection.
 
-The README's critic experiments (attempt 8): the generator of a learning-benchmark checkpoint
+The critic experiments (attempt 8 in README.md): the generator of a learning-benchmark checkpoint
 is kept, the critic is rebuilt with the current code (poses in units of their spread, own pose
 embedding, no dropout) and trained for ``--steps`` batches with the ranking weight ``--rank``,
 either alone (generator frozen, eval mode: ``Trainer.critic_stage_step``, the recipe's
@@ -27,9 +27,9 @@ checkpoint's own critic on instead of a fresh one (attempt 11); ``--ckpt`` may b
 model (``.ts``), whose weights and configuration are read back; ``--save`` writes the result
 as a checkpoint that ``xirvio bench learn`` evaluates and ``xirvio export`` exports.
 
-    python docs/experiments/critic_selection.py --ckpt runs/learn/run/ckpt.pt --rank 20 \
+    python experiments/critic_selection.py --ckpt runs/learn/run/ckpt.pt --rank 20 \
         --steps 800
-    python docs/experiments/critic_selection.py --ckpt models/xirvio_synth.ts --keep-critic \
+    python experiments/critic_selection.py --ckpt models/xirvio_synth.ts --keep-critic \
         --steps 400 --save runs/learn3/run/ckpt.pt
 """
 

@@ -15,13 +15,13 @@
 """
 Yaw change and path length of a model on a real KITTI raw drive, against the OXTS truth.
 
-The README's real-image check: ``xirvio kitti2bag DRIVE -o BAG`` once, then this replays BAG
+The real-image check in README.md: ``xirvio kitti2bag DRIVE -o BAG`` once, then this replays BAG
 through the runtime (``xirvio replay``'s function, seed 0), prints the replay's summary, and
 compares the estimates (``/xirvio/odom``, base_link in odom) with the ground truth
 (``/kitti/ground_truth/odom``) at the nearest stamps, both started at the first estimate: the
 yaw change (about z, REP-103), the path length and the end-point error.
 
-    python docs/experiments/real_drive.py runs/real_bag --model models/xirvio_synth.ts
+    python experiments/real_drive.py runs/real_bag --model models/xirvio_synth.ts
 """
 
 import argparse

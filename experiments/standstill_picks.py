@@ -15,13 +15,13 @@
 """
 Count the critic's picks of iterations 1-2 in the windows where the car stands, and elsewhere.
 
-The README's critic-stage table: every window of the synthetic 05, 07 and 10 of the learning
+The critic-stage table in README.md: every window of the synthetic 05, 07 and 10 of the learning
 benchmark is run with a checkpoint (its trained iteration count, seed 0, as the benchmark's
 first repeat); a window whose steps move less than 0.1 m on average counts as standing. Also
 printed: the median normalised pose error (``w`` of the critic loss) of the first and the last
 iteration in the windows where the critic picks the first.
 
-    python docs/experiments/standstill_picks.py runs/learn5/run/ckpt.pt --learn runs/learn
+    python experiments/standstill_picks.py runs/learn5/run/ckpt.pt --learn runs/learn
 """
 
 import argparse

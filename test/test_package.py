@@ -12,17 +12,32 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
+"""Package metadata through its public results: package.xml, the installed distribution."""
+
+from importlib import metadata
 from pathlib import Path
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
 
+import pytest
+import xirvio_ros
+
 
 ROOT = Path(__file__).resolve().parents[1]
+PACKAGE_XML = ET.parse(ROOT / 'package.xml').getroot()
+
+
+def _installed(name: str) -> metadata.Distribution:
+    try:
+        return metadata.distribution(name)
+    except metadata.PackageNotFoundError:
+        pytest.skip(f'{name} is not installed (make setup installs it)')
 
 
 def test_package_xml_declares_what_the_node_needs():
-    tree = ET.parse(ROOT / 'package.xml').getroot()
+    tree = PACKAGE_XML
     assert tree.get('format') == '3' and tree.findtext('name') == 'xirvio_ros'
     assert tree.find('export/build_type').text == 'ament_python'
     execs = {e.text for e in tree.findall('exec_depend')}
@@ -54,19 +69,62 @@ def test_package_xml_declares_what_the_node_needs():
     } <= tests
 
 
-def test_pip_requirements_are_pinned():
-    reqs = (ROOT / 'requirements.txt').read_text()
-    assert 'torch==2.14.1' in reqs and 'torchvision==0.29.1' in reqs and 'rosbags==' in reqs
-
-
-def test_console_scripts_and_ament_resource():
-    setup = (ROOT / 'setup.py').read_text()
-    assert (
-        'vio_node = xirvio_ros.vio_node:entry_point' in setup
-        and 'xirvio = xirvio_ros.cli:main' in setup
+def test_one_version_everywhere():
+    """package.xml, ``xirvio_ros.__version__``, the installed metadata and --version agree."""
+    version = PACKAGE_XML.findtext('version')
+    assert re.fullmatch(r'\d+\.\d+\.\d+', version), version
+    assert xirvio_ros.__version__ == version
+    assert _installed('xirvio_ros').version == version
+    proc = subprocess.run(
+        [sys.executable, '-m', 'xirvio_ros.cli', '--version'],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
     )
+    assert proc.returncode == 0 and proc.stdout.split() == ['xirvio', version]
+
+
+#: ``NAME==VERSION``, optionally with extras, as pip writes a pin.
+PIN = re.compile(r'([A-Za-z0-9_.-]+)(?:\[[^\]]*\])?==(\S+)')
+
+
+def _pins(name: str) -> dict[str, str]:
+    pins = {}
+    for line in (ROOT / name).read_text().splitlines():
+        match = PIN.fullmatch(line.split('#')[0].strip())
+        if match:
+            pins[match.group(1)] = match.group(2)
+    return pins
+
+
+def _check_installed_as_pinned(pins: dict[str, str]) -> None:
+    for name, version in pins.items():
+        installed = _installed(name).version
+        assert installed.split('+')[0] == version, f'{name}: pinned {version}, got {installed}'
+
+
+def test_the_large_runtime_requirements_are_pinned_and_installed_as_pinned():
+    pins = _pins('requirements.txt')
+    assert {'torch', 'torchvision', 'rosbags'} <= set(pins), pins
+    _check_installed_as_pinned(pins)
+
+
+def test_the_ros_wheels_are_pinned_and_installed_as_pinned():
+    pins = _pins('requirements-ros.txt')
+    assert {'ros-jazzy-rclpy', 'ros-jazzy-common-interfaces'} <= set(pins), pins
+    _check_installed_as_pinned(pins)  # skips on a Jazzy install, which has no such wheels
+
+
+def test_console_scripts_are_the_installed_entry_points():
+    dist = _installed('xirvio_ros')
+    points = {ep.name: ep for ep in dist.entry_points if ep.group == 'console_scripts'}
+    assert set(points) == {'vio_node', 'xirvio'}
+    for point in points.values():
+        assert callable(point.load()), point
+
+
+def test_ament_resource_marker_exists():
     assert (ROOT / 'resource' / 'xirvio_ros').is_file()
-    assert 'install_scripts=$base/lib/xirvio_ros' in (ROOT / 'setup.cfg').read_text()
 
 
 #: vio_node's entry point in a Python where ``import rclpy`` fails (as without ROS).
