@@ -15,7 +15,9 @@
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
+import pytest
 from xirvio_ros import geometry as g
+from xirvio_ros.errors import XirvioError
 
 
 unit = st.tuples(*[st.floats(-1, 1) for _ in range(3)]).filter(lambda v: np.linalg.norm(v) > 1e-3)
@@ -121,3 +123,15 @@ def test_kitti_row_round_trip_and_batch_shapes():
     rows = g.kitti_row_from_matrix(poses)
     assert rows.shape == (2, 3, 12)
     assert np.allclose(g.matrix_from_kitti_row(rows), poses)
+
+
+def test_pose_from_xyz_quat_xyzw_normalises_and_checks():
+    np.testing.assert_allclose(
+        g.pose_from_xyz_quat_xyzw([1, 2, 3, 0, 0, 0, 2]), g.make_pose(np.eye(3), [1, 2, 3])
+    )
+    rot = g.so3_exp([0.3, -0.2, 0.1])
+    pose = g.pose_from_xyz_quat_xyzw([0.5, 0, 0, *(3.0 * g.quat_xyzw_from_matrix(rot))])
+    np.testing.assert_allclose(pose, g.make_pose(rot, [0.5, 0, 0]), atol=1e-12)
+    for bad in ([0, 0, 0, 0, 0, 0, 0], [0, 0, 0, 1], [0, 0, float('nan'), 0, 0, 0, 1]):
+        with pytest.raises(XirvioError, match='a pose is x y z qx qy qz qw'):
+            g.pose_from_xyz_quat_xyzw(bad)

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from xirvio_ros.errors import XirvioError
 
 
 Array = NDArray[np.float64]
@@ -155,6 +156,22 @@ def make_pose(rot: ArrayLike, trans: ArrayLike) -> Array:
     out[..., :3, 3] = t
     out[..., 3, 3] = 1.0
     return out
+
+
+def pose_from_xyz_quat_xyzw(values: ArrayLike) -> Array:
+    """
+    Return a pose ``[4, 4]`` from ``[x, y, z, qx, qy, qz, qw]`` (the quaternion is normalised).
+
+    Raises
+    ------
+    XirvioError
+        For another length, a non-finite number or a zero quaternion.
+
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if v.shape != (7,) or not np.isfinite(v).all() or np.linalg.norm(v[3:]) < 1e-9:
+        raise XirvioError(f'a pose is x y z qx qy qz qw (a non-zero quaternion), got {values}')
+    return make_pose(matrix_from_quat_xyzw(v[3:] / np.linalg.norm(v[3:])), v[:3])
 
 
 def se3_inverse(pose: ArrayLike) -> Array:

@@ -415,7 +415,7 @@ class Recorder:
 
     def decoded(self, topic: str) -> list[Any]:
         """Return the messages of ``topic`` deserialised with the rosbags Jazzy type store."""
-        from xirvio_ros.messages.build import TYPESTORE
+        from xirvio_ros.messages.typestore import TYPESTORE
 
         msgtype = self.topics[topic]
         with self._lock:
@@ -426,7 +426,7 @@ class Recorder:
         """Write what was recorded as a rosbag2 at ``out`` (atomically); return its path."""
         from rosbags.rosbag2 import StoragePlugin, Writer
         from xirvio_ros.fsutil import atomic_dir
-        from xirvio_ros.messages.build import TYPESTORE
+        from xirvio_ros.messages.typestore import TYPESTORE
 
         final = Path(out)
         with atomic_dir(final, overwrite, create=False) as work:

@@ -29,7 +29,7 @@ from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.kitti.raw import read_raw_drive
 from xirvio_ros.kitti.sources import open_source, select_frames
 from xirvio_ros.kitti.timestamps import DEFAULT_START_NS, read_times_ns, read_utc_stamps
-from xirvio_ros.messages import build as m
+from xirvio_ros.messages.convert import matrix_from_pose, matrix_from_transform, stamp_ns
 from xirvio_ros.synth.imu import T_CAM_IMU
 
 
@@ -72,7 +72,7 @@ def test_raw_bag_images_equal_pngs_and_stamps(raw_bag, raw_drive):
     for (t_ns, img), (t_info, info), png, stamp in zip(
         msgs[IMAGE], msgs[INFO], pngs, stamps, strict=True
     ):
-        assert t_ns == m.stamp_ns(img.header) == stamp == t_info == m.stamp_ns(info.header)
+        assert t_ns == stamp_ns(img.header) == stamp == t_info == stamp_ns(info.header)
         assert img.encoding == 'mono8' and img.header.frame_id == 'camera_gray_left_optical_frame'
         assert bytes(img.data) == cv2.imread(str(png), cv2.IMREAD_UNCHANGED).tobytes()
 
@@ -97,7 +97,7 @@ def test_raw_bag_imu_equals_oxts(raw_bag, raw_drive):
     samples = oxts.imu_samples()
     rpy = np.stack([oxts.field('roll'), oxts.field('pitch'), oxts.field('yaw')], axis=-1)
     for i, (t_ns, msg) in enumerate(imus):
-        assert t_ns == m.stamp_ns(msg.header) == oxts.t_ns[i]
+        assert t_ns == stamp_ns(msg.header) == oxts.t_ns[i]
         acc, gyr = msg.linear_acceleration, msg.angular_velocity
         assert [acc.x, acc.y, acc.z, gyr.x, gyr.y, gyr.z] == list(samples[i])
         np.testing.assert_allclose(
@@ -110,7 +110,7 @@ def test_raw_bag_static_tf_equals_calibration_chain(raw_bag, raw_drive):
     _, out, _ = raw_bag
     drive = read_raw_drive(raw_drive)
     ((t_ns, msg),) = read_topics(out, ['/tf_static'])['/tf_static']
-    got = {tf.child_frame_id: m.matrix_from_transform(tf.transform) for tf in msg.transforms}
+    got = {tf.child_frame_id: matrix_from_transform(tf.transform) for tf in msg.transforms}
     assert {tf.header.frame_id for tf in msg.transforms} == {'base_link'}
     # KITTI's rotations are printed to 7 digits, so the chain is orthonormal to about 1e-7 and
     # a quaternion (what TF holds) can only match it that closely.
@@ -125,9 +125,9 @@ def test_raw_bag_ground_truth_from_oxts(raw_bag):
     _, out, _ = raw_bag
     odoms = read_topics(out, ['/kitti/ground_truth/odom'])['/kitti/ground_truth/odom']
     assert len(odoms) == 108
-    first = m.matrix_from_pose(odoms[0][1].pose.pose)
+    first = matrix_from_pose(odoms[0][1].pose.pose)
     np.testing.assert_allclose(first, np.eye(4), atol=1e-9)
-    last = m.matrix_from_pose(odoms[-1][1].pose.pose)
+    last = matrix_from_pose(odoms[-1][1].pose.pose)
     # The drive goes about 106 m forward along the car's initial heading.
     assert 100.0 < last[0, 3] < 112.0
     speed = odoms[50][1].twist.twist.linear.x
@@ -168,13 +168,13 @@ def test_synth_bag_ground_truth_equals_pose_file(synth_bag, synth_odometry):
     poses = read_poses(synth_odometry / 'poses' / '00.txt').poses_w_cam
     msgs = read_topics(synth_bag, ['/kitti/ground_truth/odom', '/tf_static'])
     (tf,) = [t for t in msgs['/tf_static'][0][1].transforms if t.child_frame_id.startswith('cam')]
-    t_base_cam = m.matrix_from_transform(tf.transform)
+    t_base_cam = matrix_from_transform(tf.transform)
     # The chain calib.txt Tr + calib_imu_to_velo.txt gives back the synthetic rig.
     np.testing.assert_allclose(t_base_cam, se3_inverse(T_CAM_IMU), atol=1e-9)
     odoms = msgs['/kitti/ground_truth/odom']
     assert len(odoms) == poses.shape[0]
     for (_, odom), pose in zip(odoms, poses, strict=True):
-        in_cam = se3_inverse(t_base_cam) @ m.matrix_from_pose(odom.pose.pose) @ t_base_cam
+        in_cam = se3_inverse(t_base_cam) @ matrix_from_pose(odom.pose.pose) @ t_base_cam
         np.testing.assert_allclose(in_cam, pose, atol=1e-9)
 
 

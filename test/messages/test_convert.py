@@ -14,12 +14,22 @@
 
 """Image and IMU messages to numpy, for every supported encoding and layout."""
 
+from types import SimpleNamespace
+
 import cv2
 import numpy as np
 import pytest
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw
 from xirvio_ros.messages import build as m
-from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.messages import typestore as ts
+from xirvio_ros.messages.convert import (
+    image_to_numpy,
+    imu_to_numpy,
+    matrix_from_pose,
+    matrix_from_transform,
+    stamp_ns,
+)
 
 
 RGB = np.random.default_rng(0).integers(0, 256, (5, 7, 3), dtype=np.uint8)
@@ -31,7 +41,7 @@ def _msg(encoding, pixels, pad=0, bigendian=0):
     h = pixels.shape[0]
     rows = pixels.reshape(h, -1).view(np.uint8)
     data = np.concatenate([rows, np.full((h, pad), 0xEE, np.uint8)], axis=1)
-    msg = m.image(1_000_000_123, 'cam', np.zeros((h, 1), np.uint8))
+    msg = m.image(m.rosbags_types(), 1_000_000_123, 'cam', np.zeros((h, 1), np.uint8))
     msg.encoding, msg.width, msg.step = encoding, pixels.shape[1], data.shape[1]
     msg.is_bigendian, msg.data = bigendian, data.reshape(-1)
     return msg
@@ -61,7 +71,8 @@ def test_mono16_both_byte_orders(bigendian):
 
 
 def test_rosbags_image_roundtrip_through_cdr():
-    msg = m.deserialize(bytes(m.serialize(m.image(7, 'cam', RGB), m.IMAGE)), m.IMAGE)
+    image = m.image(m.rosbags_types(), 7, 'cam', RGB)
+    msg = ts.deserialize(bytes(ts.serialize(image, ts.IMAGE)), ts.IMAGE)
     np.testing.assert_array_equal(image_to_numpy(msg), RGB)
     assert stamp_ns(msg.header) == 7
 
@@ -82,5 +93,14 @@ def test_short_data_is_an_error():
 
 
 def test_imu_fields():
-    msg = m.imu(3, 'imu', [1, 2, 3, 4, 5, 6], None)
+    msg = m.imu(m.rosbags_types(), 3, 'imu', [1, 2, 3, 4, 5, 6], None)
     np.testing.assert_array_equal(imu_to_numpy(msg), [1, 2, 3, 4, 5, 6])
+
+
+def test_transform_and_pose_by_field_names():
+    q = SimpleNamespace(x=0.0, y=0.0, z=0.6, w=0.8)
+    tf = SimpleNamespace(translation=SimpleNamespace(x=1.0, y=2.0, z=3.0), rotation=q)
+    pose = SimpleNamespace(position=SimpleNamespace(x=1.0, y=2.0, z=3.0), orientation=q)
+    expected = make_pose(matrix_from_quat_xyzw([0.0, 0.0, 0.6, 0.8]), [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(matrix_from_transform(tf), expected)
+    np.testing.assert_array_equal(matrix_from_pose(pose), expected)

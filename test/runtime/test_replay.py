@@ -20,58 +20,73 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
+from xirvio_ros.bag import reader
 from xirvio_ros.bag.reader import bag_topics, iter_messages, read_topics
-from xirvio_ros.bag.replay import chain, pose_from_list, replay
+from xirvio_ros.bag.replay import replay, static_transforms
 from xirvio_ros.cli import main
 from xirvio_ros.geometry import make_pose, quat_xyzw_from_matrix
 from xirvio_ros.messages import build as m
+from xirvio_ros.messages import typestore as ts
 from xirvio_ros.messages.convert import imu_to_numpy, stamp_ns
+from xirvio_ros.runtime.extrinsic import chain
 
 
 GT = '/kitti/ground_truth/odom'
 IMU = '/kitti/oxts/imu'
 #: The IMU turned x up, y right, z forward (as EuRoC's): columns are its axes in base_link.
 R_BASE_IMU_X_UP = np.array([[0.0, 0, 1], [0, -1, 0], [1, 0, 0]])
+TYPES = m.rosbags_types()
 
 
-def _rewrite(src: Path, dst: Path, rename=None, drop=(), imu_rot=None, trailing_imu_s=0.0):
+def _rewrite(
+    src: Path, dst: Path, rename=None, drop=(), imu_rot=None, trailing_imu_s=0.0,
+    tf_static_last=False,
+):  # fmt: skip
     """
     Copy the bag ``src`` to ``dst``, changed.
 
     ``rename`` maps topics to new names, ``drop`` leaves topics out, ``imu_rot`` (the IMU's
     orientation in base_link) turns the IMU samples into a frame ``imu_turned`` and adds
-    ``base_link -> imu_turned`` to ``/tf_static``; ``trailing_imu_s`` adds IMU after the images.
+    ``base_link -> imu_turned`` to ``/tf_static``; ``trailing_imu_s`` adds IMU after the images;
+    ``tf_static_last`` moves ``/tf_static`` after everything else.
     """
     rename = rename or {}
     have = bag_topics(src)
     with Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         conns = {
             t: writer.add_connection(
-                rename.get(t, t), i.msgtype, typestore=m.TYPESTORE, offered_qos_profiles=i.qos
+                rename.get(t, t), i.msgtype, typestore=ts.TYPESTORE, offered_qos_profiles=i.qos
             )
             for t, i in have.items()
             if t not in drop
         }
-        last_imu = None
+        last_imu, statics, t_end = None, [], 0
         for topic, t_log, msg in iter_messages(src, list(conns)):
+            t_end = max(t_end, t_log)
+            if topic == '/tf_static' and tf_static_last:
+                statics.append(msg)
+                continue
             if topic == IMU:
                 sample = imu_to_numpy(msg)
                 frame = msg.header.frame_id
                 if imu_rot is not None:
                     sample = np.concatenate([imu_rot.T @ sample[:3], imu_rot.T @ sample[3:]])
                     frame = 'imu_turned'
-                msg = m.imu(stamp_ns(msg.header), frame, sample, None)
+                msg = m.imu(TYPES, stamp_ns(msg.header), frame, sample, None)
                 last_imu = (t_log, sample, frame)
             elif topic == '/tf_static' and imu_rot is not None:
                 turned = m.transform(
-                    t_log, 'base_link', 'imu_turned', make_pose(imu_rot, [0, 0, 0])
+                    TYPES, t_log, 'base_link', 'imu_turned', make_pose(imu_rot, [0, 0, 0])
                 )
-                msg = m.tf_message(list(msg.transforms) + [turned])
-            writer.write(conns[topic], t_log, m.serialize(msg, have[topic].msgtype))
+                msg = m.tf_message(TYPES, list(msg.transforms) + [turned])
+            writer.write(conns[topic], t_log, ts.serialize(msg, have[topic].msgtype))
         t_log, sample, frame = last_imu
         for i in range(1, int(trailing_imu_s * 100) + 1):  # 100 Hz
             t = t_log + i * 10_000_000
-            writer.write(conns[IMU], t, m.serialize(m.imu(t, frame, sample, None), m.IMU))
+            t_end = max(t_end, t)
+            writer.write(conns[IMU], t, ts.serialize(m.imu(TYPES, t, frame, sample, None), ts.IMU))
+        for i, msg in enumerate(statics, 1):
+            writer.write(conns['/tf_static'], t_end + i, ts.serialize(msg, ts.TF_MESSAGE))
     return dst
 
 
@@ -132,13 +147,7 @@ def test_cli_frames_and_truth_options(tiny_model, synth_bag, tmp_path, capsys, o
                    imu_rot=R_BASE_IMU_X_UP)  # fmt: skip
     q = quat_xyzw_from_matrix(R_BASE_IMU_X_UP)
     t_base_cam = chain(
-        {
-            (tf.header.frame_id, tf.child_frame_id): m.matrix_from_transform(tf.transform)
-            for _, _, msg in iter_messages(synth_bag, ['/tf_static'])
-            for tf in msg.transforms
-        },
-        'base_link',
-        'camera_color_left_optical_frame',
+        static_transforms(synth_bag), 'base_link', 'camera_color_left_optical_frame'
     )
     qc = quat_xyzw_from_matrix(t_base_cam[:3, :3])
     args = ['replay', str(bag), '--model', str(tiny_model), '--quiet']
@@ -151,12 +160,39 @@ def test_cli_frames_and_truth_options(tiny_model, synth_bag, tmp_path, capsys, o
     assert f'{original.metrics.t_rmse:.4f} m' in text  # the same estimates as the original
 
 
-def test_pose_from_list_checks_its_input():
+def test_tf_static_after_the_images_gives_the_same_estimates(
+    tiny_model, synth_bag, tmp_path, original
+):
+    bag = _rewrite(synth_bag, tmp_path / 'late_tf', tf_static_last=True)
+    late = replay(bag, tiny_model, tmp_path / 'out', progress=False)
+    assert late.warnings == original.warnings == []
+    assert [e.t_ns for e in late.estimates] == [e.t_ns for e in original.estimates]
     np.testing.assert_allclose(
-        pose_from_list([1, 2, 3, 0, 0, 0, 2]), make_pose(np.eye(3), [1, 2, 3])
+        [e.pose for e in late.estimates], [e.pose for e in original.estimates], atol=1e-9
     )
-    with pytest.raises(Exception, match='x y z qx qy qz qw'):
-        pose_from_list([0, 0, 0, 0, 0, 0, 0])
+    assert len(read_topics(tmp_path / 'out', ['/tf_static'])['/tf_static']) == 1
+
+
+class _CountingReader(reader.AnyReader):
+    """``rosbags``' reader, counting how often bags are opened and read."""
+
+    opened = 0
+    passes = 0
+
+    def __init__(self, *args, **kwargs):
+        type(self).opened += 1
+        super().__init__(*args, **kwargs)
+
+    def messages(self, *args, **kwargs):
+        type(self).passes += 1
+        return super().messages(*args, **kwargs)
+
+
+def test_the_bag_is_opened_and_read_once(tiny_model, synth_bag, tmp_path, monkeypatch):
+    monkeypatch.setattr(reader, 'AnyReader', _CountingReader)
+    _CountingReader.opened = _CountingReader.passes = 0
+    replay(synth_bag, tiny_model, tmp_path / 'out', progress=False)
+    assert (_CountingReader.opened, _CountingReader.passes) == (1, 1)
 
 
 def test_image_topic_without_messages_is_one_error(tiny_model, synth_bag, tmp_path):
@@ -165,9 +201,9 @@ def test_image_topic_without_messages_is_one_error(tiny_model, synth_bag, tmp_pa
     image = '/kitti/camera_color_left/image_raw'
     bag = tmp_path / 'no_images'
     with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        writer.add_connection(image, m.IMAGE, typestore=m.TYPESTORE)  # advertised, never sent
-        imu = writer.add_connection(IMU, m.IMU, typestore=m.TYPESTORE)
+        writer.add_connection(image, ts.IMAGE, typestore=ts.TYPESTORE)  # advertised, never sent
+        imu = writer.add_connection(IMU, ts.IMU, typestore=ts.TYPESTORE)
         for _, t_log, msg in iter_messages(synth_bag, [IMU]):
-            writer.write(imu, t_log, m.serialize(msg, m.IMU))
+            writer.write(imu, t_log, ts.serialize(msg, ts.IMU))
     with pytest.raises(XirvioError, match=f'no message on {image}'):
         replay(bag, tiny_model, progress=False)

@@ -12,4 +12,4 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""rosbag2 via rosbags: message builders, the KITTI converter, and bag reading."""
+"""rosbag2 via rosbags: the KITTI converter, bag reading, and ``xirvio replay``."""

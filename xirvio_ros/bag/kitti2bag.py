@@ -52,6 +52,7 @@ from xirvio_ros.fsutil import atomic_dir
 from xirvio_ros.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
 from xirvio_ros.kitti.sources import CAMERA_NAMES, KittiSource
 from xirvio_ros.messages import build as m
+from xirvio_ros.messages import typestore as ts
 from xirvio_ros.names import (
     BASE_FRAME,
     IMU_FRAME,
@@ -70,6 +71,8 @@ EXTRINSIC_KEY = 'xirvio.extrinsic'
 IMU_EXTRINSIC_KEY = 'xirvio.imu_extrinsic'
 #: Frames decoded ahead of the writer.
 DECODE_AHEAD = 4
+#: The rosbags classes every message of the bag is built from.
+_TYPES = m.rosbags_types()
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 
@@ -200,20 +203,20 @@ class _Connections:
 
     def __init__(self, writer: Writer, source: KittiSource) -> None:
         image_topic, info_topic = camera_topics(source.frames.camera)
-        plan = [(image_topic, m.IMAGE), (info_topic, m.CAMERA_INFO), (IMU_TOPIC, m.IMU)]
+        plan = [(image_topic, ts.IMAGE), (info_topic, ts.CAMERA_INFO), (IMU_TOPIC, ts.IMU)]
         if source.truth is not None:
-            plan.append((TRUTH_TOPIC, m.ODOMETRY))
+            plan.append((TRUTH_TOPIC, ts.ODOMETRY))
         self.by_topic: dict[str, Any] = {
             topic: writer.add_connection(
-                topic, msgtype, typestore=m.TYPESTORE, offered_qos_profiles=[m.QOS_DEFAULT]
+                topic, msgtype, typestore=ts.TYPESTORE, offered_qos_profiles=[ts.QOS_DEFAULT]
             )
             for topic, msgtype in plan
         }
         self.by_topic[TF_STATIC_TOPIC] = writer.add_connection(
             TF_STATIC_TOPIC,
-            m.TF_MESSAGE,
-            typestore=m.TYPESTORE,
-            offered_qos_profiles=[m.QOS_TF_STATIC],
+            ts.TF_MESSAGE,
+            typestore=ts.TYPESTORE,
+            offered_qos_profiles=[ts.QOS_TF_STATIC],
         )
         self.image_topic, self.info_topic = image_topic, info_topic
 
@@ -223,7 +226,7 @@ def _imu_events(source: KittiSource) -> Iterator[tuple[int, int, str, Any]]:
     quats = None if imu.rot_enu_imu is None else quat_xyzw_from_matrix(imu.rot_enu_imu)
     for i, t in enumerate(imu.t_ns.tolist()):
         quat = None if quats is None else quats[i]
-        yield t, 1, IMU_TOPIC, m.imu(t, IMU_FRAME, imu.samples[i], quat)
+        yield t, 1, IMU_TOPIC, m.imu(_TYPES, t, IMU_FRAME, imu.samples[i], quat)
 
 
 def truth_twists(t_ns: NDArray[np.int64], t_odom_base: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -244,7 +247,7 @@ def _truth_events(source: KittiSource) -> Iterator[tuple[int, int, str, Any]]:
     quats = quat_xyzw_from_matrix(truth.t_odom_base[:, :3, :3])
     for i, t in enumerate(truth.t_ns.tolist()):
         msg = m.odometry(
-            t, ODOM_FRAME, BASE_FRAME, truth.t_odom_base[i], twists[i], quat_xyzw=quats[i]
+            _TYPES, t, ODOM_FRAME, BASE_FRAME, truth.t_odom_base[i], twists[i], quat_xyzw=quats[i]
         )
         yield t, 2, TRUTH_TOPIC, msg
 
@@ -298,8 +301,8 @@ def _frame_events(
         if resize_hw is not None and resize_hw != hw:
             projection = scaled_projection(projection, hw, resize_hw)
         out_hw = (pixels.shape[0], pixels.shape[1])
-        yield t, 0, image_topic, m.image(t, frame_id, pixels)
-        yield t, 0, info_topic, m.camera_info(t, frame_id, out_hw, projection)
+        yield t, 0, image_topic, m.image(_TYPES, t, frame_id, pixels)
+        yield t, 0, info_topic, m.camera_info(_TYPES, t, frame_id, out_hw, projection)
 
 
 def extrinsic_parameter(t_base_cam: NDArray[np.float64]) -> str:
@@ -319,11 +322,13 @@ def extrinsic_parameter(t_base_cam: NDArray[np.float64]) -> str:
 
 def _static_tf(source: KittiSource) -> Any:
     t0 = int(source.frames.t_ns[0])
+    cam = camera_frame(source.frames.camera)
     return m.tf_message(
+        _TYPES,
         [
-            m.transform(t0, BASE_FRAME, camera_frame(source.frames.camera), source.t_base_cam),
-            m.transform(t0, BASE_FRAME, IMU_FRAME, source.t_base_imu),
-        ]
+            m.transform(_TYPES, t0, BASE_FRAME, cam, source.t_base_cam),
+            m.transform(_TYPES, t0, BASE_FRAME, IMU_FRAME, source.t_base_imu),
+        ],
     )
 
 
@@ -406,7 +411,7 @@ def convert(
         with writer:
             conns = _Connections(writer, source)
             t0 = int(source.frames.t_ns[0])
-            tf_msg = m.serialize(_static_tf(source), m.TF_MESSAGE)
+            tf_msg = ts.serialize(_static_tf(source), ts.TF_MESSAGE)
             writer.write(conns.by_topic[TF_STATIC_TOPIC], t0, tf_msg)
             counts[TF_STATIC_TOPIC] = 1
             streams = heapq.merge(
@@ -424,7 +429,7 @@ def convert(
             )
             with bar:
                 for t_ns, _, topic, msg in streams:
-                    writer.write(conns.by_topic[topic], t_ns, m.serialize(msg, msg.__msgtype__))
+                    writer.write(conns.by_topic[topic], t_ns, ts.serialize(msg, msg.__msgtype__))
                     counts[topic] = counts.get(topic, 0) + 1
                     if topic == conns.image_topic:
                         bar.update(1)
@@ -444,11 +449,11 @@ def _summary(
     image_topic, info_topic = camera_topics(source.frames.camera)
     span = (int(source.frames.t_ns[-1]) - int(source.frames.t_ns[0])) * 1e-9
     types = {
-        image_topic: m.IMAGE,
-        info_topic: m.CAMERA_INFO,
-        IMU_TOPIC: m.IMU,
-        TRUTH_TOPIC: m.ODOMETRY,
-        TF_STATIC_TOPIC: m.TF_MESSAGE,
+        image_topic: ts.IMAGE,
+        info_topic: ts.CAMERA_INFO,
+        IMU_TOPIC: ts.IMU,
+        TRUTH_TOPIC: ts.ODOMETRY,
+        TF_STATIC_TOPIC: ts.TF_MESSAGE,
     }
     topics = [
         TopicCount(t, types[t], counts[t], (counts[t] - 1) / span if t != TF_STATIC_TOPIC else 0)

@@ -24,7 +24,7 @@ from typing import Any
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.messages.build import TYPESTORE
+from xirvio_ros.messages.typestore import TYPESTORE
 
 
 @dataclass(frozen=True)
@@ -48,19 +48,68 @@ def _open(path: Path) -> AnyReader:
     return reader
 
 
+class BagReader:
+    """
+    One open bag: its topics, and passes over its messages in log-time order.
+
+    Use it as a context manager; it is opened once, however many passes are made.
+
+    Raises
+    ------
+    XirvioError
+        On a folder that is not a readable bag, or a topic it does not have.
+
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        """Open the bag at ``path`` and read its topics."""
+        self.path = Path(path)
+        self._reader = _open(self.path)
+        self.topics: dict[str, BagTopic] = {}
+        for conn in self._reader.connections:
+            qos = list(getattr(conn.ext, 'offered_qos_profiles', []))
+            prev = self.topics.get(conn.topic)
+            count = conn.msgcount + (prev.count if prev else 0)
+            self.topics[conn.topic] = BagTopic(conn.topic, conn.msgtype, count, qos)
+
+    def __enter__(self) -> BagReader:
+        """Return the open bag."""
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """Close the bag."""
+        self.close()
+
+    def close(self) -> None:
+        """Close the bag."""
+        self._reader.close()
+
+    def _connections(self, topics: Sequence[str]) -> list[Any]:
+        have = {c.topic for c in self._reader.connections}
+        missing = [t for t in topics if t not in have]
+        if missing:
+            raise XirvioError(
+                f'{self.path}: no topic {", ".join(missing)} (topics: {", ".join(sorted(have))})'
+            )
+        return [c for c in self._reader.connections if not topics or c.topic in topics]
+
+    def messages(self, topics: Sequence[str] = ()) -> Iterator[tuple[str, int, Any]]:
+        """Yield ``(topic, log_time_ns, message)`` (only ``topics`` if given)."""
+        conns = self._connections(topics)
+        for conn, t_ns, raw in self._reader.messages(connections=conns):
+            yield conn.topic, int(t_ns), self._reader.deserialize(raw, conn.msgtype)
+
+    def raw_messages(self, topics: Sequence[str] = ()) -> Iterator[tuple[str, str, int, bytes]]:
+        """Yield ``(topic, msgtype, log_time_ns, cdr_bytes)``, not deserialised."""
+        conns = self._connections(topics)
+        for conn, t_ns, raw in self._reader.messages(connections=conns):
+            yield conn.topic, conn.msgtype, int(t_ns), bytes(raw)
+
+
 def bag_topics(path: str | Path) -> dict[str, BagTopic]:
     """Return the topics of the bag at ``path``."""
-    reader = _open(Path(path))
-    try:
-        out: dict[str, BagTopic] = {}
-        for conn in reader.connections:
-            qos = list(getattr(conn.ext, 'offered_qos_profiles', []))
-            prev = out.get(conn.topic)
-            count = conn.msgcount + (prev.count if prev else 0)
-            out[conn.topic] = BagTopic(conn.topic, conn.msgtype, count, qos)
-        return out
-    finally:
-        reader.close()
+    with BagReader(path) as reader:
+        return reader.topics
 
 
 def bag_custom_data(path: str | Path) -> dict[str, str]:
@@ -85,16 +134,6 @@ def bag_custom_data(path: str | Path) -> dict[str, str]:
     return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
 
 
-def _connections(bag: Path, reader: AnyReader, topics: Sequence[str]) -> list[Any]:
-    have = {c.topic for c in reader.connections}
-    missing = [t for t in topics if t not in have]
-    if missing:
-        raise XirvioError(
-            f'{bag}: no topic {", ".join(missing)} (topics: {", ".join(sorted(have))})'
-        )
-    return [c for c in reader.connections if not topics or c.topic in topics]
-
-
 def iter_messages(path: str | Path, topics: Sequence[str] = ()) -> Iterator[tuple[str, int, Any]]:
     """
     Yield ``(topic, log_time_ns, message)`` in log-time order (only ``topics`` if given).
@@ -104,14 +143,8 @@ def iter_messages(path: str | Path, topics: Sequence[str] = ()) -> Iterator[tupl
         XirvioError: on a folder that is not a readable bag, or a topic it does not have.
 
     """
-    bag = Path(path)
-    reader = _open(bag)
-    try:
-        conns = _connections(bag, reader, topics)
-        for conn, t_ns, raw in reader.messages(connections=conns):
-            yield conn.topic, int(t_ns), reader.deserialize(raw, conn.msgtype)
-    finally:
-        reader.close()
+    with BagReader(path) as reader:
+        yield from reader.messages(topics)
 
 
 def iter_raw(
@@ -126,14 +159,8 @@ def iter_raw(
         On a folder that is not a readable bag, or a topic it does not have.
 
     """
-    bag = Path(path)
-    reader = _open(bag)
-    try:
-        conns = _connections(bag, reader, topics)
-        for conn, t_ns, raw in reader.messages(connections=conns):
-            yield conn.topic, conn.msgtype, int(t_ns), bytes(raw)
-    finally:
-        reader.close()
+    with BagReader(path) as reader:
+        yield from reader.raw_messages(topics)
 
 
 def read_topics(path: str | Path, topics: Sequence[str] = ()) -> dict[str, list[tuple[int, Any]]]:

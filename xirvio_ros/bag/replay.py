@@ -19,13 +19,21 @@
 Any bag with one ``sensor_msgs/Image`` and one ``sensor_msgs/Imu`` topic works (or name them).
 Messages are read in log-time order and fed to :class:`~xirvio_ros.runtime.worker.VioRuntime`
 unthreaded (every frame is processed; as fast as the CPU allows; at the end, images still
-waiting for IMU are released, degraded). Frames of reference:
+waiting for IMU are released, degraded). Frames of reference, resolved once by an
+:class:`~xirvio_ros.runtime.extrinsic.ExtrinsicResolver` from the bag's whole ``/tf_static``:
 
-- camera: ``t_base_cam`` if given, else ``/tf_static`` ``base_link`` -> the image's frame
+- camera: ``t_base_cam`` if given, else ``/tf_static`` ``base_link`` -> the first image's frame
   (chains of static transforms are followed), else the identity, with a warning;
-- IMU: ``r_base_imu`` if given, else the rotation of ``/tf_static`` ``base_link`` -> the IMU's
-  frame, else the identity, with a warning. The samples are rotated into the model's
-  convention (x forward, y left, z up).
+- IMU: ``r_base_imu`` if given, else the rotation of ``/tf_static`` ``base_link`` -> the first
+  IMU message's frame, else the identity, with a warning. The samples are rotated into the
+  model's convention (x forward, y left, z up).
+
+The bag is opened once and read in one pass. Until the frames can be resolved (every
+``/tf_static`` message the bag counts read, and an image's and an IMU message's frame id where
+they are needed), images and IMU samples are held back, as ``vio_node`` holds images back for
+TF; then the runtime starts and gets them in the order read. In kitti2bag's bags and in bags
+recorded live (``/tf_static`` is transient-local) that is the first few messages; a bag whose
+``/tf_static`` comes late is held in memory up to it.
 
 The output bag holds ``/xirvio/odom`` (``nav_msgs/Odometry``), ``/xirvio/policy_weights``
 (``geometry_msgs/Vector3Stamped``: x flow, y imu_rotation, z imu_translation), ``/tf``
@@ -38,26 +46,34 @@ message of the same stamp (within 20 ms) on ``truth_topic`` (``nav_msgs/Odometry
 when the bag lacks it) and computes t_rel and r_rel (KITTI, segments of 100 to 800 m: for a
 shorter drive the summary says so instead), t_rmse, r_rmse, and the ATE (RMSE of the position,
 both paths starting at the first scored frame, no alignment). The real-time factor is the
-image stamps' span over the wall time.
+image stamps' span over the wall time of the pass (loading the model not included).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 import time
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from rosbags.rosbag2 import StoragePlugin, Writer
 from tqdm import tqdm
-from xirvio_ros.bag.reader import bag_topics, iter_messages
+from xirvio_ros.bag.reader import BagReader, BagTopic
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
-from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw, se3_inverse
+from xirvio_ros.geometry import make_pose
 from xirvio_ros.messages import build as m
-from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
-from xirvio_ros.messages.estimate import odometry_msg, rosbags_types, transform_msg, weights_msg
+from xirvio_ros.messages import typestore as ts
+from xirvio_ros.messages.convert import (
+    image_to_numpy,
+    imu_to_numpy,
+    matrix_from_pose,
+    matrix_from_transform,
+    stamp_ns,
+)
 from xirvio_ros.metrics import ate_m, evaluate, Metrics
 from xirvio_ros.names import (
     BASE_FRAME,
@@ -69,6 +85,7 @@ from xirvio_ros.names import (
 )
 from xirvio_ros.names import KITTI_TRUTH_TOPIC as DEFAULT_TRUTH_TOPIC
 from xirvio_ros.runtime.estimator import Estimate
+from xirvio_ros.runtime.extrinsic import ExtrinsicResolver, static_lookup
 from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
 
 
@@ -76,10 +93,12 @@ MATCH_NS = 20_000_000
 #: The shortest KITTI segment: t_rel and r_rel need a drive at least this long.
 MIN_SEGMENT_M = 100.0
 TRUTH_TYPES = {
-    m.ODOMETRY: lambda msg: msg.pose.pose,
+    ts.ODOMETRY: lambda msg: msg.pose.pose,
     'geometry_msgs/msg/PoseWithCovarianceStamped': lambda msg: msg.pose.pose,
     'geometry_msgs/msg/PoseStamped': lambda msg: msg.pose,
 }
+#: A message read: (log time, topic, message).
+_Read = tuple[int, str, Any]
 
 
 def _only(topics: dict[str, Any], msgtype: str, given: str | None, what: str, bag: Path) -> str:
@@ -98,43 +117,19 @@ def _only(topics: dict[str, Any], msgtype: str, given: str | None, what: str, ba
     return found[0]
 
 
-def static_transforms(bag: Path) -> dict[tuple[str, str], np.ndarray]:
+def _add_transforms(transforms: dict[tuple[str, str], NDArray[np.float64]], msg: Any) -> None:
+    for tf in msg.transforms:
+        transforms[(tf.header.frame_id, tf.child_frame_id)] = matrix_from_transform(tf.transform)
+
+
+def static_transforms(bag: str | Path) -> dict[tuple[str, str], NDArray[np.float64]]:
     """Return every ``(parent, child) -> T_parent_child`` of the bag's ``/tf_static``."""
-    if TF_STATIC_TOPIC not in bag_topics(bag):
-        return {}
-    out = {}
-    for _, _, msg in iter_messages(bag, [TF_STATIC_TOPIC]):
-        for tf in msg.transforms:
-            out[(tf.header.frame_id, tf.child_frame_id)] = m.matrix_from_transform(tf.transform)
+    out: dict[tuple[str, str], NDArray[np.float64]] = {}
+    with BagReader(bag) as reader:
+        if TF_STATIC_TOPIC in reader.topics:
+            for _, _, msg in reader.messages([TF_STATIC_TOPIC]):
+                _add_transforms(out, msg)
     return out
-
-
-def chain(
-    transforms: dict[tuple[str, str], np.ndarray], parent: str, child: str
-) -> np.ndarray | None:
-    """Return ``T_parent_child`` through any chain of ``transforms`` (either way), or None."""
-    if parent == child:
-        return np.eye(4)
-    edges: dict[str, list[tuple[str, np.ndarray]]] = {}
-    for (a, b), t in transforms.items():
-        edges.setdefault(a, []).append((b, t))
-        edges.setdefault(b, []).append((a, se3_inverse(t)))
-    todo, seen = [(parent, np.eye(4))], {parent}
-    while todo:
-        frame, t_parent_frame = todo.pop(0)
-        for nxt, t in edges.get(frame, []):
-            if nxt in seen:
-                continue
-            if nxt == child:
-                return t_parent_frame @ t
-            seen.add(nxt)
-            todo.append((nxt, t_parent_frame @ t))
-    return None
-
-
-def _extrinsic(bag: Path, frame_id: str) -> np.ndarray | None:
-    """Return ``T_base_frame`` from the bag's ``/tf_static``, or None when it has none."""
-    return chain(static_transforms(bag), BASE_FRAME, frame_id)
 
 
 @dataclass
@@ -207,59 +202,113 @@ def _trajectory_pairs(
     return np.array(gt_poses), np.array(est_poses), used
 
 
-def _first_message(bag: Path, topic: str) -> Any:
-    """Return the first message of ``topic``; an empty topic is a :class:`XirvioError`."""
-    for _, _, msg in iter_messages(bag, [topic]):
-        return msg
-    raise XirvioError(f'{bag}: no message on {topic}; nothing to replay')
+class _Pass:
+    """
+    The one pass over the bag: the frames first, then the runtime (module doc).
 
+    ``start(t_base_cam, r_base_imu)`` loads the runtime; image and IMU messages read before
+    the frames are resolved wait in ``held`` and reach it in the order read.
+    """
 
-def _frames(
-    bag: Path,
-    topics: dict[str, Any],
-    img_topic: str,
-    imu_topic: str,
-    t_base_cam: np.ndarray | None,
-    r_base_imu: np.ndarray | None,
-) -> tuple[np.ndarray | None, np.ndarray | None, list[str]]:
-    """Resolve the camera extrinsic and the IMU rotation (module doc), with warnings."""
-    warnings = []
-    statics = static_transforms(bag) if t_base_cam is None or r_base_imu is None else {}
-    if t_base_cam is None:
-        cam_frame = _first_message(bag, img_topic).header.frame_id
-        t_base_cam = chain(statics, BASE_FRAME, cam_frame)
-        if t_base_cam is None:
-            warnings.append(
-                f'no {TF_STATIC_TOPIC} {BASE_FRAME} -> {cam_frame!r}: camera extrinsic taken '
-                'as the identity (pass --extrinsic)'
-            )
-    if r_base_imu is None:
-        imu_frame = _first_message(bag, imu_topic).header.frame_id
-        t_base_imu = chain(statics, BASE_FRAME, imu_frame)
-        if t_base_imu is None:
-            warnings.append(
-                f'no {TF_STATIC_TOPIC} {BASE_FRAME} -> {imu_frame!r}: IMU taken as already x '
-                'forward, y left, z up (pass --imu-extrinsic)'
-            )
+    def __init__(
+        self,
+        resolver: ExtrinsicResolver,
+        statics_expected: int,
+        start: Callable[[NDArray[np.float64] | None, NDArray[np.float64] | None], VioRuntime],
+        bar: Any,
+    ) -> None:
+        self.resolver = resolver
+        self.statics: dict[tuple[str, str], NDArray[np.float64]] = {}
+        self.statics_left = statics_expected
+        self.camera_frame: str | None = None
+        self.imu_frame: str | None = None
+        self.held: list[tuple[bool, Any]] = []
+        self.runtime: VioRuntime | None = None
+        self.estimates: list[Estimate] = []
+        self.warnings: list[str] = []
+        self.load_s = 0.0
+        self._start = start
+        self._bar = bar
+        if resolver.done:  # both given: nothing to read first
+            self._begin()
+
+    def static(self, msg: Any) -> None:
+        _add_transforms(self.statics, msg)
+        self.statics_left -= 1
+        self._begin_when_ready()
+
+    def image(self, msg: Any) -> None:
+        if self.camera_frame is None:
+            self.camera_frame = msg.header.frame_id
+        self._take(True, msg)
+
+    def imu(self, msg: Any) -> None:
+        if self.imu_frame is None:
+            self.imu_frame = msg.header.frame_id
+        self._take(False, msg)
+
+    def _take(self, is_image: bool, msg: Any) -> None:
+        if self.runtime is None:
+            self.held.append((is_image, msg))
+            self._begin_when_ready()
         else:
-            r_base_imu = t_base_imu[:3, :3]
-    return t_base_cam, r_base_imu, warnings
+            self._feed(is_image, msg)
 
+    def _feed(self, is_image: bool, msg: Any) -> None:
+        assert self.runtime is not None
+        if is_image:
+            self.runtime.add_image(stamp_ns(msg.header), image_to_numpy(msg))
+            self._bar.update(1)
+        else:
+            self.runtime.add_imu(stamp_ns(msg.header), imu_to_numpy(msg))
+        self.estimates += self.runtime.poll()
 
-def pose_from_list(values: list[float]) -> np.ndarray:
-    """
-    Return ``[4, 4]`` from ``[x, y, z, qx, qy, qz, qw]`` (the quaternion is normalised).
+    def _begin_when_ready(self) -> None:
+        if self.runtime is not None or self.statics_left > 0:
+            return
+        waiting = self.resolver.waiting_for()
+        if 'camera' in waiting and self.camera_frame is None:
+            return
+        if 'IMU' in waiting and self.imu_frame is None:
+            return
+        self._begin()
 
-    Raises
-    ------
-    XirvioError
-        For another length, a non-finite number or a zero quaternion.
+    def _begin(self) -> None:
+        """Resolve the frames from what was read (warn for what stays unknown), then start."""
+        r = self.resolver
+        r.resolve(static_lookup(self.statics), self.camera_frame, self.imu_frame, 0.0)
+        if r.t_base_cam is None:
+            self.warnings.append(
+                f'no {TF_STATIC_TOPIC} {BASE_FRAME} -> {self.camera_frame!r}: camera extrinsic '
+                'taken as the identity (pass --extrinsic)'
+            )
+        if 'IMU' in r.waiting_for():
+            self.warnings.append(
+                f'no {TF_STATIC_TOPIC} {BASE_FRAME} -> {self.imu_frame!r}: IMU taken as already '
+                'x forward, y left, z up (pass --imu-extrinsic)'
+            )
+        began = time.perf_counter()
+        self.runtime = self._start(r.t_base_cam, r.r_base_imu)
+        self.load_s = time.perf_counter() - began
+        held, self.held = self.held, []
+        for item in held:
+            self._feed(*item)
 
-    """
-    v = np.asarray(values, dtype=np.float64)
-    if v.shape != (7,) or not np.isfinite(v).all() or np.linalg.norm(v[3:]) < 1e-9:
-        raise XirvioError(f'a pose is x y z qx qy qz qw (a non-zero quaternion), got {values}')
-    return make_pose(matrix_from_quat_xyzw(v[3:] / np.linalg.norm(v[3:])), v[:3])
+    def finish(self, bag: Path, image_topic: str, imu_topic: str) -> VioRuntime:
+        """Start the runtime if the bag ended first, release the last images, return it."""
+        if self.runtime is None:
+            waiting = self.resolver.waiting_for()
+            for what, frame, topic in (
+                ('camera', self.camera_frame, image_topic),
+                ('IMU', self.imu_frame, imu_topic),
+            ):
+                if what in waiting and frame is None:
+                    raise XirvioError(f'{bag}: no message on {topic}; nothing to replay')
+            self._begin()  # the bag held fewer /tf_static messages than it counts
+        assert self.runtime is not None
+        self.runtime.flush()  # the last image may wait for IMU that the bag does not have
+        self.estimates += self.runtime.poll()
+        return self.runtime
 
 
 def _rows(a: np.ndarray | None) -> tuple[tuple[float, ...], ...] | None:
@@ -285,58 +334,70 @@ def replay(
 ) -> ReplaySummary:
     """Replay ``bag`` through the runtime with ``model``; write ``out`` when given."""
     bag = Path(bag)
-    topics = bag_topics(bag)
-    img_topic = _only(topics, m.IMAGE, image_topic, 'image', bag)
-    imu_t = _only(topics, m.IMU, imu_topic, 'IMU', bag)
-    warnings = []
-    truth_t = truth_topic if truth_topic in topics else None
-    if truth_topic is not None and truth_t is None:
-        odoms = [t for t, i in topics.items() if i.msgtype in TRUTH_TYPES]
-        warnings.append(
-            f'no ground truth: the bag has no {truth_topic} (pose topics: '
-            f'{", ".join(odoms) or "none"}; pass --gt-topic)'
+    with BagReader(bag) as reader:
+        topics = reader.topics
+        img_topic = _only(topics, ts.IMAGE, image_topic, 'image', bag)
+        imu_t = _only(topics, ts.IMU, imu_topic, 'IMU', bag)
+        warnings = []
+        truth_t = truth_topic if truth_topic in topics else None
+        if truth_topic is not None and truth_t is None:
+            odoms = [t for t, i in topics.items() if i.msgtype in TRUTH_TYPES]
+            warnings.append(
+                f'no ground truth: the bag has no {truth_topic} (pose topics: '
+                f'{", ".join(odoms) or "none"}; pass --gt-topic)'
+            )
+        elif truth_t is not None and topics[truth_t].msgtype not in TRUTH_TYPES:
+            raise XirvioError(
+                f'{bag}: ground truth {truth_t} is {topics[truth_t].msgtype}; expected one of '
+                f'{", ".join(TRUTH_TYPES)}'
+            )
+
+        def start(
+            cam: NDArray[np.float64] | None, imu_rot: NDArray[np.float64] | None
+        ) -> VioRuntime:
+            cfg = RuntimeConfig(
+                Path(model),
+                device=device,
+                iterations=iterations,
+                mc_samples=samples,
+                t_base_cam=_rows(cam),
+                r_base_imu=_rows(imu_rot),
+                seed=seed,
+                threaded=False,
+            )
+            return VioRuntime(cfg)
+
+        t_base_imu = None if r_base_imu is None else make_pose(r_base_imu, np.zeros(3))
+        resolver = ExtrinsicResolver(BASE_FRAME, t_base_cam, t_base_imu)
+        has_statics = TF_STATIC_TOPIC in topics
+        copy = [t for t in (truth_t, TF_STATIC_TOPIC) if t is not None and t in topics]
+        pose_of = TRUTH_TYPES[topics[truth_t].msgtype] if truth_t else None
+        truth: dict[int, np.ndarray] = {}
+        copied: list[_Read] = []
+        image_stamps: list[int] = []
+        bar = tqdm(
+            total=topics[img_topic].count, unit='frame', desc='replay', disable=not progress
         )
-    elif truth_t is not None and topics[truth_t].msgtype not in TRUTH_TYPES:
-        raise XirvioError(
-            f'{bag}: ground truth {truth_t} is {topics[truth_t].msgtype}; expected one of '
-            f'{", ".join(TRUTH_TYPES)}'
-        )
-    t_base_cam, r_base_imu, frame_warnings = _frames(
-        bag, topics, img_topic, imu_t, t_base_cam, r_base_imu
-    )
-    warnings += frame_warnings
-    cfg = RuntimeConfig(
-        Path(model),
-        device=device,
-        iterations=iterations,
-        mc_samples=samples,
-        t_base_cam=_rows(t_base_cam),
-        r_base_imu=_rows(r_base_imu),
-        seed=seed,
-        threaded=False,
-    )
-    runtime = VioRuntime(cfg)
-    estimates: list[Estimate] = []
-    truth: dict[int, np.ndarray] = {}
-    wanted = [img_topic, imu_t] + ([truth_t] if truth_t else [])
-    pose_of = TRUTH_TYPES[topics[truth_t].msgtype] if truth_t else None
-    began = time.perf_counter()
-    image_stamps: list[int] = []
-    bar = tqdm(total=topics[img_topic].count, unit='frame', desc='replay', disable=not progress)
-    with bar:
-        for topic, _, msg in iter_messages(bag, wanted):
-            if topic == imu_t:
-                runtime.add_imu(stamp_ns(msg.header), imu_to_numpy(msg))
-            elif topic == img_topic:
-                image_stamps.append(stamp_ns(msg.header))
-                runtime.add_image(image_stamps[-1], image_to_numpy(msg))
-                bar.update(1)
-            elif pose_of is not None:
-                truth[stamp_ns(msg.header)] = m.matrix_from_pose(pose_of(msg))
-            estimates += runtime.poll()
-    runtime.flush()  # the last image may wait for IMU that the bag does not have
-    estimates += runtime.poll()
-    seconds = time.perf_counter() - began
+        began = time.perf_counter()
+        with bar:
+            run = _Pass(resolver, topics[TF_STATIC_TOPIC].count if has_statics else 0, start, bar)
+            wanted = [img_topic, imu_t] + [t for t in copy if t != img_topic]
+            for topic, t_log, msg in reader.messages(list(dict.fromkeys(wanted))):
+                if topic == imu_t:
+                    run.imu(msg)
+                elif topic == img_topic:
+                    image_stamps.append(stamp_ns(msg.header))
+                    run.image(msg)
+                if topic == truth_t and pose_of is not None:
+                    truth[stamp_ns(msg.header)] = matrix_from_pose(pose_of(msg))
+                if topic == TF_STATIC_TOPIC:
+                    run.static(msg)
+                if out is not None and topic in copy:
+                    copied.append((t_log, topic, msg))
+            runtime = run.finish(bag, img_topic, imu_t)
+    seconds = time.perf_counter() - began - run.load_s
+    estimates = run.estimates
+    warnings += run.warnings
     stats = runtime.stats()
     runtime.close()
     warnings += list(stats.warnings)
@@ -350,8 +411,7 @@ def replay(
     path = None
     if out is not None:
         path = Path(out)
-        copy = [t for t in (truth_t, TF_STATIC_TOPIC) if t is not None and t in topics]
-        _write(bag, path, estimates, copy, overwrite)
+        _write(path, estimates, topics, copy, copied, overwrite)
     span = (max(image_stamps) - min(image_stamps)) * 1e-9 if image_stamps else 0.0
     return ReplaySummary(
         estimates, truth, metrics, stats, seconds, span, path, matched=len(used), ate_m=ate,
@@ -360,37 +420,43 @@ def replay(
 
 
 def _write(
-    src: Path, out: Path, estimates: list[Estimate], copy: list[str], overwrite: bool
+    out: Path,
+    estimates: list[Estimate],
+    topics: dict[str, BagTopic],
+    copy: list[str],
+    copied: list[_Read],
+    overwrite: bool,
 ) -> None:
-    have = bag_topics(src)
-    copy = [t for t in copy if t in have]
+    """Write the estimates, then ``copied`` (the input's ``copy`` topics, in log order)."""
     with atomic_dir(out, overwrite, create=False) as work:
         writer = Writer(work, version=9, storage_plugin=StoragePlugin.MCAP)
         with writer:
-            qos = [m.QOS_DEFAULT]
+            qos = [ts.QOS_DEFAULT]
             c_odom = writer.add_connection(
-                ODOM_TOPIC, m.ODOMETRY, typestore=m.TYPESTORE, offered_qos_profiles=qos
+                ODOM_TOPIC, ts.ODOMETRY, typestore=ts.TYPESTORE, offered_qos_profiles=qos
             )
             c_w = writer.add_connection(
-                WEIGHTS_TOPIC, m.VECTOR3_STAMPED, typestore=m.TYPESTORE, offered_qos_profiles=qos
+                WEIGHTS_TOPIC, ts.VECTOR3_STAMPED, typestore=ts.TYPESTORE, offered_qos_profiles=qos
             )
             c_tf = writer.add_connection(
-                TF_TOPIC, m.TF_MESSAGE, typestore=m.TYPESTORE, offered_qos_profiles=qos
+                TF_TOPIC, ts.TF_MESSAGE, typestore=ts.TYPESTORE, offered_qos_profiles=qos
             )
             copies = {
                 t: writer.add_connection(
-                    t, have[t].msgtype, typestore=m.TYPESTORE, offered_qos_profiles=have[t].qos
+                    t,
+                    topics[t].msgtype,
+                    typestore=ts.TYPESTORE,
+                    offered_qos_profiles=topics[t].qos,
                 )
                 for t in copy
             }
-            types = rosbags_types()
+            types = m.rosbags_types()
             for e in estimates:
-                odom = odometry_msg(types, e, ODOM_FRAME, BASE_FRAME)
-                writer.write(c_odom, e.t_ns, m.serialize(odom, m.ODOMETRY))
-                vec = weights_msg(types, e, BASE_FRAME)
-                writer.write(c_w, e.t_ns, m.serialize(vec, m.VECTOR3_STAMPED))
-                tf = m.tf_message([transform_msg(types, e, ODOM_FRAME, BASE_FRAME)])
-                writer.write(c_tf, e.t_ns, m.serialize(tf, m.TF_MESSAGE))
-            if copy:  # iter_messages with no topics would read them all
-                for topic, t_log, msg in iter_messages(src, copy):
-                    writer.write(copies[topic], t_log, m.serialize(msg, have[topic].msgtype))
+                odom = m.odometry_msg(types, e, ODOM_FRAME, BASE_FRAME)
+                writer.write(c_odom, e.t_ns, ts.serialize(odom, ts.ODOMETRY))
+                vec = m.weights_msg(types, e, BASE_FRAME)
+                writer.write(c_w, e.t_ns, ts.serialize(vec, ts.VECTOR3_STAMPED))
+                tf = m.tf_message(types, [m.transform_msg(types, e, ODOM_FRAME, BASE_FRAME)])
+                writer.write(c_tf, e.t_ns, ts.serialize(tf, ts.TF_MESSAGE))
+            for t_log, topic, msg in copied:
+                writer.write(copies[topic], t_log, ts.serialize(msg, topics[topic].msgtype))

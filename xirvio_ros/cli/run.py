@@ -77,10 +77,11 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
-    from xirvio_ros.bag.replay import pose_from_list, replay
+    from xirvio_ros.bag.replay import replay
+    from xirvio_ros.geometry import pose_from_xyz_quat_xyzw
     from xirvio_ros.plots import plot_replay
 
-    imu_pose = None if args.imu_extrinsic is None else pose_from_list(args.imu_extrinsic)
+    imu_pose = None if args.imu_extrinsic is None else pose_from_xyz_quat_xyzw(args.imu_extrinsic)
     summary = replay(
         args.bag,
         args.model,
@@ -91,7 +92,7 @@ def _run_replay(args: argparse.Namespace) -> int:
         image_topic=args.image_topic,
         imu_topic=args.imu_topic,
         truth_topic=args.gt_topic,
-        t_base_cam=None if args.extrinsic is None else pose_from_list(args.extrinsic),
+        t_base_cam=None if args.extrinsic is None else pose_from_xyz_quat_xyzw(args.extrinsic),
         r_base_imu=None if imu_pose is None else imu_pose[:3, :3],
         overwrite=args.overwrite,
         progress=not args.quiet,

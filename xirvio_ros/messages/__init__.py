@@ -11,4 +11,11 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""ROS message formats without rclpy: message <-> numpy, builders, diagnostics."""
+"""
+ROS messages without rclpy.
+
+- ``convert``: message -> numpy (stamps, images, IMU samples, transforms, poses);
+- ``build``: numpy -> message, for rclpy's classes and the ``rosbags`` type store's alike;
+- ``typestore``: the ``rosbags`` Jazzy type store, type names, CDR and the recorded QoS;
+- ``diagnostics``: the node's ``/diagnostics`` summary.
+"""

@@ -13,10 +13,13 @@
 # limitations under the License.
 
 """
-rosbag2 messages for ROS 2 Jazzy, built with the ``rosbags`` type store.
+ROS 2 Jazzy messages built from numpy arrays and integer nanosecond stamps, by field names.
 
-Every message is built from numpy arrays and integer nanosecond stamps and serialised to CDR with
-the Jazzy type store (``Stores.ROS2_JAZZY``; never ``LATEST``, which is a later distribution).
+Every builder takes a :class:`MessageTypes` first: the message classes to fill. The node passes
+rclpy's, bags pass the ``rosbags`` Jazzy type store's (:func:`rosbags_types`), so kitti2bag,
+``xirvio replay`` and ``vio_node`` build their messages with the same functions; the node's
+outputs are built from a runtime :class:`~xirvio_ros.runtime.estimator.Estimate` by
+:func:`odometry_msg`, :func:`weights_msg` and :func:`transform_msg`, which use the builders.
 
 Conventions (REP-103, REP-105, REP-145):
 
@@ -28,83 +31,85 @@ Conventions (REP-103, REP-105, REP-145):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+import functools
+from typing import Any, TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
-from rosbags.interfaces import QosTime as _QosTime
-from rosbags.typesys import get_typestore, Stores
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import (
-    make_pose,
-    matrix_from_quat_xyzw,
-    quat_xyzw_from_matrix,
-    se3_inverse,
-    se3_log,
+from xirvio_ros.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
+from xirvio_ros.messages.typestore import (
+    CAMERA_INFO,
+    IMAGE,
+    IMU,
+    ODOMETRY,
+    TF_MESSAGE,
+    TYPESTORE,
+    VECTOR3_STAMPED,
 )
-from xirvio_ros.messages.convert import stamp_ns  # noqa: F401  (one definition, used by both)
 
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-_T = TYPESTORE.types
-
-IMAGE = 'sensor_msgs/msg/Image'
-CAMERA_INFO = 'sensor_msgs/msg/CameraInfo'
-IMU = 'sensor_msgs/msg/Imu'
-ODOMETRY = 'nav_msgs/msg/Odometry'
-TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
-VECTOR3_STAMPED = 'geometry_msgs/msg/Vector3Stamped'
-
-_INFINITE = _QosTime(0x7FFFFFFF, 0xFFFFFFFF)
-_ZERO = _QosTime(0, 0)
+if TYPE_CHECKING:  # only its fields are read; importing the runtime would load torch
+    from xirvio_ros.runtime.estimator import Estimate  # noqa: I300 (ruff wants two lines)
 
 
-def _qos(depth: int, durability: QosDurability) -> Qos:
-    return Qos(
-        QosHistory.KEEP_LAST,
-        depth,
-        QosReliability.RELIABLE,
-        durability,
-        _INFINITE,
-        _INFINITE,
-        QosLiveliness.AUTOMATIC,
-        _INFINITE,
-        False,
-    )
+@dataclass(frozen=True)
+class MessageTypes:
+    """
+    Message classes by short name.
+
+    The sensor and ``TFMessage`` classes are needed only by the builders of bag data (images,
+    camera info, IMU, static TF); the node publishes none of them and leaves them None.
+    """
+
+    Header: Any
+    Time: Any
+    Odometry: Any
+    PoseWithCovariance: Any
+    Pose: Any
+    Point: Any
+    Quaternion: Any
+    TwistWithCovariance: Any
+    Twist: Any
+    Vector3: Any
+    Vector3Stamped: Any
+    TransformStamped: Any
+    Transform: Any
+    Image: Any = None
+    CameraInfo: Any = None
+    RegionOfInterest: Any = None
+    Imu: Any = None
+    TFMessage: Any = None
 
 
-#: What a stock ``rclpy`` publisher offers (reliable, volatile, depth 10): sensor topics.
-QOS_DEFAULT = _qos(10, QosDurability.VOLATILE)
-#: What ``tf2_ros.StaticTransformBroadcaster`` offers: ``ros2 bag play`` then serves the static
-#: transforms to subscribers that join late.
-QOS_TF_STATIC = _qos(1, QosDurability.TRANSIENT_LOCAL)
+@functools.cache
+def rosbags_types() -> MessageTypes:
+    """Return the Jazzy classes of the ``rosbags`` type store."""
+    t = TYPESTORE.types
+    g = 'geometry_msgs/msg/'
+    return MessageTypes(
+        t['std_msgs/msg/Header'], t['builtin_interfaces/msg/Time'], t[ODOMETRY],
+        t[g + 'PoseWithCovariance'], t[g + 'Pose'], t[g + 'Point'], t[g + 'Quaternion'],
+        t[g + 'TwistWithCovariance'], t[g + 'Twist'], t[g + 'Vector3'], t[VECTOR3_STAMPED],
+        t[g + 'TransformStamped'], t[g + 'Transform'], Image=t[IMAGE], CameraInfo=t[CAMERA_INFO],
+        RegionOfInterest=t['sensor_msgs/msg/RegionOfInterest'], Imu=t[IMU],
+        TFMessage=t[TF_MESSAGE],
+    )  # fmt: skip
+
 
 #: The one encoding per channel count that the converter writes.
 ENCODING_FOR_CHANNELS = {1: 'mono8', 3: 'rgb8'}
 
 
-def serialize(msg: Any, msgtype: str) -> memoryview:
-    """CDR bytes of ``msg`` (a message of the Jazzy type store)."""
-    return TYPESTORE.serialize_cdr(msg, msgtype)
-
-
-def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
-    """Return the message of type ``msgtype`` in CDR ``data``."""
-    return TYPESTORE.deserialize_cdr(data, msgtype)
-
-
-def header(t_ns: int, frame_id: str) -> Any:
+def header(types: MessageTypes, t_ns: int, frame_id: str) -> Any:
     """Return a ``std_msgs/Header`` at ``t_ns`` (UTC ns, >= 0) in ``frame_id``."""
     if t_ns < 0:
         raise XirvioError(f'stamp {t_ns} ns is before 1970; ROS times cannot be negative')
     sec, nanosec = divmod(int(t_ns), 1_000_000_000)
-    return _T['std_msgs/msg/Header'](
-        stamp=_T['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec), frame_id=frame_id
-    )
+    return types.Header(stamp=types.Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
 
 
-def image(t_ns: int, frame_id: str, pixels: NDArray[np.uint8]) -> Any:
+def image(types: MessageTypes, t_ns: int, frame_id: str, pixels: NDArray[np.uint8]) -> Any:
     """Return a ``sensor_msgs/Image``: ``[H, W]`` uint8 as mono8, ``[H, W, 3]`` RGB as rgb8."""
     channels = 1 if pixels.ndim == 2 else pixels.shape[2]
     if pixels.dtype != np.uint8 or channels not in ENCODING_FOR_CHANNELS:
@@ -113,8 +118,8 @@ def image(t_ns: int, frame_id: str, pixels: NDArray[np.uint8]) -> Any:
             'or [H, W, 3]'
         )
     height, width = pixels.shape[:2]
-    return _T[IMAGE](
-        header=header(t_ns, frame_id),
+    return types.Image(
+        header=header(types, t_ns, frame_id),
         height=height,
         width=width,
         encoding=ENCODING_FOR_CHANNELS[channels],
@@ -124,12 +129,20 @@ def image(t_ns: int, frame_id: str, pixels: NDArray[np.uint8]) -> Any:
     )
 
 
-def camera_info(t_ns: int, frame_id: str, size_hw: tuple[int, int], projection: ArrayLike) -> Any:
+def camera_info(
+    types: MessageTypes,
+    t_ns: int,
+    frame_id: str,
+    size_hw: tuple[int, int],
+    projection: ArrayLike,
+) -> Any:
     """
     Return a ``sensor_msgs/CameraInfo`` of a rectified monocular camera.
 
     Parameters
     ----------
+    types
+        The message classes.
     t_ns
         Stamp (the image's).
     frame_id
@@ -144,8 +157,8 @@ def camera_info(t_ns: int, frame_id: str, size_hw: tuple[int, int], projection: 
     """
     p = np.asarray(projection, dtype=np.float64).reshape(3, 4).copy()
     p[:, 3] = 0.0
-    return _T[CAMERA_INFO](
-        header=header(t_ns, frame_id),
+    return types.CameraInfo(
+        header=header(types, t_ns, frame_id),
         height=size_hw[0],
         width=size_hw[1],
         distortion_model='plumb_bob',
@@ -155,24 +168,27 @@ def camera_info(t_ns: int, frame_id: str, size_hw: tuple[int, int], projection: 
         p=p.reshape(-1),
         binning_x=0,
         binning_y=0,
-        roi=_T['sensor_msgs/msg/RegionOfInterest'](
-            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
-        ),
+        roi=types.RegionOfInterest(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
     )
 
 
-def _vector3(v: ArrayLike) -> Any:
+def _vector3(types: MessageTypes, v: ArrayLike) -> Any:
     x, y, z = (float(c) for c in np.asarray(v, dtype=np.float64).reshape(3))
-    return _T['geometry_msgs/msg/Vector3'](x=x, y=y, z=z)
+    return types.Vector3(x=x, y=y, z=z)
 
 
-def _quaternion(quat_xyzw: ArrayLike) -> Any:
+def _quaternion(types: MessageTypes, quat_xyzw: ArrayLike) -> Any:
     x, y, z, w = (float(c) for c in np.asarray(quat_xyzw, dtype=np.float64).reshape(4))
-    return _T['geometry_msgs/msg/Quaternion'](x=x, y=y, z=z, w=w)
+    return types.Quaternion(x=x, y=y, z=z, w=w)
 
 
 def _diag9(std: ArrayLike) -> NDArray[np.float64]:
     return np.diag(np.square(np.asarray(std, dtype=np.float64))).reshape(-1)
+
+
+def _cov36(cov: ArrayLike | None) -> NDArray[np.float64]:
+    """Return a ``[6, 6]`` covariance as 36 numbers of its own (zeros for None)."""
+    return np.zeros(36) if cov is None else np.asarray(cov, dtype=np.float64).reshape(36).copy()
 
 
 @dataclass(frozen=True)
@@ -196,6 +212,7 @@ class ImuStd:
 
 
 def imu(
+    types: MessageTypes,
     t_ns: int,
     frame_id: str,
     sample: ArrayLike,
@@ -207,6 +224,8 @@ def imu(
 
     Parameters
     ----------
+    types
+        The message classes.
     t_ns
         Stamp.
     frame_id
@@ -228,26 +247,29 @@ def imu(
     else:
         quat = quat_enu_imu_xyzw
         ori_cov = _diag9(std.orientation_rad)
-    return _T[IMU](
-        header=header(t_ns, frame_id),
-        orientation=_quaternion(quat),
+    return types.Imu(
+        header=header(types, t_ns, frame_id),
+        orientation=_quaternion(types, quat),
         orientation_covariance=ori_cov,
-        angular_velocity=_vector3(s[3:]),
+        angular_velocity=_vector3(types, s[3:]),
         angular_velocity_covariance=_diag9([std.gyro_rad_s] * 3),
-        linear_acceleration=_vector3(s[:3]),
+        linear_acceleration=_vector3(types, s[:3]),
         linear_acceleration_covariance=_diag9([std.accel_m_s2] * 3),
     )
 
 
-def _pose(t_parent_child: NDArray[np.float64], quat_xyzw: ArrayLike | None = None) -> Any:
-    return _T['geometry_msgs/msg/Pose'](
-        position=_T['geometry_msgs/msg/Point'](
+def _pose(
+    types: MessageTypes, t_parent_child: NDArray[np.float64], quat_xyzw: ArrayLike | None = None
+) -> Any:
+    return types.Pose(
+        position=types.Point(
             x=float(t_parent_child[0, 3]),
             y=float(t_parent_child[1, 3]),
             z=float(t_parent_child[2, 3]),
         ),
         orientation=_quaternion(
-            quat_xyzw_from_matrix(t_parent_child[:3, :3]) if quat_xyzw is None else quat_xyzw
+            types,
+            quat_xyzw_from_matrix(t_parent_child[:3, :3]) if quat_xyzw is None else quat_xyzw,
         ),
     )
 
@@ -262,6 +284,7 @@ def body_twist(
 
 
 def odometry(
+    types: MessageTypes,
     t_ns: int,
     frame_id: str,
     child_frame_id: str,
@@ -276,6 +299,8 @@ def odometry(
 
     Parameters
     ----------
+    types
+        The message classes.
     t_ns
         Stamp.
     frame_id
@@ -295,52 +320,64 @@ def odometry(
 
     """
     tw = np.asarray(twist_base, dtype=np.float64).reshape(6)
-    pc = np.zeros(36) if pose_cov is None else np.asarray(pose_cov, dtype=np.float64).reshape(36)
-    tc = np.zeros(36) if twist_cov is None else np.asarray(twist_cov, dtype=np.float64).reshape(36)
-    return _T[ODOMETRY](
-        header=header(t_ns, frame_id),
+    return types.Odometry(
+        header=header(types, t_ns, frame_id),
         child_frame_id=child_frame_id,
-        pose=_T['geometry_msgs/msg/PoseWithCovariance'](
-            pose=_pose(t_odom_base, quat_xyzw), covariance=pc
+        pose=types.PoseWithCovariance(
+            pose=_pose(types, t_odom_base, quat_xyzw), covariance=_cov36(pose_cov)
         ),
-        twist=_T['geometry_msgs/msg/TwistWithCovariance'](
-            twist=_T['geometry_msgs/msg/Twist'](linear=_vector3(tw[:3]), angular=_vector3(tw[3:])),
-            covariance=tc,
+        twist=types.TwistWithCovariance(
+            twist=types.Twist(linear=_vector3(types, tw[:3]), angular=_vector3(types, tw[3:])),
+            covariance=_cov36(twist_cov),
         ),
     )
 
 
-def transform(t_ns: int, parent: str, child: str, t_parent_child: NDArray[np.float64]) -> Any:
+def transform(
+    types: MessageTypes, t_ns: int, parent: str, child: str, t_parent_child: NDArray[np.float64]
+) -> Any:
     """Return a ``geometry_msgs/TransformStamped``: the pose of ``child`` in ``parent``."""
-    return _T['geometry_msgs/msg/TransformStamped'](
-        header=header(t_ns, parent),
+    return types.TransformStamped(
+        header=header(types, t_ns, parent),
         child_frame_id=child,
-        transform=_T['geometry_msgs/msg/Transform'](
-            translation=_vector3(t_parent_child[:3, 3]),
-            rotation=_quaternion(quat_xyzw_from_matrix(t_parent_child[:3, :3])),
+        transform=types.Transform(
+            translation=_vector3(types, t_parent_child[:3, 3]),
+            rotation=_quaternion(types, quat_xyzw_from_matrix(t_parent_child[:3, :3])),
         ),
     )
 
 
-def tf_message(transforms: list[Any]) -> Any:
+def tf_message(types: MessageTypes, transforms: list[Any]) -> Any:
     """Return a ``tf2_msgs/TFMessage`` holding ``transforms``."""
-    return _T[TF_MESSAGE](transforms=transforms)
+    return types.TFMessage(transforms=transforms)
 
 
-def vector3_stamped(t_ns: int, frame_id: str, xyz: ArrayLike) -> Any:
+def vector3_stamped(types: MessageTypes, t_ns: int, frame_id: str, xyz: ArrayLike) -> Any:
     """Return a ``geometry_msgs/Vector3Stamped``."""
-    return _T[VECTOR3_STAMPED](header=header(t_ns, frame_id), vector=_vector3(xyz))
+    return types.Vector3Stamped(header=header(types, t_ns, frame_id), vector=_vector3(types, xyz))
 
 
-def matrix_from_transform(tf: Any) -> NDArray[np.float64]:
-    """``[4, 4]`` from a ``geometry_msgs/Transform`` (rclpy or rosbags message)."""
-    q = tf.rotation
-    t = tf.translation
-    return make_pose(matrix_from_quat_xyzw([q.x, q.y, q.z, q.w]), [t.x, t.y, t.z])
+# What the node publishes for one runtime estimate ------------------------------------
 
 
-def matrix_from_pose(pose: Any) -> NDArray[np.float64]:
-    """``[4, 4]`` from a ``geometry_msgs/Pose`` (rclpy or rosbags message)."""
-    q = pose.orientation
-    p = pose.position
-    return make_pose(matrix_from_quat_xyzw([q.x, q.y, q.z, q.w]), [p.x, p.y, p.z])
+def odometry_msg(types: MessageTypes, est: Estimate, odom_frame: str, base_frame: str) -> Any:
+    """
+    Build ``nav_msgs/Odometry``: pose in ``odom_frame``, twist in ``base_frame``, covariances.
+
+    The pose covariance is over (x, y, z, rot x, rot y, rot z): the position error in
+    ``odom_frame`` and a small rotation about its axes; the twist covariance is in
+    ``base_frame`` (see :mod:`~xirvio_ros.runtime.integrator`).
+    """
+    return odometry(
+        types, est.t_ns, odom_frame, base_frame, est.pose, est.twist, est.pose_cov, est.twist_cov
+    )
+
+
+def weights_msg(types: MessageTypes, est: Estimate, base_frame: str) -> Any:
+    """``geometry_msgs/Vector3Stamped``: x flow, y imu_rotation, z imu_translation."""
+    return vector3_stamped(types, est.t_ns, base_frame, est.weights)
+
+
+def transform_msg(types: MessageTypes, est: Estimate, odom_frame: str, base_frame: str) -> Any:
+    """``geometry_msgs/TransformStamped`` ``odom_frame`` -> ``base_frame``."""
+    return transform(types, est.t_ns, odom_frame, base_frame, est.pose)

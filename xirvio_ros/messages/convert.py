@@ -17,7 +17,7 @@ Message to numpy conversion, written against the message field names only.
 
 The same functions take rclpy messages and ``rosbags`` Jazzy messages (both have ``header``,
 ``height``, ``width``, ``encoding``, ``is_bigendian``, ``step``, ``data``; ``linear_acceleration``
-and ``angular_velocity``).
+and ``angular_velocity``; ``translation`` and ``rotation``; ``position`` and ``orientation``).
 
 Images: rgb8, bgr8, rgba8, bgra8, mono8 and mono16 (rows may be padded beyond
 ``width * channels``: ``step`` is honoured; mono16 may be big-endian). The result is RGB uint8
@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw
 
 
 ENCODINGS = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1, 'mono16': 1}
@@ -82,3 +83,17 @@ def imu_to_numpy(msg: Any) -> NDArray[np.float64]:
     """``sensor_msgs/Imu`` -> ``[ax, ay, az, wx, wy, wz]`` (m/s^2, rad/s)."""
     a, g = msg.linear_acceleration, msg.angular_velocity
     return np.array([a.x, a.y, a.z, g.x, g.y, g.z], dtype=np.float64)
+
+
+def matrix_from_transform(tf: Any) -> NDArray[np.float64]:
+    """``[4, 4]`` from a ``geometry_msgs/Transform`` (rclpy or rosbags message)."""
+    q = tf.rotation
+    t = tf.translation
+    return make_pose(matrix_from_quat_xyzw([q.x, q.y, q.z, q.w]), [t.x, t.y, t.z])
+
+
+def matrix_from_pose(pose: Any) -> NDArray[np.float64]:
+    """``[4, 4]`` from a ``geometry_msgs/Pose`` (rclpy or rosbags message)."""
+    q = pose.orientation
+    p = pose.position
+    return make_pose(matrix_from_quat_xyzw([q.x, q.y, q.z, q.w]), [p.x, p.y, p.z])

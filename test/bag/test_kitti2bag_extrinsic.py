@@ -21,7 +21,7 @@ from xirvio_ros.bag.kitti2bag import convert, EXTRINSIC_KEY, extrinsic_parameter
 from xirvio_ros.bag.reader import bag_custom_data, read_topics
 from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw
 from xirvio_ros.kitti.sources import open_source, select_frames
-from xirvio_ros.messages.build import matrix_from_transform
+from xirvio_ros.messages.convert import matrix_from_transform
 
 
 def _pose(text: str) -> np.ndarray:

@@ -1,0 +1,59 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The node's ``/diagnostics`` summary from the runtime's statistics."""
+
+import dataclasses
+
+from xirvio_ros.messages.diagnostics import diagnostics_summary
+from xirvio_ros.runtime.worker import RuntimeStats
+
+
+def _stats(**changes) -> RuntimeStats:
+    base = RuntimeStats(
+        images=10, imu=100, released=10, processed=10, estimates=7, dropped_frames=0,
+        duplicate_images=0, late_images=0, duplicate_imu=0, late_imu=0, invalid_imu=0, resets=0,
+        degraded_steps=0, errors=0, image_rate_hz=10.0, estimate_rate_hz=10.0, latency_ms=40.0,
+        flow_ms=5.0, infer_ms=30.0, weights=(1.0, 0.9, 1.1), last_error='', iterations=16,
+    )  # fmt: skip
+    return dataclasses.replace(base, **changes)
+
+
+def test_diagnostics_ok_and_warnings():
+    level, message, values = diagnostics_summary(_stats(), 0.1, 0.1)
+    assert level == 'OK' and values['iterations'] == '16' and values['weight flow'] == '1.000'
+    level, message, _ = diagnostics_summary(_stats(weights=(0.01, 1.0, 1.0)), 0.1, 0.1)
+    assert level == 'WARN' and 'flow' in message
+    level, message, _ = diagnostics_summary(_stats(), 0.1, 5.0)
+    assert level == 'WARN' and 'no input' in message
+    level, message, _ = diagnostics_summary(_stats(), 3.0, 0.1)
+    assert level == 'WARN' and 'no estimate' in message
+
+
+def test_diagnostics_say_what_the_runtime_hides_nothing_of():
+    level, message, values = diagnostics_summary(
+        _stats(
+            nonfinite_estimates=2, late_images=3, skipped_inferences=4, bridged_steps=1,
+            frame_interval_s=0.05, trained_frame_interval_s=0.1,
+            warnings=('camera frame interval 0.050 s is more than 20% off',),
+        ),
+        0.1,
+        0.1,
+    )  # fmt: skip
+    assert level == 'WARN'
+    assert '2 non-finite estimates' in message and '3 late images' in message
+    assert 'camera frame interval 0.050 s' in message
+    assert values['skipped inferences'] == '4' and values['bridged steps'] == '1'
+    assert values['frame interval [s]'] == '0.050'
+    assert values['trained frame interval [s]'] == '0.100'

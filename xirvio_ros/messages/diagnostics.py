@@ -1,0 +1,86 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The node's ``/diagnostics`` summary: a pure function of the runtime's statistics.
+
+Level ``OK`` or ``WARN``, one message naming every problem, and the values shown beside it.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from xirvio_ros.names import MODALITIES
+
+
+if TYPE_CHECKING:  # the statistics are only read; importing the worker would load torch
+    from xirvio_ros.runtime.worker import RuntimeStats  # noqa: I300 (ruff wants two lines)
+
+
+#: A modality whose weight falls below this is reported as collapsed (WARN).
+WEIGHT_FLOOR = 0.05
+#: No estimate for this long while images arrive, or no input at all: WARN.
+STALE_S = 2.0
+
+
+def diagnostics_summary(
+    stats: RuntimeStats, since_estimate_s: float, since_input_s: float
+) -> tuple[str, str, dict[str, str]]:
+    """``(level, message, values)`` for ``/diagnostics``; level is ``OK`` or ``WARN``."""
+    problems = []
+    if since_input_s > STALE_S:
+        problems.append(f'no input for {since_input_s:.1f} s')
+    elif since_estimate_s > STALE_S:
+        problems.append(f'no estimate for {since_estimate_s:.1f} s')
+    collapsed = [m for m, w in zip(MODALITIES, stats.weights, strict=True) if w < WEIGHT_FLOOR]
+    if collapsed:
+        problems.append('weight collapsed: ' + ', '.join(collapsed))
+    if stats.errors:
+        problems.append(f'{stats.errors} processing errors (last: {stats.last_error})')
+    if stats.late_images:
+        problems.append(
+            f'{stats.late_images} late images dropped (stamps went back by less than 1 s)'
+        )
+    if stats.nonfinite_estimates:
+        problems.append(f'{stats.nonfinite_estimates} non-finite estimates (not published)')
+    problems += list(stats.warnings)
+    values = {
+        'image rate [Hz]': f'{stats.image_rate_hz:.1f}',
+        'estimate rate [Hz]': f'{stats.estimate_rate_hz:.1f}',
+        'latency [ms]': f'{stats.latency_ms:.1f}',
+        'flow [ms]': f'{stats.flow_ms:.1f}',
+        'inference [ms]': f'{stats.infer_ms:.1f}',
+        'dropped frames': str(stats.dropped_frames),
+        'skipped inferences': str(stats.skipped_inferences),
+        'bridged steps': str(stats.bridged_steps),
+        'window restarts': str(stats.window_restarts),
+        'non-finite estimates': str(stats.nonfinite_estimates),
+        'frame interval [s]': f'{stats.frame_interval_s:.3f}',
+        'trained frame interval [s]': f'{stats.trained_frame_interval_s:.3f}',
+        'degraded steps': str(stats.degraded_steps),
+        'resets': str(stats.resets),
+        'late or duplicate messages': str(
+            stats.late_images + stats.duplicate_images + stats.late_imu + stats.duplicate_imu
+        ),
+        'invalid IMU samples': str(stats.invalid_imu),
+        'iterations': str(stats.iterations),
+        'mc_samples': str(stats.mc_samples),
+    }
+    values.update(
+        {f'weight {m}': f'{w:.3f}' for m, w in zip(MODALITIES, stats.weights, strict=True)}
+    )
+    if problems:
+        return 'WARN', '; '.join(problems), values
+    return 'OK', f'{stats.estimate_rate_hz:.1f} Hz, {stats.latency_ms:.0f} ms', values
