@@ -4,12 +4,14 @@ xirvio:
   ros__parameters:
     model_path: ""          # exported .ts (xirvio export); "": the shipped models/xirvio_synth.ts
     device: auto            # auto (CUDA when available), cpu or cuda
-    iterations: 0           # refinement iterations per frame; 0: as trained (16)
-    mc_samples: 1           # Monte-Carlo noise samples per frame (covariance from their spread)
+    iterations: 0           # refinement iterations per frame, 0..64; 0: as trained
+    mc_samples: 1           # Monte-Carlo noise samples per frame, 1..64 (covariance: their spread)
     seed: -1                # noise seed; -1: random each run (xirvio replay --seed N to compare)
     odom_frame: odom
     base_frame: base_link
     publish_tf: true        # broadcast odom -> base_link (needs tf2_ros)
-    max_imu_gap: 0.05       # seconds; a longer IMU gap marks the step degraded
+    max_imu_gap: 0.05       # seconds, 0.001..1; a longer IMU gap marks the step degraded
     extrinsic: [0.0]        # [0.0]: camera pose in base_link from TF (needs tf2_ros; no estimate
                             # until it resolves); or [x, y, z, qx, qy, qz, qw] (kitti2bag prints it)
+    imu_extrinsic: [0.0]    # [0.0]: IMU pose in base_link from TF (without tf2_ros: the samples as
+                            # they are, one WARN); or [x, y, z, qx, qy, qz, qw] (rotation used)

@@ -50,7 +50,8 @@ def _prepare() -> tuple[Path, Path]:
     from xirvio_ros.export import export_checkpoint
     from xirvio_ros.kitti.sources import open_source, select_frames
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
-    from xirvio_ros.train.loop import train, TrainConfig
+    from xirvio_ros.train.config import TrainConfig
+    from xirvio_ros.train.loop import train
 
     data = WORK / 'data'
     synthesize(SynthConfig(frames=30, height=64, width=128, seed=8), data, progress=False)

@@ -169,6 +169,9 @@ def test_iterations_change_at_run_time(live_model: Path, extrinsic: str) -> None
             ok, reason = _set_parameter('iterations', 999)
             assert not ok and '64' in reason
             assert _diagnostic_value(rec, 'iterations') == '2'
+            ok, _ = _set_parameter('iterations', 0)  # in the range too: back to as trained
+            assert ok
+            assert _diagnostic_value(rec, 'iterations') == '4'
     finally:
         status, out, _ = live_ros.stop(node)
     assert status == 0 and 'Traceback' not in out, out

@@ -34,7 +34,7 @@ from rosbags.interfaces import (  # noqa: E402  # noqa: E402
 )
 from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
 from xirvio_ros.bag.reader import bag_topics, iter_raw  # noqa: E402
-from xirvio_ros.messages.build import TYPESTORE  # noqa: E402
+from xirvio_ros.messages.typestore import TYPESTORE  # noqa: E402
 from xirvio_ros.play import PlayOptions, qos_profile, Recorder  # noqa: E402
 
 

@@ -33,19 +33,18 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Any
 
 import numpy as np
 from xirvio_ros.bag.kitti2bag import EXTRINSIC_KEY, IMU_EXTRINSIC_KEY
 from xirvio_ros.bag.reader import bag_custom_data, bag_topics, read_topics
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.messages.build import matrix_from_pose
-from xirvio_ros.messages.convert import stamp_ns
+from xirvio_ros.messages.convert import matrix_from_pose, stamp_ns
 from xirvio_ros.metrics import ate_m, evaluate, Metrics
 from xirvio_ros.names import KITTI_IMU_TOPIC as IMU_TOPIC
 from xirvio_ros.names import KITTI_TRUTH_TOPIC as TRUTH_TOPIC
 from xirvio_ros.names import ODOM_TOPIC as ODOM
 from xirvio_ros.names import WEIGHTS_TOPIC as WEIGHTS
+from xirvio_ros.play import play, PlayOptions, Recorder, require_rclpy
 
 
 @dataclass
@@ -116,8 +115,8 @@ def _read_log(proc: subprocess.Popen[str], log: list[str], echo: bool) -> None:
             print(f'[vio_node] {line.rstrip()}', flush=True)
 
 
-def wait_for_publisher(rec: Any, topic: str, stop: threading.Event) -> None:
-    """Wait until ``rec`` (a Recorder) has matched a publisher of ``topic``."""
+def wait_for_publisher(rec: Recorder, topic: str, stop: threading.Event) -> None:
+    """Wait until ``rec`` has matched a publisher of ``topic``."""
     deadline = time.monotonic() + 120.0
     while rec.matched_publishers(topic) < 1 and not stop.is_set():
         if time.monotonic() > deadline:
@@ -125,7 +124,7 @@ def wait_for_publisher(rec: Any, topic: str, stop: threading.Event) -> None:
         stop.wait(0.05)
 
 
-def wait_until_settled(rec: Any, topic: str, stop: threading.Event,
+def wait_until_settled(rec: Recorder, topic: str, stop: threading.Event,
                        quiet_s: float = 1.0, timeout_s: float = 30.0) -> None:  # fmt: skip
     """Wait until no message has arrived on ``topic`` for ``quiet_s`` (the last frames)."""
     deadline = time.monotonic() + timeout_s
@@ -181,8 +180,6 @@ def run_node_on_bag(
         When rclpy is missing, the node fails to start, or nothing is published.
 
     """
-    from xirvio_ros.play import play, PlayOptions, Recorder, require_rclpy
-
     require_rclpy('the live stage')
     env = _dds_environment()
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})

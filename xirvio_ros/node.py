@@ -27,8 +27,11 @@ and ``imu`` on the command line or in a launch file; with the default node name 
 It runs with only the Jazzy rclpy and common_interfaces wheels: tf2_ros is optional. The camera
 extrinsic is never silently the identity: it comes from the ``extrinsic`` parameter, or from TF
 ``base_frame -> image frame`` (no estimate is published until TF has it); with neither, the
-node stops with one FATAL line.
+node stops with one FATAL line. What is known and what is still awaited is decided by
+:class:`~xirvio_ros.runtime.extrinsic.ExtrinsicResolver`; the node feeds it TF lookups.
 
+Parameters are declared with the ranges of :mod:`xirvio_ros.options`; an on-set callback
+rejects a bad value with its reason, a post-set callback hands accepted ones to the runtime.
 Heavy work runs on the runtime's worker thread; the callbacks only convert and buffer. SIGINT,
 SIGTERM and SIGHUP stop the spin loop, then the worker, then the node, in that order, so that
 nothing is published on a context that is gone.
@@ -36,100 +39,146 @@ nothing is published on a context that is gone.
 
 from __future__ import annotations
 
-import math
+from pathlib import Path
 import sys
+import threading
 import time
-from typing import Any
+from typing import Protocol
 
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import (
+    Point,
+    Pose,
+    PoseWithCovariance,
+    Quaternion,
+    Transform,
+    TransformStamped,
+    Twist,
+    TwistWithCovariance,
+    Vector3,
+    Vector3Stamped,
+)
+from nav_msgs.msg import Odometry
+import numpy as np
+from numpy.typing import NDArray
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.time import Time
+from sensor_msgs.msg import Image, Imu
+from std_msgs.msg import Header
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.messages.build import MessageTypes, odometry_msg, transform_msg, weights_msg
+from xirvio_ros.messages.convert import (
+    image_to_numpy,
+    imu_to_numpy,
+    matrix_from_transform,
+    stamp_ns,
+)
+from xirvio_ros.messages.diagnostics import diagnostics_summary
+from xirvio_ros.names import BASE_FRAME, DIAGNOSTICS_TOPIC, NODE_NAME, ODOM_FRAME
+from xirvio_ros.options import (
+    MAX_IMU_GAP_S,
+    MC_SAMPLES,
+    NODE_ITERATIONS,
+    NOISE_SEED,
+    Number,
+    pose_parameter,
+    validate_parameter,
+)
+from xirvio_ros.runtime.estimator import Estimate
+from xirvio_ros.runtime.extrinsic import EXTRINSIC_HINT, ExtrinsicResolver
+from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
+from xirvio_ros.shipped import default_model_path
 
 
-try:  # Keep ``vio_node`` failures readable on machines without ROS.
-    from rcl_interfaces.msg import (
-        FloatingPointRange,
-        IntegerRange,
-        ParameterDescriptor,
-        SetParametersResult,
-    )
-    import rclpy
-    from rclpy.exceptions import ParameterException
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
-except ImportError:  # pragma: no cover - exercised on machines without ROS
-    rclpy = None  # type: ignore[assignment]
-    Node = object  # type: ignore[misc, assignment]
+try:  # tf2_ros is not a wheel: without it TF is off (see the module doc)
+    import tf2_ros
+except ImportError:
+    tf2_ros = None  # type: ignore[assignment]
 
 IMU_QUEUE_DEPTH = 200
 #: Seconds without a TF extrinsic before the node warns (it keeps waiting).
 TF_WAIT_WARN_S = 5.0
 #: How often the spin loop checks for a stop signal [s].
 SPIN_PERIOD_S = 0.1
-EXTRINSIC_HINT = 'extrinsic:=[x, y, z, qx, qy, qz, qw]'
+#: The classes the message builders fill here: rclpy's.
+RCLPY_TYPES = MessageTypes(
+    Header, TimeMsg, Odometry, PoseWithCovariance, Pose, Point, Quaternion, TwistWithCovariance,
+    Twist, Vector3, Vector3Stamped, TransformStamped, Transform,
+)  # fmt: skip
 
 
-def _descriptor(text: str, lo: float | None = None, hi: float | None = None, integer: bool = False,
-                read_only: bool = False) -> Any:  # fmt: skip
+class StopSignal(Protocol):
+    """What :func:`run` needs of :class:`xirvio_ros.vio_node.StopRequest`."""
+
+    event: threading.Event
+    interrupt: bool
+
+
+def _descriptor(text: str, number: Number | None = None,
+                read_only: bool = False) -> ParameterDescriptor:  # fmt: skip
+    """Return a parameter's descriptor, with the range of ``number`` when one is given."""
     desc = ParameterDescriptor(description=text, read_only=read_only)
-    if lo is not None and hi is not None:
-        if integer:
-            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-        else:
-            desc.floating_point_range = [
-                FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
-            ]
+    if number is not None and number.kind is int:
+        desc.integer_range = [
+            IntegerRange(from_value=int(number.lo), to_value=int(number.hi), step=1)
+        ]
+    elif number is not None:
+        desc.floating_point_range = [
+            FloatingPointRange(from_value=float(number.lo), to_value=float(number.hi), step=0.0)
+        ]
     return desc
 
 
-class VioNode(Node):  # type: ignore[misc, valid-type]
+def _ns(seconds: float) -> int:
+    return int(float(seconds) * 1e9)
+
+
+class VioNode(Node):
     """The XIRVIO odometry node (see the module doc)."""
 
-    def __init__(self, name: str = 'xirvio') -> None:
+    def __init__(self, name: str = NODE_NAME) -> None:
         """Declare parameters, load the model, subscribe and advertise."""
         super().__init__(name)
         self._declare_parameters()
         self._frames = (self._str('odom_frame'), self._str('base_frame'))
-        self._tf_module = _import_tf2()
-        extrinsic = self._extrinsic_parameter()
-        self._runtime = self._make_runtime(extrinsic)
-        self._types = _rclpy_types()
-        self._odom_pub = self.create_publisher(self._types.Odometry, '~/odom', 10)
-        self._weights_pub = self.create_publisher(
-            self._types.Vector3Stamped, '~/policy_weights', 10
-        )
-        self._tf = None if self._tf_module is None else self._tf_module.TransformBroadcaster(self)
-        self._tf_buffer: Any = None
-        self._imu_from_tf = self._runtime.cfg.r_base_imu is None and self._tf_module is not None
-        if extrinsic is None or self._imu_from_tf:  # both need tf2_ros, checked above
-            self._tf_buffer = self._tf_module.Buffer()
-            self._tf_listener = self._tf_module.TransformListener(self._tf_buffer, self)
-        self._extrinsic_source = 'parameter' if extrinsic is not None else 'waiting for TF'
-        self._camera_known = extrinsic is not None
-        self._imu_frame = ''
-        if self._runtime.cfg.r_base_imu is not None:
-            self._imu_source = 'imu_extrinsic parameter'
-        elif self._imu_from_tf:
-            self._imu_source = 'waiting for TF'
-        else:
-            self._imu_source = 'as received (taken as x forward, y left, z up)'
+        self._extrinsics = self._make_resolver()
+        self._runtime = self._make_runtime()
+        self._odom_pub = self.create_publisher(Odometry, '~/odom', 10)
+        self._weights_pub = self.create_publisher(Vector3Stamped, '~/policy_weights', 10)
+        self._tf = None if tf2_ros is None else tf2_ros.TransformBroadcaster(self)
+        if not self._extrinsics.done:  # only tf2_ros can tell what is missing (checked above)
+            self._tf_buffer = tf2_ros.Buffer()
+            self._tf_listener = tf2_ros.TransformListener(self._tf_buffer, self)
+        if self._extrinsics.r_base_imu is None and tf2_ros is None:
             self.get_logger().warn(
                 'no imu_extrinsic and no TF: IMU samples are taken as already x forward, y left, '
                 'z up (the model\'s KITTI OXTS convention); pass -p "imu_extrinsic:=[x, y, z, '
                 'qx, qy, qz, qw]" if the IMU is mounted otherwise'
             )
-        self._held_back = 0
-        self._camera_frame = ''
-        self._first_held_back = 0.0
+        self._imu_frame = ''
         self._closing = False
         self._warned: set[str] = set()
-        self._started = self._last_input = self._last_estimate = time.monotonic()
-        self._tf_warned = False
+        self._last_input = self._last_estimate = time.monotonic()
         self._subscribe()
-        self.add_on_set_parameters_callback(self._on_parameters)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self._diag_pub = self._make_diagnostics()
-        if self._tf_module is None:
+        if tf2_ros is None:
             self.get_logger().warn(
                 'tf2_ros is not installed: TF is off (no odom -> base transform is broadcast; '
                 'the camera extrinsic comes from the extrinsic parameter)'
@@ -144,21 +193,18 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
     # Set-up --------------------------------------------------------------------------
 
     def _declare_parameters(self) -> None:
-        from xirvio_ros.messages.estimate import RUNTIME_RANGES
-
-        it_hi = RUNTIME_RANGES['iterations'][1]
-        mc_lo, mc_hi = RUNTIME_RANGES['mc_samples']
         p = self.declare_parameter
         model_doc = 'exported XIRVIO .ts file ("": the shipped models/xirvio_synth.ts)'
         p('model_path', '', _descriptor(model_doc, read_only=True))
         p('device', 'auto', _descriptor('auto, cpu or cuda', read_only=True))
-        p('iterations', 0, _descriptor('refinement iterations (0: as trained)', 0, it_hi, True))
-        p('mc_samples', 1, _descriptor('Monte-Carlo noise samples per frame', mc_lo, mc_hi, True))
-        p('seed', -1, _descriptor('noise seed; -1: random each run', -1, 2**31 - 1, True, True))
-        p('odom_frame', 'odom', _descriptor('frame of the published pose', read_only=True))
-        p('base_frame', 'base_link', _descriptor('body frame of the twist', read_only=True))
+        p('iterations', 0, _descriptor('refinement iterations (0: as trained)', NODE_ITERATIONS))
+        p('mc_samples', 1, _descriptor('Monte-Carlo noise samples per frame', MC_SAMPLES))
+        p('seed', -1, _descriptor('noise seed; -1: random each run', NOISE_SEED, read_only=True))
+        p('odom_frame', ODOM_FRAME, _descriptor('frame of the published pose', read_only=True))
+        p('base_frame', BASE_FRAME, _descriptor('body frame of the twist', read_only=True))
         p('publish_tf', True, _descriptor('broadcast odom_frame -> base_frame (needs tf2_ros)'))
-        p('max_imu_gap', 0.05, _descriptor('IMU gap [s] that marks a step degraded', 0.001, 1.0))
+        gap_doc = 'IMU gap [s] that marks a step degraded'
+        p('max_imu_gap', 0.05, _descriptor(gap_doc, MAX_IMU_GAP_S))
         extrinsic_doc = 'camera pose in base_frame [x, y, z, qx, qy, qz, qw]; [0.0]: from TF'
         p('extrinsic', [0.0], _descriptor(extrinsic_doc, read_only=True))
         imu_doc = (
@@ -169,68 +215,38 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
     def _str(self, name: str) -> str:
         return str(self.get_parameter(name).value)
 
-    def _pose_parameter(self, name: str) -> tuple[tuple[float, ...], ...] | None:
-        """Return the pose a 7-number parameter gives, or None for ``[0.0]`` (from TF)."""
-        from xirvio_ros.messages.estimate import validate_parameter
+    def _pose(self, name: str) -> NDArray[np.float64] | None:
+        return pose_parameter(name, list(self.get_parameter(name).value))
 
-        values = list(self.get_parameter(name).value)
-        hint = f'pass -p "{name}:=[x, y, z, qx, qy, qz, qw]"'
-        reason = validate_parameter('extrinsic', values)
-        if reason is None and len(values) == 1 and values[0] != 0.0:
-            reason = f'a single number must be 0.0 (from TF), got {values[0]}'
-        if reason is not None:
-            raise XirvioError(f'{name}: {reason}; {hint}')
-        if len(values) == 1:
-            return None
-        norm = math.sqrt(sum(float(v) ** 2 for v in values[3:7]))
-        if not 0.5 < norm < 2.0:
-            raise XirvioError(
-                f'{name}: quaternion {values[3:7]} has norm {norm:.3g}, not 1; {hint}'
-            )
-        return _pose_from_list([*values[:3], *(float(v) / norm for v in values[3:7])])
-
-    def _imu_rotation_parameter(self) -> tuple[tuple[float, ...], ...] | None:
-        pose = self._pose_parameter('imu_extrinsic')
-        if pose is None:
-            return None
-        return tuple(row[:3] for row in pose[:3])
-
-    def _extrinsic_parameter(self) -> tuple[tuple[float, ...], ...] | None:
-        pose = self._pose_parameter('extrinsic')
-        if pose is not None:
-            return pose
-        if self._tf_module is None:
+    def _make_resolver(self) -> ExtrinsicResolver:
+        """Take the extrinsics the parameters give; what they leave out must come from TF."""
+        t_base_cam = self._pose('extrinsic')
+        if t_base_cam is None and tf2_ros is None:
             raise XirvioError(
                 'no camera extrinsic: tf2_ros is not installed, so it cannot come from TF; pass '
                 f'the camera pose in {self._frames[1]} as -p "{EXTRINSIC_HINT}" (xirvio kitti2bag '
                 'prints it for the bags it writes)'
             )
-        return None
+        return ExtrinsicResolver(
+            self._frames[1], t_base_cam, self._pose('imu_extrinsic'), TF_WAIT_WARN_S,
+            imu_from_lookup=tf2_ros is not None,
+        )  # fmt: skip
 
-    def _make_runtime(self, extrinsic: tuple[tuple[float, ...], ...] | None) -> Any:
-        from pathlib import Path
-
-        from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
-        from xirvio_ros.shipped import default_model_path
-
-        model = self._str('model_path') or str(default_model_path())
-        iterations = int(self.get_parameter('iterations').value) or None
+    def _make_runtime(self) -> VioRuntime:
         seed = int(self.get_parameter('seed').value)
         cfg = RuntimeConfig(
-            Path(model),
+            Path(self._str('model_path') or default_model_path()),
             device=self._str('device'),
-            iterations=iterations,
+            iterations=int(self.get_parameter('iterations').value) or None,
             mc_samples=int(self.get_parameter('mc_samples').value),
-            max_imu_gap_ns=int(float(self.get_parameter('max_imu_gap').value) * 1e9),
-            t_base_cam=extrinsic,
+            max_imu_gap_ns=_ns(self.get_parameter('max_imu_gap').value),
+            t_base_cam=self._extrinsics.t_base_cam,
             seed=None if seed < 0 else seed,
-            r_base_imu=self._imu_rotation_parameter(),
+            r_base_imu=self._extrinsics.r_base_imu,
         )
         return VioRuntime(cfg, on_estimate=self._publish)
 
     def _subscribe(self) -> None:
-        from sensor_msgs.msg import Image, Imu
-
         imu_qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=IMU_QUEUE_DEPTH,
@@ -239,96 +255,68 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         self.create_subscription(Image, 'image', self._on_image, qos_profile_sensor_data)
         self.create_subscription(Imu, 'imu', self._on_imu, imu_qos)
 
-    def _make_diagnostics(self) -> Any:
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        steady = rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME)
+    def _make_diagnostics(self) -> Publisher:
+        pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)  # also under sim time
         return pub
 
     # Callbacks -----------------------------------------------------------------------
 
-    def _on_image(self, msg: Any) -> None:
-        from xirvio_ros.messages.convert import image_to_numpy, stamp_ns
-
+    def _on_image(self, msg: Image) -> None:
         self._last_input = time.monotonic()
-        if self._tf_buffer is not None and not self._frames_from_tf(msg.header.frame_id):
-            self._held_back += 1
-            self._first_held_back = self._first_held_back or time.monotonic()
-            return
+        if not self._extrinsics.done and not self._resolve_extrinsics(msg.header.frame_id):
+            return  # held back until TF has the extrinsics
         try:
             self._runtime.add_image(stamp_ns(msg.header), image_to_numpy(msg))
         except XirvioError as exc:
             self.get_logger().error(str(exc), throttle_duration_sec=5.0)
 
-    def _on_imu(self, msg: Any) -> None:
-        from xirvio_ros.messages.convert import imu_to_numpy, stamp_ns
-
+    def _on_imu(self, msg: Imu) -> None:
         self._last_input = time.monotonic()
         self._imu_frame = self._imu_frame or msg.header.frame_id
         self._runtime.add_imu(stamp_ns(msg.header), imu_to_numpy(msg))
 
-    def _lookup(self, frame: str) -> Any:
-        """Return TF ``base_frame -> frame`` as ``[4, 4]``, or None while it does not resolve."""
-        from xirvio_ros.messages.build import matrix_from_transform
-
+    def _lookup(self, parent: str, child: str) -> NDArray[np.float64] | None:
+        """Return TF ``parent -> child`` as ``[4, 4]``, or None while it does not resolve."""
         try:
-            tf = self._tf_buffer.lookup_transform(self._frames[1], frame, rclpy.time.Time())
+            tf = self._tf_buffer.lookup_transform(parent, child, Time())
         except Exception:  # tf2 raises LookupException and friends until TF arrives
             return None
         return matrix_from_transform(tf.transform)
 
-    def _frames_from_tf(self, camera_frame: str) -> bool:
-        """Take the extrinsics from TF once they resolve; False while one does not."""
-        base = self._frames[1]
-        if not self._camera_known:
-            t_base_cam = self._lookup(camera_frame)
-            if t_base_cam is not None:
-                self._runtime.set_extrinsic(t_base_cam)
-                self._camera_known = True
-                self._extrinsic_source = f'TF {base} -> {camera_frame}'
-                self.get_logger().info(f'camera extrinsic {base} -> {camera_frame} from TF')
-        if self._imu_from_tf and self._imu_frame:
-            t_base_imu = self._lookup(self._imu_frame)
-            if t_base_imu is not None:
-                self._runtime.set_imu_rotation(t_base_imu[:3, :3])
-                self._imu_from_tf = False
-                self._imu_source = f'TF {base} -> {self._imu_frame}'
-                self.get_logger().info(f'IMU orientation {base} -> {self._imu_frame} from TF')
-        if self._camera_known and not self._imu_from_tf:
-            self._tf_buffer = None
-            if self._held_back:
-                self.get_logger().info(f'{self._held_back} images were held back for TF')
-            return True
-        self._camera_frame = camera_frame
+    def _resolve_extrinsics(self, camera_frame: str) -> bool:
+        """Feed the resolver a TF lookup and apply what it found; False while images wait."""
+        ext = self._extrinsics
+        known = ext.resolve(self._lookup, camera_frame, self._imu_frame, time.monotonic())
+        base, log = ext.base_frame, self.get_logger()
+        if 'camera' in ext.resolved_now and ext.t_base_cam is not None:
+            self._runtime.set_extrinsic(ext.t_base_cam)
+            log.info(f'camera extrinsic {base} -> {camera_frame} from TF')
+        if 'IMU' in ext.resolved_now and ext.r_base_imu is not None:
+            self._runtime.set_imu_rotation(ext.r_base_imu)
+            log.info(f'IMU orientation {base} -> {self._imu_frame} from TF')
+        if known and ext.held_back:
+            log.info(f'{ext.held_back} images were held back for TF')
         self._warn_tf_wait()
-        return False
+        return known
 
     def _warn_tf_wait(self) -> None:
         """WARN once when images have been held back for TF longer than TF_WAIT_WARN_S."""
-        waited = time.monotonic() - (self._first_held_back or time.monotonic())
-        if waited <= TF_WAIT_WARN_S or self._tf_warned or self._tf_buffer is None:
-            return
-        self._tf_warned = True
-        missing = [] if self._camera_known else [self._camera_frame or 'the camera frame']
-        if self._imu_from_tf:
-            missing.append(self._imu_frame or 'the IMU frame')
-        self.get_logger().warn(
-            f'no TF {self._frames[1]} -> {", ".join(missing)} after {waited:.0f} s: '
-            f'{self._held_back} images held back; publish it, or pass -p "{EXTRINSIC_HINT}" '
-            'and -p "imu_extrinsic:=[x, y, z, qx, qy, qz, qw]"'
-        )
+        warning = self._extrinsics.wait_warning(time.monotonic())
+        if warning is not None:
+            self.get_logger().warn(warning)
 
-    def _on_parameters(self, params: list[Parameter]) -> Any:
-        from xirvio_ros.messages.estimate import validate_parameter
-
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Refuse the whole change when one value is out of its range (on-set callback)."""
         for param in params:
             reason = validate_parameter(param.name, param.value)
-            if param.name == 'iterations' and param.value == 0:
-                reason = None
             if reason is not None:
                 return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """Hand the accepted values to the runtime (post-set callback)."""
         for param in params:
             if param.name == 'iterations':
                 trained = self._runtime.engine.iterations_trained
@@ -336,39 +324,31 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
             elif param.name == 'mc_samples':
                 self._runtime.set_samples(int(param.value))
             elif param.name == 'max_imu_gap':
-                self._runtime.estimator.max_imu_gap_ns = int(float(param.value) * 1e9)
-        return SetParametersResult(successful=True)
+                self._runtime.estimator.max_imu_gap_ns = _ns(param.value)
 
-    def _publish(self, est: Any) -> None:
+    def _publish(self, est: Estimate) -> None:
         """Publish one estimate (worker thread); dropped quietly once the context is gone."""
-        from xirvio_ros.messages.estimate import odometry_msg, transform_msg, weights_msg
-
         odom_frame, base_frame = self._frames
         self._last_estimate = time.monotonic()
         if self._closing:
             return
         try:
-            self._odom_pub.publish(odometry_msg(self._types, est, odom_frame, base_frame))
-            self._weights_pub.publish(weights_msg(self._types, est, base_frame))
+            self._odom_pub.publish(odometry_msg(RCLPY_TYPES, est, odom_frame, base_frame))
+            self._weights_pub.publish(weights_msg(RCLPY_TYPES, est, base_frame))
             if self._tf is not None and bool(self.get_parameter('publish_tf').value):
-                self._tf.sendTransform(transform_msg(self._types, est, odom_frame, base_frame))
+                self._tf.sendTransform(transform_msg(RCLPY_TYPES, est, odom_frame, base_frame))
         except Exception as exc:
             if self.context.ok() and not self._closing:
                 self.get_logger().error(f'publish failed: {exc}', throttle_duration_sec=5.0)
 
     def _publish_diagnostics(self) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [self.diagnostic_status()]
         self._diag_pub.publish(msg)
 
-    def diagnostic_status(self) -> Any:
+    def diagnostic_status(self) -> DiagnosticStatus:
         """Return the node's ``diagnostic_msgs/DiagnosticStatus`` from the runtime's statistics."""
-        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-        from xirvio_ros.messages.estimate import diagnostics_summary
-
         now = time.monotonic()
         stats = self._runtime.stats()
         for warning in stats.warnings:  # each kind of runtime warning reaches the log once
@@ -379,18 +359,14 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         level, message, values = diagnostics_summary(
             stats, now - self._last_estimate, now - self._last_input
         )
-        if self._tf_buffer is not None:
-            values['images held back for TF'] = str(self._held_back)
-            if self._first_held_back and now - self._first_held_back > TF_WAIT_WARN_S:
-                self._warn_tf_wait()  # the log says it no later than /diagnostics does
-                waiting = [] if self._camera_known else ['camera']
-                waiting += ['IMU'] if self._imu_from_tf else []
-                note = f'waiting for TF {self._frames[1]} -> {" and ".join(waiting)} frame'
-                level = 'WARN'
-                message = note if message.endswith(' ms') else f'{message}; {note}'
-        values['camera extrinsic'] = self._extrinsic_source
-        values['IMU orientation'] = self._imu_source
-        values['TF'] = 'on' if self._tf_module is not None else 'off (tf2_ros not installed)'
+        note = _tf_wait_note(self._extrinsics, now, values)
+        if note is not None:
+            self._warn_tf_wait()  # the log says it no later than /diagnostics does
+            message = note if level == 'OK' else f'{message}; {note}'
+            level = 'WARN'
+        values['camera extrinsic'] = self._extrinsics.camera_source
+        values['IMU orientation'] = self._extrinsics.imu_source
+        values['TF'] = 'on' if tf2_ros is not None else 'off (tf2_ros not installed)'
         status = DiagnosticStatus()
         status.level = DiagnosticStatus.OK if level == 'OK' else DiagnosticStatus.WARN
         status.name = f'{self.get_name()}: xirvio odometry'
@@ -406,47 +382,17 @@ class VioNode(Node):  # type: ignore[misc, valid-type]
         super().destroy_node()
 
 
-def _pose_from_list(values: list[float]) -> tuple[tuple[float, ...], ...]:
-    from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw
-
-    pose = make_pose(matrix_from_quat_xyzw(values[3:7]), values[:3])
-    return tuple(tuple(float(v) for v in row) for row in pose)
-
-
-def _import_tf2() -> Any:
-    """Return the tf2_ros module, or None where it is not installed (the pip wheels)."""
-    try:
-        import tf2_ros
-    except ImportError:
+def _tf_wait_note(ext: ExtrinsicResolver, now_s: float, values: dict[str, str]) -> str | None:
+    """Add the held-back count to ``values`` while TF is awaited; the WARN note after a while."""
+    if ext.done:
         return None
-    return tf2_ros
+    values['images held back for TF'] = str(ext.held_back)
+    if ext.waited_s(now_s) <= ext.warn_after_s:
+        return None
+    return f'waiting for TF {ext.base_frame} -> {" and ".join(ext.waiting_for())} frame'
 
 
-def _rclpy_types() -> Any:
-    from builtin_interfaces.msg import Time
-    from geometry_msgs.msg import (
-        Point,
-        Pose,
-        PoseWithCovariance,
-        Quaternion,
-        Transform,
-        TransformStamped,
-        Twist,
-        TwistWithCovariance,
-        Vector3,
-        Vector3Stamped,
-    )
-    from nav_msgs.msg import Odometry
-    from std_msgs.msg import Header
-    from xirvio_ros.messages.estimate import MessageTypes
-
-    return MessageTypes(
-        Header, Time, Odometry, PoseWithCovariance, Pose, Point, Quaternion,
-        TwistWithCovariance, Twist, Vector3, Vector3Stamped, TransformStamped, Transform,
-    )  # fmt: skip
-
-
-def _spin(node: VioNode, stop: Any) -> None:
+def _spin(node: VioNode, stop: StopSignal) -> None:
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     stop.interrupt = False  # from here on a signal ends the loop below
@@ -457,21 +403,12 @@ def _spin(node: VioNode, stop: Any) -> None:
         executor.shutdown(timeout_sec=SPIN_PERIOD_S)
 
 
-def run(args: list[str] | None, stop: Any) -> int:
+def run(args: list[str] | None, stop: StopSignal) -> int:
     """
     Run the node until ``stop`` (a :class:`xirvio_ros.vio_node.StopRequest`) is set.
 
-    Returns 1 on a missing ROS, a bad model or bad parameters (one FATAL line), else 0.
+    Returns 1 on malformed ROS arguments, a bad model or bad parameters (one line), else 0.
     """
-    if rclpy is None:
-        if stop.event.is_set():  # the stop signal broke the import of rclpy itself
-            return 0
-        print(
-            'vio_node: error: rclpy not found; source a ROS 2 Jazzy installation (source '
-            '/opt/ros/jazzy/setup.bash) or pip install -r requirements-ros.txt',
-            file=sys.stderr,
-        )
-        return 1
     node = None
     status = 0
     try:
@@ -485,7 +422,7 @@ def run(args: list[str] | None, stop: Any) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (XirvioError, ParameterException) as exc:
-        rclpy.logging.get_logger('xirvio').fatal(' '.join(str(exc).split()))
+        rclpy.logging.get_logger(NODE_NAME).fatal(' '.join(str(exc).split()))
         status = 1
     finally:
         stop.interrupt = False  # let the clean-up below finish

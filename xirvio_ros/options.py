@@ -26,11 +26,15 @@ the option.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 import math
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.geometry import pose_from_xyz_quat_xyzw
 
 
 @dataclass(frozen=True)
@@ -160,3 +164,30 @@ def validate_parameter(name: str, value: Any) -> str | None:
         ok = ok and all(POSE_PART.contains(v) for v in value)
         return None if ok else f'{name} must be [0.0] (from TF) or [x, y, z, qx, qy, qz, qw]'
     return None
+
+
+def pose_parameter(name: str, values: Sequence[float]) -> NDArray[np.float64] | None:
+    """
+    Return the ``[4, 4]`` pose the node's parameter ``name`` gives; None for ``[0.0]`` (TF).
+
+    ``values`` is ``[x, y, z, qx, qy, qz, qw]`` (the quaternion is normalised) or ``[0.0]``.
+
+    Raises
+    ------
+    XirvioError
+        For anything else, naming ``name`` and how to pass it.
+
+    """
+    values = list(values)
+    hint = f'pass -p "{name}:=[x, y, z, qx, qy, qz, qw]"'
+    reason = validate_parameter('extrinsic', values)  # the text both pose parameters have said
+    if reason is None and len(values) == 1 and values[0] != 0.0:
+        reason = f'a single number must be 0.0 (from TF), got {values[0]}'
+    if reason is not None:
+        raise XirvioError(f'{name}: {reason}; {hint}')
+    if len(values) == 1:
+        return None
+    norm = math.sqrt(sum(float(v) ** 2 for v in values[3:7]))
+    if not 0.5 < norm < 2.0:
+        raise XirvioError(f'{name}: quaternion {values[3:7]} has norm {norm:.3g}, not 1; {hint}')
+    return pose_from_xyz_quat_xyzw(values)

@@ -18,7 +18,8 @@ The ``vio_node`` entry point: signal handling first, then rclpy, torch and the n
 Importing rclpy and torch and loading the model take seconds. The stop signals (SIGINT, SIGTERM,
 SIGHUP) are handled from the first line on: until the node spins, a signal interrupts the
 start-up at once (exit 0, no traceback); once it spins, it ends the spin loop, and the node
-stops its worker before the context goes away.
+stops its worker before the context goes away. Without rclpy it says so in one line, before
+torch is loaded.
 """
 
 from __future__ import annotations
@@ -52,15 +53,31 @@ class StopRequest:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run ``vio_node``; see :func:`xirvio_ros.node.run` for the exit status."""
+    """Run ``vio_node``; 1 without rclpy, else see :func:`xirvio_ros.node.run` for the status."""
     stop = StopRequest()
     stop.install()
     try:
+        # Imported here, after the handlers: each import takes seconds (see the module doc).
+        try:
+            import rclpy  # noqa: F401  (checked first: without it, one line and no torch)
+        except ImportError:
+            return _no_rclpy(stop)
         from xirvio_ros.node import run
 
         return run(args, stop)
     except KeyboardInterrupt:
         return 0
+
+
+def _no_rclpy(stop: StopRequest) -> int:
+    if stop.event.is_set():  # the stop signal broke the import of rclpy itself
+        return 0
+    print(
+        'vio_node: error: rclpy not found; source a ROS 2 Jazzy installation (source '
+        '/opt/ros/jazzy/setup.bash) or pip install -r requirements-ros.txt',
+        file=sys.stderr,
+    )
+    return 1
 
 
 def entry_point() -> None:

@@ -35,7 +35,8 @@ def flow_cache(tmp_path_factory) -> Path:
 @pytest.fixture(scope='session')
 def fault_ckpt(synth_odometry, flow_cache, tmp_path_factory) -> Path:
     """Return the ``ckpt.pt`` of one training step of XIRVIO-tiny on the synthetic sequence."""
-    from xirvio_ros.train.loop import train, TrainConfig
+    from xirvio_ros.train.config import TrainConfig
+    from xirvio_ros.train.loop import train
 
     run = tmp_path_factory.mktemp('faults_run') / 'run'
     cfg = TrainConfig(data=[synth_odometry], out=run, batch=2, iterations=2, max_steps=1,

@@ -47,7 +47,7 @@ import threading
 import time
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate, Estimator
@@ -63,9 +63,10 @@ class RuntimeConfig:
     """
     Runtime settings (the node's parameters map onto these).
 
-    ``t_base_cam`` is the camera's pose in base_link (``[4, 4]`` rows), ``r_base_imu`` the IMU's
-    orientation in base_link (``[3, 3]`` rows): IMU samples are rotated by it into the model's
-    convention, x forward, y left, z up (KITTI OXTS). None: identity.
+    ``t_base_cam`` is the camera's pose in base_link (``[4, 4]``), ``r_base_imu`` the IMU's
+    orientation in base_link (``[3, 3]``): IMU samples are rotated by it into the model's
+    convention, x forward, y left, z up (KITTI OXTS). None: identity. The runtime keeps copies
+    of its own, as :meth:`VioRuntime.set_extrinsic` and :meth:`VioRuntime.set_imu_rotation` do.
     """
 
     model_path: Path
@@ -73,10 +74,10 @@ class RuntimeConfig:
     iterations: int | None = None
     mc_samples: int = 1
     max_imu_gap_ns: int = DEFAULT_MAX_IMU_GAP_NS
-    t_base_cam: tuple[tuple[float, ...], ...] | None = None
+    t_base_cam: NDArray[np.float64] | None = None
     seed: int | None = None
     threaded: bool = True
-    r_base_imu: tuple[tuple[float, ...], ...] | None = None
+    r_base_imu: NDArray[np.float64] | None = None
 
 
 @dataclass
@@ -128,8 +129,8 @@ def _merge(old: FrameItem, new: FrameItem) -> FrameItem:
     return new
 
 
-def _matrix(rows: tuple[tuple[float, ...], ...] | None) -> NDArray[np.float64] | None:
-    return None if rows is None else np.array(rows, dtype=np.float64)
+def _matrix(matrix: ArrayLike | None) -> NDArray[np.float64] | None:
+    return None if matrix is None else np.array(matrix, dtype=np.float64)
 
 
 class VioRuntime:
@@ -231,6 +232,12 @@ class VioRuntime:
             self._queue.append(item)
         if self._queue:
             self._wake.notify()
+
+    @property
+    def queued_frames(self) -> int:
+        """Return the number of released frames waiting for the worker."""
+        with self._lock:
+            return len(self._queue)
 
     # Processing ----------------------------------------------------------------------
 
