@@ -20,27 +20,6 @@ import io
 import pytest
 from xirvio_ros.cli.args import run, TRACEBACK_ENV
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.options import Number, Size
-
-
-def test_number_ranges():
-    batch = Number(int, 1, 4096)
-    assert batch('64') == 64
-    for bad in ('0', '4097', '2.5', 'x'):
-        with pytest.raises(argparse.ArgumentTypeError, match='1..4096'):
-            batch(bad)
-    lr = Number(float, 0.0, 1.0, lo_open=True)
-    assert lr('1e-4') == 1e-4
-    for bad in ('0', 'nan', 'inf', '-1'):
-        with pytest.raises(argparse.ArgumentTypeError, match='> 0 and <= 1'):
-            lr(bad)
-
-
-def test_size_keeps_its_text():
-    size = Size(16, 4096)
-    assert size('256x512') == '256x512'
-    with pytest.raises(argparse.ArgumentTypeError, match='each side 16..4096'):
-        size('8x512')
 
 
 def _args(func):

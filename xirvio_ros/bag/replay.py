@@ -311,10 +311,6 @@ class _Pass:
         return self.runtime
 
 
-def _rows(a: np.ndarray | None) -> tuple[tuple[float, ...], ...] | None:
-    return None if a is None else tuple(tuple(float(v) for v in row) for row in a)
-
-
 def replay(
     bag: str | Path,
     model: str | Path,
@@ -360,8 +356,8 @@ def replay(
                 device=device,
                 iterations=iterations,
                 mc_samples=samples,
-                t_base_cam=_rows(cam),
-                r_base_imu=_rows(imu_rot),
+                t_base_cam=cam,
+                r_base_imu=imu_rot,
                 seed=seed,
                 threaded=False,
             )
