@@ -88,7 +88,7 @@ from xirvio_ros.messages.convert import (
     matrix_from_transform,
     stamp_ns,
 )
-from xirvio_ros.messages.diagnostics import diagnostics_summary
+from xirvio_ros.messages.diagnostics import node_summary
 from xirvio_ros.names import BASE_FRAME, DIAGNOSTICS_TOPIC, NODE_NAME, ODOM_FRAME
 from xirvio_ros.options import (
     MAX_IMU_GAP_S,
@@ -356,17 +356,16 @@ class VioNode(Node):
             if kind not in self._warned:
                 self._warned.add(kind)
                 self.get_logger().warn(warning)
-        level, message, values = diagnostics_summary(
-            stats, now - self._last_estimate, now - self._last_input
+        level, message, values, waiting = node_summary(
+            stats,
+            now - self._last_estimate,
+            now - self._last_input,
+            self._extrinsics,
+            now,
+            tf2_ros is not None,
         )
-        note = _tf_wait_note(self._extrinsics, now, values)
-        if note is not None:
+        if waiting:
             self._warn_tf_wait()  # the log says it no later than /diagnostics does
-            message = note if level == 'OK' else f'{message}; {note}'
-            level = 'WARN'
-        values['camera extrinsic'] = self._extrinsics.camera_source
-        values['IMU orientation'] = self._extrinsics.imu_source
-        values['TF'] = 'on' if tf2_ros is not None else 'off (tf2_ros not installed)'
         status = DiagnosticStatus()
         status.level = DiagnosticStatus.OK if level == 'OK' else DiagnosticStatus.WARN
         status.name = f'{self.get_name()}: xirvio odometry'
@@ -380,16 +379,6 @@ class VioNode(Node):
         self._closing = True
         self._runtime.close()
         super().destroy_node()
-
-
-def _tf_wait_note(ext: ExtrinsicResolver, now_s: float, values: dict[str, str]) -> str | None:
-    """Add the held-back count to ``values`` while TF is awaited; the WARN note after a while."""
-    if ext.done:
-        return None
-    values['images held back for TF'] = str(ext.held_back)
-    if ext.waited_s(now_s) <= ext.warn_after_s:
-        return None
-    return f'waiting for TF {ext.base_frame} -> {" and ".join(ext.waiting_for())} frame'
 
 
 def _spin(node: VioNode, stop: StopSignal) -> None:

@@ -57,3 +57,23 @@ def test_diagnostics_say_what_the_runtime_hides_nothing_of():
     assert values['skipped inferences'] == '4' and values['bridged steps'] == '1'
     assert values['frame interval [s]'] == '0.050'
     assert values['trained frame interval [s]'] == '0.100'
+
+
+def test_node_summary_warns_while_tf_is_awaited_and_names_the_sources():
+    import numpy as np
+    from xirvio_ros.messages.diagnostics import node_summary
+    from xirvio_ros.runtime.extrinsic import ExtrinsicResolver
+
+    ext = ExtrinsicResolver('base_link', t_base_imu=np.eye(4), warn_after_s=5.0)
+    nothing = lambda parent, child: None  # noqa: E731 (TF that has not arrived)
+    assert not ext.resolve(nothing, 'cam', 'imu_link', now_s=100.0)
+    level, message, values, waiting = node_summary(_stats(), 0.1, 0.1, ext, 101.0, True)
+    assert (level, waiting) == ('OK', False) and values['images held back for TF'] == '1'
+    level, message, values, waiting = node_summary(_stats(), 0.1, 0.1, ext, 106.0, True)
+    assert level == 'WARN' and waiting and message == 'waiting for TF base_link -> camera frame'
+    assert values['IMU orientation'] == 'imu_extrinsic parameter' and values['TF'] == 'on'
+    assert ext.resolve(lambda parent, child: np.eye(4), 'cam', 'imu_link', now_s=107.0)
+    level, message, values, waiting = node_summary(_stats(), 0.1, 0.1, ext, 108.0, False)
+    assert level == 'OK' and not waiting and 'images held back for TF' not in values
+    assert values['camera extrinsic'] == 'TF base_link -> cam'
+    assert values['TF'] == 'off (tf2_ros not installed)'

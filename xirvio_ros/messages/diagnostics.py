@@ -16,6 +16,8 @@
 The node's ``/diagnostics`` summary: a pure function of the runtime's statistics.
 
 Level ``OK`` or ``WARN``, one message naming every problem, and the values shown beside it.
+:func:`node_summary` adds where the extrinsics came from and the TF wait to
+:func:`diagnostics_summary`; the node only turns the result into a ``DiagnosticStatus``.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from xirvio_ros.names import MODALITIES
 
 
 if TYPE_CHECKING:  # the statistics are only read; importing the worker would load torch
-    from xirvio_ros.runtime.worker import RuntimeStats  # noqa: I300 (ruff wants two lines)
+    from xirvio_ros.runtime.extrinsic import ExtrinsicResolver  # noqa: I300 (ruff wants two)
+    from xirvio_ros.runtime.worker import RuntimeStats
 
 
 #: A modality whose weight falls below this is reported as collapsed (WARN).
@@ -84,3 +87,38 @@ def diagnostics_summary(
     if problems:
         return 'WARN', '; '.join(problems), values
     return 'OK', f'{stats.estimate_rate_hz:.1f} Hz, {stats.latency_ms:.0f} ms', values
+
+
+def tf_wait_note(ext: ExtrinsicResolver, now_s: float, values: dict[str, str]) -> str | None:
+    """Add the held-back count to ``values`` while TF is awaited; the WARN note after a while."""
+    if ext.done:
+        return None
+    values['images held back for TF'] = str(ext.held_back)
+    if ext.waited_s(now_s) <= ext.warn_after_s:
+        return None
+    return f'waiting for TF {ext.base_frame} -> {" and ".join(ext.waiting_for())} frame'
+
+
+def node_summary(
+    stats: RuntimeStats,
+    since_estimate_s: float,
+    since_input_s: float,
+    ext: ExtrinsicResolver,
+    now_s: float,
+    tf_available: bool,
+) -> tuple[str, str, dict[str, str], bool]:
+    """
+    ``(level, message, values, waiting_for_tf)`` of the node's ``/diagnostics`` status.
+
+    :func:`diagnostics_summary`, with the TF wait (a WARN after the resolver's delay), the
+    sources of the camera extrinsic and of the IMU orientation, and whether TF is on.
+    """
+    level, message, values = diagnostics_summary(stats, since_estimate_s, since_input_s)
+    note = tf_wait_note(ext, now_s, values)
+    if note is not None:
+        message = note if level == 'OK' else f'{message}; {note}'
+        level = 'WARN'
+    values['camera extrinsic'] = ext.camera_source
+    values['IMU orientation'] = ext.imu_source
+    values['TF'] = 'on' if tf_available else 'off (tf2_ros not installed)'
+    return level, message, values, note is not None
