@@ -18,16 +18,13 @@ import json
 
 import numpy as np
 import pytest
+import torch
 from xirvio_ros.cli import main
-from xirvio_ros.evaluation import (
-    gyro_follow,
-    gyro_in_camera,
-    imu_only_baseline,
-    integrated_gyro,
-    step_owner,
-)
+from xirvio_ros.evaluation import gyro_follow, gyro_in_camera, imu_only_baseline, step_owner
+from xirvio_ros.imu import integrated_gyro
 from xirvio_ros.kitti.poses import read_poses
-from xirvio_ros.train.loop import train, TrainConfig
+from xirvio_ros.train.config import TrainConfig
+from xirvio_ros.train.loop import train
 
 
 def test_step_owner_is_the_runtime_order():
@@ -47,7 +44,19 @@ def test_imu_only_baseline_tracks_a_short_synthetic_drive(synth_odometry):
     assert np.isfinite(metrics.t_rmse)
 
 
-def test_eval_cli_writes_table_plots_and_results(synth_odometry, tmp_path, capsys):
+def _count_loads(monkeypatch, module, name):
+    """Record the first argument of every ``module.name`` call (a file being loaded)."""
+    calls, real = [], getattr(module, name)
+
+    def counted(*args, **kwargs):
+        calls.append(str(args[0]))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, counted)
+    return calls
+
+
+def test_eval_cli_writes_table_plots_and_results(synth_odometry, tmp_path, capsys, monkeypatch):
     run = tmp_path / 'run'
     train(
         TrainConfig(
@@ -58,7 +67,9 @@ def test_eval_cli_writes_table_plots_and_results(synth_odometry, tmp_path, capsy
     out = tmp_path / 'eval'
     args = ['eval', '--model', str(run / 'ckpt.pt'), '--data', str(synth_odometry), '--seqs', '00']
     args += ['--repeats', '2', '--out', str(out), '--cache', str(tmp_path / 'c'), '--quiet']
+    loads = _count_loads(monkeypatch, torch, 'load')
     assert main(args) == 0
+    assert loads.count(str(run / 'ckpt.pt')) == 1  # the checkpoint is read once
     text = capsys.readouterr().out
     assert 'critic' in text and 'oracle' in text and 'IMU only' in text
     assert 'r_rel [deg/100m] by iteration choice and baselines' in text
@@ -82,7 +93,13 @@ def test_eval_needs_a_mode(capsys):
     assert '--gt' in capsys.readouterr().err
 
 
-def test_eval_cli_takes_an_exported_model(synth_odometry, tmp_path, capsys):
+def _report(out):
+    report = json.loads((out / 'report.json').read_text())
+    report.pop('iteration_ms')  # a timing
+    return report
+
+
+def test_eval_cli_takes_an_exported_model(synth_odometry, tmp_path, capsys, monkeypatch):
     from xirvio_ros.export import export_checkpoint
 
     run = tmp_path / 'run'
@@ -91,12 +108,18 @@ def test_eval_cli_takes_an_exported_model(synth_odometry, tmp_path, capsys):
     train(cfg)
     model = tmp_path / 'm.ts'
     export_checkpoint(run / 'ckpt.pt', model)
-    out = tmp_path / 'eval'
     args = ['eval', '--model', str(model), '--data', str(synth_odometry), '--seqs', '00']
-    args += ['--repeats', '1', '--out', str(out), '--cache', str(tmp_path / 'c'), '--quiet']
-    assert main(args) == 0
+    args += ['--cache', str(tmp_path / 'c'), '--quiet']
+    loads = _count_loads(monkeypatch, torch.jit, 'load')
+    assert main(args + ['--out', str(tmp_path / 'default')]) == 0
+    assert loads == [str(model)]  # loaded (and checked) once
     assert 'critic' in capsys.readouterr().out
-    assert json.loads((out / 'report.json').read_text())['selected']['00']
+    report = _report(tmp_path / 'default')
+    assert report['selected']['00']
+    # Without --repeats: the paper's 10 Monte-Carlo repeats.
+    assert main(args + ['--repeats', '10', '--out', str(tmp_path / 'ten')]) == 0
+    assert main(args + ['--repeats', '3', '--out', str(tmp_path / 'three')]) == 0
+    assert _report(tmp_path / 'ten') == report != _report(tmp_path / 'three')
 
 
 def test_gyro_follow_measures_correlation_and_slope():

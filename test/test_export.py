@@ -16,6 +16,7 @@
 
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
 
@@ -110,7 +111,7 @@ def test_metadata_records_the_frame_interval_and_the_imu_convention():
     assert metadata(preset('tiny'), {})['frame_interval_s'] == 0.1  # an older checkpoint
 
 
-def test_version_1_file_loads_and_says_what_it_assumes(tmp_path):
+def test_version_1_file_is_refused_with_how_to_fix_it(tmp_path):
     from xirvio_ros.runtime.engine import Engine
 
     _, _, path = _export('tiny', tmp_path)
@@ -121,9 +122,14 @@ def test_version_1_file_loads_and_says_what_it_assumes(tmp_path):
     old['format_version'] = 1
     v1 = tmp_path / 'v1.ts'
     torch.jit.save(module, str(v1), _extra_files={METADATA_NAME: json.dumps(old)})
-    engine = Engine(v1, 'cpu', warmup=False)
-    assert engine.frame_interval_ns == 100_000_000 and engine.imu_convention == IMU_CONVENTION
-    assert any('no frame_interval_s: assuming 0.1 s' in a for a in engine.assumed)
+    with pytest.raises(XirvioError, match='format_version 1, this runtime reads 2 only; export'):
+        Engine(v1, 'cpu', warmup=False)
+
+
+def test_shipped_model_is_the_current_format():
+    _, meta = load_exported(Path(__file__).resolve().parents[1] / 'models' / 'xirvio_synth.ts')
+    assert meta['format_version'] == FORMAT_VERSION
+    assert meta['frame_interval_s'] == pytest.approx(0.1)
 
 
 @pytest.mark.parametrize(
@@ -135,10 +141,13 @@ def test_version_1_file_loads_and_says_what_it_assumes(tmp_path):
         ({'flow_backend': {'name': 'pwc'}}, "flow backend 'pwc'"),
         ({'format_version': 99}, 'format_version 99'),
         ({'imu_convention': 'x up, y right, z forward'}, 'IMU convention'),
+        ({'frame_interval_s': None}, 'no frame_interval_s'),
+        ({'imu_convention': None}, 'no imu_convention'),
     ],
 )
 def test_mismatched_metadata_is_refused(change, match):
     meta = {**metadata(preset('tiny'), {}), **change}
+    meta = {k: v for k, v in meta.items() if v is not None}
     with pytest.raises(XirvioError, match=match):
         check_metadata(meta, 'm.ts')
 
@@ -185,7 +194,8 @@ def test_dis_model_refuses_encode_pair(tmp_path):
 
 
 def test_export_cli(synth_odometry, tmp_path, capsys):
-    from xirvio_ros.train.loop import train, TrainConfig
+    from xirvio_ros.train.config import TrainConfig
+    from xirvio_ros.train.loop import train
 
     run = tmp_path / 'run'
     cfg = TrainConfig(data=[synth_odometry], out=run, batch=4, iterations=3, max_steps=1,

@@ -22,10 +22,14 @@ one (oracle: the lowest pose loss against the ground truth, ``L_t + beta L_r``).
 
 Baselines on the same frames:
 
-- IMU only: strapdown integration of the 100 Hz IMU from the true initial pose and velocity
-  (gravity 9.81 m/s^2 along the first camera frame's +y, i.e. down), through the camera-IMU
-  extrinsic of the sequence.
+- IMU only: strapdown integration (:func:`xirvio_ros.imu.strapdown`) of the 100 Hz IMU from the
+  true initial pose and velocity (gravity 9.81 m/s^2 along the first camera frame's +y, i.e.
+  down), through the camera-IMU extrinsic of the sequence.
 - Mean motion: every step repeats the mean relative pose of the training data.
+
+The model runs through the one inference path, :func:`xirvio_ros.inference.infer_windows` (the
+runtime's too), with the poses of every iteration kept. A model is loaded once
+(:func:`load_model`): a checkpoint, or the network inside an exported ``.ts`` file.
 """
 
 from __future__ import annotations
@@ -33,28 +37,25 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 import time
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 import torch
-from xirvio_ros.geometry import (
-    accumulate_relative,
-    matrix_from_pose6,
-    se3_inverse,
-    so3_exp,
-)
-from xirvio_ros.imu import gyro_step_mean_np
+from xirvio_ros.geometry import accumulate_relative, matrix_from_pose6, se3_inverse
+from xirvio_ros.imu import integrated_gyro, strapdown
+from xirvio_ros.inference import encode_flows, infer_windows
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.odometry import read_odometry_sequence
 from xirvio_ros.kitti.sources import open_source
 from xirvio_ros.metrics import evaluate, Metrics
 from xirvio_ros.model.xirvio import Xirvio
-from xirvio_ros.synth.imu import GRAVITY_W
 from xirvio_ros.train.windows import SequenceSteps
 
 
 Array = NDArray[np.float64]
-BATCH = 256
+#: Monte-Carlo repeats of a sequence (different noise seeds), as the paper reports them.
+DEFAULT_REPEATS = 10
 
 
 @dataclass
@@ -68,39 +69,22 @@ class WindowOutputs:
 
 
 def encode_visual(model: Xirvio, flows: NDArray[np.float16]) -> torch.Tensor:
-    """Visual encodings ``[N-1, N_C]`` of every cached flow."""
-    out = []
-    with torch.no_grad():
-        for a in range(0, flows.shape[0], BATCH):
-            out.append(
-                model.encode_flow(torch.from_numpy(np.asarray(flows[a:][:BATCH], np.float32)))
-            )
-    return torch.cat(out)
+    """Visual encodings ``[N-1, N_C]`` of every cached flow (batched ``encode_flow``)."""
+    return encode_flows(model, flows)
 
 
 def run_windows(
     model: Xirvio, visual: torch.Tensor, imu: NDArray[np.float32], iterations: int, seed: int
 ) -> WindowOutputs:
-    """Every window's poses of all iterations, critic scores and policy weights."""
-    steps = model.steps
-    starts = np.arange(visual.shape[0] - steps + 1)
-    imu_t = torch.from_numpy(np.ascontiguousarray(imu))
+    """Every window's poses of all iterations, critic scores and policy weights (one draw)."""
     torch.manual_seed(seed)
-    poses, scores, weights = [], [], []
+    imu_t = torch.from_numpy(np.ascontiguousarray(imu))
     began = time.perf_counter()
-    with torch.no_grad():
-        for a in range(0, starts.size, BATCH):
-            idx = starts[a:][:BATCH]
-            win = torch.from_numpy(idx[:, None] + np.arange(steps)[None])
-            vis, imus = visual[win], imu_t[win]  # [B, S, N_C], [B, S, K, 6]
-            z = model.noise(len(idx), vis.device)
-            p, w, enc, cond = model.generate(vis, imus, iterations, z)
-            poses.append(p)
-            scores.append(model.critic.score_iterations(p, enc, cond))
-            weights.append(w)
+    draws = infer_windows(model, visual, imu_t, model.steps, iterations, every_iteration=True)
     seconds = time.perf_counter() - began
+    assert draws.iteration_poses is not None  # every_iteration
     return WindowOutputs(
-        torch.cat(poses).numpy(), torch.cat(scores).numpy(), torch.cat(weights).numpy(), seconds
+        draws.iteration_poses[:, 0], draws.scores[:, 0], draws.weights[:, 0], seconds
     )
 
 
@@ -195,13 +179,6 @@ def evaluate_sequence(
     )
 
 
-def integrated_gyro(imu: NDArray[np.float32], t_ns: NDArray[np.int64]) -> Array:
-    """Return each step's gyro integral (trapezoid over its K samples), ``[N-1, 3]`` rad."""
-    gyro = imu[..., 3:].astype(np.float64)  # [N-1, K, 3], IMU axes
-    dt = np.diff(t_ns.astype(np.float64) * 1e-9)[: gyro.shape[0]]
-    return gyro_step_mean_np(gyro) * dt[:, None]
-
-
 def gyro_in_camera(root: Path, sequence: str, seq: SequenceSteps) -> Array:
     """Return every step's integrated gyro in the camera's axes (the sequence's extrinsic)."""
     src = open_source(root, sequence=sequence)
@@ -246,24 +223,12 @@ def imu_only_baseline(root: Path, sequence: str) -> tuple[Metrics, Array]:
     gt = seq.poses.poses_w_cam
     t_s = seq.t_ns.astype(np.float64) * 1e-9
     imu_poses = gt @ t_cam_imu  # [N, 4, 4] T_w_imu
-    rot = imu_poses[0, :3, :3].copy()
-    pos = imu_poses[0, :3, 3].copy()
     vel = (imu_poses[1, :3, 3] - imu_poses[0, :3, 3]) / (t_s[1] - t_s[0])
-    samples = np.where(np.isfinite(imu), imu, 0.0)
-    per = (imu.shape[0] - 1) // (seq.frames - 1)
-    out = [imu_poses[0].copy()]
-    for k in range(seq.frames - 1):
-        dt = (t_s[k + 1] - t_s[k]) / per
-        for j in range(per):
-            f = samples[k * per + j]
-            acc = rot @ f[:3] + GRAVITY_W
-            pos = pos + vel * dt + 0.5 * acc * dt * dt
-            vel = vel + acc * dt
-            rot = rot @ so3_exp(f[3:] * dt)
-        pose = np.eye(4)
-        pose[:3, :3], pose[:3, 3] = rot, pos
-        out.append(pose)
-    traj = np.stack(out) @ se3_inverse(t_cam_imu)  # T_w_cam
+    samples = np.where(np.isfinite(imu), imu, 0.0)  # a dropout integrates as zero
+    per = (imu.shape[0] - 1) // (seq.frames - 1)  # samples per frame step
+    dt_s = np.repeat(np.diff(t_s) / per, per)  # [(N - 1) per]
+    poses = strapdown(imu_poses[0], vel, samples[: dt_s.size], dt_s)[::per]  # [N, 4, 4]
+    traj = poses @ se3_inverse(t_cam_imu)  # T_w_cam
     return evaluate(gt, traj), traj
 
 
@@ -327,48 +292,61 @@ class EvalReport:
         return out
 
 
-def _load_model(path: Path) -> Xirvio:
-    """Return a checkpoint's model, or the network inside an exported ``.ts`` file."""
+@dataclass(frozen=True)
+class EvalModel:
+    """A model loaded once for evaluation, with what its file says about its training."""
+
+    network: Xirvio  # eager (a checkpoint), or the scripted network of an exported file
+    config: dict[str, Any]  # the model configuration (flow_backend, flow_input_hw, iterations)
+    flow_preset: str  # the DIS preset of its flow cache
+    mean_motion: list[float] | None  # the training data's mean step (checkpoints only)
+
+
+def load_model(path: Path) -> EvalModel:
+    """Load a checkpoint, or the network inside an exported ``.ts`` file (checked), once."""
     if path.suffix == '.ts':
         from xirvio_ros.modelfile import load_exported
 
-        module, _ = load_exported(path)
-        return module.model
+        module, meta = load_exported(path)
+        preset = meta['flow_backend'].get('preset', 'medium')
+        return EvalModel(module.model, meta['config'], preset, None)
     from xirvio_ros.checkpoint import model_from_checkpoint
 
-    model, _ = model_from_checkpoint(path)
-    return model
+    model, ckpt = model_from_checkpoint(path)
+    preset = ckpt['train'].get('dis_preset', 'medium')
+    return EvalModel(model, ckpt['config'], preset, ckpt.get('target_mean'))
 
 
 def run_eval(
-    model_path: Path,
+    model: EvalModel | Path,
     items: list[tuple[str, SequenceSteps, Path | None]],
     out: Path,
     iterations: int = 16,
-    repeats: int = 3,
+    repeats: int = DEFAULT_REPEATS,
     iteration_counts: tuple[int, ...] = (1, 2, 4, 8, 16),
     mean_motion: list[float] | None = None,
     beta: float = 10.0,
 ) -> EvalReport:
     """
-    Evaluate ``model_path``; write plots, result pose files and the report to ``out``.
+    Evaluate ``model`` (loaded, or a path to load); write plots, pose files and the report.
 
     ``items`` holds ``(label, sequence, odometry root or None)``; the root enables the IMU-only
-    baseline.
+    baseline. Each sequence runs ``repeats`` times (noise seeds 0, 1, ...): the table gives the
+    mean and the standard deviation over them.
     """
     from xirvio_ros import plots
     from xirvio_ros.kitti.poses import write_poses
 
-    model = _load_model(model_path)
+    network = (load_model(model) if isinstance(model, Path) else model).network
     out.mkdir(parents=True, exist_ok=True)
     (out / 'results').mkdir(exist_ok=True)
     rep = EvalReport({}, {}, {}, {}, [], list(iteration_counts), {}, {})
     loss, score = {}, {}
     ms_by_count: dict[int, list[float]] = {c: [] for c in iteration_counts}
     for label, seq, root in items:
-        vis = encode_visual(model, seq.flows)
+        vis = encode_visual(network, seq.flows)
         runs = [
-            evaluate_sequence(model, seq, iterations, seed=r, beta=beta, visual=vis)
+            evaluate_sequence(network, seq, iterations, seed=r, beta=beta, visual=vis)
             for r in range(repeats)
         ]
         first = runs[0]
@@ -424,7 +402,7 @@ def run_eval(
         loss[label], score[label] = first.iteration_loss, first.iteration_score
         rep.iteration_t_rel[label] = []
         for count in iteration_counts:
-            r = evaluate_sequence(model, seq, count, seed=0, beta=beta, visual=vis)
+            r = evaluate_sequence(network, seq, count, seed=0, beta=beta, visual=vis)
             rep.iteration_t_rel[label].append(r.metrics['critic'].t_rel)
             ms_by_count[count].append(r.ms_per_window)
     rep.iteration_ms = [float(np.mean(ms_by_count[c])) for c in iteration_counts]

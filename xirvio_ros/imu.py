@@ -13,14 +13,21 @@
 # limitations under the License.
 
 """
-The IMU maths every part shares: resampling to K samples a step, the step's gyro mean.
+The IMU maths every part shares: resampling, gyro integrals, strapdown, gravity.
 
-Training, evaluation, the runtime and the model all take these from here, so that each sees the
-same K samples and the same mean rate.
+Training, evaluation, the runtime, the model and the synthetic world all take these from here,
+so that each sees the same K samples, the same mean rate and the same gravity.
 
-A step from frame time ``t0`` to ``t1`` gets K samples linearly interpolated at
-``t0 + j (t1 - t0) / (K - 1)``, j = 0..K-1 (both ends included; neighbouring steps share the
-boundary sample). Samples are ``[ax, ay, az, wx, wy, wz]``.
+Samples are ``[ax, ay, az, wx, wy, wz]``: specific force (m/s^2, gravity included: a level IMU
+at rest reads ``az = +9.81``) and body rate (rad/s), in the IMU frame.
+
+- Resampling: a step from frame time ``t0`` to ``t1`` gets K samples linearly interpolated at
+  ``t0 + j (t1 - t0) / (K - 1)``, j = 0..K-1 (both ends included; neighbouring steps share the
+  boundary sample).
+- Gyro integrals: a step's rotation from its K samples (trapezoid: :func:`gyro_step_mean`,
+  :func:`integrated_gyro`), or from raw samples between two times (:func:`gyro_rotation`).
+- Strapdown (:func:`strapdown`): position, velocity and orientation from an initial state, one
+  sample at a time, in a world frame whose gravity is :data:`GRAVITY_W` (KITTI's: y down).
 """
 
 from __future__ import annotations
@@ -30,10 +37,14 @@ from numpy.typing import NDArray
 import torch
 from torch import Tensor
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.geometry import so3_exp
 
 
 #: An IMU gap longer than this marks a step degraded (training and runtime alike).
 DEFAULT_MAX_IMU_GAP_NS = 50_000_000
+GRAVITY_MPS2 = 9.81
+#: Gravity in the world frame of KITTI poses (the first camera frame: y is down).
+GRAVITY_W = np.array([0.0, GRAVITY_MPS2, 0.0])
 
 
 def step_times_ns(t0_ns: int, t1_ns: int, k: int) -> NDArray[np.int64]:
@@ -114,3 +125,77 @@ def gyro_step_mean(gyro: Tensor) -> Tensor:
 def gyro_step_mean_np(gyro: NDArray[np.floating]) -> NDArray[np.float64]:
     """:func:`gyro_step_mean` of a numpy ``[..., K, 3]`` array, in float64."""
     return gyro_step_mean(torch.from_numpy(np.asarray(gyro, np.float64))).numpy()
+
+
+def integrated_gyro(imu: NDArray[np.floating], t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+    """
+    Return each step's gyro integral, ``[N-1, 3]`` rad in the IMU's axes.
+
+    ``imu`` ``[N-1, K, 6]`` holds the steps' resampled IMU and ``t_ns`` ``[N]`` the frame
+    times: the trapezoid mean rate (:func:`gyro_step_mean`) times the step's duration.
+    """
+    gyro = imu[..., 3:].astype(np.float64)  # [N-1, K, 3], IMU axes
+    dt = np.diff(t_ns.astype(np.float64) * 1e-9)[: gyro.shape[0]]
+    return gyro_step_mean_np(gyro) * dt[:, None]
+
+
+def gyro_rotation(
+    t_ns: NDArray[np.int64], samples: NDArray[np.float64], t0_ns: int, t1_ns: int
+) -> NDArray[np.float64]:
+    """
+    Return the rotation ``[3, 3]`` of the IMU frame from ``t0`` to ``t1`` by the gyro.
+
+    ``t_ns`` ``[M]`` (increasing) and ``samples`` ``[M, 6]`` must cover ``[t0, t1]``; each
+    interval between samples (clipped to ``[t0, t1]``) turns at the mean of its two rates.
+    """
+    lo = max(int(np.searchsorted(t_ns, t0_ns, side='right')) - 1, 0)
+    hi = min(int(np.searchsorted(t_ns, t1_ns, side='left')) + 1, t_ns.size)
+    t = np.clip(t_ns[lo:hi], t0_ns, t1_ns)
+    w = 0.5 * (samples[lo:hi][1:, 3:] + samples[lo:hi][:-1, 3:])
+    rot = np.eye(3)
+    for wi, dt in zip(w, np.diff(t) * 1e-9, strict=True):
+        rot = rot @ so3_exp(wi * dt)
+    return rot
+
+
+def strapdown(
+    t_w_imu: NDArray[np.float64],
+    vel_w_mps: NDArray[np.float64],
+    samples: NDArray[np.float64],
+    dt_s: NDArray[np.float64],
+    gravity_w_mps2: NDArray[np.float64] = GRAVITY_W,
+) -> NDArray[np.float64]:
+    """
+    Integrate IMU samples from an initial pose and velocity: ``T_w_imu`` after each sample.
+
+    Parameters
+    ----------
+    t_w_imu
+        ``[4, 4]`` the IMU's initial pose in the world frame.
+    vel_w_mps
+        ``[3]`` its initial velocity in the world frame.
+    samples
+        ``[N, 6]`` finite IMU samples; sample ``j`` holds over the interval ``dt_s[j]``.
+    dt_s
+        ``[N]`` the intervals.
+    gravity_w_mps2
+        ``[3]`` gravity in the world frame.
+
+    Returns
+    -------
+    ``[N + 1, 4, 4]``: the initial pose, then the pose after each sample (constant
+    acceleration over an interval for the position, then the rotation by the rate).
+
+    """
+    rot = np.array(t_w_imu[:3, :3], dtype=np.float64)
+    pos = np.array(t_w_imu[:3, 3], dtype=np.float64)
+    vel = np.array(vel_w_mps, dtype=np.float64)
+    out = np.tile(np.eye(4), (samples.shape[0] + 1, 1, 1))
+    out[0] = t_w_imu
+    for j, (f, dt) in enumerate(zip(samples, dt_s, strict=True)):
+        acc = rot @ f[:3] + gravity_w_mps2
+        pos = pos + vel * dt + 0.5 * acc * dt * dt
+        vel = vel + acc * dt
+        rot = rot @ so3_exp(f[3:] * dt)
+        out[j + 1, :3, :3], out[j + 1, :3, 3] = rot, pos
+    return out

@@ -18,7 +18,8 @@ The model file: a TorchScript ``.ts`` with its ``xirvio.json`` metadata contract
 This is the runtime's only view of a model. It loads a file with ``torch.jit.load`` (no eager
 model code), checks the metadata against what the caller needs (:func:`check_metadata`), and
 refuses a corrupt file (:func:`smoke_test`). :mod:`xirvio_ros.export` writes such files; the
-keys are listed in its :func:`~xirvio_ros.export.metadata`.
+keys are listed in its :func:`~xirvio_ros.export.metadata`. Only format :data:`FORMAT_VERSION`
+is read. Running a loaded model is :mod:`xirvio_ros.inference`'s.
 """
 
 import json
@@ -37,11 +38,11 @@ warnings.filterwarnings(
     'ignore', message=r'`torch\.jit\.\w+` is deprecated', category=FutureWarning
 )
 
-#: 2 added ``frame_interval_s`` and ``imu_convention``; version 1 files still load, and the
-#: runtime assumes KITTI's 0.1 s and the OXTS convention for them (and says so).
+#: The only format this runtime reads (2 added ``frame_interval_s`` and ``imu_convention``; a
+#: version 1 file is refused: export it again from its checkpoint).
 FORMAT_VERSION = 2
-READABLE_VERSIONS = (1, 2)
-#: The frame interval assumed when a checkpoint or a version 1 file does not say (KITTI 10 Hz).
+#: The frame interval :mod:`~xirvio_ros.export` writes when a checkpoint does not say (KITTI
+#: 10 Hz).
 DEFAULT_FRAME_INTERVAL_S = 0.1
 #: The axes the model's IMU samples are in (training data: KITTI OXTS, the vehicle frame).
 IMU_CONVENTION = 'x forward, y left, z up (KITTI OXTS)'
@@ -105,6 +106,8 @@ def smoke_test(module: Any, meta: dict[str, Any], path: str | Path) -> None:
 
 
 REQUIRED = {'window_frames': 4, 'imu_samples_per_step': 11}
+#: Keys of format 2 that the runtime reads without a default.
+FORMAT_KEYS = ('frame_interval_s', 'imu_convention')
 
 
 def _is_checkpoint(path: Path) -> bool:
@@ -150,13 +153,18 @@ def check_metadata(
     required: dict[str, Any] | None = None,
 ) -> None:
     """Refuse metadata that the runtime cannot use, naming the first mismatch."""
-    if meta.get('format_version') not in READABLE_VERSIONS:
+    if meta.get('format_version') != FORMAT_VERSION:
         raise XirvioError(
             f'{path}: metadata format_version {meta.get("format_version")!r}, this runtime '
-            f'reads {", ".join(map(str, READABLE_VERSIONS))}; export the model again with '
-            'this version'
+            f'reads {FORMAT_VERSION} only; export the model again from its checkpoint with '
+            'this version (xirvio export CKPT -o NAME.ts)'
         )
-    convention = meta.get('imu_convention', IMU_CONVENTION)
+    for key in FORMAT_KEYS:
+        if key not in meta:
+            raise XirvioError(
+                f'{path}: metadata has no {key}; export the model again from its checkpoint'
+            )
+    convention = meta['imu_convention']
     if convention != IMU_CONVENTION:
         raise XirvioError(
             f'{path}: model IMU convention {convention!r}, the runtime rotates IMU samples into '

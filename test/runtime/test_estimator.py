@@ -22,7 +22,7 @@ import pytest
 from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
-from xirvio_ros.messages.estimate import diagnostics_summary
+from xirvio_ros.messages.diagnostics import diagnostics_summary
 from xirvio_ros.runtime.sync import IMU_KEEP_NS, Synchronizer
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 
@@ -169,7 +169,7 @@ def test_imu_buffer_is_bounded_when_images_stop_after_a_release():
     assert len(sync.ready()) == 2
     for i in range(41, 20_000):  # 100 s more IMU, no image
         sync.add_imu(i * period, np.zeros(6))
-    assert len(sync._imu_t) <= IMU_KEEP_NS // period + 2
+    assert sync.buffered_imu <= IMU_KEEP_NS // period + 2
 
 
 def test_mc_selected_is_the_iteration_most_draws_chose(tiny_model, events, clean_tiny):
@@ -280,7 +280,7 @@ def test_sustained_overload_drops_in_blocks_and_keeps_making_windows(steady_mode
         else:
             runtime.add_imu(t, value)
     deadline = time.monotonic() + 60
-    while runtime._queue and time.monotonic() < deadline:
+    while runtime.queued_frames and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(0.5)
     st = runtime.stats()

@@ -19,7 +19,6 @@ import numpy as np
 from xirvio_ros.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_exp, so3_log
 from xirvio_ros.runtime.integrator import (
     DEGRADED_INFLATION,
-    draw_covariance,
     Integrator,
     STEP_FLOOR_STD,
 )
@@ -71,20 +70,6 @@ def test_degraded_step_inflates_its_covariance():
     clean.step(step, 0.1, STEP_COV_CAM)
     bad.step(step, 0.1, STEP_COV_CAM, degraded=True)
     np.testing.assert_allclose(bad.pose_cov, DEGRADED_INFLATION * clean.pose_cov, rtol=1e-9)
-
-
-def test_draw_covariance_is_the_spread_about_the_mean():
-    rng = np.random.default_rng(1)
-    truth = np.diag([0.1, 0.2, 0.3, 0.01, 0.02, 0.03]) ** 2
-    mean = np.array([0.2, 0.0, 1.0, 0.0, 0.05, 0.0])
-    noise = rng.multivariate_normal(np.zeros(6), truth, size=20_000)
-    rot = so3_log(so3_exp(noise[:, 3:]) @ so3_exp(mean[3:]))
-    draws = np.concatenate([mean[:3] + noise[:, :3], rot], axis=1)
-    got_mean, got_cov = draw_covariance(draws)
-    np.testing.assert_allclose(got_mean, mean, atol=3e-3)
-    np.testing.assert_allclose(np.diag(got_cov), np.diag(truth), rtol=0.05)
-    _, one = draw_covariance(draws[:1])
-    assert not one.any()
 
 
 def test_late_extrinsic_re_expresses_the_whole_path():

@@ -18,13 +18,15 @@ import numpy as np
 import pytest
 import torch
 from xirvio_ros.bag.reader import read_topics
-from xirvio_ros.bag.replay import replay
+from xirvio_ros.bag.replay import replay, static_transforms
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.evaluation import step_owner, trajectory
 from xirvio_ros.geometry import se3_inverse
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
 from xirvio_ros.modelfile import load_exported
+from xirvio_ros.names import BASE_FRAME
+from xirvio_ros.runtime.extrinsic import static_lookup
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.windows import load_sequence
@@ -72,9 +74,8 @@ def test_replay_equals_offline_evaluation(tiny_model, synth_bag, synth_odometry,
     owner, index = step_owner(windows, 3)
     rel = np.stack(poses)[owner, index]
     cam = trajectory(rel, np.eye(4))
-    from xirvio_ros.bag.replay import _extrinsic
-
-    t_base_cam = _extrinsic(synth_bag, 'camera_color_left_optical_frame')
+    lookup = static_lookup(static_transforms(synth_bag))
+    t_base_cam = lookup(BASE_FRAME, 'camera_color_left_optical_frame')
     offline_base = t_base_cam @ cam @ se3_inverse(t_base_cam)
     online = [p for e in summary.estimates for _, p in (e.extra or [(e.t_ns, e.pose)])]
     assert len(online) == offline_base.shape[0] - 1 == 11
@@ -89,6 +90,25 @@ def test_replay_equals_offline_evaluation(tiny_model, synth_bag, synth_odometry,
     )
     w = out['/xirvio/policy_weights'][-1][1].vector
     np.testing.assert_allclose([w.x, w.y, w.z], summary.estimates[-1].weights)
+
+
+def test_engine_infers_through_the_one_inference_path(tiny_model):
+    from xirvio_ros.inference import infer_draws
+    from xirvio_ros.runtime.engine import Engine
+
+    engine = Engine(tiny_model, 'cpu', warmup=False)
+    module, _ = load_exported(tiny_model)
+    gen = torch.Generator().manual_seed(0)
+    vis = torch.randn(engine.steps, engine.width, generator=gen)
+    imu = torch.randn(engine.steps, engine.k, 6, generator=gen)
+    torch.manual_seed(3)
+    got = engine.infer(vis, imu.numpy(), 4, 5)
+    torch.manual_seed(3)
+    want = infer_draws(module, vis[None], imu[None], 4, 5)
+    assert got.poses.shape == (1, 5, engine.steps, 6) and engine.timing.infer_ms > 0
+    np.testing.assert_allclose(got.poses, want.poses, atol=1e-5)  # frozen against not
+    np.testing.assert_array_equal(got.selected, want.selected)
+    assert got.covariance[0, -1].trace() > 0  # five draws spread
 
 
 def test_duplicates_are_dropped_and_change_nothing(tiny_model, synth_bag):
@@ -158,7 +178,7 @@ def test_bag_loop_resets(tiny_model, synth_bag):
 
 
 def test_wrong_encoding_is_a_clear_error():
-    msg = m.image(5, 'cam', np.zeros((4, 6), np.uint8))
+    msg = m.image(m.rosbags_types(), 5, 'cam', np.zeros((4, 6), np.uint8))
     msg.encoding = '32FC1'
     with pytest.raises(XirvioError, match="encoding '32FC1' is not supported"):
         image_to_numpy(msg)
@@ -202,7 +222,7 @@ def test_imu_without_images_keeps_bounded_memory():
     sync = Synchronizer()
     for i in range(20_000):  # 100 s at 200 Hz
         sync.add_imu(i * 5_000_000, np.zeros(6))
-    assert len(sync._imu_t) <= 1002
+    assert sync.buffered_imu <= 1002
     sync.add_image(20_000 * 5_000_000 - 10_000_000, np.zeros((4, 4), np.uint8))
     (item,) = sync.ready()
     assert item.imu_t_ns.size >= 1

@@ -17,11 +17,11 @@ Engine: the exported model and its flow backend.
 
 :class:`Engine` loads a ``.ts`` file (refusing metadata the runtime cannot use), picks the device
 (``auto``: CUDA when available), warms up, and offers ``encode_pair`` (one flow and one encoding
-per new frame), ``infer`` (the model's five outputs, with the run-time iteration count and
-Monte-Carlo samples) and ``infer_draws`` (each Monte-Carlo draw kept apart). It also reads what
-the runtime needs to know about the training data from the metadata: the frame interval, the
-IMU convention and normalisation (a version 1 file has no frame interval: 0.1 s is assumed, and
-:attr:`Engine.assumed` says so). The estimator is in :mod:`~xirvio_ros.runtime.estimator`.
+per new frame) and ``infer`` (one window's Monte-Carlo draws with the run-time iteration count,
+their mean and covariance: :func:`xirvio_ros.inference.infer_draws`, the path evaluation takes
+too). It also reads what the runtime needs to know about the training data from the metadata:
+the frame interval, the IMU convention and normalisation. The estimator is in
+:mod:`~xirvio_ros.runtime.estimator`.
 """
 
 from __future__ import annotations
@@ -36,7 +36,8 @@ from numpy.typing import NDArray
 import torch
 from xirvio_ros.device import pick_device
 from xirvio_ros.dis_flow import DisFlow, to_gray
-from xirvio_ros.modelfile import DEFAULT_FRAME_INTERVAL_S, IMU_CONVENTION, load_exported
+from xirvio_ros.inference import Draws, infer_draws
+from xirvio_ros.modelfile import load_exported
 
 
 @dataclass
@@ -72,16 +73,8 @@ class Engine:
         norm = self.meta.get('imu_normalisation') or {}
         self.imu_mean = np.asarray(norm.get('mean', np.zeros(6)), np.float64)
         self.imu_std = np.asarray(norm.get('std', np.ones(6)), np.float64)
-        #: What the metadata leaves out and the runtime assumes (said in the diagnostics).
-        self.assumed: list[str] = []
-        interval = self.meta.get('frame_interval_s')
-        if interval is None:
-            interval = DEFAULT_FRAME_INTERVAL_S
-            self.assumed.append(
-                f'model metadata has no frame_interval_s: assuming {interval} s (KITTI 10 Hz)'
-            )
-        self.frame_interval_ns = int(round(float(interval) * 1e9))
-        self.imu_convention = self.meta.get('imu_convention', IMU_CONVENTION)
+        self.frame_interval_ns = int(round(float(self.meta['frame_interval_s']) * 1e9))
+        self.imu_convention = str(self.meta['imu_convention'])
         self.timing = Timing()
         if warmup:
             self.warm_up()
@@ -133,46 +126,19 @@ class Engine:
 
     def infer(
         self, visual: torch.Tensor, imu: NDArray[np.float32], iterations: int, samples: int
-    ) -> tuple[torch.Tensor, ...]:
-        """One window: visual ``[S, N_C]``, IMU ``[S, K, 6]`` -> the model's five outputs."""
-        t0 = time.perf_counter()
-        with torch.no_grad():
-            vis = visual.unsqueeze(0).to(self.device)
-            imu_t = torch.as_tensor(np.asarray(imu, np.float32)).unsqueeze(0).to(self.device)
-            out = self.module.infer(vis, imu_t, int(iterations), int(samples))
-        self.timing.infer_ms = 1e3 * (time.perf_counter() - t0)
-        return tuple(o[0].cpu() for o in out)
-
-    def infer_draws(
-        self, visual: torch.Tensor, imu: NDArray[np.float32], iterations: int, samples: int
-    ) -> tuple[NDArray[np.float64], ...]:
+    ) -> Draws:
         """
-        Run one window ``samples`` times (one noise draw each, in one batch).
+        One window: visual ``[S, N_C]``, IMU ``[S, K, 6]`` -> its ``samples`` draws (one batch).
 
-        The draws are the model's own Monte-Carlo (``infer`` with ``samples`` repeats the window
-        in the batch the same way), kept apart so that the runtime has each draw's pose and
-        critic choice.
-
-        Returns
-        -------
-        poses ``[M, S, 6]``, weights ``[M, C, S]``, critic scores ``[M, I]`` and the
-        selected iteration of each draw ``[M]``.
-
+        :class:`~xirvio_ros.inference.Draws` of one window (``B = 1``): each draw's pose,
+        weights, critic scores and choice, and their mean and covariance.
         """
-        m = max(int(samples), 1)
         t0 = time.perf_counter()
-        with torch.no_grad():
-            vis = visual.unsqueeze(0).expand(m, -1, -1).contiguous().to(self.device)
-            imu_t = torch.as_tensor(np.asarray(imu, np.float32)).unsqueeze(0)
-            imu_t = imu_t.expand(m, -1, -1, -1).contiguous().to(self.device)
-            pose, _, weights, scores, selected = self.module.infer(vis, imu_t, int(iterations), 1)
+        vis = visual.unsqueeze(0).to(self.device)
+        imu_t = torch.as_tensor(np.asarray(imu, np.float32)).unsqueeze(0).to(self.device)
+        draws = infer_draws(self.module, vis, imu_t, iterations, samples)
         self.timing.infer_ms = 1e3 * (time.perf_counter() - t0)
-        return (
-            pose.cpu().numpy().astype(np.float64),
-            weights.cpu().numpy().astype(np.float64),
-            scores.cpu().numpy().astype(np.float64),
-            selected.cpu().numpy().astype(np.int64),
-        )
+        return draws
 
 
 def _rgb_tensor(img: NDArray[np.uint8]) -> torch.Tensor:

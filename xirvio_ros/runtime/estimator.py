@@ -46,11 +46,11 @@ A new rotation or extrinsic is applied between frames, never during one. The mea
 force is checked against the model's training normalisation, and the input frame interval
 against the training one; both problems are reported in :attr:`Estimator.warnings`.
 
-Monte-Carlo: the ``samples`` draws run as one batch; the pose is their mean, the step
-covariance their spread (:func:`~xirvio_ros.runtime.integrator.draw_covariance`), and
-``selected`` the iteration that most draws' critic chose (ties: the lower index), with every
-draw's choice in ``selected_per_draw``. With one draw the spread is zero and the step
-covariance is the floor.
+Monte-Carlo: the ``samples`` draws run as one batch (:meth:`Engine.infer
+<xirvio_ros.runtime.engine.Engine.infer>`); the pose is their mean, the step covariance their
+spread (:func:`~xirvio_ros.inference.mean_covariance`), and ``selected`` the iteration that
+most draws' critic chose (ties: the lower index), with every draw's choice in
+``selected_per_draw``. With one draw the spread is zero and the step covariance is the floor.
 """
 
 from __future__ import annotations
@@ -65,10 +65,9 @@ import numpy as np
 from numpy.typing import NDArray
 import torch
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import so3_exp
-from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS, resample_step
+from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS, gyro_rotation, resample_step
 from xirvio_ros.runtime.engine import Engine
-from xirvio_ros.runtime.integrator import bridge_step, draw_covariance, Integrator
+from xirvio_ros.runtime.integrator import bridge_step, Integrator
 from xirvio_ros.runtime.sync import FrameItem, IMU_KEEP_NS
 
 
@@ -124,11 +123,6 @@ class _Step:
     dt_s: float
     degraded: bool
     t_end_ns: int
-
-
-def _mode(values: NDArray[np.int64]) -> int:
-    counts = np.bincount(values)
-    return int(np.argmax(counts))  # argmax returns the lowest index among ties
 
 
 def _rotation(r: Any) -> NDArray[np.float64]:
@@ -238,7 +232,7 @@ class Estimator:
     @property
     def warnings(self) -> list[str]:
         """Return the problems with the input, in words (empty when none)."""
-        out = list(self.engine.assumed)
+        out = []
         trained = self.engine.frame_interval_ns
         if len(self._intervals) >= 5:
             got = self.frame_interval_ns
@@ -296,15 +290,7 @@ class Estimator:
         """Return the base rotation from ``t0`` to ``t1`` by the gyro (None: no IMU cover)."""
         if not self._covers(t0, t1):
             return None
-        h_t, h = self._hist_t, self._hist
-        lo = max(int(np.searchsorted(h_t, t0, side='right')) - 1, 0)
-        hi = min(int(np.searchsorted(h_t, t1, side='left')) + 1, h_t.size)
-        t = np.clip(h_t[lo:hi], t0, t1)
-        w = 0.5 * (h[lo:hi][1:, 3:] + h[lo:hi][:-1, 3:])
-        rot = np.eye(3)
-        for wi, dt in zip(w, np.diff(t) * 1e-9, strict=True):
-            rot = rot @ so3_exp(wi * dt)
-        return rot
+        return gyro_rotation(self._hist_t, self._hist, t0, t1)
 
     # Frames --------------------------------------------------------------------------
 
@@ -381,22 +367,22 @@ class Estimator:
         if self.seed is not None:
             torch.manual_seed(self.seed + self.inferences)
         steps = list(self._win)
-        poses, weights, scores, selected = self.engine.infer_draws(
+        draws = self.engine.infer(
             torch.stack([s.enc for s in steps]),
             np.stack([s.imu for s in steps]),
             self.iterations,
             self.samples,
         )
         self.inferences += 1
-        if not (np.isfinite(poses).all() and np.isfinite(weights).all()):
+        if not (np.isfinite(draws.poses).all() and np.isfinite(draws.weights).all()):
             self.nonfinite_estimates += 1
             raise FloatingPointError('the model returned a non-finite pose or weight')
+        mean, cov = draws.mean[0], draws.covariance[0]  # [S, 6], [S, 6, 6]
         todo = range(self.engine.steps - self._unintegrated, self.engine.steps)
         snapshot = (self.integrator.cam_path, self.integrator.cam_cov, self.integrator.twist)
         outs = []
         for s in todo:
-            mean, cov = draw_covariance(poses[:, s])
-            outs.append(self.integrator.step(mean, steps[s].dt_s, cov, steps[s].degraded))
+            outs.append(self.integrator.step(mean[s], steps[s].dt_s, cov[s], steps[s].degraded))
         if not all(np.isfinite(o[0]).all() and np.isfinite(o[1]).all() for o in outs):
             self.integrator.cam_path, self.integrator.cam_cov, self.integrator.twist = snapshot
             self.nonfinite_estimates += 1
@@ -416,15 +402,15 @@ class Estimator:
             pose_cov=pose_cov,
             twist=twist,
             twist_cov=twist_cov,
-            weights=weights.mean(axis=0)[:, -1],
-            selected=_mode(selected),
-            scores=scores.mean(axis=0),
+            weights=draws.mean_weights[0, :, -1],
+            selected=int(draws.most_selected[0]),
+            scores=draws.mean_scores[0],
             degraded=self._since_degraded,
-            rel_cam=poses[:, -1].mean(axis=0),
+            rel_cam=mean[-1],
             latency_ms=1e3 * (time.perf_counter() - began),
             extra=self._since if len(self._since) > 1 else [],
-            selected_per_draw=selected,
-            rel_cam_draws=poses[:, -1],
+            selected_per_draw=draws.selected[0],
+            rel_cam_draws=draws.poses[0, :, -1].astype(np.float64),
             steps=len(self._since),
             bridged=self._since_bridged,
             extrinsic_changed=self._since_extrinsic,

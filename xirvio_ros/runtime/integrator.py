@@ -29,10 +29,10 @@ position error in the parent frame and a small rotation about the parent frame's
 perturbed pose is ``(exp(d_rot) R, p + d_p)``. A step's covariance is over the same kind of
 perturbation of ``C`` in the camera frame of its first image:
 
-- step: the Monte-Carlo spread of the draws (:func:`draw_covariance`) plus a floor
-  (``STEP_FLOOR_STD``: 0.01 m and 0.001 rad per step, our choice, so that one noise sample or an
-  over-confident spread never claims certainty), times ``DEGRADED_INFLATION`` for a degraded
-  step;
+- step: the Monte-Carlo spread of the draws (:func:`xirvio_ros.inference.mean_covariance`)
+  plus a floor (``STEP_FLOOR_STD``: 0.01 m and 0.001 rad per step, our choice, so that one noise
+  sample or an over-confident spread never claims certainty), times ``DEGRADED_INFLATION`` for
+  a degraded step;
 - path: first-order propagation ``S' = A S A^T + G S_step G^T`` with
   ``A = [[I, -[R_P t_C]x], [0, I]]`` and ``G = diag(R_P, R_P)``, which carries the heading
   uncertainty into the position (the L-shaped-path test checks it against a Monte-Carlo run);
@@ -53,7 +53,6 @@ from xirvio_ros.geometry import (
     se3_log,
     skew,
     so3_exp,
-    so3_log,
 )
 
 
@@ -69,24 +68,6 @@ def _block(rot: Array, coupling: Array) -> Array:
     out[:3, 3:] = coupling
     out[3:, 3:] = rot
     return out
-
-
-def draw_covariance(draws6: Array) -> tuple[Array, Array]:
-    """
-    Return the mean ``[6]`` and the covariance ``[6, 6]`` of relative-pose draws ``[M, 6]``.
-
-    The mean is the model's (the mean of ``[t, rotvec]``); the covariance is over the
-    perturbation ``(exp(d_rot) R, t + d_t)`` of the mean, unbiased, zero for one draw.
-    """
-    d = np.asarray(draws6, dtype=np.float64).reshape(-1, 6)
-    mean = d.mean(axis=0)
-    if d.shape[0] < 2:
-        return mean, np.zeros((6, 6))
-    r_mean = so3_exp(mean[3:])
-    err = np.concatenate(
-        [d[:, :3] - mean[:3], so3_log(so3_exp(d[:, 3:]) @ r_mean.T)], axis=-1
-    )  # [M, 6]
-    return mean, err.T @ err / (d.shape[0] - 1)
 
 
 class Integrator:
@@ -149,7 +130,8 @@ class Integrator:
         dt_s
             Its duration.
         cov_cam
-            ``[6, 6]`` spread of the step (:func:`draw_covariance`), or None.
+            ``[6, 6]`` spread of the step (:attr:`xirvio_ros.inference.Draws.covariance`), or
+            None.
         degraded
             Inflate the step's covariance by ``DEGRADED_INFLATION``.
 

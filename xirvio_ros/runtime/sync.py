@@ -95,6 +95,11 @@ class Synchronizer:
         self._newest_imu: int | None = None
         self._pending_reset = False
 
+    @property
+    def buffered_imu(self) -> int:
+        """Return the number of IMU samples held now (bounded: see the module doc)."""
+        return len(self._imu_t)
+
     def reset(self) -> None:
         """Forget everything (a backward jump, or the caller's request)."""
         self._clear()

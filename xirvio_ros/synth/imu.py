@@ -16,8 +16,9 @@
 IMU simulation along a synthetic trajectory, and the synthetic camera-IMU rig.
 
 Samples are ``[ax, ay, az, wx, wy, wz]`` at 100 Hz in the IMU frame (x forward, y left, z up):
-specific force (gravity included, so a level IMU at rest reads ``az = +9.81``) and body angular
-rate, from a cubic spline of the IMU position and a rotation spline of its orientation.
+specific force (gravity included, so a level IMU at rest reads ``az = +9.81``; gravity is
+:data:`xirvio_ros.imu.GRAVITY_W`) and body angular rate, from a cubic spline of the IMU position
+and a rotation spline of its orientation.
 
 Noise model (defaults in :class:`ImuNoise`, roughly a good automotive MEMS unit at 100 Hz): white
 noise per sample, plus a bias that starts at a random value and then random-walks.
@@ -32,12 +33,13 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 from xirvio_ros.geometry import make_pose
+from xirvio_ros.imu import (  # noqa: F401 (GRAVITY_MPS2 re-exported: test/synth imports it)
+    GRAVITY_MPS2,  # noqa: F401
+    GRAVITY_W,
+)
 from xirvio_ros.synth.trajectory import Trajectory
 
 
-GRAVITY_MPS2 = 9.81
-#: Gravity in the world frame (KITTI: y is down).
-GRAVITY_W = np.array([0.0, GRAVITY_MPS2, 0.0])
 #: IMU axes in camera axes: IMU x (forward) = camera z, y (left) = -camera x, z (up) = -camera y.
 R_CAM_IMU = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
 #: The synthetic rig: IMU 1.08 m behind, 0.72 m below and 0.32 m left of the camera (as on KITTI).
