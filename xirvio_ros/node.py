@@ -324,7 +324,7 @@ class VioNode(Node):
             elif param.name == 'mc_samples':
                 self._runtime.set_samples(int(param.value))
             elif param.name == 'max_imu_gap':
-                self._runtime.estimator.max_imu_gap_ns = _ns(param.value)
+                self._runtime.set_max_imu_gap_ns(_ns(param.value))
 
     def _publish(self, est: Estimate) -> None:
         """Publish one estimate (worker thread); dropped quietly once the context is gone."""

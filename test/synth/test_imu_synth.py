@@ -15,8 +15,8 @@
 import numpy as np
 import pytest
 from xirvio_ros.geometry import make_pose, so3_exp, so3_log
+from xirvio_ros.imu import GRAVITY_MPS2
 from xirvio_ros.synth.imu import (
-    GRAVITY_MPS2,
     imu_motion,
     ImuNoise,
     NO_NOISE,

@@ -212,6 +212,10 @@ class VioRuntime:
         """Change the Monte-Carlo samples from the next window on."""
         self.estimator.samples = int(samples)
 
+    def set_max_imu_gap_ns(self, gap_ns: int) -> None:
+        """Change the IMU gap that marks a step degraded, from the next window on."""
+        self.estimator.max_imu_gap_ns = int(gap_ns)
+
     def reset(self) -> None:
         """Forget everything (for example after a backward clock jump)."""
         with self._lock:

@@ -33,10 +33,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 from xirvio_ros.geometry import make_pose
-from xirvio_ros.imu import (  # noqa: F401 (GRAVITY_MPS2 re-exported: test/synth imports it)
-    GRAVITY_MPS2,  # noqa: F401
-    GRAVITY_W,
-)
+from xirvio_ros.imu import GRAVITY_W
 from xirvio_ros.synth.trajectory import Trajectory
 
 
