@@ -38,11 +38,12 @@ from pathlib import Path
 
 import torch
 from xirvio_ros.bench.learn import RECIPE, render_learning_data
-from xirvio_ros.checkpoint import checkpoint_config, read_checkpoint, upgrade_state
+from xirvio_ros.checkpoint import checkpoint_config, read_checkpoint
 from xirvio_ros.evaluation import evaluate_sequence
 from xirvio_ros.modelfile import read_metadata
 from xirvio_ros.train.flowcache import FlowSettings
-from xirvio_ros.train.loop import load_data, TrainConfig, Trainer
+from xirvio_ros.train.recipes import train_config
+from xirvio_ros.train.trainer import load_data, Trainer
 from xirvio_ros.train.windows import load_sequence, split_validation
 
 
@@ -61,10 +62,10 @@ def _read(path: Path) -> dict:
 
 def _trainer(args: argparse.Namespace, data_root: Path) -> Trainer:
     data = render_learning_data(args.kitti, data_root / 'data')
-    recipe = {**RECIPE, 'pose_bias': args.pose_bias, 'critic_stage': args.steps}
-    cfg = TrainConfig(
-        data=data.train, out=Path('/nonexistent'), lr=1e-3, cache_dir=data_root / 'flows',
-        progress=False, critic_rank=args.rank, critic_stage_lr=args.stage_lr, **recipe,
+    cfg = train_config(
+        RECIPE, data=data.train, out=Path('/nonexistent'), cache_dir=data_root / 'flows',
+        progress=False, critic_rank=args.rank, critic_stage_lr=args.stage_lr,
+        pose_bias=args.pose_bias, critic_stage=args.steps,
     )  # fmt: skip
     train, val = split_validation(load_data(cfg), cfg.val_fraction)
     ckpt = _read(args.ckpt)
@@ -72,7 +73,7 @@ def _trainer(args: argparse.Namespace, data_root: Path) -> Trainer:
     if not args.keep_critic:
         model_cfg = model_cfg.with_(critic_pose_std=tuple(train.target_std()))
     trainer = Trainer(cfg, train, model_cfg, val)
-    state = upgrade_state(ckpt['model'])
+    state = ckpt['model']
     kept = {k: v for k, v in state.items() if args.keep_critic or not k.startswith('critic.')}
     result = trainer.model.load_state_dict(kept, strict=False)
     stray = [k for k in result.missing_keys if args.keep_critic or not k.startswith('critic.')]

@@ -28,10 +28,10 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from xirvio_ros.bench.learn import TEST_SEQUENCES
 from xirvio_ros.checkpoint import model_from_checkpoint
 from xirvio_ros.evaluation import encode_visual, run_windows, window_pose_loss
 from xirvio_ros.train.flowcache import FlowSettings
+from xirvio_ros.train.splits import EVAL_SEQUENCES as TEST_SEQUENCES
 from xirvio_ros.train.windows import load_sequence, WindowSet
 
 

@@ -113,7 +113,8 @@ def _bag(root: Path, out: Path) -> Path:
 def _tiny_model(root: Path, base: Path) -> Path:
     """Train a tiny dis model 2 steps on ``root`` under ``base``; return its exported .ts."""
     from xirvio_ros.export import export_checkpoint
-    from xirvio_ros.train.loop import train, TrainConfig
+    from xirvio_ros.train.config import TrainConfig
+    from xirvio_ros.train.loop import train
 
     cfg = TrainConfig(
         data=[root], out=base / 'run', batch=4, iterations=4, max_steps=2,

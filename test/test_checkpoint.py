@@ -79,33 +79,3 @@ def test_exported_model_is_not_a_checkpoint(tiny, tmp_path):
     torch.jit.save(torch.jit.script(torch.nn.Linear(2, 2)), str(tmp_path / 'm.ts'))
     with pytest.raises(XirvioError, match='an exported TorchScript model, not a training'):
         read_checkpoint(tmp_path / 'm.ts')
-
-
-def test_a_checkpoint_of_the_concatenating_critic_loads_with_the_same_scores(tiny, tmp_path):
-    # Before the critic had its own pose embedding, its projection took [pose, encodings]
-    # concatenated: [N_C, 6 + 3 N_C]. Such a checkpoint still loads, scoring as it did.
-    with torch.no_grad():
-        tiny.critic.pose_embed.bias.zero_()
-    state = dict(tiny.state_dict())
-    old = torch.cat(
-        [state.pop('critic.pose_embed.weight'), state['critic.encoder.proj.weight']], 1
-    )
-    state['critic.encoder.proj.weight'] = old
-    del state['critic.pose_embed.bias']
-    ckpt = {**_ckpt(tiny), 'model': state}
-    write_checkpoint(ckpt, tmp_path / 'old.pt')
-    model, _ = model_from_checkpoint(tmp_path / 'old.pt')
-    n = CFG.feature_width
-    poses, feats, cond = torch.randn(2, 3, 6), torch.randn(2, 3, 3 * n), torch.randn(2, 3, 2 * n)
-    old_first = torch.nn.functional.linear(  # the old first layer, by hand
-        torch.cat([poses * torch.tensor(tiny.critic.pose_weight), feats], -1),
-        old,
-        state['critic.encoder.proj.bias'],
-    )
-    new_first = model.critic.encoder.proj(feats) + model.critic.pose_embed(
-        poses * torch.tensor(model.critic.pose_weight)
-    )
-    torch.testing.assert_close(new_first, old_first)
-    torch.testing.assert_close(
-        model.critic(poses, feats, cond), tiny.eval().critic(poses, feats, cond)
-    )

@@ -142,24 +142,6 @@ def model_from_checkpoint(path: str | Path) -> tuple[Xirvio, dict[str, Any]]:
     return model.eval(), ckpt
 
 
-def upgrade_state(state: dict[str, Any]) -> dict[str, Any]:
-    """
-    Return ``state`` in the current layout (older checkpoints' weights, converted exactly).
-
-    The critic used to concatenate the pose to the encodings in one projection
-    ``[N_C, 6 + 3 N_C]``; now the pose has its own embedding. The first 6 columns become
-    ``critic.pose_embed`` (bias 0) and the rest ``critic.encoder.proj``: the same scores.
-    """
-    proj = state.get('critic.encoder.proj.weight')
-    if proj is None or 'critic.pose_embed.weight' in state:
-        return state
-    out = dict(state)
-    out['critic.pose_embed.weight'] = proj[:, :6].clone()
-    out['critic.pose_embed.bias'] = torch.zeros(proj.shape[0], dtype=proj.dtype)
-    out['critic.encoder.proj.weight'] = proj[:, 6:].clone()
-    return out
-
-
 def load_weights(model: torch.nn.Module, ckpt: dict[str, Any], path: str | Path) -> None:
     """
     Load ``ckpt['model']`` into ``model``, naming what does not fit.
@@ -173,7 +155,7 @@ def load_weights(model: torch.nn.Module, ckpt: dict[str, Any], path: str | Path)
     """
     version = ckpt.get('package_version', 'unknown')
     try:
-        result = model.load_state_dict(upgrade_state(ckpt['model']), strict=False)
+        result = model.load_state_dict(ckpt['model'], strict=False)
     except RuntimeError as exc:  # a weight of another shape
         lines = [ln.strip() for ln in str(exc).splitlines() if 'size mismatch' in ln]
         detail = lines[0] if lines else str(exc).strip().splitlines()[-1]

@@ -80,7 +80,8 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     from xirvio_ros.kitti.sources import open_source, select_frames
     from xirvio_ros.live import run_node_on_bag
     from xirvio_ros.plots import plot_replay
-    from xirvio_ros.train.loop import train, TrainConfig
+    from xirvio_ros.train.loop import train
+    from xirvio_ros.train.recipes import train_config
 
     began = time.perf_counter()
     data = cfg.out / 'data'
@@ -111,9 +112,9 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     if (run / 'ckpt.pt').exists():
         (run / 'ckpt.pt').unlink()
         (run / 'log.csv').unlink(missing_ok=True)
-    tcfg = TrainConfig(
-        data=train_roots, out=run, lr=cfg.lr, minutes=cfg.train_minutes, epochs=10_000,
-        cache_dir=cfg.out / 'flows', progress=cfg.progress, checkpoint_every=50,
+    tcfg = train_config(
+        'ranked', data=train_roots, out=run, lr=cfg.lr, minutes=cfg.train_minutes,
+        epochs=10_000, cache_dir=cfg.out / 'flows', progress=cfg.progress, checkpoint_every=50,
     )  # fmt: skip
     summary = train(tcfg)
     model = cfg.models / 'demo_tiny.ts'

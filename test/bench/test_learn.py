@@ -15,13 +15,15 @@
 """The learning benchmark's plan: which KITTI trajectories, which pieces, which seeds."""
 
 import numpy as np
-from xirvio_ros.bench.learn import plan_learning_data, TEST_SEQUENCES, TRAIN_SEQUENCES
+from xirvio_ros.bench.learn import plan_learning_data, RECIPE
 from xirvio_ros.kitti.poses import read_poses
+from xirvio_ros.train.recipes import RECIPES
+from xirvio_ros.train.splits import EVAL_SEQUENCES, TRAIN_SEQUENCES
 
 
 def test_plan_covers_the_paper_split(kitti_data, tmp_path):
     jobs, data = plan_learning_data(kitti_data, tmp_path, chunks=3, chunk_frames=250)
-    assert len(data.train) == 3 * len(TRAIN_SEQUENCES) and len(data.test) == len(TEST_SEQUENCES)
+    assert len(data.train) == 3 * len(TRAIN_SEQUENCES) and len(data.test) == len(EVAL_SEQUENCES)
     assert [r.name for r in data.test] == ['05', '07', '10'] and len(data.test_degraded) == 1
     assert len(jobs) == len(data.train) + len(data.test) + len(data.test_degraded)
     seeds = [cfg.seed for cfg, _ in jobs if cfg.random_degradations and cfg.frames == 250]
@@ -35,3 +37,7 @@ def test_plan_covers_the_paper_split(kitti_data, tmp_path):
     assert '04' not in {cfg.sequence for cfg, _ in jobs}
     firsts = [cfg.first_frame for cfg, r in jobs if cfg.sequence == '00']
     assert firsts == sorted(firsts) and np.diff(firsts).min() > 0
+
+
+def test_the_benchmark_trains_the_shipped_recipe():
+    assert RECIPE == 'xirvio_ros' and RECIPE in RECIPES

@@ -174,6 +174,23 @@ def test_parameter_counts_grow_with_variant():
     assert totals == sorted(totals) and totals[1] > 1_000_000
 
 
+def test_model_info_prints_the_counts_of_the_code(capsys):
+    from xirvio_ros.cli import main
+
+    counts = {v: parameter_counts(Xirvio(preset(v))) for v in ('tiny', 's', 'm', 'l')}
+    assert main(['model-info', '--markdown']) == 0
+    header, rule, *rows = capsys.readouterr().out.splitlines()
+    assert header.startswith('| variant | N_C |') and header.endswith('| critic | total |')
+    assert rule == '|' + ' --- |' * 12
+    assert [r.split(' | ')[0] for r in rows] == ['| tiny', '| s', '| m', '| l']
+    for row, (v, n) in zip(rows, counts.items(), strict=True):
+        cells = [c.strip() for c in row.strip('|').split('|')]
+        assert cells[-2:] == [f'{n["critic"]:,}', f'{n["total"]:,}'], v
+    assert main(['model-info', '--variant', 'tiny']) == 0
+    text = capsys.readouterr().out.split()
+    assert text[:2] == ['variant', 'N_C'] and f'{counts["tiny"]["critic"]:,}' in text
+
+
 def test_raft_backend_random_weights_shapes():
     cfg = preset('tiny').with_(flow_backend='raft_small', image_hw=(128, 256))
     raft = RaftBackend(cfg, weights=None)

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Training: windows, flow cache, exact resume, the CSV log and two gloo processes."""
+"""The training loop: exact resume, the CSV log, a run folder in use, two gloo processes."""
 
 import csv
 import os
@@ -25,11 +25,9 @@ import pytest
 import torch
 from xirvio_ros.checkpoint import model_from_checkpoint
 from xirvio_ros.cli import main
-from xirvio_ros.geometry import matrix_from_pose6, relative_poses
-from xirvio_ros.kitti.poses import read_poses
-from xirvio_ros.train.flowcache import cached_flows, FlowSettings
-from xirvio_ros.train.loop import LOG_FIELDS, train, TrainConfig
-from xirvio_ros.train.windows import load_sequence, WindowSet
+from xirvio_ros.train.config import TrainConfig
+from xirvio_ros.train.logs import LOG_FIELDS
+from xirvio_ros.train.loop import train
 
 
 def _cfg(data: Path, out: Path, cache: Path, **kw) -> TrainConfig:
@@ -41,37 +39,6 @@ def _cfg(data: Path, out: Path, cache: Path, **kw) -> TrainConfig:
         'checkpoint_every': 1,
     }
     return TrainConfig(data=[data], out=out, **{**base, **kw})
-
-
-def test_windows_match_poses_and_imu(synth_odometry, tmp_path):
-    settings = FlowSettings(out_hw=(16, 32))
-    seq = load_sequence(synth_odometry, '00', settings, cache_dir=tmp_path, progress=False)
-    assert seq.flows.shape == (11, 2, 16, 32) and seq.imu.shape == (11, 11, 6)
-    poses = read_poses(synth_odometry / 'poses' / '00.txt').poses_w_cam
-    np.testing.assert_allclose(matrix_from_pose6(seq.targets), relative_poses(poses), atol=1e-5)
-    # The .mat is 100 Hz on the frames: step k's 11 samples are rows 10k..10k+10.
-    from xirvio_ros.kitti.imu_mat import read_vsvio_imu
-
-    mat = read_vsvio_imu(synth_odometry / 'imus' / '00.mat')
-    np.testing.assert_allclose(seq.imu[4], mat[40:51], rtol=1e-6, atol=1e-6)
-    windows = WindowSet([seq])
-    assert len(windows) == 9
-    flows, imu, target = windows.batch(np.array([0, 8]))
-    assert flows.shape == (2, 3, 2, 16, 32) and imu.shape == (2, 3, 11, 6)
-    torch.testing.assert_close(target[1], torch.from_numpy(seq.targets[8:11]))
-
-
-def test_flow_cache_reuses_and_keys(synth_odometry, tmp_path):
-    paths = sorted((synth_odometry / 'sequences' / '00' / 'image_2').glob('*.png'))[:4]
-    a = cached_flows(paths, FlowSettings(out_hw=(16, 32)), tmp_path, progress=False)
-    assert len(list(tmp_path.glob('*.npy'))) == 1
-    b = cached_flows(paths, FlowSettings(out_hw=(16, 32)), tmp_path, progress=False)
-    np.testing.assert_array_equal(a, b)
-    assert len(list(tmp_path.glob('*.npy'))) == 1
-    cached_flows(paths, FlowSettings(preset='fast', out_hw=(16, 32)), tmp_path, progress=False)
-    assert len(list(tmp_path.glob('*.npy'))) == 2
-    # Flow is in pixels of the model's 256x512 image: the scene moves forward, so flow is not 0.
-    assert float(np.abs(np.asarray(a, dtype=np.float32)).mean()) > 0.1
 
 
 def test_resume_is_exact(synth_odometry, tmp_path):

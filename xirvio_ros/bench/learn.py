@@ -23,11 +23,13 @@ the policy-weight analysis). Every piece is an odometry-layout root ``OUT/{train
 VSVIO ``.mat`` IMU of ``../shared/data``-style folders (``KITTI/poses/XX.txt``,
 ``KITTI/imus/XX.mat``). Existing roots are kept, so a second call costs nothing.
 
-:func:`run_learning_benchmark` trains XIRVIO-tiny on it with the paper's defaults, lr 1e-3 and
-:data:`RECIPE`, then evaluates with the trained iteration count: the KITTI table, the three
-iteration choices, the IMU-only and mean-motion baselines (t_rel and r_rel), the flow weight on
-degraded steps, and the check that the predicted rotation follows the integrated gyro on each
-camera axis (correlation and slope on every window of the held-out sequences).
+:func:`run_learning_benchmark` trains XIRVIO-tiny on it with the ``xirvio_ros`` recipe (the
+shipped model's, :mod:`xirvio_ros.train.recipes`) inside a time limit, then evaluates with the
+trained iteration count and 3 Monte-Carlo repeats (the paper uses 10; 3 fit the benchmark's
+time): the KITTI table, the three iteration choices, the IMU-only and mean-motion baselines
+(t_rel and r_rel), the flow weight on degraded steps, and the check that the predicted rotation
+follows the integrated gyro on each camera axis (correlation and slope on every window of the
+held-out sequences).
 """
 
 from __future__ import annotations
@@ -40,17 +42,12 @@ import numpy as np
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
+from xirvio_ros.train.splits import EVAL_SEQUENCES, TRAIN_SEQUENCES
 
 
-#: The benchmark's training recipe beyond the paper's defaults (see the README's attempts):
-#: every pose error divided by its component's training spread, and rotation entering the
-#: networks 100x (so that one optimiser step moves a rotation by a fraction of its spread).
-#: The batch-mean error term (``pose_bias``) is off: from scratch, at 10, it doubled the
-#: validation pose loss (attempt 9). After the joint training, 400 critic-only steps on the
-#: frozen generator in eval mode (attempt 11), within the same time limit.
-RECIPE: dict[str, object] = {'pose_norm': True, 'rotation_scale': 100.0, 'critic_stage': 400}
-TRAIN_SEQUENCES = ('00', '01', '02', '06', '08', '09')
-TEST_SEQUENCES = ('05', '07', '10')
+#: The recipe the benchmark trains (the shipped model's).
+RECIPE = 'xirvio_ros'
+#: The evaluation sequence rendered a second time with degradations.
 DEGRADED_TEST = '07'
 
 
@@ -82,7 +79,7 @@ def plan_learning_data(
     """Return the synthesis jobs and the roots they produce."""
     jobs: list[tuple[SynthConfig, Path]] = []
     train, test, degraded = [], [], []
-    for seq in TRAIN_SEQUENCES + TEST_SEQUENCES:
+    for seq in TRAIN_SEQUENCES + EVAL_SEQUENCES:
         poses_path, imu_path = kitti / 'poses' / f'{seq}.txt', kitti / 'imus' / f'{seq}.mat'
         if not poses_path.is_file() or not imu_path.is_file():
             raise XirvioError(f'{kitti}: needs poses/{seq}.txt and imus/{seq}.mat')
@@ -152,26 +149,33 @@ def run_learning_benchmark(
     kitti: Path,
     out: Path,
     minutes: float = 30.0,
-    lr: float = 1e-3,
+    lr: float | None = None,
     repeats: int = 3,
     progress: bool = True,
     train_options: dict[str, object] | None = None,
     iteration_counts: tuple[int, ...] = (1, 2, 4, 8, 16),
 ) -> list[str]:
-    """Render (or reuse) the data, train (or reuse ``out/run``), evaluate; the report lines."""
+    """
+    Render (or reuse) the data, train (or reuse ``out/run``), evaluate; the report lines.
+
+    Training is the :data:`RECIPE` recipe with ``lr`` (None: the recipe's) and
+    ``train_options`` over it.
+    """
     from xirvio_ros.checkpoint import read_checkpoint
     from xirvio_ros.evaluation import run_eval
     from xirvio_ros.train.flowcache import FlowSettings
-    from xirvio_ros.train.loop import train, TrainConfig
+    from xirvio_ros.train.loop import train
+    from xirvio_ros.train.recipes import train_config
     from xirvio_ros.train.windows import load_sequence
 
     data = render_learning_data(kitti, out / 'data')
     cache = out / 'flows'
     run = out / 'run'
     if not (run / 'ckpt.pt').is_file():
-        cfg = TrainConfig(
-            data=data.train, out=run, lr=lr, minutes=minutes, epochs=10_000, cache_dir=cache,
-            progress=progress, checkpoint_every=200, **{**RECIPE, **(train_options or {})},
+        options = {**({'lr': lr} if lr is not None else {}), **(train_options or {})}
+        cfg = train_config(
+            RECIPE, data=data.train, out=run, minutes=minutes, epochs=10_000, cache_dir=cache,
+            progress=progress, checkpoint_every=200, **options,
         )  # fmt: skip
         print('\n'.join(train(cfg).lines()))
     settings = FlowSettings(out_hw=(64, 128))

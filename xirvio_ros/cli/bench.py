@@ -51,7 +51,8 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
         '--repeats',
         type=integers(1, 100),
         default=3,
-        help='convert: best of this many; learn: MC repeats',
+        help='convert: best of this many; learn: Monte-Carlo repeats (the paper: 10; 3 fit '
+        "the benchmark's time)",
     )
     p.add_argument(
         '--kitti', type=Path, help='learn: folder with poses/XX.txt and imus/XX.mat (real KITTI)'
@@ -60,7 +61,11 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--minutes', type=positive(100_000.0), default=30.0, help='learn: training wall time'
     )
-    p.add_argument('--lr', type=positive(1.0), default=1e-3, help='learn: learning rate')
+    p.add_argument(
+        '--lr',
+        type=positive(1.0),
+        help="learn: learning rate (default: the xirvio_ros recipe's, 1e-3)",
+    )
     p.add_argument('--variant', default='s', help='runtime: model variant (default s)')
     p.set_defaults(func=_run_bench)
 

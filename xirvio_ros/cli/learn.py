@@ -17,52 +17,105 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import os
 from pathlib import Path
 
 from xirvio_ros.cli.args import parse_size
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.model.config import NORMS, VARIANTS
 from xirvio_ros.options import integers, ITERATIONS, Number, positive, SEED, Size
 
 
 def add_model_info(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser('model-info', help='parameter counts of the XIRVIO variants')
-    p.add_argument('--variant', choices=('tiny', 's', 'm', 'l'), help='one variant (default all)')
+    p.add_argument('--variant', choices=VARIANTS, help='one variant (default all)')
+    p.add_argument(
+        '--markdown', action='store_true', help='a Markdown table (as the docs embed it)'
+    )
     p.set_defaults(func=_run_model_info)
+
+
+#: model-info's columns: (text header, Markdown header, text width); the variant's is left.
+_INFO_COLUMNS = (
+    ('variant', 'variant', 8), ('N_C', 'N_C', 5), ('enc', 'encoder layers', 5),
+    ('G_T', 'G_T layers', 5), ('C', 'critic layers', 4), ('hidden', 'hidden width', 8),
+    ('flow enc', 'flow encoder', 11), ('IMU enc', 'IMU encoders', 10), ('policy', 'policy', 10),
+    ('G_T', 'G_T', 11), ('critic', 'critic', 11), ('total', 'total', 12),
+)  # fmt: skip
 
 
 def _run_model_info(args: argparse.Namespace) -> int:
     from xirvio_ros.model.config import preset
     from xirvio_ros.model.xirvio import parameter_counts, Xirvio
 
-    variants = [args.variant] if args.variant else ['tiny', 's', 'm', 'l']
-    heads = ('N_C', 'enc', 'G_T', 'C', 'hidden', 'flow enc', 'IMU enc', 'policy', 'G_T', 'critic')
-    widths = (5, 5, 5, 4, 8, 11, 10, 10, 11, 11)
-    print(
-        'variant '
-        + ''.join(f'{h:>{w}}' for h, w in zip(heads, widths, strict=True))
-        + '       total'
-    )
-    for v in variants:
+    rows = []
+    for v in [args.variant] if args.variant else VARIANTS:
         cfg = preset(v)
         n = parameter_counts(Xirvio(cfg))
-        print(
-            f'{v:<8}{cfg.feature_width:>5}{cfg.encoder_layers:>5}{cfg.transformer_layers:>5}'
-            f'{cfg.critic_layers:>4}{cfg.hidden_width:>8}{n["flow_encoder"]:>11,}'
-            f'{n["imu_encoders"]:>10,}{n["policy"]:>10,}{n["transformer"]:>11,}'
-            f'{n["critic"]:>11,}{n["total"]:>12,}'
-        )
+        sizes = [cfg.feature_width, cfg.encoder_layers, cfg.transformer_layers]
+        sizes += [cfg.critic_layers, cfg.hidden_width]
+        parts = ('flow_encoder', 'imu_encoders', 'policy', 'transformer', 'critic', 'total')
+        rows.append([v, *map(str, sizes), *(f'{n[k]:,}' for k in parts)])
+    if args.markdown:
+        print('| ' + ' | '.join(c[1] for c in _INFO_COLUMNS) + ' |')
+        print('|' + ' --- |' * len(_INFO_COLUMNS))
+        for row in rows:
+            print('| ' + ' | '.join(row) + ' |')
+        return 0
+    for row in [[c[0] for c in _INFO_COLUMNS], *rows]:
+        first, *rest = row
+        widths = [c[2] for c in _INFO_COLUMNS[1:]]
+        print(f'{first:<8}' + ''.join(f'{x:>{w}}' for x, w in zip(rest, widths, strict=True)))
     return 0
 
 
+@dataclass(frozen=True)
+class _NumberOrOff:
+    """An argparse ``type``: ``off``, or a number in the range of ``number``."""
+
+    number: Number
+
+    def describe(self) -> str:
+        """Return the range as text (for the option's ``--help``)."""
+        return f'{self.number.describe()}, or off'
+
+    def __call__(self, text: str) -> int | float | str:
+        """Return ``'off'`` or the checked number."""
+        return 'off' if text == 'off' else self.number(text)
+
+
+#: The options that override the chosen recipe's values, by TrainConfig field (all default to
+#: None: the recipe's value).
+_RECIPE_OPTIONS = (
+    'variant', 'flow', 'norm', 'iterations', 'batch', 'lr', 'seed', 'dropout', 'critic_dropout',
+    'imu_prior', 'rotation_scale', 'pose_norm', 'critic_centre', 'critic_rank', 'pose_bias',
+    'critic_stage', 'critic_stage_lr', 'val_fraction', 'val_every', 'val_windows',
+)  # fmt: skip
+
+
 def add_train(sub: argparse._SubParsersAction) -> None:
+    from xirvio_ros.train.recipes import DEFAULT_RECIPE, RECIPES
+
     p = sub.add_parser(
         'train',
         help='train XIRVIO on KITTI-format data',
-        description='Train XIRVIO (paper defaults) on odometry-layout roots; run under torchrun '
-        'for several processes.',
+        description='Train XIRVIO on odometry-layout roots with a named recipe, any option '
+        "below overriding the recipe's value; run under torchrun for several processes. "
+        'Departures from the paper, and why: docs/deviations.md.',
     )
     p.add_argument('--data', type=Path, nargs='+', required=True, help='odometry-layout roots')
+    p.add_argument('--out', type=Path, required=True, help='run folder (ckpt.pt, log.csv)')
+    p.add_argument(
+        '--recipe',
+        choices=tuple(RECIPES),
+        default=DEFAULT_RECIPE,
+        help='paper: exactly the paper (XIRVIO-S, RAFT-S flow, p_0 = 0, the plain WGAN-GP '
+        'critic; lr 1e-4, batch 64, I 16); ranked (the default, what xirvio train ran before '
+        'recipes had names): XIRVIO-tiny, DIS flow, the gyro start pose, the centred critic that '
+        'ranks the iterations; xirvio_ros (the shipped model, xirvio bench learn): ranked with '
+        '--pose-norm, --rotation-scale 100, --lr 1e-3, --critic-stage 400',
+    )
     p.add_argument(
         '--seqs',
         nargs='*',
@@ -70,55 +123,91 @@ def add_train(sub: argparse._SubParsersAction) -> None:
         help='only these sequence names (default: KITTI names follow the paper split, '
         '00 01 02 06 08 09)',
     )
-    p.add_argument('--variant', choices=('tiny', 's', 'm', 'l'), default='tiny')
-    p.add_argument(
-        '--norm', choices=('batch', 'group', 'none'), default='batch', help='encoder norm'
-    )
-    p.add_argument(
-        '--pose-norm', action='store_true', help='divide each pose error by its training std'
-    )
-    p.add_argument(
-        '--critic-rank',
-        type=Number(float, 0.0, 1e6),
-        default=20.0,
-        help="weight of the critic's ranking of each window's iterations by their error (0: off)",
-    )
-    p.add_argument(
-        '--pose-bias',
-        type=Number(float, 0.0, 1e6),
-        default=0.0,
-        help='weight of the batch-mean pose error (0: off)',
-    )
-    p.add_argument(
-        '--critic-stage',
-        type=integers(0, 1_000_000),
-        default=0,
-        help='critic-only steps on the frozen generator (eval mode) after training (0: none)',
-    )
-    p.add_argument(
-        '--critic-stage-lr',
-        type=positive(1.0),
-        default=1e-3,
-        help="the critic stage's first learning rate (falls linearly to 0 over the stage)",
-    )
-    p.add_argument('--flow', choices=('dis', 'raft_small'), default='dis', help='flow backend')
+    recipe = " (default: the recipe's)"
+    p.add_argument('--variant', choices=VARIANTS, help='model size' + recipe)
+    p.add_argument('--flow', choices=('dis', 'raft_small'), help='flow backend' + recipe)
     p.add_argument('--dis-preset', default='medium', help='ultrafast, fast or medium')
     p.add_argument(
         '--flow-size', type=Size(8, 1024), default='64x128', help='flow grid fed to the ResNet'
     )
-    p.add_argument('--out', type=Path, required=True, help='run folder (ckpt.pt, log.csv)')
-    p.add_argument('--iterations', type=ITERATIONS, default=16, help='I (default 16)')
-    p.add_argument('--batch', type=integers(1, 4096), default=64, help='global batch (default 64)')
-    p.add_argument('--lr', type=positive(1.0), default=1e-4)
+    p.add_argument('--norm', choices=NORMS, help='encoder and policy norm' + recipe)
+    p.add_argument('--iterations', type=ITERATIONS, help='I' + recipe)
+    p.add_argument('--batch', type=integers(1, 4096), help='global batch' + recipe)
+    p.add_argument('--lr', type=positive(1.0), help='AdamW rate of both networks' + recipe)
+    p.add_argument('--seed', type=SEED, help='seed' + recipe)
     p.add_argument(
-        '--dropout', type=Number(float, 0.0, 0.95), help="override the variant's dropout"
+        '--dropout', type=Number(float, 0.0, 0.95), help="G_T dropout (default: the recipe's, "
+        "or the variant's)",
+    )  # fmt: skip
+    p.add_argument(
+        '--critic-dropout', type=Number(float, 0.0, 0.95), help="the critic's dropout" + recipe
+    )
+    p.add_argument(
+        '--imu-prior',
+        action=argparse.BooleanOptionalAction,
+        help='start the refinement from a pose linear in the mean gyro (the paper: from 0)'
+        + recipe,
+    )
+    p.add_argument(
+        '--rotation-scale',
+        type=Number(float, 1e-3, 1e6),
+        help='factor of the rotation where poses enter the networks (the paper: 1)' + recipe,
+    )
+    p.add_argument(
+        '--pose-norm',
+        action=argparse.BooleanOptionalAction,
+        help='divide each pose error by its training std' + recipe,
+    )
+    p.add_argument(
+        '--critic-centre',
+        type=_NumberOrOff(Number(float, 0.0, 1e6)),
+        help="weight of the centred critic's squared mean score; off: the paper's plain "
+        'scores' + recipe,
+    )
+    p.add_argument(
+        '--critic-rank',
+        type=Number(float, 0.0, 1e6),
+        help="weight of the critic's ranking of each window's iterations by their error "
+        '(0: off)' + recipe,
+    )
+    p.add_argument(
+        '--pose-bias',
+        type=Number(float, 0.0, 1e6),
+        help='weight of the batch-mean pose error (0: off)' + recipe,
+    )
+    p.add_argument(
+        '--critic-stage',
+        type=integers(0, 1_000_000),
+        help='critic-only steps on the frozen generator (eval mode) after training (0: none)'
+        + recipe,
+    )
+    p.add_argument(
+        '--critic-stage-lr',
+        type=positive(1.0),
+        help="the critic stage's first learning rate (falls linearly to 0 over the stage; "
+        'default 1e-3)',
+    )
+    p.add_argument(
+        '--val-fraction',
+        type=Number(float, 0.0, 0.5),
+        help='last part of every sequence held out for the plateau scheduler (0: none; '
+        'default 0.1)',
+    )
+    p.add_argument(
+        '--val-every',
+        type=integers(1, 1_000_000),
+        help='steps between validation rounds, when the schedulers step (default 50)',
+    )
+    p.add_argument(
+        '--val-windows',
+        type=integers(1, 1_000_000),
+        help='held-out windows a validation round scores at most (default 512)',
     )
     p.add_argument('--epochs', type=integers(1, 1_000_000), default=10)
     p.add_argument(
         '--max-steps', type=integers(1, 1_000_000_000), help='stop after this many steps'
     )
     p.add_argument('--minutes', type=positive(1_000_000.0), help='stop after this much wall time')
-    p.add_argument('--seed', type=SEED, default=0)
     p.add_argument(
         '--checkpoint-every',
         type=integers(1, 1_000_000_000),
@@ -133,20 +222,18 @@ def add_train(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_train(args: argparse.Namespace) -> int:
-    from xirvio_ros.train.loop import train, TrainConfig
+    from xirvio_ros.train.loop import train
+    from xirvio_ros.train.recipes import train_config
 
-    cfg = TrainConfig(
+    given = {k: getattr(args, k) for k in _RECIPE_OPTIONS if getattr(args, k) is not None}
+    if given.get('critic_centre') == 'off':
+        given['critic_centre'] = None
+    cfg = train_config(
+        args.recipe,
         data=args.data,
         out=args.out,
-        variant=args.variant,
-        flow=args.flow,
         dis_preset=args.dis_preset,
         flow_hw=parse_size(args.flow_size),
-        iterations=args.iterations,
-        dropout=args.dropout,
-        batch=args.batch,
-        lr=args.lr,
-        seed=args.seed,
         epochs=args.epochs,
         max_steps=args.max_steps,
         minutes=args.minutes,
@@ -155,12 +242,7 @@ def _run_train(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         sequences=list(args.seqs),
         device=args.device,
-        norm=args.norm,
-        pose_norm=args.pose_norm,
-        critic_rank=args.critic_rank,
-        pose_bias=args.pose_bias,
-        critic_stage=args.critic_stage,
-        critic_stage_lr=args.critic_stage_lr,
+        **given,
     )
     summary = train(cfg, resume=args.resume)
     if int(os.environ.get('RANK', '0')) == 0:
@@ -207,7 +289,9 @@ def add_eval(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--seqs', nargs='+', required=True, help='sequence names, e.g. 05 07 10')
     p.add_argument('--iterations', type=ITERATIONS, help='I at inference (default: as trained)')
     p.add_argument(
-        '--repeats', type=integers(1, 100), default=3, help='Monte-Carlo repeats (default 3)'
+        '--repeats',
+        type=integers(1, 100),
+        help='Monte-Carlo repeats: noise seeds 0, 1, ... (default 10, as in the paper)',
     )
     p.add_argument('--out', type=Path, default=Path('eval_out'), help='plots and report folder')
     p.add_argument('--cache', type=Path, help='flow cache folder')
@@ -220,25 +304,13 @@ def _run_eval(args: argparse.Namespace) -> int:
         return _score_files(args)
     if args.model is None or not args.data:
         raise XirvioError('give --gt and --results to score files, or --model and --data')
-    from xirvio_ros.checkpoint import read_checkpoint
-    from xirvio_ros.evaluation import run_eval
+    from xirvio_ros.evaluation import DEFAULT_REPEATS, load_model, run_eval
     from xirvio_ros.train.flowcache import FlowSettings
     from xirvio_ros.train.windows import list_sequences, load_sequence
 
-    if args.model.suffix == '.ts':
-        from xirvio_ros.modelfile import load_exported
-
-        _, meta = load_exported(args.model)
-        cfg = meta['config']
-        preset_name, mean_motion = meta['flow_backend'].get('preset', 'medium'), None
-    else:
-        ckpt = read_checkpoint(args.model)
-        cfg = ckpt['config']
-        preset_name, mean_motion = (
-            ckpt['train'].get('dis_preset', 'medium'),
-            ckpt.get('target_mean'),
-        )
-    settings = FlowSettings(cfg['flow_backend'], preset_name, tuple(cfg['flow_input_hw']))
+    model = load_model(args.model)  # the only load: run_eval takes the loaded model
+    cfg = model.config
+    settings = FlowSettings(cfg['flow_backend'], model.flow_preset, tuple(cfg['flow_input_hw']))
     items = []
     for root in args.data:
         for name in list_sequences(root):
@@ -250,12 +322,12 @@ def _run_eval(args: argparse.Namespace) -> int:
     if not items:
         raise XirvioError(f'none of the sequences {" ".join(args.seqs)} found under --data')
     report = run_eval(
-        args.model,
+        model,
         items,
         args.out,
         iterations=args.iterations or cfg['iterations'],
-        repeats=args.repeats,
-        mean_motion=mean_motion,
+        repeats=args.repeats or DEFAULT_REPEATS,
+        mean_motion=model.mean_motion,
     )
     print('\n'.join(report.lines()))
     print(f'plots, result pose files and report.txt in {args.out}')

@@ -19,7 +19,7 @@ The S/M/L presets are the paper's table I: vector width N_C 256/384/512, conditi
 encoder layers 4/6/8, generator and critic layers 4, hidden widths 512/768/1024, dropout 0.1.
 ``tiny`` is this project's variant for tests, the demo and CPU training.
 
-Decisions the paper leaves open (also in the README):
+Decisions the paper leaves open (also in docs/model.md; departures in docs/deviations.md):
 
 - ``transformer_layers`` counts the layers of the G_T encoder and, again, of its decoder; the
   critic has ``critic_layers`` encoder layers. The attention width is N_C, the feed-forward width
@@ -30,7 +30,7 @@ Decisions the paper leaves open (also in the README):
 - Normalisation: BatchNorm (``norm``), which keeps each sample's magnitude (see encoders).
 - ``imu_prior``: p_0 = W g + b for the step's mean gyro g (rad/s) instead of the paper's p_0 = 0,
   a path that carries the gyro's rotation to the output at its full size; W and b are fitted
-  before training (``train.loop.fit_prior``) and then stay fixed.
+  before training (``train.prior.fit_prior``) and then stay fixed.
 - Poses enter the decoder as ``[t, r * rotation_scale]`` and each iteration's delta is
   predicted in those units, so translation (metres) and rotation (radians) have similar size.
   The critic takes them the same way, or divided by ``critic_pose_std`` when that is set.

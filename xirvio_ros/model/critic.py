@@ -52,9 +52,9 @@ class Critic(nn.Module):
         else:
             self.pose_weight = [1.0, 1.0, 1.0, r, r, r]
         own = replace(cfg, dropout=cfg.critic_dropout)
-        # The pose has its own embedding, added to the encodings' projection (the README's
-        # critic experiments: with the pose concatenated to the encodings, a critic trained the
-        # same way selected worse iterations).
+        # The pose has its own embedding, added to the encodings' projection: with the pose
+        # concatenated to the encodings, a critic trained the same way selected worse
+        # iterations (docs/deviations.md).
         self.pose_embed = nn.Linear(6, cfg.feature_width)
         features = len(cfg.modalities) * cfg.feature_width
         self.encoder = TransformerEncoder(own, features, cfg.critic_layers)

@@ -12,4 +12,15 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""XIRVIO training: windows from KITTI-format data, the flow cache, losses, the loop."""
+"""
+XIRVIO training (``xirvio train``), one module per job.
+
+- ``config``: :class:`TrainConfig`, one run's values; ``recipes``: the named presets of it
+  (``paper``, ``ranked``, ``xirvio_ros``).
+- ``splits``: the paper's KITTI split; ``windows``: training windows from KITTI-format data;
+  ``flowcache``: the frozen flow backend's cache.
+- ``losses``: the generator and critic losses; ``prior``: the gyro start pose's fit.
+- ``trainer``: the model, optimisers and the kinds of step; ``critic_stage``: the critic
+  stage's batches, rate and time reserve; ``distributed``: several processes.
+- ``loop``: :func:`train`, the joint stage then the critic stage; ``logs``: its CSV files.
+"""

@@ -108,10 +108,15 @@ def _dis_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> NDA
     return out
 
 
-def _raft_flows(
+def raft_flows(
     paths: list[Path], settings: FlowSettings, progress: bool, raft: Any = None
 ) -> NDArray[np.float16]:
-    """Run RAFT-S (``raft``, or torchvision's weights); shrink with the model's resize_flow."""
+    """
+    Return RAFT-S flows ``[N-1, 2, h, w]`` between consecutive ``paths`` (not cached).
+
+    ``raft`` is the backend (torchvision's weights when None); the full-size flow is shrunk
+    with the model's ``resize_flow``, as the runtime does.
+    """
     import torch
     from xirvio_ros.model.config import preset
     from xirvio_ros.model.encoders import RaftBackend, resize_flow
@@ -156,7 +161,7 @@ def cached_flows(
     if settings.backend == 'dis':
         flows = _dis_flows(paths, settings, progress)
     elif settings.backend == 'raft_small':
-        flows = _raft_flows(paths, settings, progress)
+        flows = raft_flows(paths, settings, progress)
     else:
         raise XirvioError(f'flow backend {settings.backend!r}: expected dis or raft_small')
     folder.mkdir(parents=True, exist_ok=True)

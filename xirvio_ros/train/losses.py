@@ -27,7 +27,8 @@ Shapes: generator poses ``[B, I, S, 6]``, targets ``[B, S, 6]``, critic scores `
   steps), added as ``alpha bias L_bias``. A per-step error that keeps its sign is what
   accumulates into drift, and ``L_pose`` counts it only as its square next to the much larger
   per-step noise; ``L_bias`` makes the generator remove it from every batch.
-- Critic: every one of the B x I iterations is a sample:
+- Critic: every one of the B x I iterations is a sample. The paper's loss
+  ``L_C = mean(w C(y_hat)) - mean(C(y)) + psi GP`` (``centre`` None), or centred (a deviation):
   ``L_C = mean(w (C(y_hat) - m)) - mean(C(y) - m) + psi GP + centre m^2`` with
   ``w = mean_t((y - y_hat)^2) + beta mean_r((y - y_hat)^2)`` per sample (over steps, detached:
   the same rotation weighting as ``L_pose``, so the critic rates rotation too), m the mean of
@@ -145,7 +146,7 @@ def critic_loss(
     eps: Tensor | None = None,
     beta: float = 1.0,
     scale: Tensor | None = None,
-    centre: float = 0.0,
+    centre: float | None = 0.0,
     rank: float = 0.0,
 ) -> CriticTerms:
     """
@@ -172,7 +173,8 @@ def critic_loss(
     scale
         ``[6]`` per-component error divisors (target normalisation), or None.
     centre
-        Weight of the squared mean score (bounds the scores' common offset).
+        Weight of the squared mean score of the centred loss (bounds the scores' common
+        offset); None: the paper's plain loss ``mean(w C(y_hat)) - mean(C(y)) + psi GP``.
     rank
         Weight of :func:`ranking_loss` over each window's iterations (0: off).
 
@@ -200,12 +202,17 @@ def critic_loss(
     if scale is not None:
         grad = grad * scale  # the gradient with respect to the normalised pose
     penalty = ((grad.flatten(1).norm(dim=1) - 1.0) ** 2).mean()
-    # Centring: the loss sees scores relative to their batch mean m, so a constant offset earns
-    # nothing, and centre * m^2 pulls the offset back to zero. The argmax over iterations (the
-    # selection) does not depend on the offset.
-    m = torch.cat([c_fake, c_real]).mean()
-    loss = (weight * (c_fake - m)).mean() - (c_real - m).mean() + psi * penalty
-    loss = loss + centre * m * m
-    ranked = ranking_loss(c_fake.view(b, i), weight.view(b, i)) if rank > 0 else m * 0.0
+    if centre is None:  # the paper's plain scores
+        loss = (weight * c_fake).mean() - c_real.mean() + psi * penalty
+        zero = c_fake.mean() * 0.0
+    else:
+        # Centring: the loss sees scores relative to their batch mean m, so a constant offset
+        # earns nothing, and centre * m^2 pulls the offset back to zero. The argmax over
+        # iterations (the selection) does not depend on the offset.
+        m = torch.cat([c_fake, c_real]).mean()
+        loss = (weight * (c_fake - m)).mean() - (c_real - m).mean() + psi * penalty
+        loss = loss + centre * m * m
+        zero = m * 0.0
+    ranked = ranking_loss(c_fake.view(b, i), weight.view(b, i)) if rank > 0 else zero
     loss = loss + rank * ranked
     return CriticTerms(loss, c_real.mean(), c_fake.mean(), penalty, weight.mean(), ranked)
