@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from xirvio_ros.names import KITTI_TRUTH_TOPIC, ODOM_TOPIC, TF_TOPIC, WEIGHTS_TOPIC
 from xirvio_ros.options import (
     ITERATIONS,
     MC_SAMPLES,
@@ -36,7 +37,7 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
         'replay',
         help='replay a bag through the node runtime (no ROS) and score it',
         description='Read BAG in stamp order through the same runtime as vio_node, write '
-        '/xirvio/odom, /xirvio/policy_weights and /tf to a new bag, and print t_rel/r_rel '
+        f'{ODOM_TOPIC}, {WEIGHTS_TOPIC} and {TF_TOPIC} to a new bag, and print t_rel/r_rel '
         "against the bag's ground truth.",
     )
     p.add_argument('bag', type=Path, help='a rosbag2 folder (e.g. from xirvio kitti2bag)')
@@ -49,7 +50,7 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--imu-topic', help='default: the one sensor_msgs/Imu topic')
     p.add_argument(
         '--gt-topic',
-        default='/kitti/ground_truth/odom',
+        default=KITTI_TRUTH_TOPIC,
         help="ground truth (nav_msgs/Odometry or a pose topic; default: kitti2bag's)",
     )
     p.add_argument(
