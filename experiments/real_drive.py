@@ -31,7 +31,8 @@ import tempfile
 
 import numpy as np
 from xirvio_ros.bag.reader import read_topics
-from xirvio_ros.bag.replay import ODOM_TOPIC, replay
+from xirvio_ros.bag.replay import replay
+from xirvio_ros.names import ODOM_TOPIC
 
 
 TRUTH = '/kitti/ground_truth/odom'

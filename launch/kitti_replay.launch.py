@@ -32,6 +32,7 @@ from launch.conditions import IfCondition
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
+from xirvio_ros.names import kitti_camera_topics, KITTI_IMU_TOPIC
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -52,13 +53,14 @@ def generate_launch_description() -> LaunchDescription:
              LaunchConfiguration('rate')],
         output='screen',
     )  # fmt: skip
-    image_topic = PythonExpression(["'/kitti/' + '", camera, "' + '/image_raw'"])
+    before, after = kitti_camera_topics('CAMERA')[0].split('CAMERA')  # kitti2bag's topic names
+    image_topic = PythonExpression([f"'{before}' + '", camera, f"' + '{after}'"])
     node = IncludeLaunchDescription(
         PythonLaunchDescriptionSource(str(share / 'launch' / 'vio.launch.py')),
         launch_arguments={
             'model': LaunchConfiguration('model'),
             'image': image_topic,
-            'imu': '/kitti/oxts/imu',
+            'imu': KITTI_IMU_TOPIC,
             'use_sim_time': 'true',
         }.items(),
     )

@@ -26,6 +26,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from xirvio_ros.names import NODE_NAME
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -44,7 +45,7 @@ def generate_launch_description() -> LaunchDescription:
     node = Node(
         package='xirvio_ros',
         executable='vio_node',
-        name='xirvio',
+        name=NODE_NAME,
         output='screen',
         parameters=[
             LaunchConfiguration('params'),

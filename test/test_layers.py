@@ -34,10 +34,19 @@ def _modules() -> dict[str, Path]:
     return out
 
 
+#: ROS 2 Python packages (not wheels of this project): only the ros layer may import them.
+ROS_PACKAGES = (
+    'rclpy', 'sensor_msgs', 'nav_msgs', 'geometry_msgs', 'std_msgs', 'diagnostic_msgs',
+    'rcl_interfaces', 'builtin_interfaces', 'rosgraph_msgs', 'tf2_ros', 'tf2_msgs',
+)  # fmt: skip
+
+
 def _imports(path: Path) -> set[str]:
     """Return every module name ``path`` imports anywhere (absolute names)."""
     names = set()
     for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            raise AssertionError(f'{path}: relative import; write xirvio_ros.X (the layer check)')
         if isinstance(node, ast.ImportFrom) and node.module:
             names.add(node.module)
             names |= {f'{node.module}.{a.name}' for a in node.names}
@@ -114,13 +123,14 @@ def test_package_has_no_import_circle():
     assert _cycle(_graph()) == []
 
 
-def test_rclpy_only_in_the_ros_layer():
-    ros = [
-        name
+def test_rclpy_and_ros_messages_only_in_the_ros_layer():
+    ros = {
+        name: sorted({i.split('.')[0] for i in _imports(path)} & set(ROS_PACKAGES))
         for name, path in _modules().items()
-        if any(i == 'rclpy' or i.startswith('rclpy.') for i in _imports(path))
-    ]
-    assert ros and all(_layer_of(m) in ROS_LAYERS for m in ros), ros
+    }
+    ros = {name: pkgs for name, pkgs in ros.items() if pkgs}
+    assert 'rclpy' in ros['xirvio_ros.node']  # the check sees what the node imports
+    assert {m: p for m, p in ros.items() if _layer_of(m) not in ROS_LAYERS} == {}
 
 
 def test_the_checks_find_a_circle_and_a_bad_edge():

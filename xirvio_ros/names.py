@@ -35,6 +35,7 @@ WEIGHTS_TOPIC = f'/{NODE_NAME}/policy_weights'
 TF_TOPIC = '/tf'
 TF_STATIC_TOPIC = '/tf_static'
 DIAGNOSTICS_TOPIC = '/diagnostics'
+CLOCK_TOPIC = '/clock'
 
 #: What kitti2bag writes (the camera topics come from :func:`kitti_camera_topics`).
 KITTI_IMU_TOPIC = '/kitti/oxts/imu'

@@ -40,7 +40,7 @@ from typing import Any
 from tqdm import tqdm
 from xirvio_ros.bag.reader import bag_topics, BagTopic, iter_raw
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.names import TF_STATIC_TOPIC
+from xirvio_ros.names import CLOCK_TOPIC, TF_STATIC_TOPIC
 from xirvio_ros.options import PLAY_RATE, WAIT_FOR_SUBSCRIBERS, WAIT_TIMEOUT_S
 
 
@@ -281,7 +281,7 @@ def _clock_publisher(node: Any) -> Callable[[int], None]:
     from rclpy.qos import QoSProfile
     from rosgraph_msgs.msg import Clock
 
-    pub = node.create_publisher(Clock, '/clock', QoSProfile(depth=10))
+    pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
     msg = Clock()
 
     def tick(t_ns: int) -> None:

@@ -243,9 +243,8 @@ def test_png_bytes_roundtrip_helper(tmp_path):
     np.testing.assert_array_equal(read_image(path, 3), rgb)
 
 
-def test_odometry_through_raw_root(synth_odometry, tmp_path):
+def test_odometry_through_raw_root(big_odometry, tmp_path):
     """Sequence 04 takes its stamps, IMU and extrinsic from raw drive 2011_09_30_drive_0016."""
-    from test_kitti2bag_cli import _big_odometry
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     raw_root = tmp_path / 'raw'
@@ -254,7 +253,7 @@ def test_odometry_through_raw_root(synth_odometry, tmp_path):
     )
     synthesize(cfg, raw_root, progress=False)
     odo = tmp_path / 'odo'
-    _big_odometry(synth_odometry, odo, 271)
+    big_odometry(odo, 271)
     (odo / 'sequences' / '00').rename(odo / 'sequences' / '04')
     (odo / 'imus' / '00.mat').unlink()
     source = select_frames(open_source(odo, raw_root=raw_root), None, None)

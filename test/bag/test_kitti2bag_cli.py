@@ -15,19 +15,14 @@
 """``xirvio kitti2bag`` on bad input: one clear line, exit 1, and no bag left behind."""
 
 import os
-from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
 from xirvio_ros.cli import main
-from xirvio_ros.kitti.imu_mat import write_vsvio_imu
-from xirvio_ros.kitti.poses import write_poses
-from xirvio_ros.kitti.timestamps import write_times_ns
 
 
 @pytest.fixture
@@ -154,27 +149,9 @@ def test_cli_prints_summary(capsys, tmp_path, synth_odometry):
     assert '/kitti/oxts/imu' in text and '100 Hz' in text
 
 
-def _big_odometry(synth_odometry: Path, root: Path, frames: int) -> None:
-    """Return an odometry sequence of ``frames`` frames cycling the fixture's images (symlinks)."""
-    seq = root / 'sequences' / '00'
-    src = synth_odometry / 'sequences' / '00'
-    (seq / 'image_2').mkdir(parents=True)
-    pngs = sorted((src / 'image_2').glob('*.png'))
-    for i in range(frames):
-        (seq / 'image_2' / f'{i:06d}.png').symlink_to(pngs[i % len(pngs)])
-    for name in ('calib.txt', 'calib_imu_to_velo.txt'):
-        shutil.copy(src / name, seq / name)
-    write_times_ns(seq / 'times.txt', [i * 100_000_000 for i in range(frames)])
-    (root / 'imus').mkdir()
-    imu = np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], ((frames - 1) * 10 + 1, 1))
-    write_vsvio_imu(root / 'imus' / '00.mat', imu)
-    (root / 'poses').mkdir()
-    write_poses(root / 'poses' / '00.txt', np.tile(np.eye(4), (frames, 1, 1)))
-
-
-def test_ctrl_c_leaves_no_bag(synth_odometry, tmp_path):
+def test_ctrl_c_leaves_no_bag(big_odometry, tmp_path):
     src = tmp_path / 'big'
-    _big_odometry(synth_odometry, src, 3000)
+    big_odometry(src, 3000)
     out_dir = tmp_path / 'out'
     proc = subprocess.Popen(
         [sys.executable, '-m', 'xirvio_ros.cli', 'kitti2bag', str(src), '-o', str(out_dir / 'b')],
