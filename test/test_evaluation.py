@@ -20,7 +20,15 @@ import numpy as np
 import pytest
 import torch
 from xirvio_ros.cli import main
-from xirvio_ros.evaluation import gyro_follow, gyro_in_camera, imu_only_baseline, step_owner
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.evaluation import (
+    EvalModel,
+    gyro_follow,
+    gyro_in_camera,
+    imu_only_baseline,
+    load_eval_items,
+    step_owner,
+)
 from xirvio_ros.imu import integrated_gyro
 from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.train.config import TrainConfig
@@ -86,6 +94,36 @@ def test_eval_cli_writes_table_plots_and_results(synth_odometry, tmp_path, capsy
     # The ground truth's own correlation with the gyro, printed under the model's.
     assert set(report['gyro_truth']['00']) == {'x', 'y', 'z'}
     assert '(the ground truth)' in text
+
+
+def _tiny_model(flow_input_hw=(16, 32)):
+    from dataclasses import replace
+
+    from xirvio_ros.model.config import preset
+    from xirvio_ros.model.xirvio import Xirvio
+
+    cfg = replace(preset('tiny'), flow_input_hw=flow_input_hw)
+    return EvalModel(Xirvio(cfg), cfg.to_dict(), 'ultrafast', None)
+
+
+def test_eval_items_follow_the_model_and_label_by_root(synth_odometry, tmp_path):
+    model = _tiny_model()
+    items = load_eval_items(model, [synth_odometry], ['00', '05'], tmp_path / 'c', False)
+    assert [(label, root) for label, _, root in items] == [('00', synth_odometry)]
+    seq = items[0][1]
+    assert seq.sequence == '00' and seq.flows.shape[0] == 11  # 12 frames
+    assert seq.flows.shape[-2:] == (16, 32)  # the model's flow_input_hw
+    # With several roots, a label names the root's folder too.
+    twice = load_eval_items(model, [synth_odometry, synth_odometry], ['00'], tmp_path / 'c', False)
+    assert [label for label, _, _ in twice] == [f'{synth_odometry.name}/00'] * 2
+
+
+def test_eval_items_name_what_is_missing(synth_odometry, tmp_path):
+    model = _tiny_model()
+    with pytest.raises(XirvioError, match='none of the sequences 05 07 found under --data'):
+        load_eval_items(model, [synth_odometry], ['05', '07'], tmp_path / 'c', False)
+    with pytest.raises(XirvioError, match='not an odometry-layout root'):
+        load_eval_items(model, [tmp_path], ['00'], tmp_path / 'c', False)
 
 
 def test_eval_needs_a_mode(capsys):

@@ -29,7 +29,8 @@ Baselines on the same frames:
 
 The model runs through the one inference path, :func:`xirvio_ros.inference.infer_windows` (the
 runtime's too), with the poses of every iteration kept. A model is loaded once
-(:func:`load_model`): a checkpoint, or the network inside an exported ``.ts`` file.
+(:func:`load_model`): a checkpoint, or the network inside an exported ``.ts`` file; its
+sequences are read with the flow settings it was trained with (:func:`load_eval_items`).
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 import torch
+from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import accumulate_relative, matrix_from_pose6, se3_inverse
 from xirvio_ros.imu import integrated_gyro, strapdown
 from xirvio_ros.inference import encode_flows, infer_windows
@@ -315,6 +317,42 @@ def load_model(path: Path) -> EvalModel:
     model, ckpt = model_from_checkpoint(path)
     preset = ckpt['train'].get('dis_preset', 'medium')
     return EvalModel(model, ckpt['config'], preset, ckpt.get('target_mean'))
+
+
+def load_eval_items(
+    model: EvalModel,
+    roots: list[Path],
+    sequences: list[str],
+    cache_dir: Path | None = None,
+    progress: bool = True,
+) -> list[tuple[str, SequenceSteps, Path | None]]:
+    """
+    Read the named sequences of the odometry-layout ``roots`` as :func:`run_eval`'s ``items``.
+
+    Flows are computed (or read from ``cache_dir``) with the flow settings ``model`` was trained
+    with. Roots are taken in order and their sequences in name order; a sequence is labelled by
+    its name, or with several roots by ``ROOT_FOLDER/NAME``.
+
+    Raises
+    ------
+    XirvioError
+        When none of ``sequences`` is under any root (or a root is not an odometry layout).
+
+    """
+    from xirvio_ros.train.flowcache import FlowSettings
+    from xirvio_ros.train.windows import list_sequences, load_sequence
+
+    cfg = model.config
+    settings = FlowSettings(cfg['flow_backend'], model.flow_preset, tuple(cfg['flow_input_hw']))
+    items: list[tuple[str, SequenceSteps, Path | None]] = []
+    for root in roots:
+        for name in list_sequences(root):
+            if name in sequences:
+                seq = load_sequence(root, name, settings, cache_dir=cache_dir, progress=progress)
+                items.append((name if len(roots) == 1 else f'{root.name}/{name}', seq, root))
+    if not items:
+        raise XirvioError(f'none of the sequences {" ".join(sequences)} found under --data')
+    return items
 
 
 def run_eval(

@@ -146,6 +146,11 @@ WAIT_FOR_SUBSCRIBERS = integers(0, 10_000)
 WAIT_TIMEOUT_S = positive(3600.0)
 #: Image sizes written or read by the tools.
 IMAGE_SIZE = Size(16, 4096)
+#: Monte-Carlo repeats of an evaluation (noise seeds 0, 1, ...), and the best-of count of
+#: ``xirvio bench convert``.
+REPEATS = integers(1, 100)
+#: Learning rate of training (``xirvio train``, ``xirvio bench learn``).
+LEARNING_RATE = positive(1.0)
 
 #: The node's parameters that can change at run time, with their ranges.
 RUNTIME_PARAMETERS = {'iterations': NODE_ITERATIONS, 'mc_samples': MC_SAMPLES}

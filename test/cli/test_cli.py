@@ -70,6 +70,32 @@ def test_bench_synth_prints_a_rate(capsys):
     assert 'frames/s' in capsys.readouterr().out
 
 
+def test_bench_convert_prints_the_synthetic_source_then_the_rates(capsys):
+    args = ['bench', 'convert', '--frames', '3', '--size', '32x64', '--repeats', '1']
+    assert main(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[:3] == [
+        'source: a synthetic raw drive (3 colour frames at 32x64)',
+        'bench convert: 3 frames at 32x64',
+        lines[2],
+    ]
+    assert lines[2].startswith('  decode only (the floor): ') and len(lines) == 6
+
+
+@pytest.mark.parametrize(
+    ('args', 'message'),
+    [
+        (['eval', '--seqs', '00', '--repeats', '101'], '--repeats: must be 1..100, got 101'),
+        (['bench', 'learn', '--repeats', '101'], '--repeats: must be 1..100, got 101'),
+        (['train', '--data', 'd', '--out', 'o', '--lr', '2'], '--lr: must be > 0 and <= 1, got 2'),
+        (['bench', 'learn', '--lr', '2'], '--lr: must be > 0 and <= 1, got 2'),
+    ],
+)
+def test_repeats_and_learning_rate_have_one_range_everywhere(capsys, args, message):
+    assert main(args) == 1
+    assert message in capsys.readouterr().err
+
+
 def test_parse_size():
     assert parse_size('256x512') == (256, 512)
     with pytest.raises(XirvioError):

@@ -17,12 +17,13 @@
 
 Decoding the PNGs is the floor that conversion cannot beat: the converter decodes each image once
 (one thread, ahead of the writer) and then serialises and writes it. Both are timed on the same
-files, warm in the page cache, best of ``repeats``.
+files, warm in the page cache, best of ``repeats``. Without a KITTI source,
+:func:`bench_convert_synthetic` times a synthetic raw drive written to a temporary folder.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 import shutil
 import tempfile
@@ -30,21 +31,25 @@ import time
 
 from xirvio_ros.bag.kitti2bag import BagOptions, convert, read_image
 from xirvio_ros.kitti.sources import KittiSource, open_source, select_frames
+from xirvio_ros.options import REPEATS
+from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
 
 @dataclass(frozen=True)
 class ConvertBench:
-    """Measured rates in frames per second."""
+    """Measured rates in frames per second; ``source`` describes a synthetic source."""
 
     frames: int
     size_hw: tuple[int, int]
     decode_fps: float
     convert_fps: dict[str, float]
+    source: str | None = None
 
     def lines(self) -> list[str]:
-        """Return the report, one storage per line."""
+        """Return the report, one storage per line (after the source's, if described)."""
         h, w = self.size_hw
-        out = [f'bench convert: {self.frames} frames at {h}x{w}']
+        out = [] if self.source is None else [f'source: {self.source}']
+        out.append(f'bench convert: {self.frames} frames at {h}x{w}')
         out.append(f'  decode only (the floor): {self.decode_fps:7.1f} frames/s')
         for name, fps in self.convert_fps.items():
             ratio = fps / self.decode_fps
@@ -76,7 +81,17 @@ def _convert_seconds(
 
 
 def bench_convert(source_path: Path, repeats: int = 3) -> ConvertBench:
-    """Time decoding and converting (mcap, sqlite3, mcap + zstd) the source at ``source_path``."""
+    """
+    Time decoding and converting (mcap, sqlite3, mcap + zstd) the source at ``source_path``.
+
+    Raises
+    ------
+    XirvioError
+        When ``repeats`` is outside :data:`xirvio_ros.options.REPEATS`, or the source cannot
+        be opened.
+
+    """
+    REPEATS.check(repeats, 'repeats')
     source = select_frames(open_source(source_path), None, None)
     for path in source.frames.paths:
         path.read_bytes()
@@ -96,3 +111,30 @@ def bench_convert(source_path: Path, repeats: int = 3) -> ConvertBench:
             for name, options in variants.items()
         }
     return ConvertBench(frames, (first.shape[0], first.shape[1]), frames / decode_s, rates)
+
+
+def bench_convert_synthetic(
+    frames: int = 50, size_hw: tuple[int, int] = (256, 512), repeats: int = 3
+) -> ConvertBench:
+    """
+    Synthesise a raw drive of ``frames`` colour frames at ``size_hw`` and time converting it.
+
+    The drive lives in a temporary folder for the measurement only (see :func:`bench_convert`).
+
+    Raises
+    ------
+    XirvioError
+        When ``repeats`` is outside :data:`xirvio_ros.options.REPEATS`, or on a drive
+        :func:`xirvio_ros.synth.sequence.synthesize` refuses (fewer than 2 frames, a side under
+        16 pixels).
+
+    """
+    REPEATS.check(repeats, 'repeats')
+    height, width = size_hw
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = SynthConfig(frames=frames, height=height, width=width, layout='raw')
+        synthesize(cfg, Path(tmp) / 'raw', progress=False)
+        drive = Path(tmp) / 'raw' / cfg.date / f'{cfg.date}_drive_{cfg.drive}_sync'
+        result = bench_convert(drive, repeats)
+    source = f'a synthetic raw drive ({frames} colour frames at {height}x{width})'
+    return replace(result, source=source)

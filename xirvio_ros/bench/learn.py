@@ -161,12 +161,11 @@ def run_learning_benchmark(
     Training is the :data:`RECIPE` recipe with ``lr`` (None: the recipe's) and
     ``train_options`` over it.
     """
-    from xirvio_ros.checkpoint import read_checkpoint
-    from xirvio_ros.evaluation import run_eval
+    from xirvio_ros.evaluation import load_model, run_eval
     from xirvio_ros.train.flowcache import FlowSettings
     from xirvio_ros.train.loop import train
     from xirvio_ros.train.recipes import train_config
-    from xirvio_ros.train.windows import load_sequence
+    from xirvio_ros.train.windows import load_sequence, SequenceSteps
 
     data = render_learning_data(kitti, out / 'data')
     cache = out / 'flows'
@@ -179,17 +178,17 @@ def run_learning_benchmark(
         )  # fmt: skip
         print('\n'.join(train(cfg).lines()))
     settings = FlowSettings(out_hw=(64, 128))
-    items = []
+    items: list[tuple[str, SequenceSteps, Path | None]] = []
     for root in data.test + data.test_degraded:
         label = root.name + (' degraded' if root.parent.name == 'test_degraded' else '')
         seq = load_sequence(root, root.name, settings, cache_dir=cache, progress=progress)
         items.append((label, seq, root))
-    trained = read_checkpoint(run / 'ckpt.pt')['config']['iterations']
+    model = load_model(run / 'ckpt.pt')  # the only load: run_eval takes the loaded model
     report = run_eval(
-        run / 'ckpt.pt',
+        model,
         items,
         out / 'eval',
-        iterations=int(trained),
+        iterations=int(model.config['iterations']),
         repeats=repeats,
         mean_motion=training_mean_motion(data.train),
         iteration_counts=iteration_counts,

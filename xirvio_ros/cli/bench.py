@@ -17,14 +17,11 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
-import tempfile
-import time
 
 from xirvio_ros.cli.args import parse_size
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.options import IMAGE_SIZE, integers, positive
+from xirvio_ros.options import IMAGE_SIZE, integers, LEARNING_RATE, positive, REPEATS
 
 
 def add_bench(sub: argparse._SubParsersAction) -> None:
@@ -49,7 +46,7 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--repeats',
-        type=integers(1, 100),
+        type=REPEATS,
         default=3,
         help='convert: best of this many; learn: Monte-Carlo repeats (the paper: 10; 3 fit '
         "the benchmark's time)",
@@ -63,7 +60,7 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--lr',
-        type=positive(1.0),
+        type=LEARNING_RATE,
         help="learn: learning rate (default: the xirvio_ros recipe's, 1e-3)",
     )
     p.add_argument('--variant', default='s', help='runtime: model variant (default s)')
@@ -88,53 +85,25 @@ def _run_bench(args: argparse.Namespace) -> int:
 
         if args.kitti is None:
             raise XirvioError('bench learn needs --kitti DIR with poses/XX.txt and imus/XX.mat')
-        lines = run_learning_benchmark(args.kitti, args.out, args.minutes, args.lr, args.repeats)
-        print('\n'.join(lines))
+        report = run_learning_benchmark(args.kitti, args.out, args.minutes, args.lr, args.repeats)
+        print('\n'.join(report))
         return 0
     return _run_bench_synth(args)
 
 
 def _run_bench_convert(args: argparse.Namespace) -> int:
-    from xirvio_ros.bench.convert import bench_convert
-    from xirvio_ros.synth.sequence import SynthConfig, synthesize
+    from xirvio_ros.bench.convert import bench_convert, bench_convert_synthetic
 
     if args.source is not None:
-        print('\n'.join(bench_convert(args.source, args.repeats).lines()))
-        return 0
-    height, width = parse_size(args.size)
-    with tempfile.TemporaryDirectory() as tmp:
-        cfg = SynthConfig(frames=args.frames, height=height, width=width, layout='raw')
-        synthesize(cfg, Path(tmp) / 'raw', progress=False)
-        drive = Path(tmp) / 'raw' / cfg.date / f'{cfg.date}_drive_{cfg.drive}_sync'
-        print(f'source: a synthetic raw drive ({args.frames} colour frames at {args.size})')
-        print('\n'.join(bench_convert(drive, args.repeats).lines()))
+        result = bench_convert(args.source, args.repeats)
+    else:
+        result = bench_convert_synthetic(args.frames, parse_size(args.size), args.repeats)
+    print('\n'.join(result.lines()))
     return 0
 
 
 def _run_bench_synth(args: argparse.Namespace) -> int:
-    import cv2
-    from xirvio_ros.synth.sequence import SynthConfig, synthesize
+    from xirvio_ros.bench.synth import bench_synth
 
-    pinned = hasattr(os, 'sched_setaffinity')
-    cores = os.sched_getaffinity(0) if pinned else set()
-    threads = cv2.getNumThreads()
-    height, width = parse_size(args.size)
-    try:
-        if pinned:
-            os.sched_setaffinity(0, {min(cores)})
-        cv2.setNumThreads(1)
-        with tempfile.TemporaryDirectory() as tmp:
-            began = time.perf_counter()
-            cfg = SynthConfig(frames=args.frames, height=height, width=width)
-            summary = synthesize(cfg, Path(tmp) / 'seq', progress=False)
-            total = time.perf_counter() - began
-    finally:
-        if pinned:
-            os.sched_setaffinity(0, cores)
-        cv2.setNumThreads(threads)
-    print(
-        f'bench synth: {args.frames} frames at {height}x{width} on one core: '
-        f'{args.frames / total:.1f} frames/s (world build, render, PNG write, IMU; '
-        f'{summary.walls} walls)'
-    )
+    print('\n'.join(bench_synth(args.frames, parse_size(args.size)).lines()))
     return 0

@@ -24,7 +24,16 @@ from pathlib import Path
 from xirvio_ros.cli.args import parse_size
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.model.config import NORMS, VARIANTS
-from xirvio_ros.options import integers, ITERATIONS, Number, positive, SEED, Size
+from xirvio_ros.options import (
+    integers,
+    ITERATIONS,
+    LEARNING_RATE,
+    Number,
+    positive,
+    REPEATS,
+    SEED,
+    Size,
+)
 
 
 def add_model_info(sub: argparse._SubParsersAction) -> None:
@@ -133,7 +142,7 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--norm', choices=NORMS, help='encoder and policy norm' + recipe)
     p.add_argument('--iterations', type=ITERATIONS, help='I' + recipe)
     p.add_argument('--batch', type=integers(1, 4096), help='global batch' + recipe)
-    p.add_argument('--lr', type=positive(1.0), help='AdamW rate of both networks' + recipe)
+    p.add_argument('--lr', type=LEARNING_RATE, help='AdamW rate of both networks' + recipe)
     p.add_argument('--seed', type=SEED, help='seed' + recipe)
     p.add_argument(
         '--dropout', type=Number(float, 0.0, 0.95), help="G_T dropout (default: the recipe's, "
@@ -183,7 +192,7 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--critic-stage-lr',
-        type=positive(1.0),
+        type=LEARNING_RATE,
         help="the critic stage's first learning rate (falls linearly to 0 over the stage; "
         'default 1e-3)',
     )
@@ -290,7 +299,7 @@ def add_eval(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--iterations', type=ITERATIONS, help='I at inference (default: as trained)')
     p.add_argument(
         '--repeats',
-        type=integers(1, 100),
+        type=REPEATS,
         help='Monte-Carlo repeats: noise seeds 0, 1, ... (default 10, as in the paper)',
     )
     p.add_argument('--out', type=Path, default=Path('eval_out'), help='plots and report folder')
@@ -304,28 +313,17 @@ def _run_eval(args: argparse.Namespace) -> int:
         return _score_files(args)
     if args.model is None or not args.data:
         raise XirvioError('give --gt and --results to score files, or --model and --data')
-    from xirvio_ros.evaluation import DEFAULT_REPEATS, load_model, run_eval
-    from xirvio_ros.train.flowcache import FlowSettings
-    from xirvio_ros.train.windows import list_sequences, load_sequence
+    from xirvio_ros.evaluation import DEFAULT_REPEATS, load_eval_items, load_model, run_eval
 
     model = load_model(args.model)  # the only load: run_eval takes the loaded model
-    cfg = model.config
-    settings = FlowSettings(cfg['flow_backend'], model.flow_preset, tuple(cfg['flow_input_hw']))
-    items = []
-    for root in args.data:
-        for name in list_sequences(root):
-            if name in args.seqs:
-                seq = load_sequence(
-                    root, name, settings, cache_dir=args.cache, progress=not args.quiet
-                )
-                items.append((name if len(args.data) == 1 else f'{root.name}/{name}', seq, root))
-    if not items:
-        raise XirvioError(f'none of the sequences {" ".join(args.seqs)} found under --data')
+    items = load_eval_items(
+        model, args.data, args.seqs, cache_dir=args.cache, progress=not args.quiet
+    )
     report = run_eval(
         model,
         items,
         args.out,
-        iterations=args.iterations or cfg['iterations'],
+        iterations=args.iterations or model.config['iterations'],
         repeats=args.repeats or DEFAULT_REPEATS,
         mean_motion=model.mean_motion,
     )
