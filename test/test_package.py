@@ -142,3 +142,9 @@ def test_vio_node_without_rclpy_fails_with_one_clear_line():
     )
     assert proc.returncode == 1 and 'rclpy not found' in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_test_files_have_unique_names():
+    """Pytest imports test files by basename (rootdir mode): two alike fail at collection."""
+    names = [p.name for p in (Path(__file__).parent).rglob('test_*.py')]
+    assert sorted(n for n in set(names) if names.count(n) > 1) == []
