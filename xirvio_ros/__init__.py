@@ -31,7 +31,9 @@ circle.
   It sees a model only through ``modelfile``; it never imports the eager model or training.
 - ``messages``: ROS messages without rclpy (message <-> numpy, builders, diagnostics).
 - ``bag``: rosbag2 through ``rosbags``: kitti2bag, reading, replay.
-- ``ros``: the only modules that import rclpy: the node, its entry point, ``xirvio play``.
+- ``node``: the node and its entry point, which wire ROS to the runtime (no bag code);
+  ``ros``: ``xirvio play`` and the live-run helpers. These two are the only ones that import
+  rclpy.
 - ``app``: the ``xirvio`` command, the demo and the benchmarks.
 """
 
@@ -50,10 +52,11 @@ LAYERS = (
     ('runtime', ('runtime',), ('core', 'modelfile')),
     ('messages', ('messages',), ('core', 'runtime')),
     ('bag', ('bag',), ('core', 'data', 'runtime', 'messages')),
-    ('ros', ('node', 'vio_node', 'play', 'live'), ('core', 'runtime', 'messages', 'bag')),
+    ('node', ('node', 'vio_node'), ('core', 'runtime', 'messages')),
+    ('ros', ('play', 'live'), ('core', 'runtime', 'messages', 'bag')),
     ('app', ('cli', 'demo', 'bench'),
      ('core', 'data', 'synth', 'modelfile', 'model', 'learning', 'runtime', 'messages', 'bag',
-      'ros')),
+      'node', 'ros')),
 )  # fmt: skip
-#: The layers that may import rclpy.
-ROS_LAYERS = ('ros',)
+#: The layers that may import rclpy and the ROS message packages.
+ROS_LAYERS = ('node', 'ros')
