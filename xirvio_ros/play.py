@@ -38,7 +38,7 @@ import time
 from typing import Any
 
 from tqdm import tqdm
-from xirvio_ros.bag.reader import bag_topics, BagTopic, iter_raw
+from xirvio_ros.bag.reader import bag_topics, BagTopic, iter_raw, require_topics
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.names import CLOCK_TOPIC, TF_STATIC_TOPIC
 from xirvio_ros.options import PLAY_RATE, WAIT_FOR_SUBSCRIBERS, WAIT_TIMEOUT_S
@@ -175,11 +175,7 @@ def playable_topics(
         When ``wanted`` names a topic the bag does not have, or nothing is playable.
 
     """
-    missing = [t for t in wanted if t not in topics]
-    if missing:
-        raise XirvioError(
-            f'{bag}: no topic {", ".join(missing)} (topics: {", ".join(sorted(topics))})'
-        )
+    require_topics(bag, wanted, topics)
     classes: dict[str, Any] = {}
     skipped: dict[str, str] = {}
     for name, topic in sorted(topics.items()):

@@ -16,7 +16,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -85,12 +85,7 @@ class BagReader:
         self._reader.close()
 
     def _connections(self, topics: Sequence[str]) -> list[Any]:
-        have = {c.topic for c in self._reader.connections}
-        missing = [t for t in topics if t not in have]
-        if missing:
-            raise XirvioError(
-                f'{self.path}: no topic {", ".join(missing)} (topics: {", ".join(sorted(have))})'
-            )
+        require_topics(self.path, topics, {c.topic for c in self._reader.connections})
         return [c for c in self._reader.connections if not topics or c.topic in topics]
 
     def messages(self, topics: Sequence[str] = ()) -> Iterator[tuple[str, int, Any]]:
@@ -169,3 +164,21 @@ def read_topics(path: str | Path, topics: Sequence[str] = ()) -> dict[str, list[
     for topic, t_ns, msg in iter_messages(path, topics):
         out.setdefault(topic, []).append((t_ns, msg))
     return out
+
+
+def require_topics(bag: str | Path, wanted: Sequence[str], have: Iterable[str]) -> None:
+    """
+    Refuse ``wanted`` topics that the bag does not have, naming the ones it has.
+
+    Raises
+    ------
+    XirvioError
+        ``BAG: no topic A, B (topics: ...)``.
+
+    """
+    have = set(have)
+    missing = [t for t in wanted if t not in have]
+    if missing:
+        raise XirvioError(
+            f'{bag}: no topic {", ".join(missing)} (topics: {", ".join(sorted(have))})'
+        )
