@@ -1,5 +1,6 @@
 # Parameters of vio_node (node name xirvio). Every one is declared with a description and range;
-# iterations and mc_samples can be changed at run time with `ros2 param set`.
+# iterations, mc_samples, publish_tf and max_imu_gap can be changed at run time with
+# `ros2 param set`; the others are read once at start-up.
 xirvio:
   ros__parameters:
     model_path: ""          # exported .ts (xirvio export); "": the shipped models/xirvio_synth.ts

@@ -31,13 +31,20 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
         choices=('synth', 'convert', 'learn', 'runtime'),
         help='synth: render-and-write rate on one core; convert: kitti2bag rate beside the '
         'rate of only decoding the same images; learn: train on the synthetic world along the '
-        'KITTI trajectories and evaluate on 05, 07, 10',
+        'KITTI trajectories and evaluate on 05, 07, 10; runtime: per-frame flow, encoding and '
+        'inference time of a model at its own image size',
     )
     p.add_argument(
-        '--frames', type=integers(2, 1000), default=50, help='frames to time (default 50)'
+        '--frames',
+        type=integers(2, 1000),
+        default=50,
+        help='synth, convert: frames to time (default 50)',
     )
     p.add_argument(
-        '--size', type=IMAGE_SIZE, default='256x512', help='image size HxW (default 256x512)'
+        '--size',
+        type=IMAGE_SIZE,
+        default='256x512',
+        help='synth, convert: image size HxW (default 256x512)',
     )
     p.add_argument(
         '--source',
