@@ -126,6 +126,10 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
     p = Path(path)
     if not p.is_file():
         raise XirvioError(f'{p}: model file not found (export one with xirvio export)')
+    if not zipfile.is_zipfile(p):
+        raise XirvioError(
+            f'{p}: not a TorchScript model (not a zip archive); export one with xirvio export'
+        )
     extra = {METADATA_NAME: ''}
     try:
         module = torch.jit.load(str(p), map_location='cpu', _extra_files=extra)

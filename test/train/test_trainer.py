@@ -96,3 +96,12 @@ def test_the_critic_stage_time_is_measured_on_the_joint_steps(synth_odometry, tm
         other = Trainer(cfg, data, model_config(cfg, data))
         other.train_step()
         assert other.stage_step_s is None
+
+
+def test_named_sequences_that_are_not_there_are_named(synth_odometry, tmp_path):
+    from xirvio_ros.errors import XirvioError
+    from xirvio_ros.train.trainer import load_data
+
+    cfg = TrainConfig(data=[synth_odometry], out=tmp_path / 'r', sequences=['07'], progress=False)
+    with pytest.raises(XirvioError, match=r'none of the sequences 07 .* found under .*--seqs'):
+        load_data(cfg)

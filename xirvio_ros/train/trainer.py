@@ -104,10 +104,15 @@ def load_data(cfg: TrainConfig) -> WindowSet:
             for n in names
         ]
     if not seqs:
+        where = ', '.join(map(str, cfg.data))
+        if cfg.sequences:
+            raise XirvioError(
+                f'none of the sequences {" ".join(cfg.sequences)} (with poses and imus/*.mat) '
+                f'found under {where}; check --seqs and --data'
+            )
         raise XirvioError(
-            f'no training sequence with poses and imus/*.mat under '
-            f'{", ".join(map(str, cfg.data))} (KITTI names outside the paper split 00 01 02 '
-            '06 08 09 need --seqs)'
+            f'no training sequence with poses and imus/*.mat under {where} (KITTI names '
+            'outside the paper split 00 01 02 06 08 09 need --seqs)'
         )
     return WindowSet(seqs)
 
