@@ -84,6 +84,7 @@ from xirvio_ros.names import (
     WEIGHTS_TOPIC,
 )
 from xirvio_ros.names import KITTI_TRUTH_TOPIC as DEFAULT_TRUTH_TOPIC
+from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.extrinsic import ExtrinsicResolver, static_lookup
 from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
@@ -348,6 +349,8 @@ def replay(
                 f'{", ".join(TRUTH_TYPES)}'
             )
 
+        engine = Engine(Path(model), device)  # a bad model is refused before the pass
+
         def start(
             cam: NDArray[np.float64] | None, imu_rot: NDArray[np.float64] | None
         ) -> VioRuntime:
@@ -361,7 +364,7 @@ def replay(
                 seed=seed,
                 threaded=False,
             )
-            return VioRuntime(cfg)
+            return VioRuntime(cfg, engine=engine)
 
         t_base_imu = None if r_base_imu is None else make_pose(r_base_imu, np.zeros(3))
         resolver = ExtrinsicResolver(BASE_FRAME, t_base_cam, t_base_imu)

@@ -137,11 +137,19 @@ class VioRuntime:
     """ROS-free odometry: feed stamps and arrays, get :class:`Estimate` callbacks."""
 
     def __init__(
-        self, cfg: RuntimeConfig, on_estimate: Callable[[Estimate], None] | None = None
+        self,
+        cfg: RuntimeConfig,
+        on_estimate: Callable[[Estimate], None] | None = None,
+        engine: Engine | None = None,
     ) -> None:
-        """Load the model (a bad one raises :class:`XirvioError`) and start the worker."""
+        """
+        Load the model (a bad one raises :class:`XirvioError`) and start the worker.
+
+        ``engine``: the model of ``cfg`` already loaded (replay loads it before it reads the bag,
+        so that a bad model is refused before any work); None loads it here.
+        """
         self.cfg = cfg
-        self.engine = Engine(cfg.model_path, cfg.device)
+        self.engine = engine if engine is not None else Engine(cfg.model_path, cfg.device)
         self.estimator = Estimator(
             self.engine,
             _matrix(cfg.t_base_cam),
