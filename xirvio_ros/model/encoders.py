@@ -194,7 +194,8 @@ def _raft_weights(weights: str | Path | None) -> dict[str, Tensor] | None:
         raise XirvioError(
             'RAFT-S weights are not in the torch cache and cannot be downloaded '
             f'({type(exc).__name__}); put raft_small_C_T_V2-01064c6d.pth into '
-            '$TORCH_HOME/hub/checkpoints, pass a weights file, or use the dis backend'
+            '$TORCH_HOME/hub/checkpoints (xirvio export also takes --raft-weights FILE), or use '
+            'the dis backend (--flow dis)'
         ) from exc
 
 
