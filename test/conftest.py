@@ -21,6 +21,7 @@ FastDDS profile ``fastdds_localhost.xml`` (UDPv4 on 127.0.0.1 only, builtin tran
 (one per xdist worker), so nothing reaches another address or another run.
 """
 
+from collections.abc import Callable
 import hashlib
 import os
 from pathlib import Path
@@ -147,3 +148,33 @@ def live_bag(live_drive, tmp_path_factory) -> Path:
 def live_model(live_drive, tmp_path_factory) -> Path:
     """Return a tiny dis model trained 2 steps on ``live_drive``, exported to a .ts file."""
     return _tiny_model(live_drive, tmp_path_factory.mktemp('live_model'))
+
+
+@pytest.fixture
+def big_odometry(synth_odometry: Path) -> Callable[[Path, int], None]:
+    """Return a maker of odometry sequences of any length, cycling the fixture's images."""
+
+    def make(root: Path, frames: int) -> None:
+        import shutil
+
+        import numpy as np
+        from xirvio_ros.kitti.imu_mat import write_vsvio_imu
+        from xirvio_ros.kitti.poses import write_poses
+        from xirvio_ros.kitti.timestamps import write_times_ns
+
+        seq = root / 'sequences' / '00'
+        src = synth_odometry / 'sequences' / '00'
+        (seq / 'image_2').mkdir(parents=True)
+        pngs = sorted((src / 'image_2').glob('*.png'))
+        for i in range(frames):
+            (seq / 'image_2' / f'{i:06d}.png').symlink_to(pngs[i % len(pngs)])
+        for name in ('calib.txt', 'calib_imu_to_velo.txt'):
+            shutil.copy(src / name, seq / name)
+        write_times_ns(seq / 'times.txt', [i * 100_000_000 for i in range(frames)])
+        (root / 'imus').mkdir()
+        imu = np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], ((frames - 1) * 10 + 1, 1))
+        write_vsvio_imu(root / 'imus' / '00.mat', imu)
+        (root / 'poses').mkdir()
+        write_poses(root / 'poses' / '00.txt', np.tile(np.eye(4), (frames, 1, 1)))
+
+    return make

@@ -53,9 +53,9 @@ def test_synth_cleans_up_on_signal(tmp_path, signum):
 
 
 @pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGHUP], ids=['SIGTERM', 'SIGHUP'])
-def test_kitti2bag_cleans_up_on_signal(synth_odometry, tmp_path, signum):
+def test_kitti2bag_cleans_up_on_signal(big_odometry, tmp_path, signum):
     src = tmp_path / 'src'
-    _long_odometry(synth_odometry, src, 3000)
+    big_odometry(src, 3000)
     out = tmp_path / 'out'
     out.mkdir()
     args = ['kitti2bag', src, '-o', out / 'b', '--quiet']
@@ -63,30 +63,6 @@ def test_kitti2bag_cleans_up_on_signal(synth_odometry, tmp_path, signum):
     assert proc.returncode == 128 + signum, err
     assert 'Traceback' not in err
     assert os.listdir(out) == []
-
-
-def _long_odometry(synth_odometry, root, frames):
-    """Write an odometry sequence of ``frames`` frames cycling the fixture's images (links)."""
-    import shutil
-
-    import numpy as np
-    from xirvio_ros.kitti.imu_mat import write_vsvio_imu
-    from xirvio_ros.kitti.poses import write_poses
-    from xirvio_ros.kitti.timestamps import write_times_ns
-
-    seq, src = root / 'sequences' / '00', synth_odometry / 'sequences' / '00'
-    (seq / 'image_2').mkdir(parents=True)
-    pngs = sorted((src / 'image_2').glob('*.png'))
-    for i in range(frames):
-        (seq / 'image_2' / f'{i:06d}.png').symlink_to(pngs[i % len(pngs)])
-    for name in ('calib.txt', 'calib_imu_to_velo.txt'):
-        shutil.copy(src / name, seq / name)
-    write_times_ns(seq / 'times.txt', [i * 100_000_000 for i in range(frames)])
-    (root / 'imus').mkdir()
-    imu = np.tile([0.0, 0.0, 9.81, 0.0, 0.0, 0.0], ((frames - 1) * 10 + 1, 1))
-    write_vsvio_imu(root / 'imus' / '00.mat', imu)
-    (root / 'poses').mkdir()
-    write_poses(root / 'poses' / '00.txt', np.tile(np.eye(4), (frames, 1, 1)))
 
 
 def test_export_onto_a_folder_leaves_no_temporary_file(xirvio, fault_ckpt, tmp_path):
