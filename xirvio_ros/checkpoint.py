@@ -29,13 +29,13 @@ from pathlib import Path
 import pickle
 from typing import Any
 import warnings
-import zipfile
 
 import torch
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import write_bytes_atomic
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
+from xirvio_ros.modelfile import is_torchscript
 
 
 CKPT_FORMAT = 1
@@ -61,14 +61,6 @@ def write_checkpoint(ckpt: dict[str, Any], path: str | Path) -> None:
     write_bytes_atomic(final=Path(path), data=buffer.getbuffer())
 
 
-def _is_torchscript(path: Path) -> bool:
-    try:
-        with zipfile.ZipFile(path) as archive:
-            return any(n.endswith('/constants.pkl') for n in archive.namelist())
-    except (zipfile.BadZipFile, OSError):
-        return False
-
-
 def _non_finite(state: dict[str, Any]) -> str | None:
     for name, value in state.items():
         if isinstance(value, torch.Tensor) and value.is_floating_point():
@@ -92,7 +84,7 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if not p.is_file():
         raise XirvioError(f'{p}: checkpoint not found')
-    if _is_torchscript(p):
+    if is_torchscript(p):
         raise XirvioError(f'{p}: an exported TorchScript model, not a training checkpoint')
     try:
         with warnings.catch_warnings():

@@ -40,7 +40,7 @@ loaded file; a frozen module has only ``infer``) and draws the same noise as ``i
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
@@ -94,6 +94,16 @@ class Draws:
     selected: NDArray[np.int64]
     #: ``[B, M, I, S, 6]`` the poses of every iteration (``every_iteration`` only), else None.
     iteration_poses: NDArray[np.floating] | None = None
+    _moment_cache: dict[tuple[int, int], tuple[NDArray[np.float64], NDArray[np.float64]]] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
+
+    def moments(self, window: int, step: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Return the mean ``[6]`` and covariance ``[6, 6]`` of one step of one window (cached)."""
+        key = (window, step)
+        if key not in self._moment_cache:
+            self._moment_cache[key] = mean_covariance(self.poses[window, :, step])
+        return self._moment_cache[key]
 
     @cached_property
     def _moments(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -101,7 +111,7 @@ class Draws:
         mean, cov = np.zeros((b, s, 6)), np.zeros((b, s, 6, 6))
         for w in range(b):
             for k in range(s):
-                mean[w, k], cov[w, k] = mean_covariance(self.poses[w, :, k])
+                mean[w, k], cov[w, k] = self.moments(w, k)
         return mean, cov
 
     @property
@@ -166,8 +176,8 @@ def infer_draws(
     m, b = max(int(samples), 1), int(visual.shape[0])
     iterations = max(int(iterations), 1)
     with torch.no_grad():
-        vis = visual.repeat(m, 1, 1)  # [M B, S, N_C], draw-major as the model's infer
-        imus = imu.repeat(m, 1, 1, 1)  # [M B, S, K, 6]
+        vis = visual if m == 1 else visual.repeat(m, 1, 1)  # [M B, S, N_C], draw-major
+        imus = imu if m == 1 else imu.repeat(m, 1, 1, 1)  # [M B, S, K, 6], as the model's infer
         every = None
         if every_iteration:
             z = model.noise(m * b, vis.device)

@@ -49,15 +49,27 @@ IMU_CONVENTION = 'x forward, y left, z up (KITTI OXTS)'
 METADATA_NAME = 'xirvio.json'
 
 
-def earlier_model(path: Path) -> str | None:
-    """Return why ``path`` is not a model that ``--overwrite`` may replace (None: it is one)."""
+def _archive_names(path: Path) -> list[str]:
+    """Return the names inside the zip archive ``path`` (empty when it is none)."""
     try:
         with zipfile.ZipFile(path) as archive:
-            if any(n.endswith('/constants.pkl') for n in archive.namelist()):
-                return None
+            return archive.namelist()
     except (zipfile.BadZipFile, OSError):
-        pass
-    return 'not an exported TorchScript model'
+        return []
+
+
+def _scripted(names: list[str]) -> bool:
+    return any(n.endswith('/constants.pkl') for n in names)
+
+
+def is_torchscript(path: Path) -> bool:
+    """Return whether ``path`` is a TorchScript archive (a saved checkpoint is not)."""
+    return _scripted(_archive_names(path))
+
+
+def earlier_model(path: Path) -> str | None:
+    """Return why ``path`` is not a model that ``--overwrite`` may replace (None: it is one)."""
+    return None if is_torchscript(path) else 'not an exported TorchScript model'
 
 
 def _non_finite_tensor(module: Any) -> str | None:
@@ -111,14 +123,8 @@ FORMAT_KEYS = ('frame_interval_s', 'imu_convention')
 
 
 def _is_checkpoint(path: Path) -> bool:
-    try:
-        with zipfile.ZipFile(path) as archive:
-            names = archive.namelist()
-    except (zipfile.BadZipFile, OSError):
-        return False
-    return any(n.endswith('/data.pkl') for n in names) and not any(
-        n.endswith('/constants.pkl') for n in names
-    )
+    names = _archive_names(path)
+    return any(n.endswith('/data.pkl') for n in names) and not _scripted(names)
 
 
 def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:

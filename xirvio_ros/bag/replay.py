@@ -223,11 +223,10 @@ class _Pass:
         self.statics_left = statics_expected
         self.camera_frame: str | None = None
         self.imu_frame: str | None = None
-        self.held: list[tuple[bool, Any]] = []
+        self.held: list[tuple[int | None, Any]] = []  # (image stamp, or None for IMU; msg)
         self.runtime: VioRuntime | None = None
         self.estimates: list[Estimate] = []
         self.warnings: list[str] = []
-        self.load_s = 0.0
         self._start = start
         self._bar = bar
         if resolver.done:  # both given: nothing to read first
@@ -238,27 +237,27 @@ class _Pass:
         self.statics_left -= 1
         self._begin_when_ready()
 
-    def image(self, msg: Any) -> None:
+    def image(self, t_ns: int, msg: Any) -> None:
         if self.camera_frame is None:
             self.camera_frame = msg.header.frame_id
-        self._take(True, msg)
+        self._take(t_ns, msg)
 
     def imu(self, msg: Any) -> None:
         if self.imu_frame is None:
             self.imu_frame = msg.header.frame_id
-        self._take(False, msg)
+        self._take(None, msg)
 
-    def _take(self, is_image: bool, msg: Any) -> None:
+    def _take(self, image_t_ns: int | None, msg: Any) -> None:
         if self.runtime is None:
-            self.held.append((is_image, msg))
+            self.held.append((image_t_ns, msg))
             self._begin_when_ready()
         else:
-            self._feed(is_image, msg)
+            self._feed(image_t_ns, msg)
 
-    def _feed(self, is_image: bool, msg: Any) -> None:
+    def _feed(self, image_t_ns: int | None, msg: Any) -> None:
         assert self.runtime is not None
-        if is_image:
-            self.runtime.add_image(stamp_ns(msg.header), image_to_numpy(msg))
+        if image_t_ns is not None:
+            self.runtime.add_image(image_t_ns, image_to_numpy(msg))
             self._bar.update(1)
         else:
             self.runtime.add_imu(stamp_ns(msg.header), imu_to_numpy(msg))
@@ -288,9 +287,7 @@ class _Pass:
                 f'no {TF_STATIC_TOPIC} {BASE_FRAME} -> {self.imu_frame!r}: IMU taken as already '
                 'x forward, y left, z up (pass --imu-extrinsic)'
             )
-        began = time.perf_counter()
         self.runtime = self._start(r.t_base_cam, r.r_base_imu)
-        self.load_s = time.perf_counter() - began
         held, self.held = self.held, []
         for item in held:
             self._feed(*item)
@@ -381,12 +378,12 @@ def replay(
         with bar:
             run = _Pass(resolver, topics[TF_STATIC_TOPIC].count if has_statics else 0, start, bar)
             wanted = [img_topic, imu_t] + [t for t in copy if t != img_topic]
-            for topic, t_log, msg in reader.messages(list(dict.fromkeys(wanted))):
+            for topic, t_log, msg in reader.messages(wanted):
                 if topic == imu_t:
                     run.imu(msg)
                 elif topic == img_topic:
                     image_stamps.append(stamp_ns(msg.header))
-                    run.image(msg)
+                    run.image(image_stamps[-1], msg)
                 if topic == truth_t and pose_of is not None:
                     truth[stamp_ns(msg.header)] = matrix_from_pose(pose_of(msg))
                 if topic == TF_STATIC_TOPIC:
@@ -394,7 +391,7 @@ def replay(
                 if out is not None and topic in copy:
                     copied.append((t_log, topic, msg))
             runtime = run.finish(bag, img_topic, imu_t)
-    seconds = time.perf_counter() - began - run.load_s
+    seconds = time.perf_counter() - began  # the model was loaded before
     estimates = run.estimates
     warnings += run.warnings
     stats = runtime.stats()

@@ -334,15 +334,24 @@ def odometry(
 
 
 def transform(
-    types: MessageTypes, t_ns: int, parent: str, child: str, t_parent_child: NDArray[np.float64]
+    types: MessageTypes,
+    t_ns: int,
+    parent: str,
+    child: str,
+    t_parent_child: NDArray[np.float64],
+    quat_xyzw: ArrayLike | None = None,
 ) -> Any:
-    """Return a ``geometry_msgs/TransformStamped``: the pose of ``child`` in ``parent``."""
+    """
+    Return a ``geometry_msgs/TransformStamped``: the pose of ``child`` in ``parent``.
+
+    ``quat_xyzw``, when given, is the rotation of ``t_parent_child`` already converted.
+    """
+    quat = quat_xyzw_from_matrix(t_parent_child[:3, :3]) if quat_xyzw is None else quat_xyzw
     return types.TransformStamped(
         header=header(types, t_ns, parent),
         child_frame_id=child,
         transform=types.Transform(
-            translation=_vector3(types, t_parent_child[:3, 3]),
-            rotation=_quaternion(types, quat_xyzw_from_matrix(t_parent_child[:3, :3])),
+            translation=_vector3(types, t_parent_child[:3, 3]), rotation=_quaternion(types, quat)
         ),
     )
 
@@ -369,8 +378,9 @@ def odometry_msg(types: MessageTypes, est: Estimate, odom_frame: str, base_frame
     ``base_frame`` (see :mod:`~xirvio_ros.runtime.integrator`).
     """
     return odometry(
-        types, est.t_ns, odom_frame, base_frame, est.pose, est.twist, est.pose_cov, est.twist_cov
-    )
+        types, est.t_ns, odom_frame, base_frame, est.pose, est.twist, est.pose_cov, est.twist_cov,
+        quat_xyzw=est.quat_xyzw,
+    )  # fmt: skip
 
 
 def weights_msg(types: MessageTypes, est: Estimate, base_frame: str) -> Any:
@@ -380,4 +390,4 @@ def weights_msg(types: MessageTypes, est: Estimate, base_frame: str) -> Any:
 
 def transform_msg(types: MessageTypes, est: Estimate, odom_frame: str, base_frame: str) -> Any:
     """``geometry_msgs/TransformStamped`` ``odom_frame`` -> ``base_frame``."""
-    return transform(types, est.t_ns, odom_frame, base_frame, est.pose)
+    return transform(types, est.t_ns, odom_frame, base_frame, est.pose, est.quat_xyzw)

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from functools import cached_property
 import logging
 import time
 from typing import Any
@@ -65,6 +66,7 @@ import numpy as np
 from numpy.typing import NDArray
 import torch
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.geometry import quat_xyzw_from_matrix
 from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS, gyro_rotation, resample_step
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.integrator import bridge_step, Integrator
@@ -114,6 +116,11 @@ class Estimate:
     steps: int = 1  # steps integrated by this estimate (bridges included)
     bridged: bool = False  # a gap was bridged since the previous estimate
     extrinsic_changed: bool = False  # the path was re-expressed with a new extrinsic
+
+    @cached_property
+    def quat_xyzw(self) -> NDArray[np.float64]:
+        """The orientation of :attr:`pose` as a unit quaternion (computed once per estimate)."""
+        return quat_xyzw_from_matrix(self.pose[:3, :3])
 
 
 @dataclass
@@ -377,12 +384,12 @@ class Estimator:
         if not (np.isfinite(draws.poses).all() and np.isfinite(draws.weights).all()):
             self.nonfinite_estimates += 1
             raise FloatingPointError('the model returned a non-finite pose or weight')
-        mean, cov = draws.mean[0], draws.covariance[0]  # [S, 6], [S, 6, 6]
         todo = range(self.engine.steps - self._unintegrated, self.engine.steps)
         snapshot = (self.integrator.cam_path, self.integrator.cam_cov, self.integrator.twist)
         outs = []
-        for s in todo:
-            outs.append(self.integrator.step(mean[s], steps[s].dt_s, cov[s], steps[s].degraded))
+        for s in todo:  # the steps not integrated yet; the last is always among them
+            mean, cov = draws.moments(0, s)  # [6], [6, 6]
+            outs.append(self.integrator.step(mean, steps[s].dt_s, cov, steps[s].degraded))
         if not all(np.isfinite(o[0]).all() and np.isfinite(o[1]).all() for o in outs):
             self.integrator.cam_path, self.integrator.cam_cov, self.integrator.twist = snapshot
             self.nonfinite_estimates += 1
@@ -406,7 +413,7 @@ class Estimator:
             selected=int(draws.most_selected[0]),
             scores=draws.mean_scores[0],
             degraded=self._since_degraded,
-            rel_cam=mean[-1],
+            rel_cam=mean,  # the last step's
             latency_ms=1e3 * (time.perf_counter() - began),
             extra=self._since if len(self._since) > 1 else [],
             selected_per_draw=draws.selected[0],
