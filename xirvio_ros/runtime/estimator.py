@@ -119,7 +119,7 @@ class Estimate:
 
     @cached_property
     def quat_xyzw(self) -> NDArray[np.float64]:
-        """The orientation of :attr:`pose` as a unit quaternion (computed once per estimate)."""
+        """Return the orientation of :attr:`pose` as a unit quaternion (once per estimate)."""
         return quat_xyzw_from_matrix(self.pose[:3, :3])
 
 
