@@ -41,7 +41,7 @@ from xirvio_ros.live import wait_until_settled  # noqa: E402
 from xirvio_ros.play import Recorder  # noqa: E402
 
 
-# Timing-sensitive (a node at 1x): one xdist worker runs all of these, one after another.
+# Timing-sensitive (a node in real time): one xdist worker runs all of these, one after another.
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group('realtime')]
 
 
@@ -76,20 +76,37 @@ def _run(bag: Path, model: Path, extrinsic: str, params: tuple[str, ...] = (),
     return rec, out
 
 
+#: Play rate of the runs that expect one estimate per frame. The node skips the inference of a
+#: frame while a newer one waits (by design: it never builds a backlog), so at 1x on a loaded
+#: machine (CI runs the training tests beside these) a frame after the start can get no
+#: estimate of its own: with two busy processes beside it, 1x skipped one inference here and
+#: half speed skipped none.
+EVERY_FRAME_RATE = ('--rate', '0.5')
+
+
 @pytest.fixture(scope='module')
 def live_run(live_bag: Path, live_model: Path, extrinsic: str) -> tuple[Recorder, str]:
-    """Return one 1x run of the bag through the node, seeded 0."""
-    return _run(live_bag, live_model, extrinsic, ('seed:=0',))
+    """Return one half-speed run of the bag through the node, seeded 0."""
+    return _run(live_bag, live_model, extrinsic, ('seed:=0',), EVERY_FRAME_RATE)
 
 
 def test_one_estimate_per_frame_with_image_stamps(live_run, live_bag: Path) -> None:
     rec, _ = live_run
     stamps = _image_stamps(live_bag)
     odom = rec.decoded('/xirvio/odom')
-    assert [live_ros.stamp_ns(m.header) for m in odom] == stamps[3:]  # after the first window
+    skipped = _last_diagnostic(rec, 'skipped inferences')
+    assert [live_ros.stamp_ns(m.header) for m in odom] == stamps[3:], (
+        f'not one estimate per frame after the first window (skipped inferences: {skipped})'
+    )
     assert {(m.header.frame_id, m.child_frame_id) for m in odom} == {('odom', 'base_link')}
     weights = rec.decoded('/xirvio/policy_weights')  # a reliable, default-QoS subscriber
     assert [live_ros.stamp_ns(m.header) for m in weights] == stamps[3:]
+
+
+def _last_diagnostic(rec: Recorder, key: str) -> str:
+    """Return the node's last published diagnostic value ``key`` ('' before any)."""
+    msgs = rec.decoded('/diagnostics')
+    return {kv.key: kv.value for kv in msgs[-1].status[0].values}.get(key, '') if msgs else ''
 
 
 def test_node_equals_replay_with_the_same_seed(live_run, live_bag: Path, live_model: Path) -> None:
@@ -179,7 +196,8 @@ def test_iterations_change_at_run_time(live_model: Path, extrinsic: str) -> None
 
 def test_sim_time_with_clock_gives_the_same_stamps(live_run, live_bag: Path, live_model: Path,
                                                    extrinsic: str) -> None:  # fmt: skip
-    rec, _ = _run(live_bag, live_model, extrinsic, ('use_sim_time:=true', 'seed:=0'), ('--clock',))
+    params, play = ('use_sim_time:=true', 'seed:=0'), ('--clock', *EVERY_FRAME_RATE)
+    rec, _ = _run(live_bag, live_model, extrinsic, params, play)
     stamps = [live_ros.stamp_ns(m.header) for m in rec.decoded('/xirvio/odom')]
     images = _image_stamps(live_bag)
     assert stamps == images[3:]
