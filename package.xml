@@ -28,12 +28,17 @@
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- torch==2.14.1, torchvision==0.29.1 and rosbags come from pip: see requirements.txt. -->
+  <exec_depend>python3-ruamel.yaml</exec_depend>
+  <!-- torch==2.14.1, torchvision==0.29.1 and rosbags==0.11.9 come from pip, not rosdep:
+       `pip install -r requirements.txt` (see the README's Jazzy install). -->
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <!-- test/test_colcon.py builds and tests the package in a workspace with colcon. -->
+  <test_depend>python3-colcon-common-extensions</test_depend>
   <test_depend>launch_testing</test_depend>
   <test_depend>launch_testing_ros</test_depend>
 

@@ -12,20 +12,33 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""ament_python package setup: colcon and pip both build from this file."""
+"""
+ament_python package setup: colcon and pip both build from this file.
 
-from glob import glob
+Every path is taken from the folder this file really is in (symlinks resolved), not from the
+working directory nor the unresolved ``__file__``: ``colcon build --symlink-install`` runs it
+as a symlink from ``build/xirvio_ros``, where only the package and its data files are linked.
+The data files are listed relative to that folder, as setuptools and colcon want them.
+"""
+
 from pathlib import Path
 
 from setuptools import find_packages, setup
 
 
 PACKAGE = 'xirvio_ros'
+HERE = Path(__file__).resolve().parent
 
 
 def _requirements() -> list[str]:
-    lines = (Path(__file__).parent / 'requirements.txt').read_text().splitlines()
+    lines = (HERE / 'requirements.txt').read_text().splitlines()
     return [ln.strip() for ln in lines if ln.strip() and not ln.startswith('#')]
+
+
+def _files(*patterns: str) -> list[str]:
+    """Return the files matching ``patterns`` in the source folder, relative to it, sorted."""
+    found = {p for pattern in patterns for p in HERE.glob(pattern) if p.is_file()}
+    return sorted(p.relative_to(HERE).as_posix() for p in found)
 
 
 setup(
@@ -35,9 +48,10 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
-        (f'share/{PACKAGE}/launch', glob('launch/*.py')),
-        (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.rviz')),
-        (f'share/{PACKAGE}/models', glob('models/*.ts') + glob('models/*.md')),
+        (f'share/{PACKAGE}/launch', _files('launch/*.py')),
+        (f'share/{PACKAGE}/config', _files('config/*.yaml', 'config/*.rviz')),
+        # The shipped model and its notes; models/ also holds local exports (gitignored).
+        (f'share/{PACKAGE}/models', ['models/xirvio_synth.ts', 'models/README.md']),
     ],
     install_requires=_requirements(),
     zip_safe=True,
@@ -45,7 +59,8 @@ setup(
     maintainer_email='maintainers@xirvio-ros.invalid',
     description='XIRVIO visual-inertial odometry for ROS 2 Jazzy',
     license='Apache-2.0',
-    tests_require=['pytest'],
+    # colcon test runs pytest when the 'test' extra names it (setuptools ignores tests_require).
+    extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
             'vio_node = xirvio_ros.vio_node:entry_point',
