@@ -150,6 +150,29 @@ def live_model(live_drive, tmp_path_factory) -> Path:
     return _tiny_model(live_drive, tmp_path_factory.mktemp('live_model'))
 
 
+@pytest.fixture(scope='session')
+def calibrated_model(tiny_model, tmp_path_factory) -> Path:
+    """
+    Return ``tiny_model`` with an uncertainty calibration, as ``xirvio calibrate`` writes it.
+
+    Fitted on the whole of a 40-frame synthetic drive (64x128) the tiny model never saw.
+    """
+    from xirvio_ros.evaluation import calibrate, load_eval_items, load_model
+    from xirvio_ros.export import calibrate_model_file
+    from xirvio_ros.synth.sequence import SynthConfig, synthesize
+
+    base = tmp_path_factory.mktemp('calibrated')
+    synthesize(
+        SynthConfig(frames=40, height=64, width=128, seed=5, gray=True), base / 'odo',
+        progress=False,
+    )  # fmt: skip
+    model = load_model(tiny_model)
+    items = load_eval_items(model, [base / 'odo'], ['00'], progress=False)
+    cal = calibrate(model, items, fraction=1.0)
+    calibrate_model_file(tiny_model, cal.to_meta(), base / 'calibrated.ts')
+    return base / 'calibrated.ts'
+
+
 @pytest.fixture
 def big_odometry(synth_odometry: Path) -> Callable[[Path, int], None]:
     """Return a maker of odometry sequences of any length, cycling the fixture's images."""

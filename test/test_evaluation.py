@@ -15,6 +15,7 @@
 """Offline evaluation: step ownership, the IMU-only baseline, and ``xirvio eval --model``."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -183,3 +184,18 @@ def test_integrated_gyro_of_the_synthetic_drive_matches_its_rotation(synth_odome
     rel = pose6_from_matrix(relative_poses(seq.poses))[:, 3:]
     # Simulated gyro noise and bias aside, the gyro's integral is the camera's rotation.
     np.testing.assert_allclose(gyro, rel, atol=2e-3)
+
+
+def test_eval_of_several_roots_writes_one_file_per_labelled_sequence(
+    synth_odometry, tiny_model, tmp_path
+):
+    from xirvio_ros.evaluation import load_model, run_eval
+
+    other = tmp_path / 'odo'  # a second root of the same folder name: labels odo/00 twice
+    shutil.copytree(synth_odometry, other)
+    model = load_model(tiny_model)
+    items = load_eval_items(model, [synth_odometry, other], ['00'], tmp_path / 'c', False)
+    run_eval(model, items, tmp_path / 'ev', iterations=2, repeats=1, iteration_counts=(1,))
+    # ROOT/NAME labels become ROOT_NAME file names (a '/' there named a missing folder)
+    assert (tmp_path / 'ev' / 'results' / 'odo_00.txt').is_file()
+    assert (tmp_path / 'ev' / 'trajectory_odo_00.png').is_file()

@@ -212,3 +212,32 @@ def test_export_cli(synth_odometry, tmp_path, capsys):
     assert main(['export', str(run / 'ckpt.pt'), '-o', str(out)]) == 1
     assert 'pass --overwrite' in capsys.readouterr().err
     assert main(['export', str(run / 'ckpt.pt'), '-o', str(out), '--overwrite']) == 0
+
+
+def test_calibrated_file_keeps_the_network_and_carries_the_calibration(
+    tiny_model, calibrated_model, tmp_path
+):
+    import torch
+    from xirvio_ros.errors import XirvioError
+    from xirvio_ros.export import calibrate_model_file
+    from xirvio_ros.modelfile import read_metadata
+    from xirvio_ros.runtime.engine import Engine
+    from xirvio_ros.uncertainty import Calibration
+
+    _, meta = read_metadata(calibrated_model)
+    cal = Calibration.from_meta(meta['uncertainty'])
+    assert cal.steps >= 20 and cal.pieces == 1 and cal.scale_std >= 0
+    assert 'uncertainty' not in read_metadata(tiny_model)[1]
+    plain, calibrated = torch.jit.load(str(tiny_model)), torch.jit.load(str(calibrated_model))
+    for a, b in zip(plain.state_dict().values(), calibrated.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    assert Engine(calibrated_model, warmup=False).calibration == cal
+    assert Engine(tiny_model, warmup=False).calibration is None
+    with pytest.raises(XirvioError, match='exists'):
+        calibrate_model_file(tiny_model, cal.to_meta(), calibrated_model)
+    with pytest.raises(XirvioError):
+        calibrate_model_file(tiny_model, cal.to_meta(), tiny_model, overwrite=True)  # its input
+    bad = {**cal.to_meta(), 'scale_std': -1.0}
+    with pytest.raises(XirvioError, match='bad.ts: uncertainty: standard deviations'):
+        calibrate_model_file(tiny_model, bad, tmp_path / 'bad.ts')
+    assert list(tmp_path.iterdir()) == []  # nothing written

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 import torch
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import accumulate_relative, matrix_from_pose6, se3_inverse
+from xirvio_ros.geometry import accumulate_relative, matrix_from_pose6, se3_inverse, so3_log
 from xirvio_ros.imu import integrated_gyro, strapdown
 from xirvio_ros.inference import encode_flows, infer_windows
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
@@ -53,6 +53,17 @@ from xirvio_ros.kitti.sources import open_source
 from xirvio_ros.metrics import evaluate, Metrics
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.train.windows import SequenceSteps
+from xirvio_ros.uncertainty import (
+    Calibration,
+    Consistency,
+    coverage,
+    fit_calibration,
+    flow_magnitude_px,
+    nees,
+    propagate,
+    step_errors,
+    step_features,
+)
 
 
 Array = NDArray[np.float64]
@@ -117,6 +128,7 @@ class SequenceResult:
     selected_hist: NDArray[np.int64]  # [I] how often each iteration was selected
     ms_per_window: float
     relative: NDArray[np.float32]  # [N-1, 6] the critic-selected relative poses
+    features: Array = field(default_factory=lambda: np.zeros((0, 0)))  # [N-1, F] uncertainty
 
 
 def window_pose_loss(
@@ -168,6 +180,8 @@ def evaluate_sequence(
         metrics[name] = evaluate(gt, trajs[name])
     weights = out.weights[owner, :, index]  # [N-1, C]
     hist = np.bincount(choices['critic'], minlength=iterations)
+    spread = (out.scores.max(axis=1) - out.scores.min(axis=1))[owner]  # [N-1]
+    features = sequence_features(seq, rels['critic'], weights, spread)
     return SequenceResult(
         seq.name,
         metrics,
@@ -178,7 +192,109 @@ def evaluate_sequence(
         hist,
         1e3 * out.seconds / max(w_count, 1),
         rels['critic'],
+        features,
     )
+
+
+def sequence_features(
+    seq: SequenceSteps,
+    relative: NDArray[np.floating],
+    weights: NDArray[np.floating],
+    score_spread: NDArray[np.floating],
+) -> Array:
+    """
+    Return the uncertainty features ``[N-1, F]`` of a sequence's estimated steps.
+
+    As the runtime computes them per step (:func:`xirvio_ros.uncertainty.step_features`): the
+    estimated steps ``relative`` ``[N-1, 6]``, the policy weights ``[N-1, C]``, the critic's
+    score spread of each step's window ``[N-1]``, the gyro of the step and its cached flow.
+    """
+    n = relative.shape[0]
+    gyro = np.linalg.norm(integrated_gyro(seq.imu[:n], seq.t_ns[: n + 1]), axis=1)
+    flow = np.concatenate([
+        flow_magnitude_px(seq.flows[a:][:256].astype(np.float32)) for a in range(0, n, 256)
+    ])  # fmt: skip
+    return step_features(relative, gyro, weights, flow[:n], score_spread)
+
+
+def calibrate(
+    model: EvalModel,
+    items: list[tuple[str, SequenceSteps, Path | None]],
+    fraction: float = 0.1,
+    iterations: int | None = None,
+    seed: int = 0,
+    fraction_of: dict[str, float] | None = None,
+) -> Calibration:
+    """
+    Fit the model's uncertainty to the last ``fraction`` of each sequence (one draw, seeded).
+
+    The held-out part is the steps of the windows that start in the last ``fraction`` of a
+    sequence's steps: the windows the training loop held out for validation
+    (:func:`xirvio_ros.train.windows.split_validation`), so a training run's calibration sees
+    no step it trained on. Each sequence's part is one piece for the drive terms.
+    ``fraction_of`` gives some sequences (by label) a fraction of their own.
+    """
+    feats, errs, pieces, poses = [], [], [], []
+    iters = int(model.config['iterations']) if iterations is None else iterations
+    names = []
+    for i, (label, seq, _) in enumerate(items):
+        res = evaluate_sequence(model.network, seq, iters, seed=seed)
+        n = res.relative.shape[0]
+        owner, _ = step_owner(n - model.network.steps + 1, model.network.steps)
+        cut = int(round(n * (1.0 - (fraction_of or {}).get(label, fraction))))
+        keep = owner >= cut
+        feats.append(res.features[keep])
+        errs.append(step_errors(res.relative[keep], seq.targets[:n][keep]))
+        poses.append(res.relative[keep].astype(np.float64))
+        pieces.append(np.full(int(keep.sum()), i))
+        names.append(label)
+    where = f'the last {fraction:.0%} of {len(items)} sequences ({" ".join(names)})'
+    return fit_calibration(
+        np.concatenate(feats),
+        np.concatenate(errs),
+        np.concatenate(pieces),
+        np.concatenate(poses),
+        fitted_on=where,
+    )
+
+
+def sequence_consistency(
+    cal: Calibration,
+    seq: SequenceSteps,
+    res: SequenceResult,
+    first_step: int = 0,
+    end_step: int | None = None,
+) -> dict[str, Consistency]:
+    """
+    Return the NEES of the per-step relative pose, and of the position and the rotation.
+
+    The step covariances are the calibration's; the path's are propagated along the estimated
+    path as the runtime propagates them (drive terms included), in the first camera frame;
+    errors are the truth's perturbation of the estimate (positions relative to the start).
+    ``first_step``, ``end_step``: score only the drive of those steps (a Python range).
+    """
+    rel = res.relative[first_step:end_step].astype(np.float64)
+    n = rel.shape[0]
+    step_cov = cal.step_covariance(res.features[first_step:][:n])  # [N-1, 6, 6]
+    step_nees = nees(step_errors(rel, seq.targets[first_step:][:n]), step_cov)
+    est = accumulate_relative(matrix_from_pose6(rel))  # [N, 4, 4] from identity
+    gt0 = se3_inverse(seq.poses[first_step])
+    gt = np.einsum('ij,njk->nik', gt0, seq.poses[first_step:][: n + 1])
+    path, cross = np.zeros((6, 6)), np.zeros((6, 4))
+    pos_nees, rot_nees = np.zeros(n), np.zeros(n)
+    for k in range(n):
+        path, cross = propagate(
+            path, cross, est[k][:3, :3], rel[k, :3], step_cov[k], cal.bias_covariance
+        )
+        d_p = gt[k + 1][:3, 3] - est[k + 1][:3, 3]
+        d_r = so3_log(gt[k + 1][:3, :3] @ est[k + 1][:3, :3].T)
+        pos_nees[k] = d_p @ np.linalg.solve(path[:3, :3], d_p)
+        rot_nees[k] = d_r @ np.linalg.solve(path[3:, 3:], d_r)
+    return {
+        'step': coverage(step_nees, 6),
+        'position': coverage(pos_nees, 3),
+        'rotation': coverage(rot_nees, 3),
+    }
 
 
 def gyro_in_camera(root: Path, sequence: str, seq: SequenceSteps) -> Array:
@@ -250,6 +366,8 @@ class EvalReport:
     baselines_r: dict[str, dict[str, float]] = field(default_factory=dict)  # as baselines
     gyro: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)  # see below
     gyro_truth: dict[str, dict[str, tuple[float, float]]] = field(default_factory=dict)
+    #: seq -> step / position / rotation -> NEES summary (a calibrated model, first repeat)
+    consistency: dict[str, dict[str, Consistency]] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """Return the paper-style table, then the comparisons."""
@@ -291,6 +409,12 @@ class EvalReport:
                 f'  {seq}: mean flow weight {w["flow_degraded"]:.3f} on '
                 f'{int(w["degraded_steps"])} degraded steps, {w["flow_clean"]:.3f} on clean ones'
             )
+        if self.consistency:
+            out.append(
+                'covariance consistency (NEES of the calibrated uncertainty; first repeat):'
+            )
+        for seq, cons in self.consistency.items():
+            out += [f'  {seq:<6} ' + c.line(what) for what, c in cons.items()]
         return out
 
 
@@ -302,6 +426,7 @@ class EvalModel:
     config: dict[str, Any]  # the model configuration (flow_backend, flow_input_hw, iterations)
     flow_preset: str  # the DIS preset of its flow cache
     mean_motion: list[float] | None  # the training data's mean step (checkpoints only)
+    calibration: Calibration | None = None  # the fitted uncertainty, when the file has one
 
 
 def load_model(path: Path) -> EvalModel:
@@ -311,12 +436,18 @@ def load_model(path: Path) -> EvalModel:
 
         module, meta = load_exported(path)
         preset = meta['flow_backend'].get('preset', 'medium')
-        return EvalModel(module.model, meta['config'], preset, None)
+        return EvalModel(module.model, meta['config'], preset, None, _calibration(meta, path))
     from xirvio_ros.checkpoint import model_from_checkpoint
 
     model, ckpt = model_from_checkpoint(path)
     preset = ckpt['train'].get('dis_preset', 'medium')
-    return EvalModel(model, ckpt['config'], preset, ckpt.get('target_mean'))
+    cal = _calibration({'uncertainty': ckpt.get('calibration')}, path)
+    return EvalModel(model, ckpt['config'], preset, ckpt.get('target_mean'), cal)
+
+
+def _calibration(meta: dict[str, Any], path: Path) -> Calibration | None:
+    values = meta.get('uncertainty')
+    return None if not values else Calibration.from_meta(values, f'{path}: uncertainty')
 
 
 def load_eval_items(
@@ -375,7 +506,8 @@ def run_eval(
     from xirvio_ros import plots
     from xirvio_ros.kitti.poses import write_poses
 
-    network = (load_model(model) if isinstance(model, Path) else model).network
+    loaded = load_model(model) if isinstance(model, Path) else model
+    network = loaded.network
     out.mkdir(parents=True, exist_ok=True)
     (out / 'results').mkdir(exist_ok=True)
     rep = EvalReport({}, {}, {}, {}, [], list(iteration_counts), {}, {})
@@ -398,7 +530,10 @@ def run_eval(
         rep.choices[label] = {k: m.t_rel for k, m in first.metrics.items()}
         rep.choices_r[label] = {k: m.r_rel for k, m in first.metrics.items()}
         rep.selected[label] = first.selected_hist.tolist()
-        write_poses(out / 'results' / f'{label}.txt', first.trajectories['critic'])
+        if loaded.calibration is not None:
+            rep.consistency[label] = sequence_consistency(loaded.calibration, seq, first)
+        name = label.replace('/', '_')  # ROOT/NAME with several roots: one file name
+        write_poses(out / 'results' / f'{name}.txt', first.trajectories['critic'])
         base: dict[str, float] = {}
         base_r: dict[str, float] = {}
         paths = {'ground truth': seq.poses, 'XIRVIO (critic)': first.trajectories['critic']}
@@ -419,11 +554,11 @@ def run_eval(
         rep.baselines[label] = base
         rep.baselines_r[label] = base_r
         view = {k: v for k, v in paths.items() if k != 'IMU only'}
-        plots.plot_trajectories(out / f'trajectory_{label}.png', f'sequence {label}', view)
+        plots.plot_trajectories(out / f'trajectory_{name}.png', f'sequence {label}', view)
         speed = np.linalg.norm(seq.targets[:, :3], axis=1) / np.diff(seq.t_ns * 1e-9)
         flags = seq.degraded_visual[: first.weights_per_step.shape[0]]
         plots.plot_policy(
-            out / f'policy_{label}.png',
+            out / f'policy_{name}.png',
             f'policy weights along sequence {label}',
             seq.poses,
             first.weights_per_step,

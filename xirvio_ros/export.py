@@ -122,6 +122,7 @@ def metadata(cfg: XirvioConfig, ckpt: dict[str, Any]) -> dict[str, Any]:
         },
         'package_version': __version__,
         'config': cfg.to_dict(),
+        **({'uncertainty': ckpt['calibration']} if ckpt.get('calibration') else {}),
     }
 
 
@@ -185,3 +186,28 @@ def export_checkpoint(
     model, ckpt = model_from_checkpoint(ckpt_path)
     cfg = checkpoint_config(ckpt, ckpt_path)
     return export_model(model, cfg, ckpt, out, raft_weights, overwrite, (ckpt_path,))
+
+
+def calibrate_model_file(
+    model_path: str | Path,
+    calibration: dict[str, Any],
+    out: str | Path,
+    overwrite: bool = False,
+) -> dict[str, Any]:
+    """
+    Write ``model_path`` again to ``out`` with ``calibration`` as its ``uncertainty`` metadata.
+
+    The network is the file's own, unchanged (``xirvio calibrate``); ``out`` is checked as an
+    export's output and written atomically.
+    """
+    from xirvio_ros.modelfile import check_metadata, load_exported
+
+    check_model_output(out, overwrite, (model_path,))
+    module, meta = load_exported(model_path)
+    meta = {**meta, 'uncertainty': calibration}
+    check_metadata(meta, out)  # a bad calibration is refused before anything is written
+    buffer = io.BytesIO()
+    torch.jit.save(module, buffer, _extra_files={METADATA_NAME: json.dumps(meta, indent=1)})
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(Path(out), buffer.getbuffer())
+    return meta

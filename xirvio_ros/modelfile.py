@@ -30,6 +30,7 @@ import zipfile
 
 import torch
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.uncertainty import Calibration
 
 
 # torch 2.14 marks TorchScript deprecated; it is the export contract here (DESIGN.md), so its
@@ -196,6 +197,8 @@ def check_metadata(
         raise XirvioError(
             f'{path}: flow backend {name!r}, the runtime here supports {", ".join(backends)}'
         )
+    if 'uncertainty' in meta:  # optional: older files publish the Monte-Carlo spread
+        Calibration.from_meta(meta['uncertainty'], f'{path}: uncertainty')
 
 
 def load_exported(

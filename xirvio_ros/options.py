@@ -149,6 +149,8 @@ IMAGE_SIZE = Size(16, 4096)
 #: Monte-Carlo repeats of an evaluation (noise seeds 0, 1, ...), and the best-of count of
 #: ``xirvio bench convert``.
 REPEATS = integers(1, 100)
+#: The held-out last part of each sequence that ``xirvio calibrate`` fits to.
+HELD_OUT = Number(float, 0.0, 1.0, lo_open=True)
 #: Learning rate of training (``xirvio train``, ``xirvio bench learn``).
 LEARNING_RATE = positive(1.0)
 

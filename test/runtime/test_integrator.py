@@ -16,6 +16,7 @@
 """The integrator's covariance against Monte-Carlo truth, and its frames of reference."""
 
 import numpy as np
+import pytest
 from xirvio_ros.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_exp, so3_log
 from xirvio_ros.runtime.integrator import (
     DEGRADED_INFLATION,
@@ -82,3 +83,21 @@ def test_late_extrinsic_re_expresses_the_whole_path():
         late.step(s, 0.1, STEP_COV_CAM)
     np.testing.assert_allclose(late.pose, known.pose, atol=1e-12)
     np.testing.assert_allclose(late.pose_cov, known.pose_cov, atol=1e-12)
+
+
+def test_drive_scale_term_grows_linearly_with_the_distance():
+    sigma_s = 0.05
+    integ = Integrator(bias_cov=np.diag([sigma_s**2, 0.0, 0.0, 0.0]))
+    tiny = np.diag([1e-8] * 6)
+    for _ in range(10):  # 1 m forward (camera z) per step
+        _, cov, _, twist_cov = integ.step(
+            np.array([0, 0, 1.0, 0, 0, 0]), 0.1, tiny, calibrated=True
+        )
+    # a scale error common to all steps: (sigma_s * 10 m)^2, not 10 * (sigma_s * 1 m)^2
+    assert cov[2, 2] == pytest.approx((sigma_s * 10) ** 2, rel=1e-3)
+    assert twist_cov[2, 2] == pytest.approx((sigma_s * 1.0 / 0.1) ** 2, rel=1e-3)
+    # without the drive terms (an uncalibrated model's spread + floor), the same steps add up
+    plain = Integrator(bias_cov=np.diag([sigma_s**2, 0.0, 0.0, 0.0]))
+    for _ in range(10):
+        _, cov_plain, _, _ = plain.step(np.array([0, 0, 1.0, 0, 0, 0]), 0.1, tiny)
+    assert cov_plain[2, 2] == pytest.approx(10 * (0.01**2 + 1e-8), rel=1e-3)

@@ -207,3 +207,21 @@ def test_image_topic_without_messages_is_one_error(tiny_model, synth_bag, tmp_pa
             writer.write(imu, t_log, ts.serialize(msg, ts.IMU))
     with pytest.raises(XirvioError, match=f'no message on {image}'):
         replay(bag, tiny_model, progress=False)
+
+
+def test_calibrated_model_publishes_its_uncertainty(tiny_model, calibrated_model, synth_bag):
+    plain = replay(synth_bag, tiny_model, seed=0, progress=False)
+    cal = replay(synth_bag, calibrated_model, seed=0, progress=False)
+    # the same network: the same poses; only the covariances differ
+    for a, b in zip(plain.estimates, cal.estimates, strict=True):
+        np.testing.assert_allclose(a.pose, b.pose, atol=1e-9)
+    twist = np.array([e.twist_cov for e in cal.estimates])  # [N, 6, 6]
+    assert np.isfinite(twist).all()
+    assert np.all(np.linalg.eigvalsh(twist) > 0)  # positive definite
+    assert np.ptp(twist[:, 2, 2]) > 0  # per step, not a constant floor
+    assert not np.allclose(twist, np.array([e.twist_cov for e in plain.estimates]))
+    pos_var = [e.pose_cov[2, 2] for e in cal.estimates]
+    assert pos_var == sorted(pos_var)  # the position grows less certain along the drive
+    assert set(cal.consistency) == {'step', 'position', 'rotation'}
+    assert cal.consistency['position'].n == len(cal.estimates)
+    assert any('position: NEES mean' in line for line in cal.lines())

@@ -64,7 +64,7 @@ from tqdm import tqdm
 from xirvio_ros.bag.reader import BagReader, BagTopic
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir
-from xirvio_ros.geometry import make_pose
+from xirvio_ros.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_log
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
 from xirvio_ros.messages.convert import (
@@ -88,6 +88,7 @@ from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.extrinsic import ExtrinsicResolver, static_lookup
 from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
+from xirvio_ros.uncertainty import Consistency, coverage, nees, step_errors
 
 
 MATCH_NS = 20_000_000
@@ -148,6 +149,8 @@ class ReplaySummary:
     ate_m: float = float('nan')
     truth_length_m: float = 0.0
     warnings: list[str] = field(default_factory=list)
+    #: NEES of the published covariances: step (twist), position and rotation (pose)
+    consistency: dict[str, Consistency] = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
@@ -179,10 +182,57 @@ class ReplaySummary:
                     f'{head}: {rmse}; no t_rel/r_rel: they need a drive of at least '
                     f'{MIN_SEGMENT_M:.0f} m (KITTI segments are 100 to 800 m)'
                 )
+        out += [f'  {c.line(what)}' for what, c in self.consistency.items() if c.n]
         out += [f'  warning: {w}' for w in self.warnings]
         if self.out is not None:
             out.append(f'  wrote {self.out}')
         return out
+
+
+def consistency(
+    estimates: list[Estimate], truth: dict[int, np.ndarray], origin_ns: int | None
+) -> dict[str, Consistency]:
+    """
+    Return the NEES of the published covariances against the ground truth (module doc).
+
+    Position and rotation: each estimate's pose against the truth relative to the truth at the
+    odometry's origin, with its pose covariance. Step: the base motion since the previous
+    estimate (one step apart only) against the truth's, with the twist covariance times
+    ``dt^2``. Errors are the truth's perturbation of the estimate, as the covariances mean.
+    """
+    stamps = np.array(sorted(truth))
+
+    def truth_at(t_ns: int) -> np.ndarray | None:
+        if stamps.size == 0:
+            return None
+        j = int(np.argmin(np.abs(stamps - t_ns)))
+        return truth[int(stamps[j])] if abs(int(stamps[j]) - t_ns) <= MATCH_NS else None
+
+    origin = None if origin_ns is None else truth_at(origin_ns)
+    if origin is None:
+        return {}
+    inv0 = se3_inverse(origin)
+    pos, rot, step = [], [], []
+    prev: tuple[Estimate, np.ndarray] | None = None
+    for e in estimates:
+        gt = truth_at(e.t_ns)
+        if gt is None:
+            prev = None
+            continue
+        rel_gt = inv0 @ gt
+        d_p = rel_gt[:3, 3] - e.pose[:3, 3]
+        d_r = so3_log(rel_gt[:3, :3] @ e.pose[:3, :3].T)
+        pos.append(float(nees(d_p[None], e.pose_cov[None, :3, :3])[0]))
+        rot.append(float(nees(d_r[None], e.pose_cov[None, 3:, 3:])[0]))
+        if prev is not None and e.steps == 1:
+            p_est, p_gt = prev
+            dt = (e.t_ns - p_est.t_ns) * 1e-9
+            est_step = pose6_from_matrix(se3_inverse(p_est.pose) @ e.pose)
+            gt_step = pose6_from_matrix(se3_inverse(p_gt) @ gt)
+            err = step_errors(est_step[None], gt_step[None])
+            step.append(float(nees(err, (e.twist_cov * dt**2)[None])[0]))
+        prev = (e, gt)
+    return {'step': coverage(step, 6), 'position': coverage(pos, 3), 'rotation': coverage(rot, 3)}
 
 
 def _trajectory_pairs(
@@ -404,6 +454,7 @@ def replay(
         metrics = evaluate(gt, est)
         ate = ate_m(gt, est)
         length = float(np.sum(np.linalg.norm(np.diff(gt[:, :3, 3], axis=0), axis=1)))
+    cons = consistency(estimates, truth, origin[0] if origin else None)
     path = None
     if out is not None:
         path = Path(out)
@@ -411,7 +462,7 @@ def replay(
     span = (max(image_stamps) - min(image_stamps)) * 1e-9 if image_stamps else 0.0
     return ReplaySummary(
         estimates, truth, metrics, stats, seconds, span, path, matched=len(used), ate_m=ate,
-        truth_length_m=length, warnings=warnings,
+        truth_length_m=length, warnings=warnings, consistency=cons,
     )  # fmt: skip
 
 

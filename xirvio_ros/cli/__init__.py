@@ -40,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_model_info(sub)
     learn.add_train(sub)
     learn.add_export(sub)
+    learn.add_calibrate(sub)
     learn.add_eval(sub)
     run.add_replay(sub)
     run.add_play(sub)

@@ -77,6 +77,7 @@ INPUTS = {
     'kitti2bag': ('source', 'raw_root', 'imu_calib'),
     'replay': ('bag', 'model'),
     'export': ('checkpoint',),
+    'calibrate': ('model',),
 }
 
 
@@ -113,7 +114,7 @@ def check_outputs(args: argparse.Namespace) -> None:
     out = getattr(args, 'out', None)
     if not names or out is None or not hasattr(args, 'overwrite'):
         return
-    if args.command == 'export':
+    if args.command in ('export', 'calibrate'):
         from xirvio_ros.export import check_model_output
 
         check_model_output(out, args.overwrite, tuple(inputs))

@@ -25,6 +25,7 @@ from xirvio_ros.cli.args import parse_size
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.model.config import NORMS, VARIANTS
 from xirvio_ros.options import (
+    HELD_OUT,
     integers,
     ITERATIONS,
     LEARNING_RATE,
@@ -280,6 +281,44 @@ def _run_export(args: argparse.Namespace) -> int:
     print(
         f'wrote {args.out}: XIRVIO-{meta["variant"]} ({meta["flow_backend"]["name"]} flow), '
         f'trained {meta["training"]["steps"]} steps with I = {meta["iterations_trained"]}'
+    )
+    return 0
+
+
+def add_calibrate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'calibrate',
+        help="fit a model file's uncertainty (the published covariance) to held-out data",
+        description='Run MODEL over the last --fraction of each sequence (data it was not '
+        'trained on), fit the per-step uncertainty and the drive terms to its errors, and write '
+        'the model again with them (the network unchanged). Training does this by itself; '
+        'use it for a model trained elsewhere or on other held-out data.',
+    )
+    p.add_argument('model', type=Path, help='an exported .ts model')
+    p.add_argument('--data', type=Path, nargs='+', required=True, help='odometry-layout roots')
+    p.add_argument('--seqs', nargs='+', required=True, help='sequence names, e.g. 00 01')
+    p.add_argument(
+        '--fraction', type=HELD_OUT, default=0.1, help='the held-out last part of each sequence'
+    )
+    p.add_argument('-o', '--out', type=Path, required=True, help='models/NAME.ts')
+    p.add_argument('--cache', type=Path, help='flow cache folder')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing --out file')
+    p.add_argument('--quiet', action='store_true', help='no progress bars')
+    p.set_defaults(func=_run_calibrate)
+
+
+def _run_calibrate(args: argparse.Namespace) -> int:
+    from xirvio_ros.evaluation import calibrate, load_eval_items, load_model
+    from xirvio_ros.export import calibrate_model_file
+
+    model = load_model(args.model)
+    items = load_eval_items(model, args.data, args.seqs, args.cache, not args.quiet)
+    cal = calibrate(model, items, fraction=args.fraction)
+    calibrate_model_file(args.model, cal.to_meta(), args.out, args.overwrite)
+    print(
+        f'wrote {args.out}: uncertainty fitted on {cal.steps} held-out steps of {cal.pieces} '
+        f'sequences; scale std {cal.scale_std:.3f}, rotation bias std '
+        f'{cal.rotation_bias_std_rad:.1e} rad a step'
     )
     return 0
 

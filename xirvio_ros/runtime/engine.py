@@ -38,6 +38,7 @@ from xirvio_ros.device import pick_device
 from xirvio_ros.dis_flow import DisFlow, to_gray
 from xirvio_ros.inference import Draws, infer_draws
 from xirvio_ros.modelfile import load_exported
+from xirvio_ros.uncertainty import Calibration, flow_magnitude_px
 
 
 @dataclass
@@ -75,6 +76,14 @@ class Engine:
         self.imu_std = np.asarray(norm.get('std', np.ones(6)), np.float64)
         self.frame_interval_ns = int(round(float(self.meta['frame_interval_s']) * 1e9))
         self.imu_convention = str(self.meta['imu_convention'])
+        #: The fitted step uncertainty (metadata ``uncertainty``), None for an older file.
+        self.calibration = (
+            Calibration.from_meta(self.meta['uncertainty'], f'{model_path}: uncertainty')
+            if 'uncertainty' in self.meta
+            else None
+        )
+        #: Mean flow magnitude of the last encoded pair [px] (an uncertainty feature).
+        self.last_flow_px = 0.0
         self.timing = Timing()
         if warmup:
             self.warm_up()
@@ -114,11 +123,13 @@ class Engine:
             if self.dis is not None:
                 flow = self.dis(a, b, self.flow_hw, self.image_hw)
                 t1 = time.perf_counter()
+                self.last_flow_px = float(flow_magnitude_px(flow))
                 x = torch.from_numpy(flow).unsqueeze(0).to(self.device)
                 enc = self.module.encode_flow(x)[0]
             else:
                 t1 = time.perf_counter()
-                _, enc = self.module.encode_pair(a, b)
+                flow_t, enc = self.module.encode_pair(a, b)
+                self.last_flow_px = float(flow_magnitude_px(flow_t[0].float().cpu().numpy()))
                 enc = enc[0]
         t2 = time.perf_counter()
         self.timing.flow_ms, self.timing.encode_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1)

@@ -67,10 +67,17 @@ from numpy.typing import NDArray
 import torch
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import quat_xyzw_from_matrix
-from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS, gyro_rotation, resample_step
+from xirvio_ros.imu import (
+    DEFAULT_MAX_IMU_GAP_NS,
+    gyro_rotation,
+    gyro_step_mean_np,
+    resample_step,
+)
+from xirvio_ros.inference import Draws
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.integrator import bridge_step, Integrator
 from xirvio_ros.runtime.sync import FrameItem, IMU_KEEP_NS
+from xirvio_ros.uncertainty import step_features
 
 
 LOG = logging.getLogger('xirvio_ros.runtime')
@@ -130,6 +137,7 @@ class _Step:
     dt_s: float
     degraded: bool
     t_end_ns: int
+    flow_px: float = 0.0
 
 
 def _rotation(r: Any) -> NDArray[np.float64]:
@@ -163,7 +171,8 @@ class Estimator:
         self.samples = samples
         self.max_imu_gap_ns = max_imu_gap_ns
         self.seed = seed
-        self.integrator = Integrator(t_base_cam)
+        cal = engine.calibration
+        self.integrator = Integrator(t_base_cam, None if cal is None else cal.bias_covariance)
         self.r_base_imu = np.eye(3) if r_base_imu is None else _rotation(r_base_imu)
         self._pending_extrinsic: NDArray[np.float64] | None = None
         self._pending_imu_rotation: NDArray[np.float64] | None = None
@@ -331,7 +340,8 @@ class Estimator:
         bad = bad or dt_ns > LONG_STEP_INTERVALS * self.frame_interval_ns
         self._intervals.append(dt_ns)
         enc = self.engine.encode_prepared(img_prev, prepared)
-        self._win.append(_Step(enc, imu, dt_ns * 1e-9, bad, item.t_ns))
+        step = _Step(enc, imu, dt_ns * 1e-9, bad, item.t_ns, self.engine.last_flow_px)
+        self._win.append(step)
         self._unintegrated += 1
         self._last = (item.t_ns, prepared)
         self._trim_imu(item.t_ns)
@@ -385,13 +395,19 @@ class Estimator:
             self.nonfinite_estimates += 1
             raise FloatingPointError('the model returned a non-finite pose or weight')
         todo = range(self.engine.steps - self._unintegrated, self.engine.steps)
-        snapshot = (self.integrator.cam_path, self.integrator.cam_cov, self.integrator.twist)
+        integ = self.integrator
+        snapshot = (integ.cam_path, integ.cam_cov, integ.cam_cross, integ.twist)
+        calibrated = self._calibrated_covariances(draws, steps)  # [S, 6, 6] or None
         outs = []
         for s in todo:  # the steps not integrated yet; the last is always among them
             mean, cov = draws.moments(0, s)  # [6], [6, 6]
-            outs.append(self.integrator.step(mean, steps[s].dt_s, cov, steps[s].degraded))
+            if calibrated is not None:
+                cov = calibrated[s]
+            outs.append(
+                integ.step(mean, steps[s].dt_s, cov, steps[s].degraded, calibrated is not None)
+            )
         if not all(np.isfinite(o[0]).all() and np.isfinite(o[1]).all() for o in outs):
-            self.integrator.cam_path, self.integrator.cam_cov, self.integrator.twist = snapshot
+            integ.cam_path, integ.cam_cov, integ.cam_cross, integ.twist = snapshot
             self.nonfinite_estimates += 1
             raise FloatingPointError('integrating the model output gave a non-finite pose')
         bad = [steps[s].degraded for s in todo]
@@ -425,6 +441,25 @@ class Estimator:
         self._since = []
         self._since_degraded = self._since_bridged = self._since_extrinsic = False
         return est
+
+    def _calibrated_covariances(
+        self, draws: Draws, steps: list[_Step]
+    ) -> NDArray[np.float64] | None:
+        """Return the calibrated covariance ``[S, 6, 6]`` of every step of the window."""
+        cal = self.engine.calibration
+        if cal is None:
+            return None
+        scores = draws.scores[0].astype(np.float64)  # [M, I]
+        spread = float((scores.max(axis=1) - scores.min(axis=1)).mean())
+        gyro = [float(np.linalg.norm(gyro_step_mean_np(st.imu[:, 3:]))) * st.dt_s for st in steps]
+        features = step_features(
+            draws.mean[0],  # [S, 6]
+            np.array(gyro),
+            draws.mean_weights[0].T,  # [S, C]
+            np.array([st.flow_px for st in steps]),
+            np.full(len(steps), spread),
+        )
+        return cal.step_covariance(features)
 
 
 def _rotate(samples: NDArray[Any], rot: NDArray[np.float64]) -> NDArray[np.float64]:

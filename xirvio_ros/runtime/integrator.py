@@ -29,17 +29,21 @@ position error in the parent frame and a small rotation about the parent frame's
 perturbed pose is ``(exp(d_rot) R, p + d_p)``. A step's covariance is over the same kind of
 perturbation of ``C`` in the camera frame of its first image:
 
-- step: the Monte-Carlo spread of the draws (:func:`xirvio_ros.inference.mean_covariance`)
-  plus a floor (``STEP_FLOOR_STD``: 0.01 m and 0.001 rad per step, our choice, so that one noise
-  sample or an over-confident spread never claims certainty), times ``DEGRADED_INFLATION`` for
-  a degraded step;
-- path: first-order propagation ``S' = A S A^T + G S_step G^T`` with
+- step, for a calibrated model (its file carries an ``uncertainty`` calibration): the fitted
+  per-step covariance (:mod:`xirvio_ros.uncertainty`), plus the drive terms (a scale error and
+  a rotation bias, constant over a drive, carried as extra states); otherwise the Monte-Carlo
+  spread of the draws (:func:`xirvio_ros.inference.mean_covariance`) plus a floor
+  (``STEP_FLOOR_STD``: 0.01 m and 0.001 rad per step, our choice, so that one noise sample
+  never claims certainty). Either is multiplied by ``DEGRADED_INFLATION`` for a degraded step;
+- path: first-order propagation ``S' = A S A^T + G S_step G^T`` (and the drive terms':
+  :func:`xirvio_ros.uncertainty.propagate`) with
   ``A = [[I, -[R_P t_C]x], [0, I]]`` and ``G = diag(R_P, R_P)``, which carries the heading
   uncertainty into the position (the L-shaped-path test checks it against a Monte-Carlo run);
 - pose: the path covariance moved to the base frame with
   ``[[R_bc, -R_bc [R_P p_cb]x], [0, R_bc]]`` (``T_base_cam = (R_bc, p_bc)``,
   ``T_cam_base = (R_cb, p_cb)``);
-- twist: the step covariance moved to the base frame in the same way, divided by ``dt^2``.
+- twist: the step covariance (with the drive terms' share of this step) moved to the base
+  frame in the same way, divided by ``dt^2``.
 """
 
 from __future__ import annotations
@@ -54,6 +58,7 @@ from xirvio_ros.geometry import (
     skew,
     so3_exp,
 )
+from xirvio_ros.uncertainty import propagate, step_bias_covariance
 
 
 Array = NDArray[np.float64]
@@ -73,8 +78,14 @@ def _block(rot: Array, coupling: Array) -> Array:
 class Integrator:
     """Accumulates base-frame odometry from relative camera poses (see the module doc)."""
 
-    def __init__(self, t_base_cam: Array | None = None) -> None:
-        """Start at identity; ``t_base_cam`` is the camera's pose in ``base_link``."""
+    def __init__(self, t_base_cam: Array | None = None, bias_cov: Array | None = None) -> None:
+        """
+        Start at identity; ``t_base_cam`` is the camera's pose in ``base_link``.
+
+        ``bias_cov`` ``[4, 4]``: the drive terms of a calibrated model
+        (:attr:`xirvio_ros.uncertainty.Calibration.bias_covariance`), used by calibrated steps.
+        """
+        self.bias_cov = bias_cov
         self.set_extrinsic(np.eye(4) if t_base_cam is None else t_base_cam)
         self.reset()
 
@@ -87,6 +98,7 @@ class Integrator:
         """Back to identity, zero covariance, zero velocity."""
         self.cam_path = np.eye(4)
         self.cam_cov = np.zeros((6, 6))
+        self.cam_cross = np.zeros((6, 4))  # with the drive terms
         self.twist = np.zeros(6)
 
     def _to_base(self, rot_cam: Array, cov_cam: Array) -> Array:
@@ -106,11 +118,18 @@ class Integrator:
         """``[6, 6]`` covariance of :attr:`pose` (see the module doc)."""
         return self._to_base(self.cam_path[:3, :3], self.cam_cov)
 
-    def step_cov(self, cov_cam: Array | None, degraded: bool) -> Array:
-        """Return a camera step's covariance: spread plus floor, inflated when degraded."""
-        cov = np.diag(STEP_FLOOR_STD**2)
-        if cov_cam is not None:
-            cov = cov + np.asarray(cov_cam, dtype=np.float64)
+    def step_cov(self, cov_cam: Array | None, degraded: bool, calibrated: bool = False) -> Array:
+        """
+        Return a camera step's covariance, inflated when degraded.
+
+        Calibrated: ``cov_cam`` itself; otherwise the spread ``cov_cam`` plus the floor.
+        """
+        if calibrated and cov_cam is not None:
+            cov = np.asarray(cov_cam, dtype=np.float64)
+        else:
+            cov = np.diag(STEP_FLOOR_STD**2)
+            if cov_cam is not None:
+                cov = cov + np.asarray(cov_cam, dtype=np.float64)
         return cov * DEGRADED_INFLATION if degraded else cov
 
     def step(
@@ -119,6 +138,7 @@ class Integrator:
         dt_s: float,
         cov_cam: Array | None = None,
         degraded: bool = False,
+        calibrated: bool = False,
     ) -> tuple[Array, Array, Array, Array]:
         """
         Apply one relative camera pose.
@@ -131,9 +151,11 @@ class Integrator:
             Its duration.
         cov_cam
             ``[6, 6]`` spread of the step (:attr:`xirvio_ros.inference.Draws.covariance`), or
-            None.
+            None; with ``calibrated`` the calibrated step covariance.
         degraded
             Inflate the step's covariance by ``DEGRADED_INFLATION``.
+        calibrated
+            ``cov_cam`` is calibrated: use it as it is, with the drive terms (``bias_cov``).
 
         Returns
         -------
@@ -141,22 +163,30 @@ class Integrator:
 
         """
         return self.step_matrix(
-            matrix_from_pose6(rel_cam6), dt_s, self.step_cov(cov_cam, degraded)
+            matrix_from_pose6(rel_cam6),
+            dt_s,
+            self.step_cov(cov_cam, degraded, calibrated),
+            drive=calibrated,
         )
 
     def step_matrix(
-        self, rel_cam: Array, dt_s: float, step_cov: Array
+        self, rel_cam: Array, dt_s: float, step_cov: Array, drive: bool = False
     ) -> tuple[Array, Array, Array, Array]:
-        """Apply the camera step ``rel_cam`` ``[4, 4]`` with its full covariance ``step_cov``."""
-        r_p = self.cam_path[:3, :3]
-        a = _block(np.eye(3), -skew(r_p @ rel_cam[:3, 3]))
-        g = _block(r_p, np.zeros((3, 3)))
-        self.cam_cov = a @ self.cam_cov @ a.T + g @ step_cov @ g.T
+        """
+        Apply the camera step ``rel_cam`` ``[4, 4]`` with its full covariance ``step_cov``.
+
+        ``drive``: the step also carries the drive terms (``bias_cov``; a model's step).
+        """
+        bias = self.bias_cov if drive else None
+        self.cam_cov, self.cam_cross = propagate(
+            self.cam_cov, self.cam_cross, self.cam_path[:3, :3], rel_cam[:3, 3], step_cov, bias
+        )
         self.cam_path = self.cam_path @ rel_cam
         dt = max(dt_s, 1e-6)
         rel_base = self.t_base_cam @ rel_cam @ self.t_cam_base
         self.twist = se3_log(rel_base) / dt
-        twist_cov = self._to_base(rel_cam[:3, :3], step_cov) / dt**2
+        own = step_cov + step_bias_covariance(rel_cam[:3, 3], bias)
+        twist_cov = self._to_base(rel_cam[:3, :3], own) / dt**2
         return self.pose, self.pose_cov, self.twist.copy(), twist_cov
 
     def step_base(

@@ -26,6 +26,10 @@ began continues the stage and never trains the generator again.
 Outputs in the run folder: ``ckpt.pt`` (latest, resumable), ``log.csv`` and
 ``critic_stage.csv`` (:mod:`xirvio_ros.train.logs`), TensorBoard events when ``tensorboard``
 is installed. One run at a time in a folder; under ``torchrun`` rank 0 writes.
+
+Last, the model's uncertainty is calibrated on the held-out validation windows
+(:func:`xirvio_ros.evaluation.calibrate`) and stored in the checkpoint; ``xirvio export``
+writes it into the model file, where the runtime reads it.
 """
 
 from __future__ import annotations
@@ -57,6 +61,7 @@ class TrainSummary:
     seconds: float
     last: dict[str, float]
     stage_steps: int = 0
+    calibration: str = ''
 
     def lines(self) -> list[str]:
         """Human-readable report."""
@@ -76,6 +81,7 @@ class TrainSummary:
             f'trained {self.steps} steps{stage} on {self.windows} windows in {self.seconds:.0f}'
             f' s ({rate:.2f} s/step); checkpoint {self.out / "ckpt.pt"}',
             last,
+            *([f'  {self.calibration}'] if self.calibration else []),
         ]
 
 
@@ -104,10 +110,34 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
         trainer.state.joint_done = True
     trainer.save(ckpt_path)
     stage_row = _critic_stage(cfg, trainer, ckpt_path, began)
+    note = _calibrate(cfg, trainer, ckpt_path)
     return TrainSummary(
         out, trainer.state.step, len(data), time.perf_counter() - began, row or stage_row,
-        trainer.state.stage_step,
+        trainer.state.stage_step, note,
     )  # fmt: skip
+
+
+def _calibrate(cfg: TrainConfig, trainer: Trainer, ckpt_path: Path) -> str:
+    """Fit the uncertainty on the validation part of every sequence; return a report line."""
+    from xirvio_ros.evaluation import calibrate, EvalModel
+
+    if trainer.rank != 0 or cfg.val_fraction <= 0:
+        return 'uncertainty: not calibrated (no validation windows: --val-fraction 0)'
+    model = trainer.model.module if hasattr(trainer.model, 'module') else trainer.model
+    model.eval()
+    evalm = EvalModel(model, trainer.model_cfg.to_dict(), cfg.dis_preset, None)
+    items = [(s.name, s, None) for s in trainer.data.sequences]
+    try:
+        cal = calibrate(evalm, items, fraction=cfg.val_fraction)
+    except XirvioError as exc:
+        return f'uncertainty: not calibrated ({exc})'
+    trainer.calibration = cal.to_meta()
+    trainer.save(ckpt_path)
+    return (
+        f'uncertainty: calibrated on {cal.steps} held-out steps of {cal.pieces} sequences '
+        f'(scale std {cal.scale_std:.3f}, rotation bias std {cal.rotation_bias_std_rad:.1e} '
+        'rad a step)'
+    )
 
 
 def _resumed(cfg: TrainConfig, data: WindowSet, val: WindowSet | None, ckpt_path: Path) -> Trainer:

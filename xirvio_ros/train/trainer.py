@@ -161,6 +161,8 @@ class Trainer:
         self.data = data
         self.val = val
         self.model_cfg = model_cfg
+        #: The uncertainty calibration fitted after training (metadata values), if any.
+        self.calibration: dict[str, Any] | None = None
         torch.manual_seed(cfg.seed)
         self.device = pick_device(cfg.device, local_rank())
         self.model = Xirvio(model_cfg)
@@ -398,6 +400,7 @@ class Trainer:
             'state': asdict(self.state),
             'rng_torch': torch.get_rng_state(),
             'rng_cuda': torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+            'calibration': self.calibration,
         }
 
     def save(self, path: Path) -> None:
@@ -413,6 +416,7 @@ class Trainer:
         self.sched_g.load_state_dict(ckpt['sched_g'])
         self.sched_c.load_state_dict(ckpt['sched_c'])
         self.state = TrainState(**ckpt['state'])
+        self.calibration = ckpt.get('calibration')
         torch.set_rng_state(ckpt['rng_torch'])
         if torch.cuda.is_available() and ckpt.get('rng_cuda'):
             torch.cuda.set_rng_state_all(ckpt['rng_cuda'])
