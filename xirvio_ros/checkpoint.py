@@ -82,6 +82,13 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
 
     """
     p = Path(path)
+    if p.is_dir():
+        found = [q for q in (p / 'ckpt.pt', *sorted(p.glob('*.ts'))) if q.is_file()]
+        hint = f' (e.g. {found[0]})' if found else ''
+        raise XirvioError(
+            f'{p}: a folder, not a checkpoint file; pass the ckpt.pt of a training run or an '
+            f'exported NAME.ts model{hint}'
+        )
     if not p.is_file():
         raise XirvioError(f'{p}: checkpoint not found')
     if is_torchscript(p):

@@ -495,6 +495,8 @@ def run_eval(
     iteration_counts: tuple[int, ...] = (1, 2, 4, 8, 16),
     mean_motion: list[float] | None = None,
     beta: float = 10.0,
+    overwrite: bool = False,
+    inputs: tuple[str | Path, ...] = (),
 ) -> EvalReport:
     """
     Evaluate ``model`` (loaded, or a path to load); write plots, pose files and the report.
@@ -502,13 +504,43 @@ def run_eval(
     ``items`` holds ``(label, sequence, odometry root or None)``; the root enables the IMU-only
     baseline. Each sequence runs ``repeats`` times (noise seeds 0, 1, ...): the table gives the
     mean and the standard deviation over them.
+
+    The folder ``out`` is written whole or not at all (built under a temporary name, marked as
+    eval's and renamed at the end: a stopped run leaves nothing). It may not exist, unless
+    empty, or with ``overwrite`` an earlier output of eval; nor be, contain or sit inside
+    ``inputs`` (the data roots, the model, the flow cache).
     """
+    from xirvio_ros.fsutil import atomic_dir, owned_by
+
+    loaded = load_model(model) if isinstance(model, Path) else model
+    mark = owned_by(EVAL_TOOL, 'an evaluation folder')
+    with atomic_dir(
+        out, overwrite, inputs=inputs, replaceable=mark, tool=EVAL_TOOL, empty_ok=True
+    ) as work:
+        return _eval_into(
+            loaded, items, work, iterations, repeats, iteration_counts, mean_motion, beta
+        )
+
+
+#: The mark of eval's output folder (:func:`xirvio_ros.fsutil.not_owned`).
+EVAL_TOOL = 'eval'
+
+
+def _eval_into(
+    loaded: EvalModel,
+    items: list[tuple[str, SequenceSteps, Path | None]],
+    out: Path,
+    iterations: int,
+    repeats: int,
+    iteration_counts: tuple[int, ...],
+    mean_motion: list[float] | None,
+    beta: float,
+) -> EvalReport:
+    """Run :func:`run_eval`'s evaluation, writing into the (temporary) folder ``out``."""
     from xirvio_ros import plots
     from xirvio_ros.kitti.poses import write_poses
 
-    loaded = load_model(model) if isinstance(model, Path) else model
     network = loaded.network
-    out.mkdir(parents=True, exist_ok=True)
     (out / 'results').mkdir(exist_ok=True)
     rep = EvalReport({}, {}, {}, {}, [], list(iteration_counts), {}, {})
     loss, score = {}, {}

@@ -44,7 +44,6 @@ from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.modelfile import (
     DEFAULT_FRAME_INTERVAL_S,
-    earlier_model,
     FORMAT_VERSION,
     IMU_CONVENTION,
     METADATA_NAME,
@@ -124,6 +123,34 @@ def metadata(cfg: XirvioConfig, ckpt: dict[str, Any]) -> dict[str, Any]:
         'config': cfg.to_dict(),
         **({'uncertainty': ckpt['calibration']} if ckpt.get('calibration') else {}),
     }
+
+
+def earlier_model(path: Path) -> str | None:
+    """
+    Return why ``--overwrite`` may not replace ``path`` (None: an xirvio model file).
+
+    The mark of a model is inside the file: a TorchScript archive whose ``xirvio.json`` is an
+    object with ``package_version`` and ``format_version``, as export and calibrate write it
+    (read from the zip directory, without loading the model). Any other TorchScript file,
+    and any other file, is the user's.
+    """
+    import zipfile
+
+    what = 'not an exported xirvio model'
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = archive.namelist()
+            meta_names = [n for n in names if n.split('/')[-2:] == ['extra', METADATA_NAME]]
+            if not any(n.endswith('/constants.pkl') for n in names):
+                return f'{what} (not a TorchScript archive)'
+            if len(meta_names) != 1:
+                return f'{what} (a TorchScript file without {METADATA_NAME})'
+            meta = json.loads(archive.read(meta_names[0]).decode('utf-8'))
+    except (zipfile.BadZipFile, OSError, ValueError, UnicodeDecodeError, RuntimeError):
+        return f'{what} (not a TorchScript archive, or its {METADATA_NAME} is not JSON)'
+    if not isinstance(meta, dict) or not {'package_version', 'format_version'} <= set(meta):
+        return f'{what} (its {METADATA_NAME} has no package_version: not written by xirvio)'
+    return None
 
 
 def check_model_output(

@@ -18,6 +18,9 @@ Outputs that appear whole or not at all, never over their inputs, and cleaned up
 - :func:`check_output` is the fail-fast check a writer runs before any work: the output may
   not exist (unless overwriting), may not be, contain or sit inside one of its inputs, and its
   nearest existing parent must be a folder that can be written.
+- Ownership: every output folder carries :data:`MANIFEST` (:func:`write_manifest`), naming the
+  tool that wrote it and the files it wrote; ``--overwrite`` replaces a folder only when
+  :func:`not_owned` finds that tool's mark and no file the manifest does not list.
 - :func:`atomic_dir` builds an output folder under a temporary name and renames it when
   complete; on any failure nothing is left.
 - :func:`signals_interrupt` turns SIGTERM and SIGHUP (``timeout``, ``docker stop``, a closed
@@ -31,6 +34,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 import errno
+import json
 import os
 from pathlib import Path
 import shutil
@@ -114,6 +118,92 @@ def describe_os_error(exc: OSError | sqlite3.Error) -> str:
 #: Says why an existing output may not be replaced (None: it may), e.g. "not a rosbag2 folder".
 Replaceable = Callable[[Path], str | None]
 
+#: The mark of an output folder: ``{"tool": NAME, "files": [...]}``, the files relative to it.
+#: A name ending in ``/`` stands for a folder the tool owns whole (train's ``tensorboard/``).
+MANIFEST = '.xirvio-output.json'
+
+
+def _listing(folder: Path) -> list[str]:
+    """Return every file and link under ``folder`` (relative, ``/``-separated), not the mark."""
+    names = []
+    for base, dirs, files in os.walk(folder):
+        rel = Path(base).relative_to(folder)
+        links = [d for d in dirs if (Path(base) / d).is_symlink()]  # os.walk does not enter
+        names += [(rel / n).as_posix() for n in [*files, *links]]
+    return sorted(n for n in names if n != MANIFEST)
+
+
+def write_manifest(folder: str | Path, tool: str, files: Iterable[str] | None = None) -> None:
+    """
+    Mark ``folder`` as an output of ``xirvio TOOL`` that lists ``files`` (None: all it holds).
+
+    The mark is written through a temporary file renamed over it, so it is whole or absent.
+    """
+    from xirvio_ros import __version__
+
+    path = Path(folder)
+    listed = sorted(set(_listing(path) if files is None else files))
+    text = json.dumps({'tool': tool, 'xirvio': __version__, 'files': listed}, indent=0)
+    write_bytes_atomic(path / MANIFEST, (text + '\n').encode())
+
+
+def read_manifest(folder: str | Path) -> dict[str, object] | None:
+    """Return the mark of ``folder`` (None: it has none, or one that is not a manifest)."""
+    try:
+        data = json.loads((Path(folder) / MANIFEST).read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    files = data.get('files') if isinstance(data, dict) else None
+    if not isinstance(data.get('tool') if files is not None else None, str):
+        return None
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        return None
+    return data
+
+
+def not_owned(path: str | Path, tool: str, what: str = 'an output') -> str | None:
+    """
+    Return why ``--overwrite`` of ``xirvio TOOL`` may not replace ``path`` (None: it may).
+
+    It may when ``path`` is an empty folder, or a folder whose :data:`MANIFEST` names ``tool``
+    and lists every file there (a listed file that is gone is fine). ``what`` names the output
+    in the reason, e.g. ``'a rosbag2 folder'``: ``not a rosbag2 folder written by xirvio
+    kitti2bag (it holds thesis.tex, which ...)``.
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        return f'not {what} written by xirvio {tool} (it is not a folder)'
+    if not any(folder.iterdir()):
+        return None
+    mark = folder / MANIFEST
+    data = read_manifest(folder)
+    if data is None:
+        first = (_listing(folder) or sorted(p.name for p in folder.iterdir()))[0]
+        why = (
+            f'its {MANIFEST} is damaged'
+            if mark.exists() or mark.is_symlink()
+            else f'it holds {first} and no {MANIFEST}, the mark xirvio {tool} writes; an '
+            'output of an earlier xirvio version has none'
+        )
+        return f'not {what} written by xirvio {tool} ({why})'
+    if data['tool'] != tool:
+        other = data['tool']
+        return f'not {what} written by xirvio {tool} (it is marked as written by xirvio {other})'
+    listed = {str(f) for f in data['files']}  # type: ignore[union-attr]
+    folders = tuple(f for f in listed if f.endswith('/'))
+    for name in _listing(folder):
+        if name not in listed and not name.startswith(folders):
+            return (
+                f'not {what} written by xirvio {tool} alone (it holds {name}, which xirvio '
+                f'{tool} did not write)'
+            )
+    return None
+
+
+def owned_by(tool: str, what: str = 'an output') -> Replaceable:
+    """Return the :data:`Replaceable` test of ``xirvio TOOL``'s outputs (see :func:`not_owned`)."""
+    return lambda path: not_owned(path, tool, what)
+
 
 def _resolved(path: str | Path) -> Path:
     try:
@@ -167,6 +257,35 @@ def check_not_input(
         )
 
 
+def check_apart(outputs: dict[str, str | Path | None]) -> None:
+    """
+    Refuse two outputs of one command where one is, contains, or sits inside the other.
+
+    ``outputs`` maps each option (``'--out'``) to its path (None: not written).
+
+    Raises
+    ------
+    XirvioError
+        Naming both options and paths.
+
+    """
+    given = [(opt, p, _resolved(p)) for opt, p in outputs.items() if p is not None]
+    for i, (opt_a, a, ra) in enumerate(given, start=1):
+        for opt_b, b, rb in given[i:]:
+            if ra == rb:
+                relation = 'is'
+            elif ra.is_relative_to(rb):
+                relation = 'sits inside'
+            elif rb.is_relative_to(ra):
+                relation = 'contains'
+            else:
+                continue
+            raise XirvioError(
+                f'{opt_a} {a} {relation} {opt_b} {b}; one output may not hold another, so '
+                'choose separate folders'
+            )
+
+
 def check_parent(target: str | Path) -> None:
     """
     Check that ``target`` can be created: its nearest existing parent is a writable folder.
@@ -218,6 +337,7 @@ def check_output(
     inputs: Iterable[str | Path] = (),
     folder: bool = True,
     replaceable: Replaceable | None = None,
+    empty_ok: bool = False,
 ) -> None:
     """
     Check ``out`` before any work is done, so that a run fails at once, not after an hour.
@@ -236,7 +356,9 @@ def check_output(
     replaceable
         Says why an existing ``out`` is not an earlier output of this tool (None when it is);
         ``--overwrite`` replaces only those. The current folder, the folders above it and the
-        home folder are never replaced.
+        home folder are never replaced. Tools pass :func:`owned_by` (the ownership rule).
+    empty_ok
+        An existing empty folder counts as absent: no ``--overwrite`` is needed to replace it.
 
     Raises
     ------
@@ -246,21 +368,24 @@ def check_output(
     """
     target = Path(out)
     check_not_input(target, inputs)
-    if target.exists() or target.is_symlink():
-        if not overwrite:
-            raise XirvioError(f'{target} already exists; pass --overwrite to replace it')
+    empty = folder and target.is_dir() and not target.is_symlink() and not any(target.iterdir())
+    if (target.exists() or target.is_symlink()) and not (empty_ok and empty):
         if target.is_dir() != folder:
             have, want = ('folder', 'file') if target.is_dir() else ('file', 'folder')
             raise XirvioError(
-                f'{target} is a {have} and the output is a {want}; --overwrite will not replace '
-                'one with the other, so remove it or choose another output'
+                f'{target} already exists and is a {have}, the output is a {want}; '
+                '--overwrite will not replace one with the other, so remove it or choose '
+                'another output'
             )
         reason = _protected(target) or (replaceable(target) if replaceable else None)
-        if reason is not None:
+        if reason is not None:  # not this tool's: no flag would replace it, so none is offered
             raise XirvioError(
-                f'{target} is {reason}; --overwrite replaces only an earlier output of this '
-                'tool, so remove it yourself or choose another output'
+                f'{target} already exists and is {reason}; --overwrite replaces only an earlier '
+                'output of this tool, so choose another output (or remove it yourself if '
+                'nothing there is needed)'
             )
+        if not overwrite:
+            raise XirvioError(f'{target} already exists; pass --overwrite to replace it')
     check_parent(target)
 
 
@@ -271,6 +396,8 @@ def atomic_dir(
     create: bool = True,
     inputs: Iterable[str | Path] = (),
     replaceable: Replaceable | None = None,
+    tool: str | None = None,
+    empty_ok: bool = False,
 ) -> Iterator[Path]:
     """
     Yield a temporary path that is renamed to ``final`` on success.
@@ -291,6 +418,11 @@ def atomic_dir(
     inputs
         What the writer reads: ``final`` may not be, contain or sit inside any of them.
     replaceable
+        See :func:`check_output`; with ``tool`` it defaults to :func:`owned_by` ``(tool)``.
+    tool
+        Mark the folder as this tool's output (:func:`write_manifest`, listing every file in
+        it) before it is renamed into place.
+    empty_ok
         See :func:`check_output`.
 
     Raises
@@ -301,7 +433,9 @@ def atomic_dir(
 
     """
     target = Path(final)
-    check_output(target, overwrite, inputs, replaceable=replaceable)
+    if replaceable is None and tool is not None:
+        replaceable = owned_by(tool)
+    check_output(target, overwrite, inputs, replaceable=replaceable, empty_ok=empty_ok)
     with signals_interrupt():
         try:
             target.parent.mkdir(parents=True, exist_ok=True)
@@ -314,6 +448,8 @@ def atomic_dir(
             if create:
                 work.mkdir()
             yield work
+            if tool is not None and work.is_dir():
+                write_manifest(work, tool)
             with _signals_held():
                 _replace(work, target, holder)
         except (OSError, sqlite3.Error) as exc:

@@ -165,12 +165,16 @@ def pooled(results: list[tuple[Array, Array, NDArray[np.bool_] | None]]) -> Metr
     sq_t, sq_r, n = 0.0, 0.0, 0
     for gt, est, ok in results:
         segments += segment_errors(gt, est, ok)
-        t, r = relative_rmse(gt, est, ok)
         pairs = gt.shape[0] - 1 if ok is None else int(np.sum(ok[:-1] & ok[1:]))
+        if pairs <= 0:  # no consecutive results: nothing to add (its RMSE is NaN)
+            continue
+        t, r = relative_rmse(gt, est, ok)
         sq_t += t * t * pairs
         sq_r += r * r * pairs
         n += pairs
     t_rel, r_rel = _mean_rel(segments)
+    if n == 0:
+        return Metrics(t_rel, r_rel, float('nan'), float('nan'), len(segments))
     return Metrics(t_rel, r_rel, float(np.sqrt(sq_t / n)), float(np.sqrt(sq_r / n)), len(segments))
 
 

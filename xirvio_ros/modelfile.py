@@ -23,13 +23,16 @@ is read. Running a loaded model is :mod:`xirvio_ros.inference`'s.
 """
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 import warnings
 import zipfile
 
 import torch
+from xirvio_ros.dis_flow import PRESETS
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.options import ITERATIONS
 from xirvio_ros.uncertainty import Calibration
 
 
@@ -48,6 +51,8 @@ DEFAULT_FRAME_INTERVAL_S = 0.1
 #: The axes the model's IMU samples are in (training data: KITTI OXTS, the vehicle frame).
 IMU_CONVENTION = 'x forward, y left, z up (KITTI OXTS)'
 METADATA_NAME = 'xirvio.json'
+#: The longest frame interval a model may say it was trained at [s] (0.1 Hz).
+MAX_FRAME_INTERVAL_S = 10.0
 
 
 def _archive_names(path: Path) -> list[str]:
@@ -80,6 +85,24 @@ def _non_finite_tensor(module: Any) -> str | None:
     return None
 
 
+def _check_backend_module(module: Any, meta: dict[str, Any], path: str | Path) -> None:
+    """Refuse a file whose submodules contradict its metadata's flow backend."""
+    children = dict(module.named_children())
+    if 'model' not in children:
+        raise XirvioError(
+            f'{path}: corrupt model: no network (submodule model) inside; export it again'
+        )
+    raft = children.get('raft')
+    stand_in = raft is None or getattr(raft, 'original_name', '') == '_NoFlowBackend'
+    name = (meta.get('flow_backend') or {}).get('name')
+    if (name == 'raft_small') == stand_in:
+        holds = 'no RAFT network' if stand_in else 'a RAFT network'
+        raise XirvioError(
+            f'{path}: {METADATA_NAME} says flow backend {name!r}, but the file holds {holds}; '
+            'export the model again from its checkpoint'
+        )
+
+
 def smoke_test(module: Any, meta: dict[str, Any], path: str | Path) -> None:
     """
     Refuse a model whose weights are not finite, or whose inference on zeros is not.
@@ -93,6 +116,7 @@ def smoke_test(module: Any, meta: dict[str, Any], path: str | Path) -> None:
         ``PATH: corrupt model: ...`` naming the first bad weight or output.
 
     """
+    _check_backend_module(module, meta, path)
     bad = _non_finite_tensor(module)
     if bad is not None:
         raise XirvioError(
@@ -131,6 +155,10 @@ def _is_checkpoint(path: Path) -> bool:
 def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
     """Load the scripted module and its metadata; a clear error for a bad or missing file."""
     p = Path(path)
+    if p.is_dir():
+        found = sorted(p.glob('*.ts'))
+        hint = f'e.g. {found[0]}' if found else 'export one with xirvio export CKPT -o NAME.ts'
+        raise XirvioError(f'{p}: a folder, not a model file; pass an exported NAME.ts ({hint})')
     if not p.is_file():
         raise XirvioError(f'{p}: model file not found (export one with xirvio export)')
     if not zipfile.is_zipfile(p):
@@ -157,16 +185,127 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
     return module, meta
 
 
+def _shown(value: Any) -> str:
+    """Return ``value`` as JSON text (a string quoted as Python does), at most 60 characters."""
+    try:
+        text = repr(value) if isinstance(value, str) else json.dumps(value)
+    except (TypeError, ValueError):
+        text = repr(value)
+    return text if len(text) <= 60 else text[:57] + '...'
+
+
+def _whole(value: Any, lo: int, hi: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _size(value: Any, lo: int, hi: int) -> bool:
+    return isinstance(value, list) and len(value) == 2 and all(_whole(v, lo, hi) for v in value)
+
+
+def _reals(value: Any, count: int, positive: bool = False) -> bool:
+    ok = isinstance(value, list) and len(value) == count and all(_real(v) for v in value)
+    return ok and (not positive or all(v > 0 for v in value))
+
+
+#: Each contract key (``a.b``: key ``b`` of the object ``a``) and what its value must be, as a
+#: test and in words. Ranges are what export and training can write.
+_CONTRACT: tuple[tuple[str, Any, str], ...] = (
+    ('variant', lambda v: isinstance(v, str) and bool(v), 'the variant name (e.g. "tiny")'),
+    ('image_size', lambda v: _size(v, 16, 4096), '[height, width], whole numbers 16..4096'),
+    ('feature_width', lambda v: _whole(v, 1, 65536), 'a whole number 1..65536'),
+    ('flow_backend.preset', lambda v: v in PRESETS, f'one of {", ".join(PRESETS)}'),
+    ('flow_backend.flow_size', lambda v: _size(v, 1, 4096), '[height, width], 1..4096 each'),
+    ('flow_backend.raft_updates', lambda v: _whole(v, 1, 100), 'a whole number 1..100'),
+    (
+        'iterations_trained',
+        lambda v: _whole(v, int(ITERATIONS.lo), int(ITERATIONS.hi)),
+        f'a whole number {int(ITERATIONS.lo)}..{int(ITERATIONS.hi)} (the training iterations)',
+    ),
+    (
+        'frame_interval_s',
+        lambda v: _real(v) and 0 < v <= MAX_FRAME_INTERVAL_S,
+        f'seconds between frames, > 0 and <= {MAX_FRAME_INTERVAL_S:g}',
+    ),
+    ('imu_normalisation', lambda v: isinstance(v, dict), 'an object with mean and std'),
+    ('imu_normalisation.mean', lambda v: _reals(v, 6), 'six finite numbers'),
+    ('imu_normalisation.std', lambda v: _reals(v, 6, True), 'six finite numbers > 0'),
+    ('training', lambda v: isinstance(v, dict), 'an object with data, steps and windows'),
+    ('training.data', lambda v: isinstance(v, list), 'a list of the training sequences'),
+    ('training.steps', lambda v: _whole(v, 0, 2**62), 'a whole number >= 0'),
+    ('training.windows', lambda v: _whole(v, 0, 2**62), 'a whole number >= 0'),
+    ('package_version', lambda v: isinstance(v, str), 'the version of xirvio that wrote it'),
+    ('config', lambda v: isinstance(v, dict), 'an object: the model configuration'),
+)
+#: Keys of ``config`` and the top-level values they must equal (one model, told twice).
+_CONFIG_SAME = {
+    'variant': 'variant',
+    'feature_width': 'feature_width',
+    'iterations': 'iterations_trained',
+    'window_frames': 'window_frames',
+    'imu_samples': 'imu_samples_per_step',
+    'image_hw': 'image_size',
+    'flow_input_hw': 'flow_backend.flow_size',
+    'flow_backend': 'flow_backend.name',
+    'raft_updates': 'flow_backend.raft_updates',
+    'imu_mean': 'imu_normalisation.mean',
+    'imu_std': 'imu_normalisation.std',
+    'modalities': 'modalities',
+}
+_MISSING = object()
+
+
+def _get(meta: dict[str, Any], key: str) -> Any:
+    """Return ``meta[a][b]`` for ``a.b`` (:data:`_MISSING` where a part is absent)."""
+    value: Any = meta
+    for part in key.split('.'):
+        if not isinstance(value, dict) or part not in value:
+            return _MISSING
+        value = value[part]
+    return value
+
+
+def _contract_error(path: str | Path, key: str, value: Any, expected: str) -> XirvioError:
+    found = 'missing' if value is _MISSING else f'{_shown(value)}'
+    return XirvioError(
+        f'{path}: {METADATA_NAME} key {key} is {found}, expected {expected}; the file was not '
+        'written by xirvio export or was changed since: export the model again from its '
+        'checkpoint (xirvio export CKPT -o NAME.ts)'
+    )
+
+
 def check_metadata(
-    meta: dict[str, Any],
+    meta: Any,
     path: str | Path,
     backends: tuple[str, ...] = ('dis', 'raft_small'),
     required: dict[str, Any] | None = None,
 ) -> None:
-    """Refuse metadata that the runtime cannot use, naming the first mismatch."""
-    if meta.get('format_version') != FORMAT_VERSION:
+    """
+    Refuse metadata that the runtime cannot use, naming the first bad key and what it needs.
+
+    Every key :func:`xirvio_ros.export.metadata` writes is checked for its type and range (a
+    list for the whole, NaN, a zero or negative interval or size, a missing key), and the
+    model ``config`` against the keys that repeat it.
+
+    Raises
+    ------
+    XirvioError
+        ``PATH: ...`` naming the key.
+
+    """
+    if not isinstance(meta, dict):
         raise XirvioError(
-            f'{path}: metadata format_version {meta.get("format_version")!r}, this runtime '
+            f'{path}: {METADATA_NAME} holds a JSON {type(meta).__name__}, expected an object '
+            'of the export keys; export the model again from its checkpoint (xirvio export '
+            'CKPT -o NAME.ts)'
+        )
+    version = meta.get('format_version')
+    if version != FORMAT_VERSION or type(version) is not int:
+        raise XirvioError(
+            f'{path}: metadata format_version {_shown(version)}, this runtime '
             f'reads {FORMAT_VERSION} only; export the model again from its checkpoint with '
             'this version (xirvio export CKPT -o NAME.ts)'
         )
@@ -178,26 +317,40 @@ def check_metadata(
     convention = meta['imu_convention']
     if convention != IMU_CONVENTION:
         raise XirvioError(
-            f'{path}: model IMU convention {convention!r}, the runtime rotates IMU samples into '
-            f'{IMU_CONVENTION!r} only'
+            f'{path}: model IMU convention {_shown(convention)}, the runtime rotates IMU samples '
+            f'into {IMU_CONVENTION!r} only'
         )
     for key, want in {**REQUIRED, **(required or {})}.items():
-        if meta.get(key) != want:
+        value = meta.get(key)
+        if value != want or isinstance(value, bool) or type(value) is not type(want):
             raise XirvioError(
-                f'{path}: model has {key} = {meta.get(key)!r}, the runtime needs {want!r}'
+                f'{path}: model has {key} = {_shown(value)}, the runtime needs {want!r}'
             )
     modalities = meta.get('modalities')
     if modalities != ['flow', 'imu_rotation', 'imu_translation']:
         raise XirvioError(
-            f'{path}: model modalities {modalities!r}, the runtime needs '
+            f'{path}: model modalities {_shown(modalities)}, the runtime needs '
             "['flow', 'imu_rotation', 'imu_translation']"
         )
-    name = (meta.get('flow_backend') or {}).get('name')
+    backend = meta.get('flow_backend')
+    if not isinstance(backend, dict):
+        raise _contract_error(path, 'flow_backend', _get(meta, 'flow_backend'), 'an object')
+    name = backend.get('name')
     if name not in backends:
         raise XirvioError(
-            f'{path}: flow backend {name!r}, the runtime here supports {", ".join(backends)}'
+            f'{path}: flow backend {_shown(name)}, the runtime here supports {", ".join(backends)}'
         )
+    for key, ok, expected in _CONTRACT:
+        value = _get(meta, key)
+        if value is _MISSING or not ok(value):
+            raise _contract_error(path, key, value, expected)
+    for key, top in _CONFIG_SAME.items():
+        value, want = _get(meta['config'], key), _get(meta, top)
+        if value != want:
+            raise _contract_error(path, f'config.{key}', value, f'{_shown(want)} (as {top})')
     if 'uncertainty' in meta:  # optional: older files publish the Monte-Carlo spread
+        if not isinstance(meta['uncertainty'], dict):
+            raise _contract_error(path, 'uncertainty', meta['uncertainty'], 'an object')
         Calibration.from_meta(meta['uncertainty'], f'{path}: uncertainty')
 
 

@@ -283,7 +283,8 @@ class VioNode(Node):
             tf = self._tf_buffer.lookup_transform(parent, child, Time())
         except Exception:  # tf2 raises LookupException and friends until TF arrives
             return None
-        return matrix_from_transform(tf.transform)
+        # A NaN or non-unit transform is an XirvioError naming the frames: the FATAL line.
+        return matrix_from_transform(tf.transform, f'TF {parent} -> {child}')
 
     def _resolve_extrinsics(self, camera_frame: str) -> bool:
         """Feed the resolver a TF lookup and apply what it found; False while images wait."""

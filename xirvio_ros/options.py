@@ -29,6 +29,8 @@ import argparse
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 import math
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -114,6 +116,84 @@ class Size:
         if not all(self.lo <= int(p) <= self.hi for p in parts):
             raise argparse.ArgumentTypeError(f'{text}: {self.describe()}')
         return text
+
+
+def non_empty(text: str) -> str:
+    """Return ``text``, refusing an empty one (argparse ``type`` of text options)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError('must not be empty; leave the option out for its default')
+    return text
+
+
+def _identity(value: Any) -> Any:
+    """Return what makes two entries of a list option the same: a path's resolved folder."""
+    if not isinstance(value, Path):
+        return value
+    try:
+        return value.expanduser().resolve()
+    except (OSError, RuntimeError):  # a symlink loop: compare the absolute spelling
+        return Path(os.path.abspath(value))
+
+
+def repeated(values: Sequence[Any]) -> tuple[Any, Any] | None:
+    """
+    Return the first entry of ``values`` that repeats an earlier one, with that earlier one.
+
+    Paths are the same when they resolve to the same file or folder (``D``, ``D/``, ``./D`` and
+    a symlink to ``D``); other entries when they are equal. None when every entry is new.
+    """
+    seen: dict[Any, Any] = {}
+    for value in values:
+        key = _identity(value)
+        if key in seen:
+            return seen[key], value
+        seen[key] = value
+    return None
+
+
+def _repeated_text(first: Any, again: Any) -> str:
+    if str(first) == str(again):
+        return f'{again} is given twice; give each once'
+    return f'{first} and {again} are the same path; give each once'
+
+
+def check_unique(values: Sequence[Any], option: str) -> None:
+    """
+    Raise :class:`XirvioError` when ``values`` (of the list option ``option``) repeat an entry.
+
+    A list option that names a set (sequences, data roots, topics) would otherwise count a
+    repeated entry twice: a sequence pooled twice into a score, a root trained on twice.
+    """
+    found = repeated(values)
+    if found is not None:
+        raise XirvioError(f'{option}: {_repeated_text(*found)}')
+
+
+class UniqueList(argparse.Action):
+    """
+    The argparse ``action`` of list options that mean sets: a repeated entry is refused.
+
+    With ``nargs`` (``+``, ``*``) the option stores its list, as argparse's ``store``; without,
+    each use appends one entry, as ``append``. Either way the whole list is checked with
+    :func:`repeated`, and a repeat is a usage error naming the option and the entry.
+    """
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        """Store (or append) ``values`` after checking that no entry repeats."""
+        if self.nargs is None:
+            items = [*(getattr(namespace, self.dest, None) or []), values]
+        else:
+            items = list(values)
+        found = repeated(items)
+        if found is not None:
+            raise argparse.ArgumentError(self, _repeated_text(*found))
+        setattr(namespace, self.dest, items)
 
 
 def integers(lo: int, hi: int) -> Number:

@@ -41,7 +41,7 @@ from tqdm import tqdm
 from xirvio_ros.bag.reader import bag_topics, BagTopic, iter_raw, require_topics
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.names import CLOCK_TOPIC, TF_STATIC_TOPIC
-from xirvio_ros.options import PLAY_RATE, WAIT_FOR_SUBSCRIBERS, WAIT_TIMEOUT_S
+from xirvio_ros.options import check_unique, PLAY_RATE, WAIT_FOR_SUBSCRIBERS, WAIT_TIMEOUT_S
 
 
 #: The longest the player sleeps between two /clock messages [s].
@@ -85,10 +85,11 @@ class PlayOptions:
     progress: bool = True
 
     def check(self) -> None:
-        """Raise :class:`XirvioError` on options out of range (the CLI's ranges)."""
+        """Raise :class:`XirvioError` on options out of range (the CLI's ranges) or repeated."""
         PLAY_RATE.check(self.rate, '--rate')
         WAIT_FOR_SUBSCRIBERS.check(self.wait_for_subscribers, '--wait-for-subscribers')
         WAIT_TIMEOUT_S.check(self.wait_timeout_s, '--wait-timeout')
+        check_unique(self.topics, '--topics')
 
 
 @dataclass
@@ -425,7 +426,7 @@ class Recorder:
         from xirvio_ros.messages.typestore import TYPESTORE
 
         final = Path(out)
-        with atomic_dir(final, overwrite, create=False) as work:
+        with atomic_dir(final, overwrite, create=False, tool='play') as work:
             with Writer(work, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
                 conns = {
                     name: writer.add_connection(name, msgtype, typestore=TYPESTORE)

@@ -23,6 +23,7 @@ from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
 from xirvio_ros.messages.diagnostics import diagnostics_summary
+from xirvio_ros.runtime import sync
 from xirvio_ros.runtime.sync import IMU_KEEP_NS, Synchronizer
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 
@@ -148,9 +149,11 @@ def test_processing_error_keeps_the_pose(steady_model, events, clean_steady):
 
 
 @pytest.mark.filterwarnings('ignore:overflow encountered in cast:RuntimeWarning')
-def test_non_finite_estimate_is_never_published(tiny_model, events):
+def test_non_finite_estimate_is_never_published(tiny_model, events, monkeypatch):
     t = _image_times(events)
     huge = np.array([1e39, 0, 9.8, 0, 0, 0])  # finite in float64, inf in the model's float32
+    # No physical sample: the synchroniser drops it (issue 20). Let it through to the guard.
+    monkeypatch.setattr(sync, 'physical_imu', lambda s: bool(np.all(np.isfinite(s))))
     bad = [(k, ts, huge if k == 'imu' and t[5] < ts < t[7] else v) for k, ts, v in events]
     runtime, got = _run(tiny_model, bad)
     st = runtime.stats()

@@ -48,7 +48,7 @@ from numpy.typing import NDArray
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from tqdm import tqdm
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import atomic_dir
+from xirvio_ros.fsutil import atomic_dir, not_owned
 from xirvio_ros.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
 from xirvio_ros.kitti.sources import CAMERA_NAMES, KittiSource
 from xirvio_ros.messages import build as m
@@ -295,6 +295,11 @@ def _frame_events(
     for t, (path, pixels, hw) in zip(f.t_ns.tolist(), decoded, strict=True):
         if not shape:
             shape.append(hw)
+            if resize_hw is not None and (resize_hw[0] > hw[0] or resize_hw[1] > hw[1]):
+                raise XirvioError(
+                    f'--resize {resize_hw[0]}x{resize_hw[1]} would upscale {path} '
+                    f"({hw[0]}x{hw[1]}); it only downscales: give each side at most the image's"
+                )
         if hw != shape[0]:
             raise XirvioError(f'{path}: {hw[0]}x{hw[1]} pixels, the first image has {shape[0]}')
         projection = f.projection
@@ -364,11 +369,13 @@ def check_finite(source: KittiSource) -> None:
             )
 
 
+#: The mark of kitti2bag's bags (:func:`xirvio_ros.fsutil.not_owned`).
+TOOL = 'kitti2bag'
+
+
 def earlier_bag(path: Path) -> str | None:
     """Return why ``path`` is not a bag that ``--overwrite`` may replace (None: it is one)."""
-    if path.is_dir() and (not any(path.iterdir()) or (path / 'metadata.yaml').is_file()):
-        return None
-    return 'not a rosbag2 folder (no metadata.yaml)'
+    return not_owned(path, TOOL, 'a rosbag2 folder')
 
 
 def _bag_bytes(path: Path) -> int:
@@ -399,7 +406,7 @@ def convert(
     shape: list[tuple[int, int]] = []
     final = Path(out)
     with atomic_dir(
-        final, overwrite, create=False, inputs=source.inputs, replaceable=earlier_bag
+        final, overwrite, create=False, inputs=source.inputs, replaceable=earlier_bag, tool=TOOL
     ) as work:
         writer = Writer(work, version=9, storage_plugin=STORAGES[options.storage])
         if options.compress:

@@ -24,7 +24,8 @@ from typing import Any
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.messages.typestore import TYPESTORE
+from xirvio_ros.messages.convert import check_tf_message
+from xirvio_ros.messages.typestore import TF_MESSAGE, TYPESTORE
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,18 @@ def _open(path: Path) -> AnyReader:
         reader.open()
     except (AnyReaderError, OSError, ValueError) as exc:
         raise XirvioError(f'{path}: unreadable bag ({exc})') from exc
+    except Exception as exc:  # rosbags parses damaged storage into any error (OverflowError...)
+        raise XirvioError(
+            f'{path}: unreadable bag: its storage file is damaged ({_first_line(exc)})'
+        ) from exc
     return reader
+
+
+def _first_line(exc: BaseException) -> str:
+    """Return ``Type: first line`` of ``exc``, at most 200 characters."""
+    text = str(exc).strip()
+    detail = f'{type(exc).__name__}: {text.splitlines()[0]}' if text else type(exc).__name__
+    return detail if len(detail) <= 200 else detail[:197] + '...'
 
 
 class BagReader:
@@ -88,17 +100,71 @@ class BagReader:
         require_topics(self.path, topics, {c.topic for c in self._reader.connections})
         return [c for c in self._reader.connections if not topics or c.topic in topics]
 
-    def messages(self, topics: Sequence[str] = ()) -> Iterator[tuple[str, int, Any]]:
-        """Yield ``(topic, log_time_ns, message)`` (only ``topics`` if given)."""
+    def _records(self, topics: Sequence[str]) -> Iterator[tuple[Any, int, bytes]]:
+        """
+        Yield the storage's ``(connection, log_time_ns, cdr_bytes)`` of ``topics``.
+
+        Raises
+        ------
+        XirvioError
+            When the storage file cannot be parsed, or a complete pass yields fewer messages
+            on a topic than ``metadata.yaml`` lists (damaged records are skipped silently by
+            the storage reader); both name the bag and the topics.
+
+        """
         conns = self._connections(topics)
-        for conn, t_ns, raw in self._reader.messages(connections=conns):
-            yield conn.topic, int(t_ns), self._reader.deserialize(raw, conn.msgtype)
+        wanted = sorted({c.topic for c in conns})
+        seen = dict.fromkeys(wanted, 0)
+        records = iter(self._reader.messages(connections=conns))
+        while True:
+            try:
+                conn, t_ns, raw = next(records)
+            except StopIteration:
+                break
+            except Exception as exc:  # rosbags parses damaged storage into any error
+                raise XirvioError(
+                    f'{self.path}: the storage file is damaged: reading {", ".join(wanted)} '
+                    f'after {sum(seen.values())} messages failed ({_first_line(exc)}); record '
+                    'or convert the bag again'
+                ) from exc
+            seen[conn.topic] += 1
+            yield conn, int(t_ns), raw
+        for topic, count in seen.items():
+            listed = self.topics[topic].count
+            if count < listed:
+                raise XirvioError(
+                    f'{self.path}: {topic}: read {count} of the {listed} messages metadata.yaml '
+                    'lists; the storage file is damaged (record or convert the bag again)'
+                )
+
+    def messages(self, topics: Sequence[str] = ()) -> Iterator[tuple[str, int, Any]]:
+        """
+        Yield ``(topic, log_time_ns, message)`` (only ``topics`` if given).
+
+        Raises
+        ------
+        XirvioError
+            Also on damaged storage (see :meth:`_records`), on a message that does not
+            deserialise as its topic's type, and on a ``tf2_msgs/TFMessage`` whose transforms
+            are not finite with a unit quaternion (naming the bag, the topic and the frames).
+
+        """
+        for conn, t_ns, raw in self._records(topics):
+            try:
+                msg = self._reader.deserialize(raw, conn.msgtype)
+            except Exception as exc:  # AnyReaderError, or anything a damaged CDR buffer raises
+                raise XirvioError(
+                    f'{self.path}: {conn.topic}: the message logged at {t_ns} ns is not a valid '
+                    f'{conn.msgtype} ({_first_line(exc)}); the bag is damaged'
+                ) from exc
+            if conn.msgtype == TF_MESSAGE:
+                check_tf_message(msg, f'{self.path}: {conn.topic}')
+            yield conn.topic, t_ns, msg
 
     def raw_messages(self, topics: Sequence[str] = ()) -> Iterator[tuple[str, str, int, bytes]]:
         """Yield ``(topic, msgtype, log_time_ns, cdr_bytes)``, not deserialised."""
-        conns = self._connections(topics)
-        for conn, t_ns, raw in self._reader.messages(connections=conns):
-            yield conn.topic, conn.msgtype, int(t_ns), bytes(raw)
+        for conn, t_ns, raw in self._records(topics):
+            yield conn.topic, conn.msgtype, t_ns, bytes(raw)
 
 
 def bag_topics(path: str | Path) -> dict[str, BagTopic]:

@@ -63,7 +63,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from tqdm import tqdm
 from xirvio_ros.bag.reader import BagReader, BagTopic
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import atomic_dir
+from xirvio_ros.fsutil import atomic_dir, check_output, owned_by
 from xirvio_ros.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_log
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
@@ -182,6 +182,10 @@ class ReplaySummary:
                     f'{head}: {rmse}; no t_rel/r_rel: they need a drive of at least '
                     f'{MIN_SEGMENT_M:.0f} m (KITTI segments are 100 to 800 m)'
                 )
+        if s.invalid_imu:
+            out.append(
+                f'  {s.invalid_imu} invalid IMU samples dropped (not finite or not physical)'
+            )
         out += [f'  {c.line(what)}' for what, c in self.consistency.items() if c.n]
         out += [f'  warning: {w}' for w in self.warnings]
         if self.out is not None:
@@ -359,6 +363,73 @@ class _Pass:
         return self.runtime
 
 
+#: The mark of replay's output bag and of its plots folder (:func:`xirvio_ros.fsutil.not_owned`).
+TOOL = 'replay'
+PLOTS_TOOL = 'replay --plots'
+
+
+def check_plots(
+    plots: str | Path, overwrite: bool = False, inputs: tuple[str | Path, ...] | list = ()
+) -> None:
+    """
+    Check the ``--plots`` folder before any work: the ownership rule of every output folder.
+
+    An empty or missing folder is fine, and so is an earlier replay's plots folder (the plots
+    are regenerated every run: it is replaced without ``overwrite``, as before); any other
+    folder is refused, with ``overwrite`` too.
+
+    Raises
+    ------
+    XirvioError
+        As :func:`xirvio_ros.fsutil.check_output`.
+
+    """
+    overwrite = overwrite or _is_earlier_plots(Path(plots))
+    check_output(plots, overwrite, inputs, replaceable=_earlier_plots, empty_ok=True)
+
+
+def _is_earlier_plots(path: Path) -> bool:
+    return path.is_dir() and _earlier_plots(path) is None
+
+
+#: What replay writes into its plots folder (a folder of only these, unmarked, is an older
+#: replay's: its names are the mark).
+PLOT_NAMES = frozenset({'replay_trajectory.png', 'replay_policy.png'})
+
+
+def _earlier_plots(path: Path) -> str | None:
+    """Return why ``--overwrite`` may not replace the plots folder ``path`` (None: it may)."""
+    reason = owned_by(PLOTS_TOOL, 'a plots folder')(path)
+    if reason is not None and path.is_dir():
+        names = {p.name for p in path.iterdir()}
+        if names <= PLOT_NAMES and all((path / n).is_file() for n in names):
+            return None
+    return reason
+
+
+def write_plots(
+    plots: str | Path,
+    summary: ReplaySummary,
+    overwrite: bool = False,
+    inputs: tuple[str | Path, ...] | list = (),
+) -> Path:
+    """
+    Write the plots of ``summary`` into the folder ``plots``, whole or not at all; return it.
+
+    The folder is built under a temporary name and marked as replay's, so that a later run
+    replaces it (and only it: :func:`check_plots`).
+    """
+    from xirvio_ros.plots import plot_replay
+
+    overwrite = overwrite or _is_earlier_plots(Path(plots))
+    with atomic_dir(
+        plots, overwrite, inputs=inputs, replaceable=_earlier_plots, tool=PLOTS_TOOL,
+        empty_ok=True,
+    ) as work:  # fmt: skip
+        plot_replay(work, summary)
+    return Path(plots)
+
+
 def replay(
     bag: str | Path,
     model: str | Path,
@@ -378,6 +449,8 @@ def replay(
 ) -> ReplaySummary:
     """Replay ``bag`` through the runtime with ``model``; write ``out`` when given."""
     bag = Path(bag)
+    if out is not None:  # before the pass: a refused output fails at once
+        check_output(out, overwrite, (bag, model), replaceable=owned_by(TOOL, 'a rosbag2 folder'))
     with BagReader(bag) as reader:
         topics = reader.topics
         img_topic = _only(topics, ts.IMAGE, image_topic, 'image', bag)
@@ -458,7 +531,7 @@ def replay(
     path = None
     if out is not None:
         path = Path(out)
-        _write(path, estimates, topics, copy, copied, overwrite)
+        _write(path, estimates, topics, copy, copied, overwrite, (bag, Path(model)))
     span = (max(image_stamps) - min(image_stamps)) * 1e-9 if image_stamps else 0.0
     return ReplaySummary(
         estimates, truth, metrics, stats, seconds, span, path, matched=len(used), ate_m=ate,
@@ -473,9 +546,11 @@ def _write(
     copy: list[str],
     copied: list[_Read],
     overwrite: bool,
+    inputs: tuple[Path, ...] = (),
 ) -> None:
     """Write the estimates, then ``copied`` (the input's ``copy`` topics, in log order)."""
-    with atomic_dir(out, overwrite, create=False) as work:
+    mark = owned_by(TOOL, 'a rosbag2 folder')
+    with atomic_dir(out, overwrite, False, inputs, mark, tool=TOOL) as work:
         writer = Writer(work, version=9, storage_plugin=StoragePlugin.MCAP)
         with writer:
             qos = [ts.QOS_DEFAULT]

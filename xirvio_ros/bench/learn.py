@@ -192,5 +192,6 @@ def run_learning_benchmark(
         repeats=repeats,
         mean_motion=training_mean_motion(data.train),
         iteration_counts=iteration_counts,
+        overwrite=True,  # a second call replaces the benchmark's own earlier eval
     )
     return report.lines()

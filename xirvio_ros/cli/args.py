@@ -38,10 +38,12 @@ from typing import Any, NoReturn
 
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import (
+    check_apart,
     check_folder,
     check_not_input,
     check_output,
     describe_os_error,
+    owned_by,
     signals_interrupt,
     Terminated,
 )
@@ -71,13 +73,16 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f'{self.prog}: error: {message} (see {self.prog} --help)')
 
 
-#: The input arguments of each tool that takes ``--overwrite``: its output may not touch them.
+#: The input arguments of each tool that writes: its outputs may not be, contain or sit inside
+#: any of them (a list argument, such as ``--data``, counts each entry).
 INPUTS = {
     'synth': ('trajectory', 'imu'),
     'kitti2bag': ('source', 'raw_root', 'imu_calib'),
     'replay': ('bag', 'model'),
     'export': ('checkpoint',),
-    'calibrate': ('model',),
+    'calibrate': ('model', 'data', 'cache'),
+    'train': ('data', 'cache'),
+    'eval': ('data', 'model', 'cache'),
 }
 
 
@@ -90,40 +95,68 @@ WRITTEN = {
 }
 
 
+#: The outputs of each command that writes more than one: none may hold another.
+OUTPUTS = {'replay': ('out', 'plots')}
+
+
+#: What the folder output of each tool under the ownership rule is (see fsutil.not_owned).
+OWNED = {
+    'synth': 'a KITTI layout',
+    'kitti2bag': 'a rosbag2 folder',
+    'replay': 'a rosbag2 folder',
+    'eval': 'an evaluation folder',
+}
+
+
+def _inputs(args: argparse.Namespace) -> list[str | os.PathLike[str]]:
+    found: list[str | os.PathLike[str]] = []
+    for name in INPUTS.get(args.command, ()):
+        value = getattr(args, name, None)
+        if isinstance(value, (list, tuple)):
+            found += [v for v in value if v is not None]
+        elif value is not None:
+            found.append(value)
+    return found
+
+
 def check_outputs(args: argparse.Namespace) -> None:
     """
     Fail fast: check every output of the chosen subcommand before it does any work.
 
-    The output of a tool with ``--overwrite`` may not exist without it, may replace only an
-    earlier output of the same tool, and may not be, contain or sit inside one of the tool's
-    inputs (:data:`INPUTS`), nor may the plots of replay or the report of eval; every output
-    needs a writable folder.
+    No output may be, contain or sit inside one of the tool's inputs (:data:`INPUTS`), nor
+    another output of the same command (:data:`OUTPUTS`). The output of a tool with
+    ``--overwrite`` may not exist without it and may replace only an earlier output of the
+    same tool, marked as such (:func:`~xirvio_ros.fsutil.not_owned`); every output needs a
+    writable folder.
     """
     scoring = args.command == 'eval' and getattr(args, 'model', None) is None  # writes nothing
-    for name in () if scoring else WRITTEN.get(args.command, ()):
+    if scoring:
+        return
+    for name in WRITTEN.get(args.command, ()):
         if getattr(args, name, None) is not None:
             check_folder(getattr(args, name))
     if args.command == 'bench' and args.what == 'learn':  # the other benchmarks write to /tmp
         check_folder(args.out)
-    names = INPUTS.get(args.command, ())
-    inputs = [getattr(args, n) for n in names if getattr(args, n, None) is not None]
+    inputs = _inputs(args)
+    written = {f'--{n}': getattr(args, n, None) for n in OUTPUTS.get(args.command, ())}
+    check_apart(written)
     if args.command == 'replay' and getattr(args, 'plots', None) is not None:
-        check_not_input(args.plots, inputs)
-    if args.command == 'eval' and not scoring:
-        check_not_input(args.out, [*args.data, args.model], only_same=True)  # adds files only
+        from xirvio_ros.bag.replay import check_plots
+
+        check_plots(args.plots, args.overwrite, inputs)
     out = getattr(args, 'out', None)
-    if not names or out is None or not hasattr(args, 'overwrite'):
+    if out is None or not INPUTS.get(args.command):
         return
+    check_not_input(out, inputs)
     if args.command in ('export', 'calibrate'):
         from xirvio_ros.export import check_model_output
 
         check_model_output(out, args.overwrite, tuple(inputs))
-        return
-    if args.command == 'synth':
-        from xirvio_ros.synth.sequence import earlier_output as replaceable
-    else:
-        from xirvio_ros.bag.kitti2bag import earlier_bag as replaceable
-    check_output(out, args.overwrite, inputs, replaceable=replaceable)
+    elif args.command in OWNED:
+        check_output(
+            out, args.overwrite, inputs, replaceable=owned_by(args.command, OWNED[args.command]),
+            empty_ok=args.command == 'eval',
+        )  # fmt: skip
 
 
 def _silence_stdout() -> None:

@@ -20,7 +20,7 @@ import argparse
 from pathlib import Path
 
 from xirvio_ros.cli.args import parse_frame_range, parse_size
-from xirvio_ros.options import IMAGE_SIZE, integers, SEED, Size
+from xirvio_ros.options import IMAGE_SIZE, integers, non_empty, SEED, Size, UniqueList
 
 
 def add_synth(sub: argparse._SubParsersAction) -> None:
@@ -62,7 +62,7 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--degrade',
-        action='append',
+        action=UniqueList,
         default=[],
         metavar='KIND:START-END[:STRENGTH]',
         help='degradation by frame range (repeatable): dark, blur, blackout, frozen, occluder, '
@@ -78,7 +78,9 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--depth', action='store_true', help='also write depth PNGs (KITTI depth format)'
     )
-    p.add_argument('--start', help="UTC stamp of the first frame, 'YYYY-MM-DD HH:MM:SS[.f]'")
+    p.add_argument(
+        '--start', type=non_empty, help="UTC stamp of the first frame, 'YYYY-MM-DD HH:MM:SS[.f]'"
+    )
     p.add_argument('--overwrite', action='store_true', help='replace an existing --out')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=_run_synth)
@@ -135,9 +137,17 @@ def add_kitti2bag(sub: argparse._SubParsersAction) -> None:
         help='KITTI camera: 0, 1 gray; 2, 3 colour (default 2 if present, else 0)',
     )
     p.add_argument(
-        '--resize', type=Size(8, 4096), metavar='HxW', help='downscale images, e.g. 256x512'
+        '--resize',
+        type=Size(8, 4096),
+        metavar='HxW',
+        help="downscale images, e.g. 256x512 (each side at most the source image's)",
     )
-    p.add_argument('--frames', metavar='START:STOP', help='frame range, Python slice (e.g. 0:100)')
+    p.add_argument(
+        '--frames',
+        type=non_empty,
+        metavar='START:STOP',
+        help='frame range, Python slice (e.g. 0:100)',
+    )
     p.add_argument('--sequence', help='odometry sequence when the root holds several')
     p.add_argument(
         '--raw-root', type=Path, help='KITTI raw root: odometry stamps and OXTS from the raw drive'
@@ -145,6 +155,7 @@ def add_kitti2bag(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--imu-calib', type=Path, help="an odometry sequence's calib_imu_to_velo.txt")
     p.add_argument(
         '--start',
+        type=non_empty,
         help="UTC start of an odometry times.txt, 'YYYY-MM-DD HH:MM:SS[.f]' "
         '(default 2011-09-26 12:00:00)',
     )

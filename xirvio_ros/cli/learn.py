@@ -34,6 +34,7 @@ from xirvio_ros.options import (
     REPEATS,
     SEED,
     Size,
+    UniqueList,
 )
 
 
@@ -114,7 +115,10 @@ def add_train(sub: argparse._SubParsersAction) -> None:
         "below overriding the recipe's value; run under torchrun for several processes. "
         'Departures from the paper, and why: docs/deviations.md.',
     )
-    p.add_argument('--data', type=Path, nargs='+', required=True, help='odometry-layout roots')
+    p.add_argument(
+        '--data', type=Path, nargs='+', action=UniqueList, required=True,
+        help='odometry-layout roots',
+    )  # fmt: skip
     p.add_argument('--out', type=Path, required=True, help='run folder (ckpt.pt, log.csv)')
     p.add_argument(
         '--recipe',
@@ -129,6 +133,7 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--seqs',
         nargs='*',
+        action=UniqueList,
         default=[],
         help='only these sequence names (default: KITTI names follow the paper split, '
         '00 01 02 06 08 09)',
@@ -295,8 +300,14 @@ def add_calibrate(sub: argparse._SubParsersAction) -> None:
         'use it for a model trained elsewhere or on other held-out data.',
     )
     p.add_argument('model', type=Path, help='an exported .ts model')
-    p.add_argument('--data', type=Path, nargs='+', required=True, help='odometry-layout roots')
-    p.add_argument('--seqs', nargs='+', required=True, help='sequence names, e.g. 00 01')
+    p.add_argument(
+        '--data', type=Path, nargs='+', action=UniqueList, required=True,
+        help='odometry-layout roots',
+    )  # fmt: skip
+    p.add_argument(
+        '--seqs', nargs='+', action=UniqueList, required=True,
+        help='sequence names, e.g. 00 01',
+    )  # fmt: skip
     p.add_argument(
         '--fraction', type=HELD_OUT, default=0.1, help='the held-out last part of each sequence'
     )
@@ -333,8 +344,14 @@ def add_eval(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--gt', type=Path, help='folder of ground-truth pose files XX.txt')
     p.add_argument('--results', type=Path, help='folder of result pose files XX.txt')
     p.add_argument('--model', type=Path, help='a training checkpoint (ckpt.pt) or an exported .ts')
-    p.add_argument('--data', type=Path, nargs='*', default=[], help='odometry-layout roots')
-    p.add_argument('--seqs', nargs='+', required=True, help='sequence names, e.g. 05 07 10')
+    p.add_argument(
+        '--data', type=Path, nargs='*', action=UniqueList, default=[],
+        help='odometry-layout roots',
+    )  # fmt: skip
+    p.add_argument(
+        '--seqs', nargs='+', action=UniqueList, required=True,
+        help='sequence names, e.g. 05 07 10',
+    )  # fmt: skip
     p.add_argument('--iterations', type=ITERATIONS, help='I at inference (default: as trained)')
     p.add_argument(
         '--repeats',
@@ -342,6 +359,9 @@ def add_eval(sub: argparse._SubParsersAction) -> None:
         help='Monte-Carlo repeats: noise seeds 0, 1, ... (default 10, as in the paper)',
     )
     p.add_argument('--out', type=Path, default=Path('eval_out'), help='plots and report folder')
+    p.add_argument(
+        '--overwrite', action='store_true', help='replace an existing --out written by eval'
+    )
     p.add_argument('--cache', type=Path, help='flow cache folder')
     p.add_argument('--quiet', action='store_true', help='no progress bars')
     p.set_defaults(func=_run_eval)
@@ -365,6 +385,8 @@ def _run_eval(args: argparse.Namespace) -> int:
         iterations=args.iterations or model.config['iterations'],
         repeats=args.repeats or DEFAULT_REPEATS,
         mean_motion=model.mean_motion,
+        overwrite=args.overwrite,
+        inputs=tuple(p for p in (*args.data, args.model, args.cache) if p is not None),
     )
     print('\n'.join(report.lines()))
     print(f'plots, result pose files and report.txt in {args.out}')

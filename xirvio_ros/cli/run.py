@@ -27,6 +27,7 @@ from xirvio_ros.options import (
     PLAY_RATE,
     POSE_PART,
     positive,
+    UniqueList,
     WAIT_FOR_SUBSCRIBERS,
     WAIT_TIMEOUT_S,
 )
@@ -66,7 +67,11 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--plots', type=Path, default=Path('replay_plots'), help='plots folder (replay_plots)'
     )
-    p.add_argument('--overwrite', action='store_true', help='replace an existing --out')
+    p.add_argument(
+        '--overwrite',
+        action='store_true',
+        help='replace an existing --out (and --plots) written by replay',
+    )
     p.add_argument(
         '--seed',
         type=NOISE_SEED,
@@ -78,9 +83,8 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
-    from xirvio_ros.bag.replay import replay
+    from xirvio_ros.bag.replay import replay, write_plots
     from xirvio_ros.geometry import pose_from_xyz_quat_xyzw
-    from xirvio_ros.plots import plot_replay
 
     imu_pose = None if args.imu_extrinsic is None else pose_from_xyz_quat_xyzw(args.imu_extrinsic)
     summary = replay(
@@ -101,8 +105,7 @@ def _run_replay(args: argparse.Namespace) -> int:
     )
     print('\n'.join(summary.lines()))
     if args.plots is not None and summary.estimates and summary.truth:
-        args.plots.mkdir(parents=True, exist_ok=True)
-        plot_replay(args.plots, summary)
+        write_plots(args.plots, summary, args.overwrite, (args.bag, args.model))
         print(f'  plots in {args.plots}')
     return 0
 
@@ -120,7 +123,9 @@ def add_play(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument('--clock', action='store_true', help='publish /clock (for use_sim_time)')
     p.add_argument('--loop', action='store_true', help='play again from the start until stopped')
-    p.add_argument('--topics', nargs='+', default=[], help='play only these topics')
+    p.add_argument(
+        '--topics', nargs='+', action=UniqueList, default=[], help='play only these topics'
+    )
     p.add_argument(
         '--wait-for-subscribers',
         type=WAIT_FOR_SUBSCRIBERS,

@@ -69,7 +69,15 @@ def read_vsvio_imu(path: str | Path, frames: int | None = None) -> NDArray[np.fl
     if VARIABLE not in content:
         found = ', '.join(k for k in content if not k.startswith('__')) or 'none'
         raise XirvioError(f'{p}: variable {VARIABLE!r} not found (variables: {found})')
-    imu = np.asarray(content[VARIABLE], dtype=np.float64)
+    value = content[VARIABLE]
+    kind = getattr(value, 'dtype', np.dtype(object)).kind
+    if kind not in 'iuf':  # a string (U), a cell or struct (O), complex, logical...
+        what = {'U': 'text', 'S': 'text', 'O': 'a cell', 'V': 'a struct', 'c': 'complex numbers'}
+        raise XirvioError(
+            f'{p}: {VARIABLE} holds {what.get(kind, repr(str(value.dtype)))}, expected real '
+            'numbers (float64 [N, 6]: ax, ay, az, wx, wy, wz)'
+        )
+    imu = np.asarray(value, dtype=np.float64)
     if imu.ndim != 2 or imu.shape[1] != 6:
         raise XirvioError(f'{p}: {VARIABLE} has shape {imu.shape}, expected (N, 6)')
     _check_values(p, imu)

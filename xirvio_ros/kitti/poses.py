@@ -50,6 +50,22 @@ class PoseFile:
     indexed: bool
 
 
+#: The largest frame index a pose file may hold (a KITTI drive has a few thousand frames).
+MAX_FRAME_INDEX = 10**9
+
+
+def _frame_index(path: Path, line_no: int, text: str, value: float) -> int:
+    """Return the frame index ``value`` (field ``text``) if it is a whole number in range."""
+    if not np.isfinite(value) or value != int(value) or not 0 <= value <= MAX_FRAME_INDEX:
+        raise at_line(
+            path,
+            line_no,
+            f'frame index {text!r}: expected a whole number from 0 to {MAX_FRAME_INDEX} '
+            'before the 12 pose numbers',
+        )
+    return int(value)
+
+
 def _parse_pose_line(path: Path, line_no: int, line: str) -> tuple[int | None, list[float]]:
     fields = line.split()
     try:
@@ -60,8 +76,8 @@ def _parse_pose_line(path: Path, line_no: int, line: str) -> tuple[int | None, l
         ) from exc
     if len(values) == 12:
         return None, values
-    if len(values) == 13 and values[0] == int(values[0]) and values[0] >= 0:
-        return int(values[0]), values[1:]
+    if len(values) == 13:
+        return _frame_index(path, line_no, fields[0], values[0]), values[1:]
     raise at_line(
         path, line_no, f'expected 12 numbers (or a frame index and 12), got {len(values)} numbers'
     )

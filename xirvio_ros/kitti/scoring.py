@@ -31,6 +31,8 @@ from xirvio_ros.metrics import evaluate, Metrics, pooled
 
 
 Array = NDArray[np.float64]
+#: The fewest poses a ground-truth or result file may hold: one motion needs two.
+MIN_POSES = 2
 
 
 def aligned_result(gt_path: Path, result_path: Path) -> tuple[Array, Array, NDArray[np.bool_]]:
@@ -40,6 +42,12 @@ def aligned_result(gt_path: Path, result_path: Path) -> tuple[Array, Array, NDAr
         raise XirvioError(f'{gt_path}: ground truth needs one pose per frame (12 numbers a line)')
     res = read_poses(result_path)
     n = gt.poses_w_cam.shape[0]
+    for path, count in ((gt_path, n), (result_path, res.frame_index.size)):
+        if count < MIN_POSES:
+            raise XirvioError(
+                f'{path}: {count} pose(s); scoring needs at least {MIN_POSES} (a motion between '
+                'two frames)'
+            )
     if res.frame_index.size and int(res.frame_index.max()) >= n:
         raise XirvioError(
             f'{result_path}: frame {int(res.frame_index.max())} is beyond the {n} frames of '

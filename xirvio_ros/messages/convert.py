@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw
+from xirvio_ros.runtime.extrinsic import rigid_pose
 
 
 ENCODINGS = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1, 'mono16': 1}
@@ -85,11 +86,36 @@ def imu_to_numpy(msg: Any) -> NDArray[np.float64]:
     return np.array([a.x, a.y, a.z, g.x, g.y, g.z], dtype=np.float64)
 
 
-def matrix_from_transform(tf: Any) -> NDArray[np.float64]:
-    """``[4, 4]`` from a ``geometry_msgs/Transform`` (rclpy or rosbags message)."""
+def matrix_from_transform(tf: Any, where: str = 'transform') -> NDArray[np.float64]:
+    """
+    ``[4, 4]`` from a ``geometry_msgs/Transform`` (rclpy or rosbags message).
+
+    The translation must be finite and the quaternion of unit norm (a deviation up to
+    :data:`~xirvio_ros.runtime.extrinsic.QUAT_NORM_TOLERANCE` is normalised away).
+
+    Raises
+    ------
+    XirvioError
+        ``WHERE: ...`` naming the bad translation or quaternion.
+
+    """
     q = tf.rotation
     t = tf.translation
-    return make_pose(matrix_from_quat_xyzw([q.x, q.y, q.z, q.w]), [t.x, t.y, t.z])
+    return rigid_pose([t.x, t.y, t.z], [q.x, q.y, q.z, q.w], where)
+
+
+def check_tf_message(msg: Any, where: str) -> None:
+    """
+    Refuse a ``tf2_msgs/TFMessage`` holding a transform :func:`matrix_from_transform` refuses.
+
+    Raises
+    ------
+    XirvioError
+        ``WHERE PARENT -> CHILD: ...`` (``where`` names the bag and topic).
+
+    """
+    for tf in msg.transforms:
+        matrix_from_transform(tf.transform, f'{where} {tf.header.frame_id} -> {tf.child_frame_id}')
 
 
 def matrix_from_pose(pose: Any) -> NDArray[np.float64]:

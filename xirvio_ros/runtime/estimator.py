@@ -254,9 +254,9 @@ class Estimator:
             got = self.frame_interval_ns
             if abs(got - trained) > RATE_TOLERANCE * trained:
                 out.append(
-                    f'camera frame interval {got * 1e-9:.3f} s is more than '
+                    f'camera frame interval {_bounded(got * 1e-9, 3)} s is more than '
                     f"{RATE_TOLERANCE:.0%} off the model's training interval "
-                    f'{trained * 1e-9:.3f} s: its steps will be biased'
+                    f'{_bounded(trained * 1e-9, 3)} s: its steps will be biased'
                 )
         if self._imu_count >= IMU_CHECK_SAMPLES:
             mean = self._imu_sum / self._imu_count
@@ -265,9 +265,10 @@ class Estimator:
             if np.any((sigma > IMU_SIGMA_WARN) & (off > IMU_ABS_WARN_MPS2)):
                 out.append(
                     'mean specific force ['
-                    + ', '.join(f'{v:.1f}' for v in mean)
-                    + f"] m/s^2 is {sigma.max():.0f} sigma off the model's training data: is "
-                    f'the IMU rotated into {self.engine.imu_convention} (imu_extrinsic or TF)?'
+                    + ', '.join(_bounded(v, 1) for v in mean)
+                    + f"] m/s^2 is {_bounded(sigma.max(), 0)} sigma off the model's training "
+                    f'data: is the IMU rotated into {self.engine.imu_convention} (imu_extrinsic '
+                    'or TF)?'
                 )
         return out
 
@@ -460,6 +461,12 @@ class Estimator:
             np.full(len(steps), spread),
         )
         return cal.step_covariance(features)
+
+
+def _bounded(value: float, decimals: int) -> str:
+    """Return ``value`` with ``decimals`` decimals, or in 3 significant digits when large."""
+    v = float(value)
+    return f'{v:.{decimals}f}' if abs(v) < 1e6 else f'{v:.3g}'
 
 
 def _rotate(samples: NDArray[Any], rot: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -30,10 +30,13 @@ Of the IMU only the rotation is used: the samples are turned by it into the mode
 from __future__ import annotations
 
 from collections.abc import Callable
+import math
 
 import numpy as np
-from numpy.typing import NDArray
-from xirvio_ros.geometry import se3_inverse
+from numpy.typing import ArrayLike, NDArray
+from xirvio_ros.errors import XirvioError
+from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw, se3_inverse
+from xirvio_ros.options import POSE_PART
 
 
 #: ``(parent, child) -> T_parent_child`` ``[4, 4]``, or None while it is unknown.
@@ -46,6 +49,69 @@ IMU_EXTRINSIC_HINT = 'imu_extrinsic:=[x, y, z, qx, qy, qz, qw]'
 #: The sources before anything is known, and when the IMU is used as received.
 WAITING = 'waiting for TF'
 IMU_AS_RECEIVED = 'as received (taken as x forward, y left, z up)'
+#: A transform's quaternion may be this far (relative) from unit norm; it is normalised.
+QUAT_NORM_TOLERANCE = 1e-3
+#: The largest translation part of a transform [m] (as the pose parameters' range).
+MAX_TRANSLATION_M = POSE_PART.hi
+#: A pose's 3x3 part may be this far (max abs of ``R R^T - I``) from a rotation.
+ROTATION_TOLERANCE = 1e-3
+
+
+def _numbers(values: NDArray[np.float64]) -> str:
+    return '(' + ', '.join(f'{v:.6g}' for v in values) + ')'
+
+
+def rigid_pose(
+    translation: ArrayLike, quat_xyzw: ArrayLike, where: str = 'transform'
+) -> NDArray[np.float64]:
+    """
+    Return ``[4, 4]`` from a translation and an ``x, y, z, w`` quaternion, both checked.
+
+    The translation must be finite, the quaternion finite and of unit norm within
+    :data:`QUAT_NORM_TOLERANCE` (it is then normalised).
+
+    Raises
+    ------
+    XirvioError
+        ``WHERE: ...`` naming the bad part and what was expected.
+
+    """
+    t = np.asarray(translation, dtype=np.float64).reshape(3)
+    q = np.asarray(quat_xyzw, dtype=np.float64).reshape(4)
+    if not np.all(np.abs(t) <= MAX_TRANSLATION_M):  # NaN fails too
+        raise XirvioError(
+            f'{where}: translation {_numbers(t)}: expected finite metres, at most '
+            f'{MAX_TRANSLATION_M:g} in size each'
+        )
+    norm = math.hypot(*(float(v) for v in q))  # no overflow; NaN or inf for such parts
+    if not abs(norm - 1.0) <= QUAT_NORM_TOLERANCE:
+        raise XirvioError(
+            f'{where}: rotation quaternion (x, y, z, w) {_numbers(q)} has norm {norm:.6g}; '
+            'expected a unit quaternion (norm 1, e.g. (0, 0, 0, 1) for no rotation)'
+        )
+    return make_pose(matrix_from_quat_xyzw(q / norm), t)
+
+
+def check_rigid(pose: ArrayLike, where: str) -> NDArray[np.float64]:
+    """
+    Return ``pose`` as ``[4, 4]`` float64 if it is a finite rigid transform.
+
+    Raises
+    ------
+    XirvioError
+        ``WHERE: ...`` when it holds NaN or infinite values, or its 3x3 part is not a rotation.
+
+    """
+    p = np.array(pose, dtype=np.float64)
+    if p.shape != (4, 4) or not np.all(np.isfinite(p)):
+        raise XirvioError(f'{where}: not a finite 4x4 transform (it holds NaN or infinity)')
+    rot = p[:3, :3]
+    if np.abs(rot @ rot.T - np.eye(3)).max() > ROTATION_TOLERANCE or np.linalg.det(rot) < 0:
+        raise XirvioError(
+            f'{where}: its 3x3 part is not a rotation (rows {_numbers(rot[0])}, '
+            f'{_numbers(rot[1])}, {_numbers(rot[2])})'
+        )
+    return p
 
 
 def chain(
@@ -163,14 +229,16 @@ class ExtrinsicResolver:
             self._camera_frame = camera_frame
             t_base_cam = lookup(self.base_frame, camera_frame)
             if t_base_cam is not None:
-                self.t_base_cam = np.array(t_base_cam, dtype=np.float64)
+                where = f'TF {self.base_frame} -> {camera_frame}'
+                self.t_base_cam = check_rigid(t_base_cam, where)
                 self.camera_source = f'TF {self.base_frame} -> {camera_frame}'
                 found.append('camera')
         if self._imu_needed and imu_frame:
             self._imu_frame = imu_frame
             t_base_imu = lookup(self.base_frame, imu_frame)
             if t_base_imu is not None:
-                self.r_base_imu = np.array(t_base_imu, dtype=np.float64)[:3, :3].copy()
+                checked = check_rigid(t_base_imu, f'TF {self.base_frame} -> {imu_frame}')
+                self.r_base_imu = checked[:3, :3].copy()
                 self._imu_needed = False
                 self.imu_source = f'TF {self.base_frame} -> {imu_frame}'
                 found.append('IMU')

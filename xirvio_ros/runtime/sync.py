@@ -20,7 +20,8 @@ Synchronisation of images and IMU that arrive in any interleaving.
 (including one bracketing sample on each side, so interpolation at both ends is exact).
 
 - A duplicate stamp, or a stamp older than what was already released, is dropped and counted.
-- A non-finite IMU sample is dropped and counted (the gap it leaves is then measured).
+- A non-physical IMU sample (not finite, or beyond :data:`MAX_ACCEL_MPS2` or
+  :data:`MAX_GYRO_RPS`) is dropped and counted as invalid (the gap it leaves is then measured).
 - A backward jump of more than ``reset_jump_ns`` (1 s; a bag that loops) resets everything and is
   counted; the caller resets its estimator too.
 - When the IMU stops, a frame waits at most ``imu_wait_ns`` (1 s) behind the newest image, then is
@@ -42,6 +43,25 @@ RESET_JUMP_NS = 1_000_000_000
 IMU_WAIT_NS = 1_000_000_000
 #: IMU history kept behind the newest sample (memory stays bounded whatever the images do).
 IMU_KEEP_NS = 5_000_000_000
+#: The largest acceleration [m/s^2] and angular rate [rad/s] on one axis taken as real (about
+#: 1000 g and 160 turns a second: beyond any vehicle's IMU range).
+MAX_ACCEL_MPS2 = 1e4
+MAX_GYRO_RPS = 1e3
+
+
+def physical_imu(sample: NDArray[np.float64]) -> bool:
+    """
+    Return whether ``[ax, ay, az, wx, wy, wz]`` can be a real IMU sample.
+
+    Finite, acceleration within :data:`MAX_ACCEL_MPS2` and rates within :data:`MAX_GYRO_RPS`
+    on every axis (anything beyond is a damaged or mis-scaled message, not motion).
+    """
+    s = np.asarray(sample, dtype=np.float64).reshape(-1)
+    return (
+        s.shape == (6,)
+        and bool(np.all(np.abs(s[:3]) <= MAX_ACCEL_MPS2))  # NaN compares False
+        and bool(np.all(np.abs(s[3:]) <= MAX_GYRO_RPS))
+    )
 
 
 @dataclass
@@ -112,7 +132,7 @@ class Synchronizer:
     def add_imu(self, t_ns: int, sample: NDArray[np.float64]) -> None:
         """Buffer one IMU sample ``[ax, ay, az, wx, wy, wz]``."""
         self.stats.imu += 1
-        if not np.all(np.isfinite(sample)):
+        if not physical_imu(sample):
             self.stats.invalid_imu += 1
             return
         if self._jumped_back(t_ns, self._newest_imu):

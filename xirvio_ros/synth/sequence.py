@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import atomic_dir, check_output
+from xirvio_ros.fsutil import atomic_dir, check_output, not_owned
 from xirvio_ros.kitti.calib import write_cam_to_cam, write_odometry_calib, write_rigid
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, write_vsvio_imu
 from xirvio_ros.kitti.odometry import IMU_CALIB_NAME
@@ -158,16 +158,13 @@ class SynthSummary:
         ]
 
 
+#: The mark of synth's outputs (:func:`xirvio_ros.fsutil.not_owned`).
+TOOL = 'synth'
+
+
 def earlier_output(path: Path) -> str | None:
     """Return why ``path`` is not an output that ``--overwrite`` may replace (None: it is one)."""
-    if not path.is_dir():
-        return 'not a folder'
-    names = {p.name for p in path.iterdir()}
-    date = NAME_PATTERNS['date'][0]
-    if names <= {'sequences', 'poses', 'imus'} or all(date.match(n) for n in names):
-        return None
-    other = sorted(n for n in names if n not in ('sequences', 'poses', 'imus'))
-    return f'not a KITTI layout written by xirvio synth (it holds {other[0]})'
+    return not_owned(path, TOOL, 'a KITTI layout')
 
 
 def _check_names(cfg: SynthConfig) -> None:
@@ -339,7 +336,7 @@ def synthesize(
     degs = list(cfg.degradations) + random_degradations(
         np.random.default_rng([cfg.seed, 99]), cfg.frames, cfg.random_degradations
     )
-    with atomic_dir(out, overwrite, inputs=inputs, replaceable=earlier_output) as root:
+    with atomic_dir(out, overwrite, inputs=inputs, replaceable=earlier_output, tool=TOOL) as root:
         lay = _Layout(cfg, root)
         last_clean = None
         for i in tqdm(range(cfg.frames), desc='synth', unit='frame', disable=not progress):

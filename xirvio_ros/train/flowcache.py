@@ -76,21 +76,71 @@ def _fingerprint(paths: list[Path]) -> dict[str, object]:
     }
 
 
-def _read(path: Path) -> NDArray[np.uint8]:
+def check_image(
+    path: Path, img: NDArray[Any] | None, like: tuple[Path, tuple[int, int]] | None = None
+) -> None:
+    """
+    Refuse an image that is unreadable, not 8-bit, or of another size than the sequence's.
+
+    Parameters
+    ----------
+    path
+        The file ``img`` was decoded from (named in the error).
+    img
+        What ``cv2.imread`` returned (None: not decoded).
+    like
+        The sequence's first image and its ``(height, width)``, which every image must have.
+
+    Raises
+    ------
+    XirvioError
+        ``PATH: ...`` saying what was found and what was expected.
+
+    """
+    if img is None:
+        raise XirvioError(f'{path}: not a readable image (corrupt or truncated file?)')
+    if img.dtype != np.uint8:
+        bits = 8 * img.dtype.itemsize
+        raise XirvioError(
+            f'{path}: {bits}-bit {img.dtype} pixels; training and evaluation read 8-bit images '
+            '(KITTI PNGs are 8-bit): convert it to 8 bits'
+        )
+    if img.ndim == 3 and img.shape[2] not in (3, 4):
+        raise XirvioError(
+            f'{path}: {img.shape[2]} channels; expected a gray, colour or colour + alpha image'
+        )
+    if like is not None and tuple(img.shape[:2]) != like[1]:
+        raise XirvioError(
+            f'{path}: {img.shape[1]}x{img.shape[0]} pixels, but {like[0].name} (the first '
+            f'image of the sequence) has {like[1][1]}x{like[1][0]}; every image of a sequence '
+            'must have the same size'
+        )
+
+
+def _read(path: Path, like: tuple[Path, tuple[int, int]] | None = None) -> NDArray[np.uint8]:
     """Gray ``[H, W]`` exactly as the runtime makes it from an rgb8 message (cvtColor)."""
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise XirvioError(f'{path}: not a readable image')
+    check_image(path, img, like)
+    assert img is not None
     return img if img.ndim == 2 else cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2GRAY)
+
+
+def _first_size(path: Path) -> tuple[Path, tuple[int, int]]:
+    """Return ``path`` and its ``(height, width)`` (checked): what a sequence's images share."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    check_image(path, img)
+    assert img is not None
+    return path, (int(img.shape[0]), int(img.shape[1]))
 
 
 def _dis_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> NDArray[np.float16]:
     state = local()
+    like = _first_size(paths[0])
 
     def pair(i: int) -> NDArray[np.float16]:
         if not hasattr(state, 'dis'):
             state.dis = DisFlow(settings.preset)
-        a, b = _read(paths[i]), _read(paths[i + 1])
+        a, b = _read(paths[i], like), _read(paths[i + 1], like)
         return state.dis(a, b, settings.out_hw, settings.image_hw).astype(np.float16)
 
     out = np.empty((len(paths) - 1, 2, *settings.out_hw), dtype=np.float16)
@@ -126,10 +176,13 @@ def raft_flows(
         raft = RaftBackend(cfg)
     out = np.empty((len(paths) - 1, 2, *settings.out_hw), dtype=np.float16)
 
+    like = _first_size(paths[0])
+
     def rgb(p: Path) -> torch.Tensor:
-        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
-        if img is None:
-            raise XirvioError(f'{p}: not a readable image')
+        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)  # unchanged: to check its bit depth
+        check_image(p, img, like)
+        assert img is not None
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img[..., :3]
         return torch.from_numpy(cv2.cvtColor(img, cv2.COLOR_BGR2RGB)).permute(2, 0, 1)[None]
 
     prev = rgb(paths[0])
@@ -151,7 +204,8 @@ def cached_flows(
 ) -> NDArray[np.float16]:
     """Flows ``[N-1, 2, h, w]`` between consecutive ``paths``, from the cache or computed."""
     if len(paths) < 2:
-        raise XirvioError('flow needs at least two images')
+        where = f'{paths[0].parent}: ' if paths else ''
+        raise XirvioError(f'{where}{len(paths)} image(s); flow needs at least two images')
     folder = cache_dir or default_cache_dir()
     key_doc = {'images': _fingerprint(paths), 'flow': settings.describe(), 'format': 2}
     key = hashlib.sha1(json.dumps(key_doc, sort_keys=True).encode()).hexdigest()[:20]

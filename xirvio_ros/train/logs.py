@@ -21,11 +21,13 @@ when ``tensorboard`` is installed); ``critic_stage.csv`` has the critic stage's 
 
 Only rank 0 writes (``enabled``). Both are flushed after every row, so a killed run keeps what
 it logged; a resumed critic stage first drops the rows past its checkpoint, which it writes
-again.
+again. ``log.csv`` (and the run folder, and TensorBoard's) is created at the first row, so a run
+stopped before its first step completes leaves none; a new run (not resumed) starts it afresh.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import csv
 from pathlib import Path
 from typing import Any
@@ -51,16 +53,35 @@ def _header(path: Path) -> list[str]:
 class RunLog:
     """``OUT/log.csv`` and ``OUT/tensorboard``: one row per joint step."""
 
-    def __init__(self, out: Path, enabled: bool) -> None:
-        """Open (or, resumed, append to) the log in ``out``; nothing when not ``enabled``."""
+    def __init__(
+        self,
+        out: Path,
+        enabled: bool,
+        fresh: bool = False,
+        on_open: Callable[[], None] | None = None,
+    ) -> None:
+        """
+        Prepare the log in ``out``; nothing when not ``enabled``.
+
+        Nothing is written until the first :meth:`write`: then ``out`` is created,
+        ``on_open`` runs (the run marks its folder) and the log is opened, appended to, or,
+        when ``fresh`` (a new run), started again.
+        """
         self.enabled = enabled
+        self.out = out
         self.path = out / 'log.csv'
+        self.fresh = fresh
+        self.on_open = on_open
         self.tb: Any = None
-        if not enabled:
-            return
-        new = not self.path.is_file() or self.path.stat().st_size == 0
+        self.file: Any = None
+
+    def _open(self) -> None:
+        self.out.mkdir(parents=True, exist_ok=True)
+        if self.on_open is not None:
+            self.on_open()
+        new = self.fresh or not self.path.is_file() or self.path.stat().st_size == 0
         columns = list(LOG_FIELDS) if new else _header(self.path)
-        self.file = self.path.open('a', newline='')
+        self.file = self.path.open('w' if new else 'a', newline='')
         # Appended rows follow the header the file has, so that they stay aligned with it.
         self.writer = csv.DictWriter(
             self.file, fieldnames=columns, extrasaction='ignore', restval=''
@@ -70,14 +91,16 @@ class RunLog:
         try:
             from torch.utils.tensorboard import SummaryWriter
 
-            self.tb = SummaryWriter(str(out / 'tensorboard'))
+            self.tb = SummaryWriter(str(self.out / 'tensorboard'))
         except ImportError:
             self.tb = None
 
     def write(self, row: dict[str, float]) -> None:
-        """Append ``row`` (the :data:`LOG_FIELDS`) and flush."""
+        """Append ``row`` (the :data:`LOG_FIELDS`) and flush; the first row creates the log."""
         if not self.enabled:
             return
+        if self.file is None:
+            self._open()
         self.writer.writerow(row)
         self.file.flush()
         if self.tb is not None:
@@ -85,8 +108,8 @@ class RunLog:
                 self.tb.add_scalar(k, row[k], int(row['step']))
 
     def close(self) -> None:
-        """Close the files."""
-        if self.enabled:
+        """Close the files (none were opened when no row was written)."""
+        if self.enabled and self.file is not None:
             self.file.close()
             if self.tb is not None:
                 self.tb.close()

@@ -25,7 +25,10 @@ began continues the stage and never trains the generator again.
 
 Outputs in the run folder: ``ckpt.pt`` (latest, resumable), ``log.csv`` and
 ``critic_stage.csv`` (:mod:`xirvio_ros.train.logs`), TensorBoard events when ``tensorboard``
-is installed. One run at a time in a folder; under ``torchrun`` rank 0 writes.
+is installed. One run at a time in a folder; under ``torchrun`` rank 0 writes. The folder is
+created, and marked as train's (:data:`RUN_FILES`, :func:`xirvio_ros.fsutil.write_manifest`),
+only when the first step completes: a run stopped before that leaves nothing. A new run needs
+a new or empty folder, or one of train's without ``ckpt.pt``; ``--resume`` continues one.
 
 Last, the model's uncertainty is calibrated on the held-out validation windows
 (:func:`xirvio_ros.evaluation.calibrate`) and stored in the checkpoint; ``xirvio export``
@@ -42,13 +45,18 @@ import time
 from tqdm import tqdm
 from xirvio_ros.checkpoint import checkpoint_config, read_checkpoint
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import run_lock
+from xirvio_ros.fsutil import not_owned, read_manifest, run_lock, write_manifest
 from xirvio_ros.train.config import TrainConfig
 from xirvio_ros.train.critic_stage import stage_changes, stage_reserve_s
 from xirvio_ros.train.distributed import init_distributed, world
 from xirvio_ros.train.logs import RunLog, StageLog
 from xirvio_ros.train.trainer import load_data, model_config, Trainer
 from xirvio_ros.train.windows import split_validation, WindowSet
+
+
+#: The mark of train's run folders, and what train writes there (``/``: a folder it owns).
+TOOL = 'train'
+RUN_FILES = ('ckpt.pt', 'log.csv', 'critic_stage.csv', 'tensorboard/')
 
 
 @dataclass(frozen=True)
@@ -97,17 +105,19 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
     ckpt_path = out / 'ckpt.pt'
     if ckpt_path.exists() and not resume:
         raise XirvioError(f'{ckpt_path} exists; pass --resume to continue, or another --out')
+    if not resume:
+        _check_new_run(out)
     data, val = split_validation(load_data(cfg), cfg.val_fraction)
     _check_batch(cfg, len(data))
     if resume:
         trainer = _resumed(cfg, data, val, ckpt_path)
     else:
         trainer = Trainer(cfg, data, model_config(cfg, data), val)
-    out.mkdir(parents=True, exist_ok=True)  # only now: a failed start leaves no empty folder
     began = time.perf_counter()
-    row = _joint_stage(cfg, trainer, ckpt_path, began)
+    row = _joint_stage(cfg, trainer, ckpt_path, began, fresh=not resume)
     if cfg.critic_stage > trainer.state.stage_step:
         trainer.state.joint_done = True
+    _start_output(out, trainer.rank == 0)  # a run that took no joint step has none yet
     trainer.save(ckpt_path)
     stage_row = _critic_stage(cfg, trainer, ckpt_path, began)
     note = _calibrate(cfg, trainer, ckpt_path)
@@ -115,6 +125,31 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
         out, trainer.state.step, len(data), time.perf_counter() - began, row or stage_row,
         trainer.state.stage_step, note,
     )  # fmt: skip
+
+
+def _check_new_run(out: Path) -> None:
+    """Refuse a new run in a folder holding anything train did not write (or a foreign mark)."""
+    if not out.exists() and not out.is_symlink():
+        return
+    if not out.is_dir():
+        raise XirvioError(f'{out} is a file, not a folder; choose another --out')
+    reason = not_owned(out, TOOL, 'a run folder')
+    if reason is not None:
+        raise XirvioError(
+            f'{out} is {reason}; a new run needs a new or empty --out (--resume continues a '
+            'run there), so choose another --out (or remove it yourself if nothing there is '
+            'needed)'
+        )
+
+
+def _start_output(out: Path, enabled: bool) -> None:
+    """Create the run folder and mark it as train's (once; rank 0 only)."""
+    if not enabled:
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    mark = read_manifest(out)
+    if mark is None or mark['tool'] != TOOL or mark['files'] != sorted(RUN_FILES):
+        write_manifest(out, TOOL, RUN_FILES)
 
 
 def _calibrate(cfg: TrainConfig, trainer: Trainer, ckpt_path: Path) -> str:
@@ -159,10 +194,11 @@ def _resumed(cfg: TrainConfig, data: WindowSet, val: WindowSet | None, ckpt_path
 
 
 def _joint_stage(
-    cfg: TrainConfig, trainer: Trainer, ckpt_path: Path, began: float
+    cfg: TrainConfig, trainer: Trainer, ckpt_path: Path, began: float, fresh: bool = False
 ) -> dict[str, float]:
     """Train until the stop, the time limit less the critic stage's, or a begun stage."""
-    log = RunLog(ckpt_path.parent, trainer.rank == 0)
+    out, enabled = ckpt_path.parent, trainer.rank == 0
+    log = RunLog(out, enabled, fresh, on_open=lambda: _start_output(out, enabled))
     stop = _stop_step(cfg, trainer)
     deadline = began + cfg.minutes * 60 if cfg.minutes else math.inf
     bar = tqdm(
