@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DEMO_OUT ?= demo_out
 
-.PHONY: setup demo test lint clean
+.PHONY: setup demo test lint clean clean-demo
 
 $(STAMP): requirements.txt requirements-ros.txt requirements-dev.txt setup.py
 	python3 -m venv $(VENV)
@@ -25,6 +25,9 @@ lint: setup
 
 test: lint
 	$(PY) -m pytest -n 2 --dist loadgroup -q
+
+clean-demo:
+	rm -rf $(DEMO_OUT) bags/demo_test bags/demo_test_vio_node bags/demo_test_xirvio models/demo_tiny.ts
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .mypy_cache .pytest_cache .ruff_cache .hypothesis
