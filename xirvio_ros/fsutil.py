@@ -37,6 +37,7 @@ import errno
 import json
 import os
 from pathlib import Path
+import secrets
 import shutil
 import signal
 import sqlite3
@@ -509,9 +510,17 @@ def write_bytes_atomic(final: str | Path, data: bytes | memoryview) -> None:
 
     """
     path = Path(final)
-    tmp = path.with_name(f'.{path.name}.tmp')
+    # A fresh name, created exclusively and never through a link: a file or a link planted at
+    # a predictable temporary name (.NAME.tmp) could otherwise redirect the write elsewhere.
+    tmp = path.with_name(f'.{path.name}.{secrets.token_hex(4)}.tmp')
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, 'O_NOFOLLOW', 0)
     try:
-        with tmp.open('wb') as f:
+        fd = os.open(tmp, flags, 0o666)  # the umask applies, as for open('wb')
+    except OSError as exc:
+        hint = '; free some space and run again' if exc.errno == errno.ENOSPC else ''
+        raise XirvioError(f'{path}: not written ({exc.strerror or exc}){hint}') from exc
+    try:
+        with os.fdopen(fd, 'wb') as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())

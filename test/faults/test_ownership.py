@@ -267,3 +267,17 @@ def test_eval_stopped_after_a_sequence_leaves_nothing(
     rc, _, err = xirvio(*_eval(fault_model, synth_odometry, flow_cache), '--out', out)
     assert rc == 128 + signal.SIGTERM, err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_link_planted_at_the_temporary_name_is_never_followed(tmp_path):
+    from xirvio_ros.fsutil import write_bytes_atomic
+
+    victim = tmp_path / 'victim.txt'
+    victim.write_text('precious')
+    (tmp_path / '.model.ts.tmp').symlink_to(victim)  # the old, predictable temporary name
+    write_bytes_atomic(tmp_path / 'model.ts', b'model bytes')
+    assert victim.read_text() == 'precious'
+    assert (tmp_path / 'model.ts').read_bytes() == b'model bytes'
+    assert not (tmp_path / 'model.ts').is_symlink()
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ['.model.ts.tmp', 'model.ts', 'victim.txt']  # no temporary file left
