@@ -241,21 +241,24 @@ def check_not_input(
     """
     target = _resolved(out)
     for given in inputs:
-        inp = _resolved(given)
-        if target == inp:
-            relation = 'is the input'
-        elif only_same:
-            continue
-        elif inp.is_relative_to(target):
-            relation = 'contains the input'
-        elif target.is_relative_to(inp):
-            relation = 'sits inside the input'
-        else:
+        relation = _relation(target, _resolved(given))
+        if relation is None or (only_same and relation != 'is'):
             continue
         raise XirvioError(
-            f'{out} {relation} {given}; writing it could destroy the input, so choose an output '
-            'outside the inputs'
+            f'{out} {relation} the input {given}; writing it could destroy the input, so choose '
+            'an output outside the inputs'
         )
+
+
+def _relation(a: Path, b: Path) -> str | None:
+    """Return how resolved ``a`` lies to resolved ``b``: is, contains, sits inside, or None."""
+    if a == b:
+        return 'is'
+    if b.is_relative_to(a):
+        return 'contains'
+    if a.is_relative_to(b):
+        return 'sits inside'
+    return None
 
 
 def check_apart(outputs: dict[str, str | Path | None]) -> None:
@@ -273,13 +276,8 @@ def check_apart(outputs: dict[str, str | Path | None]) -> None:
     given = [(opt, p, _resolved(p)) for opt, p in outputs.items() if p is not None]
     for i, (opt_a, a, ra) in enumerate(given, start=1):
         for opt_b, b, rb in given[i:]:
-            if ra == rb:
-                relation = 'is'
-            elif ra.is_relative_to(rb):
-                relation = 'sits inside'
-            elif rb.is_relative_to(ra):
-                relation = 'contains'
-            else:
+            relation = _relation(ra, rb)
+            if relation is None:
                 continue
             raise XirvioError(
                 f'{opt_a} {a} {relation} {opt_b} {b}; one output may not hold another, so '
@@ -517,8 +515,7 @@ def write_bytes_atomic(final: str | Path, data: bytes | memoryview) -> None:
     try:
         fd = os.open(tmp, flags, 0o666)  # the umask applies, as for open('wb')
     except OSError as exc:
-        hint = '; free some space and run again' if exc.errno == errno.ENOSPC else ''
-        raise XirvioError(f'{path}: not written ({exc.strerror or exc}){hint}') from exc
+        raise _not_written(path, exc) from exc
     try:
         with os.fdopen(fd, 'wb') as f:
             f.write(data)
@@ -527,11 +524,15 @@ def write_bytes_atomic(final: str | Path, data: bytes | memoryview) -> None:
         tmp.replace(path)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
-        hint = '; free some space and run again' if exc.errno == errno.ENOSPC else ''
-        raise XirvioError(f'{path}: not written ({exc.strerror or exc}){hint}') from exc
+        raise _not_written(path, exc) from exc
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def _not_written(path: Path, exc: OSError) -> XirvioError:
+    hint = '; free some space and run again' if exc.errno == errno.ENOSPC else ''
+    return XirvioError(f'{path}: not written ({exc.strerror or exc}){hint}')
 
 
 @contextmanager

@@ -313,10 +313,7 @@ def propagate(
     new_p = a @ path_cov @ a.T + g @ step_cov @ g.T
     new_c = a @ cross
     if bias_cov is not None:
-        b = np.zeros((6, 4))
-        b[:3, 0] = step_t
-        b[3:, 1:] = np.eye(3)
-        gb = g @ b
+        gb = g @ _bias_jacobian(step_t)
         mixed = a @ cross @ gb.T
         new_p = new_p + mixed + mixed.T + gb @ bias_cov @ gb.T
         new_c = new_c + gb @ bias_cov
@@ -327,10 +324,16 @@ def step_bias_covariance(step_t: Array, bias_cov: Array | None) -> Array:
     """Return the drive terms' share ``[6, 6]`` of one step's covariance (zero for None)."""
     if bias_cov is None:
         return np.zeros((6, 6))
-    b = np.zeros((6, 4))
-    b[:3, 0] = step_t
-    b[3:, 1:] = np.eye(3)
+    b = _bias_jacobian(step_t)
     return b @ bias_cov @ b.T
+
+
+def _bias_jacobian(step_t: Array) -> Array:
+    """Return ``B`` ``[6, 4]``: how the drive terms ``(s, b)`` enter a step's error."""
+    b = np.zeros((6, 4))
+    b[:3, 0] = step_t  # the scale error scales the translation
+    b[3:, 1:] = np.eye(3)  # the rotation bias adds to the rotation
+    return b
 
 
 def nees(errors: NDArray[np.floating], covariances: NDArray[np.floating]) -> Array:

@@ -204,14 +204,7 @@ def consistency(
     estimate (one step apart only) against the truth's, with the twist covariance times
     ``dt^2``. Errors are the truth's perturbation of the estimate, as the covariances mean.
     """
-    stamps = np.array(sorted(truth))
-
-    def truth_at(t_ns: int) -> np.ndarray | None:
-        if stamps.size == 0:
-            return None
-        j = int(np.argmin(np.abs(stamps - t_ns)))
-        return truth[int(stamps[j])] if abs(int(stamps[j]) - t_ns) <= MATCH_NS else None
-
+    truth_at = _TruthLookup(truth)
     origin = None if origin_ns is None else truth_at(origin_ns)
     if origin is None:
         return {}
@@ -239,20 +232,33 @@ def consistency(
     return {'step': coverage(step, 6), 'position': coverage(pos, 3), 'rotation': coverage(rot, 3)}
 
 
+class _TruthLookup:
+    """The ground-truth pose nearest a stamp, within ``MATCH_NS`` (None: no truth there)."""
+
+    def __init__(self, truth: dict[int, np.ndarray]) -> None:
+        self.truth = truth
+        self.stamps = np.array(sorted(truth))
+
+    def __call__(self, t_ns: int) -> np.ndarray | None:
+        if self.stamps.size == 0:
+            return None
+        j = int(np.argmin(np.abs(self.stamps - t_ns)))
+        near = int(self.stamps[j])
+        return self.truth[near] if abs(near - t_ns) <= MATCH_NS else None
+
+
 def _trajectory_pairs(
     estimates: list[Estimate], truth: dict[int, np.ndarray], origin: tuple[int, np.ndarray] | None
 ) -> tuple[np.ndarray, np.ndarray, list[int]]:
-    stamps = np.array(sorted(truth))
+    truth_at = _TruthLookup(truth)
     est_poses, gt_poses, used = [], [], []
     points = [origin] if origin is not None else []
     points += [(t, p) for e in estimates for t, p in (e.extra or [(e.t_ns, e.pose)])]
     for t, pose in points:
-        if stamps.size == 0:
-            break
-        j = int(np.argmin(np.abs(stamps - t)))
-        if abs(int(stamps[j]) - t) <= MATCH_NS:
+        gt = truth_at(t)
+        if gt is not None:
             est_poses.append(pose)
-            gt_poses.append(truth[int(stamps[j])])
+            gt_poses.append(gt)
             used.append(t)
     return np.array(gt_poses), np.array(est_poses), used
 

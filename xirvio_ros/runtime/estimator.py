@@ -398,12 +398,13 @@ class Estimator:
         todo = range(self.engine.steps - self._unintegrated, self.engine.steps)
         integ = self.integrator
         snapshot = (integ.cam_path, integ.cam_cov, integ.cam_cross, integ.twist)
-        calibrated = self._calibrated_covariances(draws, steps)  # [S, 6, 6] or None
+        moments = [draws.moments(0, s) for s in todo]  # the steps not integrated yet
+        calibrated = self._calibrated_covariances(draws, steps, todo, moments)
         outs = []
-        for s in todo:  # the steps not integrated yet; the last is always among them
-            mean, cov = draws.moments(0, s)  # [6], [6, 6]
+        for k, s in enumerate(todo):  # the last step is always among them
+            mean, cov = moments[k]  # [6], [6, 6]
             if calibrated is not None:
-                cov = calibrated[s]
+                cov = calibrated[k]
             outs.append(
                 integ.step(mean, steps[s].dt_s, cov, steps[s].degraded, calibrated is not None)
             )
@@ -444,21 +445,28 @@ class Estimator:
         return est
 
     def _calibrated_covariances(
-        self, draws: Draws, steps: list[_Step]
+        self,
+        draws: Draws,
+        steps: list[_Step],
+        todo: range,
+        moments: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
     ) -> NDArray[np.float64] | None:
-        """Return the calibrated covariance ``[S, 6, 6]`` of every step of the window."""
+        """Return the calibrated covariance ``[T, 6, 6]`` of the ``todo`` steps (None: none)."""
         cal = self.engine.calibration
         if cal is None:
             return None
         scores = draws.scores[0].astype(np.float64)  # [M, I]
         spread = float((scores.max(axis=1) - scores.min(axis=1)).mean())
-        gyro = [float(np.linalg.norm(gyro_step_mean_np(st.imu[:, 3:]))) * st.dt_s for st in steps]
+        todo_steps = [steps[s] for s in todo]
+        gyro = [
+            float(np.linalg.norm(gyro_step_mean_np(st.imu[:, 3:]))) * st.dt_s for st in todo_steps
+        ]
         features = step_features(
-            draws.mean[0],  # [S, 6]
+            np.stack([mean for mean, _ in moments]),  # [T, 6]
             np.array(gyro),
-            draws.mean_weights[0].T,  # [S, C]
-            np.array([st.flow_px for st in steps]),
-            np.full(len(steps), spread),
+            draws.mean_weights[0][:, list(todo)].T,  # [T, C]
+            np.array([st.flow_px for st in todo_steps]),
+            np.full(len(todo_steps), spread),
         )
         return cal.step_covariance(features)
 
