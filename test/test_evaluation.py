@@ -15,6 +15,7 @@
 """Offline evaluation: step ownership, the IMU-only baseline, and ``xirvio eval --model``."""
 
 import json
+import os
 import shutil
 
 import numpy as np
@@ -58,7 +59,8 @@ def _count_loads(monkeypatch, module, name):
     calls, real = [], getattr(module, name)
 
     def counted(*args, **kwargs):
-        calls.append(str(args[0]))
+        what = args[0]
+        calls.append(str(what if isinstance(what, str | os.PathLike) else what.name))  # or a file
         return real(*args, **kwargs)
 
     monkeypatch.setattr(module, name, counted)
@@ -109,7 +111,7 @@ def _tiny_model(flow_input_hw=(16, 32)):
 
 def test_eval_items_follow_the_model_and_label_by_root(synth_odometry, tmp_path):
     model = _tiny_model()
-    items = load_eval_items(model, [synth_odometry], ['00', '05'], tmp_path / 'c', False)
+    items = load_eval_items(model, [synth_odometry], ['00'], tmp_path / 'c', False)
     assert [(label, root) for label, _, root in items] == [('00', synth_odometry)]
     seq = items[0][1]
     assert seq.sequence == '00' and seq.flows.shape[0] == 11  # 12 frames
@@ -121,8 +123,10 @@ def test_eval_items_follow_the_model_and_label_by_root(synth_odometry, tmp_path)
 
 def test_eval_items_name_what_is_missing(synth_odometry, tmp_path):
     model = _tiny_model()
-    with pytest.raises(XirvioError, match='none of the sequences 05 07 found under --data'):
+    with pytest.raises(XirvioError, match='--seqs: sequence 05 is not complete under --data'):
         load_eval_items(model, [synth_odometry], ['05', '07'], tmp_path / 'c', False)
+    with pytest.raises(XirvioError, match='has no sequences/05'):  # none is dropped silently
+        load_eval_items(model, [synth_odometry], ['00', '05'], tmp_path / 'c', False)
     with pytest.raises(XirvioError, match='not an odometry-layout root'):
         load_eval_items(model, [tmp_path], ['00'], tmp_path / 'c', False)
 

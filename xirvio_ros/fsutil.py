@@ -22,11 +22,14 @@ Outputs that appear whole or not at all, never over their inputs, and cleaned up
   tool that wrote it and the files it wrote; ``--overwrite`` replaces a folder only when
   :func:`not_owned` finds that tool's mark and no file the manifest does not list.
 - :func:`atomic_dir` builds an output folder under a temporary name and renames it when
-  complete; on any failure nothing is left.
+  complete; on any failure nothing is left. A temporary folder that a killed run (SIGKILL, a
+  crash) could not remove is removed by the next run of the same tool for the same output.
 - :func:`signals_interrupt` turns SIGTERM and SIGHUP (``timeout``, ``docker stop``, a closed
   terminal) into :class:`Terminated`, a :class:`KeyboardInterrupt`, so that the cleanup that
   runs for Ctrl-C runs for them too.
 - :func:`read_text` reads a text input, naming the file when it is not text.
+- :func:`read_image_file` and :func:`write_image_file` read and write images through Python's
+  file functions, which take any file name (OpenCV's crash on a name that is not UTF-8).
 """
 
 from __future__ import annotations
@@ -34,7 +37,9 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 import errno
+import glob
 import json
+import logging
 import os
 from pathlib import Path
 import secrets
@@ -44,8 +49,12 @@ import sqlite3
 import tempfile
 import threading
 from types import FrameType
+from typing import Any
 
 from xirvio_ros.errors import XirvioError
+
+
+LOG = logging.getLogger('xirvio_ros.fsutil')
 
 
 #: The signals that :func:`signals_interrupt` turns into :class:`Terminated`.
@@ -438,10 +447,13 @@ def atomic_dir(
     with signals_interrupt():
         try:
             target.parent.mkdir(parents=True, exist_ok=True)
-            holder = Path(tempfile.mkdtemp(prefix=f'.{target.name}.partial-', dir=target.parent))
+            if tool is not None:
+                remove_stale_partials(target, tool)
+            holder = Path(tempfile.mkdtemp(prefix=_partial_prefix(target), dir=target.parent))
         except OSError as exc:
             cause = exc.strerror or describe_os_error(exc)
             raise XirvioError(f'{target}: cannot be created ({cause})') from exc
+        lock = _hold_partial(holder, tool)
         try:
             work = holder / target.name
             if create:
@@ -460,6 +472,78 @@ def atomic_dir(
         finally:
             with _signals_held():
                 shutil.rmtree(holder, ignore_errors=True)
+                if lock is not None:
+                    os.close(lock)
+
+
+#: The file inside a temporary output folder that names its tool; its writer holds an
+#: ``flock`` on it while it runs, which the kernel drops when the process dies.
+PARTIAL_MARK = '.xirvio-partial.json'
+
+
+def _partial_prefix(target: Path) -> str:
+    return f'.{target.name}.partial-'
+
+
+def _hold_partial(holder: Path, tool: str | None) -> int | None:
+    """Mark ``holder`` as ``tool``'s temporary folder and lock the mark; return its fd."""
+    if tool is None:
+        return None
+    import fcntl
+
+    try:
+        fd = os.open(holder / PARTIAL_MARK, os.O_CREAT | os.O_RDWR | os.O_EXCL, 0o666)
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        os.write(fd, json.dumps({'tool': tool, 'pid': os.getpid()}).encode())
+    except OSError:  # without the mark the folder is only never taken for a stale one
+        return None
+    return fd
+
+
+def _stale(holder: Path, tool: str) -> bool:
+    """Return whether ``holder`` is ``tool``'s temporary folder and its writer is gone."""
+    import fcntl
+
+    try:
+        fd = os.open(holder / PARTIAL_MARK, os.O_RDWR | getattr(os, 'O_NOFOLLOW', 0))
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held: its writer still runs
+        mark = json.loads(os.read(fd, 4096).decode('utf-8'))
+    except (OSError, ValueError):
+        return False
+    finally:
+        os.close(fd)
+    return isinstance(mark, dict) and mark.get('tool') == tool
+
+
+def remove_stale_partials(target: str | Path, tool: str) -> list[Path]:
+    """
+    Remove the temporary folders of ``target`` that a killed run of ``xirvio TOOL`` left.
+
+    :func:`atomic_dir` builds ``target`` in ``.NAME.partial-XXXX/`` beside it and removes that
+    on any failure; only SIGKILL or a crash leave it. One is removed when its mark names
+    ``tool`` and no process holds the mark's lock; each removal is logged as one line. A
+    folder without the mark (an earlier version's) is kept and named in one line instead.
+    Returns the folders removed.
+    """
+    final = Path(target)
+    pattern = glob.escape(_partial_prefix(final)) + '*'
+    removed = []
+    for holder in sorted(final.parent.glob(pattern)):
+        if not holder.is_dir() or holder.is_symlink():
+            continue
+        if _stale(holder, tool):
+            shutil.rmtree(holder, ignore_errors=True)
+            removed.append(holder)
+            LOG.warning(f'xirvio {tool}: removed {holder}, left by an earlier run that was killed')
+        elif not (holder / PARTIAL_MARK).exists():
+            LOG.warning(
+                f'xirvio {tool}: {holder} looks like the temporary folder of an interrupted '
+                'run of an earlier version; remove it if no run is writing it'
+            )
+    return removed
 
 
 def _replace(work: Path, target: Path, holder: Path) -> None:
@@ -558,7 +642,7 @@ def run_lock(folder: str | Path, enabled: bool = True) -> Iterator[None]:
     import hashlib
 
     path = Path(folder)
-    key = hashlib.sha1(str(_resolved(path)).encode()).hexdigest()[:16]
+    key = hashlib.sha1(os.fsencode(_resolved(path))).hexdigest()[:16]  # any file name
     lock = Path(tempfile.gettempdir()) / f'xirvio-run-{key}.lock'
     try:
         fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o666)
@@ -577,3 +661,62 @@ def run_lock(folder: str | Path, enabled: bool = True) -> Iterator[None]:
         yield
     finally:
         os.close(fd)  # the file stays: removing it would let two runs lock two files
+
+
+def read_image_file(path: str | Path, flags: int | None = None) -> Any:
+    """
+    Return the image in the file ``path`` decoded by OpenCV (None: not a readable image).
+
+    ``flags`` are ``cv2.imdecode``'s (default ``cv2.IMREAD_UNCHANGED``). The bytes are read by
+    Python, which takes any file name; ``cv2.imread`` takes the name as UTF-8 text and crashes
+    on one that is not (a Linux name may hold any byte).
+
+    Raises
+    ------
+    XirvioError
+        When the file exists but cannot be read (no permission, a folder), naming it.
+
+    """
+    import cv2
+    import numpy as np
+
+    p = Path(path)
+    if not p.exists():
+        return None
+    try:
+        data = np.fromfile(p, dtype=np.uint8)
+    except OSError as exc:
+        raise XirvioError(f'{p}: cannot be read ({exc.strerror or exc})') from exc
+    if data.size == 0:
+        return None
+    try:
+        return cv2.imdecode(data, cv2.IMREAD_UNCHANGED if flags is None else flags)
+    except cv2.error:
+        return None
+
+
+def write_image_file(path: str | Path, image: Any) -> None:
+    """
+    Encode ``image`` in the format its name's suffix gives (``.png``) and write it to ``path``.
+
+    The bytes are written by Python (see :func:`read_image_file`).
+
+    Raises
+    ------
+    XirvioError
+        When OpenCV cannot encode the image, or the file cannot be written, naming it.
+
+    """
+    import cv2
+
+    p = Path(path)
+    try:
+        ok, encoded = cv2.imencode(p.suffix or '.png', image)
+    except cv2.error as exc:
+        raise XirvioError(f'{p}: the image cannot be encoded ({exc.err or exc})') from exc
+    if not ok:
+        raise XirvioError(f'{p}: the image cannot be encoded as {p.suffix or ".png"}')
+    try:
+        p.write_bytes(encoded.tobytes())
+    except OSError as exc:
+        raise _not_written(p, exc) from exc

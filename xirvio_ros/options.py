@@ -125,6 +125,39 @@ def non_empty(text: str) -> str:
     return text
 
 
+def sequence_reason(text: str) -> str | None:
+    """
+    Return None when ``text`` is a sequence name (``00``, ``my_drive``), else why it is not.
+
+    A name is one folder name under ``sequences/`` and the stem of ``poses/NAME.txt``: never
+    empty, ``.``, ``..`` or holding a ``/``, so that no path built from it leaves its folder.
+    """
+    if not text.strip():
+        return 'a sequence name may not be empty'
+    if text in ('.', '..') or '/' in text or '\\' in text or '\0' in text:
+        return (
+            f'{text!r} is a path, not a sequence name; give the name of a folder under '
+            'sequences/, e.g. 00'
+        )
+    return None
+
+
+def sequence_name(text: str) -> str:
+    """Return ``text`` when it is a sequence name (argparse ``type`` of ``--seqs``)."""
+    reason = sequence_reason(text)
+    if reason is not None:
+        raise argparse.ArgumentTypeError(reason)
+    return text
+
+
+def check_sequence_names(names: Sequence[str], option: str = '--seqs') -> None:
+    """Raise :class:`XirvioError` naming ``option`` when one of ``names`` is no name."""
+    for name in names:
+        reason = sequence_reason(name)
+        if reason is not None:
+            raise XirvioError(f'{option}: {reason}')
+
+
 def _identity(value: Any) -> Any:
     """Return what makes two entries of a list option the same: a path's resolved folder."""
     if not isinstance(value, Path):
@@ -212,6 +245,33 @@ ITERATIONS = integers(1, 64)
 NODE_ITERATIONS = replace(ITERATIONS, lo=0)
 #: Monte-Carlo noise samples per window.
 MC_SAMPLES = integers(1, 64)
+#: Adaptive iterations: the critic-score rise that counts as an improvement, and the iterations
+#: without one before the refinement stops (the node and replay).
+ADAPTIVE_THRESHOLD = Number(float, 0.0, 1e6)
+ADAPTIVE_PATIENCE = integers(1, 64)
+
+
+@dataclass(frozen=True)
+class Adaptive:
+    """
+    Adaptive iterations: stop refining once the critic's best score has converged.
+
+    The refinement stops when, for ``patience`` iterations in a row, no critic score has risen
+    above the best one before them by more than ``threshold`` (critic score units); the
+    iteration count is the cap (:mod:`xirvio_ros.inference`). The defaults are measured on the
+    shipped model (the README's performance table).
+    """
+
+    #: A score must beat the best before it by more than this to count as an improvement.
+    threshold: float = 0.0
+    #: Iterations without an improvement before the refinement stops.
+    patience: int = 2
+
+    def describe(self) -> str:
+        """Return the settings in words, e.g. ``threshold 0.05, patience 2``."""
+        return f'threshold {self.threshold:g}, patience {self.patience}'
+
+
 #: Seed of training and of the synthetic world.
 SEED = integers(0, 2**32 - 1)
 #: Seed of the inference noise; -1: a random seed each run (node and replay).
@@ -235,7 +295,12 @@ HELD_OUT = Number(float, 0.0, 1.0, lo_open=True)
 LEARNING_RATE = positive(1.0)
 
 #: The node's parameters that can change at run time, with their ranges.
-RUNTIME_PARAMETERS = {'iterations': NODE_ITERATIONS, 'mc_samples': MC_SAMPLES}
+RUNTIME_PARAMETERS = {
+    'iterations': NODE_ITERATIONS,
+    'mc_samples': MC_SAMPLES,
+    'adaptive_threshold': ADAPTIVE_THRESHOLD,
+    'adaptive_patience': ADAPTIVE_PATIENCE,
+}
 
 
 def validate_parameter(name: str, value: Any) -> str | None:
@@ -247,10 +312,84 @@ def validate_parameter(name: str, value: Any) -> str | None:
     if name == 'max_imu_gap':
         return MAX_IMU_GAP_S.reason(value, 'max_imu_gap (s)')
     if name in ('extrinsic', 'imu_extrinsic'):
-        ok = isinstance(value, list | tuple) and len(value) in (1, 7)
-        ok = ok and all(POSE_PART.contains(v) for v in value)
-        return None if ok else f'{name} must be [0.0] (from TF) or [x, y, z, qx, qy, qz, qw]'
+        return _pose_reason(name, value)
+    if name in FRAME_PARAMETERS:
+        return frame_reason(name, value)
     return None
+
+
+#: The names of the seven numbers of a pose parameter or option.
+POSE_FIELDS = ('x', 'y', 'z', 'qx', 'qy', 'qz', 'qw')
+#: The node's frame-id parameters.
+FRAME_PARAMETERS = ('odom_frame', 'base_frame')
+
+
+def _pose_reason(name: str, value: Any) -> str | None:
+    """Return why ``value`` is not ``[0.0]`` or seven finite pose numbers (None: it is)."""
+    shape = f'{name} must be [0.0] (from TF) or [x, y, z, qx, qy, qz, qw]'
+    if not isinstance(value, list | tuple) or len(value) not in (1, 7):
+        count = len(value) if isinstance(value, list | tuple) else 'no list of'
+        return f'{shape}, got {count} numbers'
+    labels = [f'{name} {field}' for field in POSE_FIELDS] if len(value) == 7 else [name]
+    for label, v in zip(labels, value, strict=True):
+        if not POSE_PART.contains(v):
+            return (
+                f'{label} is {v!r}; expected a finite number from {POSE_PART.lo:g} to '
+                f'{POSE_PART.hi:g} (metres, or a quaternion part)'
+            )
+    return None
+
+
+def frame_reason(name: str, value: Any) -> str | None:
+    """Return None when ``value`` can be the frame id ``name`` in TF, else why not."""
+    if not isinstance(value, str) or not value.strip():
+        return f'{name} must be a frame id such as odom or base_link, got {value!r}'
+    if value != value.strip() or value.startswith('/'):
+        return f'{name} {value!r}: a tf2 frame id has no leading slash or spaces'
+    return None
+
+
+def frame_parameters(odom_frame: str, base_frame: str) -> tuple[str, str]:
+    """
+    Return the node's ``(odom_frame, base_frame)`` after checking each and that they differ.
+
+    Raises
+    ------
+    XirvioError
+        Naming the parameter: an empty frame id, or the same frame twice (TF would publish
+        ``base_link -> base_link``, which tf2 refuses).
+
+    """
+    for name, value in zip(FRAME_PARAMETERS, (odom_frame, base_frame), strict=True):
+        reason = frame_reason(name, value)
+        if reason is not None:
+            raise XirvioError(f'{reason}; pass -p "{name}:=NAME"')
+    if odom_frame == base_frame:
+        raise XirvioError(
+            f'odom_frame and base_frame are both {odom_frame!r}; the published pose is base_frame '
+            'in odom_frame, so they must differ (defaults: odom and base_link)'
+        )
+    return odom_frame, base_frame
+
+
+def pose_option(values: Sequence[float], option: str) -> NDArray[np.float64]:
+    """
+    Return the ``[4, 4]`` pose of a CLI option's ``X Y Z QX QY QZ QW`` (normalised quaternion).
+
+    Raises
+    ------
+    XirvioError
+        Naming ``option`` for a quaternion of zero (or non-finite) norm.
+
+    """
+    quat = [float(v) for v in list(values)[3:7]]
+    norm = math.sqrt(sum(v * v for v in quat)) if len(quat) == 4 else 0.0
+    if not math.isfinite(norm) or norm < 1e-9:
+        raise XirvioError(
+            f'{option}: quaternion qx qy qz qw {quat} has norm {norm:.3g}; expected a rotation '
+            '(e.g. 0 0 0 1 for none)'
+        )
+    return pose_from_xyz_quat_xyzw(values)
 
 
 def pose_parameter(name: str, values: Sequence[float]) -> NDArray[np.float64] | None:
@@ -267,11 +406,11 @@ def pose_parameter(name: str, values: Sequence[float]) -> NDArray[np.float64] | 
     """
     values = list(values)
     hint = f'pass -p "{name}:=[x, y, z, qx, qy, qz, qw]"'
-    reason = validate_parameter('extrinsic', values)  # the text both pose parameters have said
+    reason = _pose_reason(name, values)
     if reason is None and len(values) == 1 and values[0] != 0.0:
-        reason = f'a single number must be 0.0 (from TF), got {values[0]}'
+        reason = f'{name}: a single number must be 0.0 (from TF), got {values[0]}'
     if reason is not None:
-        raise XirvioError(f'{name}: {reason}; {hint}')
+        raise XirvioError(f'{reason}; {hint}')
     if len(values) == 1:
         return None
     norm = math.sqrt(sum(float(v) ** 2 for v in values[3:7]))

@@ -48,9 +48,10 @@ from numpy.typing import NDArray
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from tqdm import tqdm
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import atomic_dir, not_owned
+from xirvio_ros.fsutil import atomic_dir, not_owned, read_image_file
 from xirvio_ros.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
 from xirvio_ros.kitti.sources import CAMERA_NAMES, KittiSource
+from xirvio_ros.kitti.timestamps import format_utc_stamp, ROS_MAX_S
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
 from xirvio_ros.names import (
@@ -171,7 +172,7 @@ def read_image(path: Path, channels: int) -> NDArray[np.uint8]:
         XirvioError: on an unreadable file or a channel count other than expected.
 
     """
-    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    raw = read_image_file(path)
     if raw is None:
         raise XirvioError(f'{path}: not a readable image (corrupt or truncated file?)')
     if raw.dtype != np.uint8:
@@ -369,6 +370,44 @@ def check_finite(source: KittiSource) -> None:
             )
 
 
+def check_stamps(source: KittiSource) -> None:
+    """
+    Refuse a source with a stamp that a ROS 2 ``builtin_interfaces/Time`` cannot hold.
+
+    Its ``sec`` is an int32: 1970-01-01 00:00:00 to 2038-01-19 03:14:07 UTC. ``--start`` is
+    checked when parsed, but the frames after it and the IMU around them may still pass the end.
+
+    Raises
+    ------
+        XirvioError: naming the stream, the stamp and the range, before anything is written.
+
+    """
+    last_ns = (ROS_MAX_S + 1) * 1_000_000_000 - 1
+    streams = {
+        'image': source.frames.t_ns,
+        'IMU sample': source.imu.t_ns,
+        'ground-truth pose': None if source.truth is None else source.truth.t_ns,
+    }
+    for what, stamps in streams.items():
+        if stamps is None or stamps.size == 0:
+            continue
+        for t_ns in (int(stamps.min()), int(stamps.max())):
+            if not 0 <= t_ns <= last_ns:
+                raise XirvioError(
+                    f'{source.description}: the {what} stamped {_utc(t_ns)} lies outside '
+                    '1970-01-01 00:00:00 .. 2038-01-19 03:14:07 UTC, the range of a ROS 2 stamp '
+                    '(int32 seconds); give an earlier --start (nothing was written)'
+                )
+
+
+def _utc(t_ns: int) -> str:
+    """Return ``t_ns`` as a UTC date, or as nanoseconds where no date can show it."""
+    try:
+        return f'{format_utc_stamp(t_ns)} UTC'
+    except (OverflowError, OSError, ValueError):
+        return f'{t_ns} ns'
+
+
 #: The mark of kitti2bag's bags (:func:`xirvio_ros.fsutil.not_owned`).
 TOOL = 'kitti2bag'
 
@@ -395,12 +434,13 @@ def convert(
     Raises
     ------
         XirvioError: on bad options, an existing ``out`` without ``overwrite``, an ``out`` that
-            is, contains or sits inside one of the source's files, a NaN or infinite value, or a
-            bad image.
+            is, contains or sits inside one of the source's files, a NaN or infinite value, a
+            stamp beyond the range of a ROS 2 stamp, or a bad image.
 
     """
     options.check()
     check_finite(source)
+    check_stamps(source)
     began = time.perf_counter()
     counts: dict[str, int] = {}
     shape: list[tuple[int, int]] = []

@@ -28,6 +28,10 @@ from xirvio_ros.messages.convert import check_tf_message
 from xirvio_ros.messages.typestore import TF_MESSAGE, TYPESTORE
 
 
+#: How far [ns] a message's log time may lie outside the span ``metadata.yaml`` gives.
+LOG_TIME_SLACK_NS = 1_000_000_000
+
+
 @dataclass(frozen=True)
 class BagTopic:
     """One topic of a bag: type, message count and the QoS its publishers offered."""
@@ -127,6 +131,7 @@ class BagReader:
                     f'after {sum(seen.values())} messages failed ({_first_line(exc)}); record '
                     'or convert the bag again'
                 ) from exc
+            self._check_log_time(conn.topic, int(t_ns))
             seen[conn.topic] += 1
             yield conn, int(t_ns), raw
         for topic, count in seen.items():
@@ -136,6 +141,36 @@ class BagReader:
                     f'{self.path}: {topic}: read {count} of the {listed} messages metadata.yaml '
                     'lists; the storage file is damaged (record or convert the bag again)'
                 )
+
+    def _check_log_time(self, topic: str, t_ns: int) -> None:
+        """
+        Refuse a log time outside a ROS 2 time, or outside the bag's span in ``metadata.yaml``.
+
+        A stamp of -5 ns in a 2011 bag cannot be written again (rosbags: "can't convert
+        negative int to unsigned") and would make ``xirvio play`` sleep 41 years before the
+        next message. The span is ``starting_time`` plus ``duration``, with
+        :data:`LOG_TIME_SLACK_NS` on either side; a bag whose ``metadata.yaml`` lists no
+        messages has none to compare with (its counts are checked after the pass).
+
+        Raises
+        ------
+        XirvioError
+            ``BAG: TOPIC: a message logged at T ns ...``, naming the range.
+
+        """
+        where = f'{self.path}: {topic}: a message logged at {t_ns} ns'
+        if not 0 <= t_ns < 2**63:
+            raise XirvioError(
+                f'{where}, outside 0 .. 2^63 - 1 ns (a ROS 2 time); the bag is damaged: record or '
+                'convert it again'
+            )
+        start, end = self._reader.start_time, self._reader.end_time
+        if start <= end and not start - LOG_TIME_SLACK_NS <= t_ns <= end + LOG_TIME_SLACK_NS:
+            raise XirvioError(
+                f'{where}, outside the {(end - start) * 1e-9:.3f} s from {start} ns that '
+                'metadata.yaml gives the bag (starting_time and duration); the bag is damaged: '
+                'record or convert it again (ros2 bag reindex rewrites metadata.yaml)'
+            )
 
     def messages(self, topics: Sequence[str] = ()) -> Iterator[tuple[str, int, Any]]:
         """

@@ -134,3 +134,50 @@ def read_odometry_sequence(root: str | Path, name: str) -> OdometrySequence:
         imu_path if imu_path.is_file() else None,
         read_rigid(imu_calib) if imu_calib.is_file() else None,
     )
+
+
+def _sequence_gap(root: Path, name: str) -> str | None:
+    """Return what ``root`` lacks of the sequence ``name`` for scoring (None: nothing)."""
+    files = {
+        'its ground-truth poses': root / 'poses' / f'{name}.txt',
+        'its IMU (VSVIO .mat)': root / 'imus' / f'{name}.mat',
+    }
+    for what, path in files.items():
+        if not path.is_file():
+            return f'{path} ({what}) is missing'
+    return None
+
+
+def require_sequences(roots: list[Path], names: list[str], option: str = '--seqs') -> None:
+    """
+    Refuse a name of ``names`` that is a complete sequence under none of ``roots``.
+
+    A complete sequence has ``sequences/NAME/``, ``poses/NAME.txt`` and ``imus/NAME.mat`` (what
+    evaluation and calibration read). With several roots a name needs to be complete under one
+    of them. Every name asked for is scored, so none is dropped without a word.
+
+    Raises
+    ------
+    XirvioError
+        Naming the first such name and what each root lacks (the file, or the sequence).
+
+    """
+    for root in roots:
+        if not (root / 'sequences').is_dir():
+            raise XirvioError(f'{root}: not an odometry-layout root (no sequences/ folder)')
+    for name in names:
+        gaps = []
+        for root in roots:
+            if not (root / 'sequences' / name).is_dir():
+                have = sorted(p.name for p in (root / 'sequences').iterdir() if p.is_dir())
+                listed = ' '.join(have[:8]) + (' ...' if len(have) > 8 else '') or 'none'
+                gaps.append(f'{root} has no sequences/{name} (it has {listed})')
+                continue
+            gap = _sequence_gap(root, name)
+            if gap is None:
+                break
+            gaps.append(gap)
+        else:
+            raise XirvioError(
+                f'{option}: sequence {name} is not complete under --data: {"; ".join(gaps)}'
+            )

@@ -83,11 +83,30 @@ def _parse_pose_line(path: Path, line_no: int, line: str) -> tuple[int | None, l
     )
 
 
-def _check_rotation(path: Path, line_no: int, pose: NDArray[np.float64]) -> None:
+#: The largest translation [m] a pose may hold on an axis (as for transforms: 1000 km).
+MAX_TRANSLATION_M = 1e6
+#: How far an entry of the 3x3 part may exceed 1 (a rotation's entries lie in [-1, 1]).
+ROTATION_TOLERANCE = 1e-2
+
+
+def _check_pose(path: Path, line_no: int, pose: NDArray[np.float64]) -> None:
+    """Refuse a pose that is not finite, moves beyond 1e6 m, or whose 3x3 is no rotation."""
     if not np.all(np.isfinite(pose)):
         raise at_line(path, line_no, 'pose has NaN or infinite values')
+    offset = np.abs(pose[:3, 3])
+    if offset.max() > MAX_TRANSLATION_M:
+        raise at_line(
+            path,
+            line_no,
+            f'translation {pose[0, 3]:.6g} {pose[1, 3]:.6g} {pose[2, 3]:.6g} is beyond '
+            f'{MAX_TRANSLATION_M:g} m on an axis; expected metres (numbers 4, 8 and 12)',
+        )
     rot = pose[:3, :3]
-    if np.abs(rot @ rot.T - np.eye(3)).max() > 1e-2 or np.linalg.det(rot) < 0:
+    # Checked before any product: entries beyond [-1, 1] are no rotation, and 1e200 squared
+    # would overflow into a numpy warning.
+    if np.abs(rot).max() > 1 + ROTATION_TOLERANCE or (
+        np.abs(rot @ rot.T - np.eye(3)).max() > ROTATION_TOLERANCE or np.linalg.det(rot) < 0
+    ):
         raise at_line(
             path,
             line_no,
@@ -102,11 +121,16 @@ def read_poses(path: str | Path) -> PoseFile:
 
     Raises
     ------
-        XirvioError: on a missing or empty file, a line of the wrong length, mixed formats, a
-            matrix that is not a rotation, or frame indices that do not increase.
+        XirvioError: on a missing or empty file (or a folder), a line of the wrong length,
+            mixed formats, a translation beyond 1e6 m, a matrix that is not a rotation, or
+            frame indices that do not increase.
 
     """
     p = Path(path)
+    if p.is_dir():
+        raise XirvioError(f'{p}: a folder, not a pose file (expected KITTI poses, a line a frame)')
+    if p.exists() and not p.is_file():
+        raise XirvioError(f'{p}: not a regular file (a pipe, device or socket); expected poses')
     if not p.is_file():
         raise XirvioError(f'{p}: pose file not found')
     indices: list[int] = []
@@ -126,7 +150,7 @@ def read_poses(path: str | Path) -> PoseFile:
                 p, line_no, f'frame index {idx} does not increase (previous {indices[-1]})'
             )
         pose = matrix_from_kitti_row(np.array(values))
-        _check_rotation(p, line_no, pose)
+        _check_pose(p, line_no, pose)
         indices.append(idx)
         rows.append(values)
     if not rows:

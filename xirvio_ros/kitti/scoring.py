@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.metrics import evaluate, Metrics, pooled
+from xirvio_ros.options import check_sequence_names
 
 
 Array = NDArray[np.float64]
@@ -65,7 +66,16 @@ def aligned_result(gt_path: Path, result_path: Path) -> tuple[Array, Array, NDAr
 
 
 def score_files(gt_dir: Path, results_dir: Path, seqs: list[str]) -> dict[str, Metrics]:
-    """Metrics of ``results_dir/XX.txt`` against ``gt_dir/XX.txt`` per sequence, and pooled."""
+    """
+    Metrics of ``results_dir/XX.txt`` against ``gt_dir/XX.txt`` per sequence, and pooled.
+
+    Raises
+    ------
+    XirvioError
+        On a name of ``seqs`` that is a path (``../gt/00``): no file outside the folders is read.
+
+    """
+    check_sequence_names(seqs)
     out: dict[str, Metrics] = {}
     triples = []
     for seq in seqs:

@@ -45,6 +45,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.fsutil import read_image_file, write_image_file
 from xirvio_ros.geometry import se3_inverse
 from xirvio_ros.kitti.calib import CameraCalib, OdometryCalib
 
@@ -90,8 +91,7 @@ def cam_to_cam(k: NDArray[np.float64], width: int, height: int) -> list[CameraCa
 def write_png(path: Path, rgb: NDArray[np.uint8]) -> None:
     """Write an RGB ``[H, W, 3]`` or gray ``[H, W]`` image as PNG."""
     img = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR) if rgb.ndim == 3 else rgb
-    if not cv2.imwrite(str(path), img):
-        raise XirvioError(f'{path}: could not write the PNG (is the disk full?)')
+    write_image_file(path, img)
 
 
 def write_depth_png(path: Path, depth_m: NDArray[np.float32]) -> None:
@@ -100,13 +100,12 @@ def write_depth_png(path: Path, depth_m: NDArray[np.float32]) -> None:
     value = np.where(valid, np.round(np.where(valid, depth_m, 0) * DEPTH_SCALE), 0).astype(
         np.uint16
     )
-    if not cv2.imwrite(str(path), value):
-        raise XirvioError(f'{path}: could not write the depth PNG')
+    write_image_file(path, value)
 
 
 def read_depth_png(path: str | Path) -> NDArray[np.float32]:
     """Read a KITTI-format depth PNG into metres (``inf`` where the file stores 0)."""
-    value = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    value = read_image_file(path)
     if value is None or value.dtype != np.uint16 or value.ndim != 2:
         raise XirvioError(f'{path}: expected a 16-bit single-channel depth PNG')
     return np.where(value > 0, value.astype(np.float32) / DEPTH_SCALE, np.inf).astype(np.float32)
