@@ -42,7 +42,7 @@ __version__ = '0.1.0'
 #: (layer, its modules and subpackages, the layers it may import), lowest first.
 LAYERS = (
     ('core', ('errors', 'fsutil', 'geometry', 'names', 'options', 'imu', 'metrics', 'device',
-              'shipped', 'dis_flow', 'plots', 'uncertainty'), ()),
+              'shipped', 'dis_flow', 'plots', 'uncertainty', 'camera'), ()),
     ('data', ('kitti',), ('core',)),
     ('synth', ('synth',), ('core', 'data')),
     ('modelfile', ('modelfile', 'inference'), ('core',)),

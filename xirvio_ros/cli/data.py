@@ -42,6 +42,14 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--size', type=IMAGE_SIZE, default='256x512', help='image size HxW (default 256x512)'
     )
+    p.add_argument(
+        '--camera',
+        default='kitti',
+        metavar='CAMERA',
+        help="the camera that renders the images, written to the calibration: 'kitti' (KITTI "
+        "00's camera scaled to --size per axis; default), 'kitti:NN' (sequence NN's), 'square' "
+        "(square pixels, KITTI's horizontal field of view), 'hfov:DEG', or 'fx,fy,cx,cy'",
+    )
     p.add_argument('--seed', type=SEED, default=0, help='seed of path, world, noise (default 0)')
     p.add_argument(
         '--layout',
@@ -74,6 +82,12 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
         default=0,
         help='number of extra random degradations',
     )
+    p.add_argument(
+        '--randomise',
+        action='store_true',
+        help='draw the street (width, building sizes, open road) and the picture (exposure, '
+        'noise, vignetting) from the seed, as for training data',
+    )
     p.add_argument('--gray', action='store_true', help='also write the grayscale camera 0')
     p.add_argument(
         '--depth', action='store_true', help='also write depth PNGs (KITTI depth format)'
@@ -96,6 +110,8 @@ def _run_synth(args: argparse.Namespace) -> int:
         frames=args.frames,
         height=height,
         width=width,
+        camera=args.camera,
+        randomise=args.randomise,
         seed=args.seed,
         layout=args.layout,
         sequence=args.sequence,

@@ -72,6 +72,10 @@ class XirvioConfig:
         imu_samples: K, IMU samples per step.
         image_hw: Model image size (height, width); flow is in pixels at this size.
         flow_input_hw: Size the flow field is resized to before the 2-D ResNet.
+        view_hw: Size of the canonical view the flow backend sees (KITTI 00's field of view,
+            :func:`xirvio_ros.camera.canonical_camera`): every image is warped into it from
+            its own camera. ``(0, 0)``: none (a model from before the canonical camera, which
+            takes images as they come).
         flow_scale_px: Flow is divided by this before the ResNet.
         flow_backend: ``dis`` (OpenCV DIS, outside the network) or ``raft_small``.
         raft_updates: RAFT's ``num_flow_updates`` (the paper: 6).
@@ -104,6 +108,7 @@ class XirvioConfig:
     imu_samples: int = 11
     image_hw: tuple[int, int] = (256, 512)
     flow_input_hw: tuple[int, int] = (64, 128)
+    view_hw: tuple[int, int] = (0, 0)
     flow_scale_px: float = 8.0
     flow_backend: str = 'dis'
     raft_updates: int = 6
@@ -134,6 +139,8 @@ class XirvioConfig:
             raise XirvioError(f'flow backend {self.flow_backend!r}: expected dis or raft_small')
         if self.norm not in NORMS:
             raise XirvioError(f'norm {self.norm!r}: expected one of {", ".join(NORMS)}')
+        if tuple(self.view_hw) != (0, 0) and min(self.view_hw) < 16:
+            raise XirvioError(f'view_hw {self.view_hw}: expected at least 16x16 (or 0x0: none)')
         if self.iterations < 1 or self.window_frames < 2 or self.imu_samples < 2:
             raise XirvioError('iterations >= 1, window_frames >= 2 and imu_samples >= 2 needed')
         if len(self.imu_mean) != 6 or len(self.imu_std) != 6 or min(self.imu_std) <= 0:

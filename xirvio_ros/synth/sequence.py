@@ -31,6 +31,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
+from xirvio_ros.camera import parse_camera
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir, check_output, not_owned
 from xirvio_ros.kitti.calib import write_cam_to_cam, write_odometry_calib, write_rigid
@@ -62,14 +63,14 @@ from xirvio_ros.synth.imu import (
     T_VELO_IMU,
 )
 from xirvio_ros.synth.oxts_synth import oxts_from_motion
-from xirvio_ros.synth.render import kitti_like_camera, Renderer
+from xirvio_ros.synth.render import Camera, Renderer
 from xirvio_ros.synth.trajectory import (
     FRAME_EVERY,
     procedural_trajectory,
     Trajectory,
     trajectory_from_poses,
 )
-from xirvio_ros.synth.world import build_world
+from xirvio_ros.synth.world import build_world, WorldStyle
 
 
 #: Start of a synthetic drive when none is given: the UTC date and hour of KITTI's first raw drive.
@@ -93,6 +94,14 @@ class SynthConfig:
     ----------
         frames: Number of images (10 Hz).
         height, width: Image size in pixels.
+        camera: The camera that renders them (:func:`xirvio_ros.camera.parse_camera`): ``kitti``
+            (KITTI 00's camera scaled to the size per axis; at 256x512 the canonical view),
+            ``kitti:NN``, ``square`` (square pixels, KITTI's horizontal field of view: the
+            camera of this project's data before the canonical camera), ``hfov:DEG`` or
+            ``fx,fy,cx,cy``. Its ``K`` goes into the calibration files.
+        randomise: Draw the street and the picture from the seed
+            (:meth:`xirvio_ros.synth.world.WorldStyle.draw`: street width, building sizes, open
+            road, exposure, noise, vignetting) instead of the fixed style.
         seed: Seed of the path, the world, the noise and the degradations.
         layout: ``"odometry"`` or ``"raw"``.
         sequence: Odometry sequence name.
@@ -112,6 +121,8 @@ class SynthConfig:
     frames: int = 100
     height: int = 256
     width: int = 512
+    camera: str = 'kitti'
+    randomise: bool = False
     seed: int = 0
     layout: str = 'odometry'
     sequence: str = '00'
@@ -196,6 +207,7 @@ def _validate(cfg: SynthConfig) -> None:
         )
     if cfg.height < 16 or cfg.width < 16:
         raise XirvioError(f'--size must be at least 16x16, got {cfg.height}x{cfg.width}')
+    parse_camera(cfg.camera, (cfg.height, cfg.width))  # raises on a bad --camera
     if cfg.layout not in LAYOUTS:
         raise XirvioError(f'layout {cfg.layout!r}: expected one of {", ".join(LAYOUTS)}')
     if cfg.imu_mat is not None and cfg.trajectory is None:
@@ -330,8 +342,10 @@ def synthesize(
     check_output(out, overwrite, inputs, replaceable=earlier_output)  # before any rendering
     began = time.perf_counter()
     traj, real_imu = _trajectory(cfg)
-    world = build_world(traj.poses_w_cam[:, :3, 3], cfg.seed)
-    camera = kitti_like_camera(cfg.height, cfg.width)
+    style = WorldStyle.draw(np.random.default_rng([cfg.seed, 7])) if cfg.randomise else None
+    world = build_world(traj.poses_w_cam[:, :3, 3], cfg.seed, style)
+    cam = parse_camera(cfg.camera, (cfg.height, cfg.width))
+    camera = Camera(cam.k, cam.height, cam.width)
     renderer = Renderer(world, camera)
     degs = list(cfg.degradations) + random_degradations(
         np.random.default_rng([cfg.seed, 99]), cfg.frames, cfg.random_degradations
@@ -341,6 +355,8 @@ def synthesize(
         last_clean = None
         for i in tqdm(range(cfg.frames), desc='synth', unit='frame', disable=not progress):
             rgb, depth = renderer.render(traj.frame_poses[i])
+            if style is not None:
+                rgb = style.photometric(rgb, np.random.default_rng([cfg.seed, 8, i]))
             shown = degrade_image(degs, i, rgb, last_clean, cfg.seed)
             if shown is rgb:
                 last_clean = rgb

@@ -23,7 +23,11 @@ The static synthetic world built around a trajectory.
   below the ground, which hides its foot.
 - Sky: a texture at infinity.
 
-The world is a pure function of the path and the seed, so every frame sees the same world.
+The world is a pure function of the path, the seed and its :class:`WorldStyle`, so every frame
+sees the same world. The default style is the one above; :meth:`WorldStyle.draw` randomises the
+street (how far the buildings stand from the road, how tall and deep they are, how often the
+road runs open between them) and the picture (exposure, sensor noise, vignetting), so that flow
+magnitude alone cannot tell speed (domain randomisation for training).
 """
 
 from __future__ import annotations
@@ -43,6 +47,63 @@ GROUND_CELL_M = 2.0
 GROUND_MARGIN_M = 160.0
 ROAD_CLEARANCE_M = 4.0
 Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class WorldStyle:
+    """
+    What a world looks like beyond its path (the defaults: this module's fixed street).
+
+    Attributes
+    ----------
+        offset_m: Range of a building's distance from the path [m] (street width).
+        depth_m: Range of a building's depth [m].
+        height_m: Range of a building's height [m].
+        open_chance: Chance that the gap after a building is long (open road).
+        long_gap_m: Range of a long gap [m].
+        gain: Exposure factor on every pixel.
+        noise: Standard deviation of the sensor noise [grey levels].
+        vignette: Darkening at the image corners (0: none, 0.5: half).
+
+    """
+
+    offset_m: tuple[float, float] = (5.0, 18.0)
+    depth_m: tuple[float, float] = (6.0, 14.0)
+    height_m: tuple[float, float] = (5.0, 24.0)
+    open_chance: float = 0.25
+    long_gap_m: tuple[float, float] = (12.0, 35.0)
+    gain: float = 1.0
+    noise: float = 0.0
+    vignette: float = 0.0
+
+    @staticmethod
+    def draw(rng: np.random.Generator) -> WorldStyle:
+        """Return a random style: narrow or wide streets, low or tall, open or built-up."""
+        near = float(rng.uniform(3.0, 9.0))
+        tall = float(rng.uniform(6.0, 32.0))
+        return WorldStyle(
+            offset_m=(near, near + float(rng.uniform(3.0, 16.0))),
+            depth_m=(float(rng.uniform(3.0, 8.0)), float(rng.uniform(9.0, 18.0))),
+            height_m=(float(rng.uniform(3.0, 0.6 * tall)), tall),
+            open_chance=float(rng.uniform(0.05, 0.8)),
+            long_gap_m=(12.0, float(rng.uniform(20.0, 90.0))),
+            gain=float(rng.uniform(0.6, 1.4)),
+            noise=float(rng.uniform(0.0, 6.0)),
+            vignette=float(rng.uniform(0.0, 0.5)),
+        )
+
+    def photometric(self, rgb: NDArray[np.uint8], rng: np.random.Generator) -> NDArray[np.uint8]:
+        """Return ``rgb`` ``[H, W, 3]`` with this style's exposure, vignetting and noise."""
+        if self.gain == 1.0 and self.noise == 0.0 and self.vignette == 0.0:
+            return rgb
+        h, w = rgb.shape[:2]
+        v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+        r2 = ((u - (w - 1) / 2) / (w / 2)) ** 2 + ((v - (h - 1) / 2) / (h / 2)) ** 2  # [H, W]
+        scale = self.gain * (1.0 - self.vignette * np.clip(r2 / 2.0, 0.0, 1.0))
+        out = rgb.astype(np.float32) * scale[..., None]
+        if self.noise > 0:
+            out += rng.normal(0.0, self.noise, size=out.shape).astype(np.float32)
+        return np.clip(out, 0, 255).astype(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -156,7 +217,9 @@ def _clear_of_path(tree: cKDTree, a: Array, b: Array) -> bool:
     return bool(dist.min() >= ROAD_CLEARANCE_M)
 
 
-def _buildings(rng: np.random.Generator, path: Array) -> list[tuple[Array, Array, float]]:
+def _buildings(
+    rng: np.random.Generator, path: Array, style: WorldStyle
+) -> list[tuple[Array, Array, float]]:
     pts, left = _arc_length_points(path, 1.0)
     tree = cKDTree(path[:, [0, 2]])
     quads: list[tuple[Array, Array, float]] = []
@@ -165,9 +228,9 @@ def _buildings(rng: np.random.Generator, path: Array) -> list[tuple[Array, Array
         while i < len(pts) - 2:
             length = int(rng.uniform(8, 26))
             j = min(i + length, len(pts) - 1)
-            offset = rng.uniform(5.0, 18.0)
-            depth = rng.uniform(6.0, 14.0)
-            height = rng.uniform(5.0, 24.0)
+            offset = rng.uniform(*style.offset_m)
+            depth = rng.uniform(*style.depth_m)
+            height = rng.uniform(*style.height_m)
             a = pts[i] + side * offset * left[i]
             b = pts[j] + side * offset * left[j]
             a_back = a + side * depth * left[i]
@@ -175,7 +238,11 @@ def _buildings(rng: np.random.Generator, path: Array) -> list[tuple[Array, Array
             candidates = [(a, b), (a, a_back), (b, b_back)]
             if all(_clear_of_path(tree, p, q) for p, q in candidates):
                 quads += [(p, q, height) for p, q in candidates]
-            gap = rng.uniform(0, 5) if rng.random() < 0.75 else rng.uniform(12, 35)
+            gap = (
+                rng.uniform(0, 5)
+                if rng.random() < 1.0 - style.open_chance
+                else rng.uniform(*style.long_gap_m)
+            )
             i = j + int(gap) + 1
     return quads
 
@@ -201,14 +268,16 @@ def _walls(
     return Walls(p0, p1, base - heights, base, tint, rng.uniform(0, 100, size=(m, 2)), shade)
 
 
-def build_world(path_positions: Array, seed: int = 0) -> World:
+def build_world(path_positions: Array, seed: int = 0, style: WorldStyle | None = None) -> World:
     """Build the world around camera positions ``[N, 3]`` (world frame) for ``seed``."""
     rng = np.random.default_rng(seed)
     origin, ground_y = _ground(path_positions)
     dy_dz, dy_dx = np.gradient(ground_y.astype(np.float64), GROUND_CELL_M)
     textures = ground_texture(rng), facade_texture(rng), sky_texture(rng)
     walls = _walls(
-        rng, _buildings(rng, path_positions), lambda x, z: ground_lookup(origin, ground_y, x, z)
+        rng,
+        _buildings(rng, path_positions, style or WorldStyle()),
+        lambda x, z: ground_lookup(origin, ground_y, x, z),
     )
     return World(
         origin, ground_y, dy_dx.astype(np.float32), dy_dz.astype(np.float32), walls, *textures

@@ -42,6 +42,10 @@ class TrainConfig:
     flow: str = 'dis'  # the frozen flow backend: dis, or raft_small (the paper's RAFT-S)
     dis_preset: str = 'medium'  # DIS preset: ultrafast, fast, medium
     flow_hw: tuple[int, int] = (64, 128)  # the flow grid fed to the ResNet
+    # Share of the training windows whose IMU is 10 Hz (KITTI raw synced drives), interpolated.
+    imu_10hz_fraction: float = 0.25
+    # The canonical view the flow runs on (xirvio_ros.camera); None: images as they come.
+    view_hw: tuple[int, int] | None = (128, 256)
     iterations: int = 16  # I, refinement iterations
     dropout: float | None = None  # G_T dropout; None: the variant's (0.1, the paper's)
     critic_dropout: float | None = None  # None: the model's 0 (the paper: 0.1)

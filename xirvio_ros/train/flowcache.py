@@ -16,10 +16,12 @@
 Flow cache: the frozen flow backend runs once per (sequence, backend, settings, resolution).
 
 A cache entry is ``KEY.npy``: float16 ``[N-1, 2, h, w]``, the flow between consecutive frames in
-pixels of the model's ``image_hw``, and ``KEY.json`` describing it. ``KEY`` is a hash of the
-image folder, a fingerprint of its files (count, total size, newest mtime), the backend and its
-settings, and both resolutions; a changed sequence gets a new entry. Entries are written to a
-temporary name and renamed, so an interrupted run leaves no half entry.
+pixels of the model's ``image_hw``, and ``KEY.json`` describing it. With a canonical view
+(``view_hw``), every image is first warped from its camera (the sequence's ``calib.txt``) into
+the canonical camera (:class:`xirvio_ros.camera.CameraWarp`), as the runtime does. ``KEY`` is a
+hash of the image folder, a fingerprint of its files (count, total size, newest mtime), the
+backend and its settings, the resolutions and the camera; a changed sequence gets a new entry.
+Entries are written to a temporary name and renamed, so an interrupted run leaves no half entry.
 """
 
 from __future__ import annotations
@@ -37,8 +39,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
+from xirvio_ros.camera import CameraWarp, canonical_camera, pinhole
 from xirvio_ros.dis_flow import DisFlow
 from xirvio_ros.errors import XirvioError
+from xirvio_ros.fsutil import read_image_file
 
 
 def default_cache_dir() -> Path:
@@ -55,6 +59,37 @@ class FlowSettings:
     preset: str = 'medium'
     out_hw: tuple[int, int] = (64, 128)
     image_hw: tuple[int, int] = (256, 512)
+    view_hw: tuple[int, int] | None = None  # the canonical view; None: images as they come
+
+    @staticmethod
+    def of_model(cfg: dict[str, Any], preset: str) -> FlowSettings:
+        """Return the settings a model of config ``cfg`` (plain types) was trained with."""
+        view = tuple(cfg.get('view_hw') or (0, 0))
+        return FlowSettings(
+            cfg['flow_backend'],
+            preset,
+            tuple(cfg['flow_input_hw']),  # type: ignore[arg-type]
+            tuple(cfg.get('image_hw', (256, 512))),  # type: ignore[arg-type]
+            None if view == (0, 0) else view,  # type: ignore[arg-type]
+        )
+
+    def warp(
+        self, camera_k: tuple[float, ...] | None, size_hw: tuple[int, int], where: str
+    ) -> CameraWarp | None:
+        """
+        Return the warp into the canonical view (None: these settings have none).
+
+        ``camera_k``: ``(fx, fy, cx, cy)`` of the images, which are ``size_hw``.
+        """
+        if self.view_hw is None:
+            return None
+        if camera_k is None or len(camera_k) != 4:
+            raise XirvioError(
+                f"{where}: the images' camera intrinsics are needed to warp them into the "
+                'canonical camera (calib.txt P0/P2 of the sequence)'
+            )
+        cam = pinhole((camera_k[0], camera_k[1], camera_k[2], camera_k[3]), size_hw)
+        return CameraWarp(cam.check(where), canonical_camera(self.view_hw))
 
     def describe(self) -> dict[str, object]:
         """Plain-type description (the model's ``flow_backend`` metadata)."""
@@ -63,6 +98,7 @@ class FlowSettings:
             'preset': self.preset,
             'out_hw': list(self.out_hw),
             'image_hw': list(self.image_hw),
+            **({'view_hw': list(self.view_hw)} if self.view_hw is not None else {}),
         }
 
 
@@ -87,7 +123,7 @@ def check_image(
     path
         The file ``img`` was decoded from (named in the error).
     img
-        What ``cv2.imread`` returned (None: not decoded).
+        What :func:`~xirvio_ros.fsutil.read_image_file` returned (None: not decoded).
     like
         The sequence's first image and its ``(height, width)``, which every image must have.
 
@@ -119,7 +155,7 @@ def check_image(
 
 def _read(path: Path, like: tuple[Path, tuple[int, int]] | None = None) -> NDArray[np.uint8]:
     """Gray ``[H, W]`` exactly as the runtime makes it from an rgb8 message (cvtColor)."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    img = read_image_file(path)
     check_image(path, img, like)
     assert img is not None
     return img if img.ndim == 2 else cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2GRAY)
@@ -127,20 +163,27 @@ def _read(path: Path, like: tuple[Path, tuple[int, int]] | None = None) -> NDArr
 
 def _first_size(path: Path) -> tuple[Path, tuple[int, int]]:
     """Return ``path`` and its ``(height, width)`` (checked): what a sequence's images share."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    img = read_image_file(path)
     check_image(path, img)
     assert img is not None
     return path, (int(img.shape[0]), int(img.shape[1]))
 
 
-def _dis_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> NDArray[np.float16]:
+def _dis_flows(
+    paths: list[Path], settings: FlowSettings, progress: bool, camera_k: tuple[float, ...] | None
+) -> NDArray[np.float16]:
     state = local()
     like = _first_size(paths[0])
+    warp = settings.warp(camera_k, like[1], str(paths[0].parent))
+
+    def read(path: Path) -> NDArray[np.uint8]:
+        img = _read(path, like)
+        return img if warp is None else warp.warp(img)
 
     def pair(i: int) -> NDArray[np.float16]:
         if not hasattr(state, 'dis'):
             state.dis = DisFlow(settings.preset)
-        a, b = _read(paths[i], like), _read(paths[i + 1], like)
+        a, b = read(paths[i]), read(paths[i + 1])
         return state.dis(a, b, settings.out_hw, settings.image_hw).astype(np.float16)
 
     out = np.empty((len(paths) - 1, 2, *settings.out_hw), dtype=np.float16)
@@ -159,7 +202,11 @@ def _dis_flows(paths: list[Path], settings: FlowSettings, progress: bool) -> NDA
 
 
 def raft_flows(
-    paths: list[Path], settings: FlowSettings, progress: bool, raft: Any = None
+    paths: list[Path],
+    settings: FlowSettings,
+    progress: bool,
+    raft: Any = None,
+    camera_k: tuple[float, ...] | None = None,
 ) -> NDArray[np.float16]:
     """
     Return RAFT-S flows ``[N-1, 2, h, w]`` between consecutive ``paths`` (not cached).
@@ -177,12 +224,14 @@ def raft_flows(
     out = np.empty((len(paths) - 1, 2, *settings.out_hw), dtype=np.float16)
 
     like = _first_size(paths[0])
+    warp = settings.warp(camera_k, like[1], str(paths[0].parent))
 
     def rgb(p: Path) -> torch.Tensor:
-        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)  # unchanged: to check its bit depth
+        img = read_image_file(p)  # unchanged: to check its bit depth
         check_image(p, img, like)
         assert img is not None
         img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img[..., :3]
+        img = img if warp is None else warp.warp(img)
         return torch.from_numpy(cv2.cvtColor(img, cv2.COLOR_BGR2RGB)).permute(2, 0, 1)[None]
 
     prev = rgb(paths[0])
@@ -201,21 +250,33 @@ def cached_flows(
     settings: FlowSettings,
     cache_dir: Path | None = None,
     progress: bool = True,
+    camera_k: tuple[float, ...] | None = None,
 ) -> NDArray[np.float16]:
-    """Flows ``[N-1, 2, h, w]`` between consecutive ``paths``, from the cache or computed."""
+    """
+    Flows ``[N-1, 2, h, w]`` between consecutive ``paths``, from the cache or computed.
+
+    ``camera_k``: the images' ``(fx, fy, cx, cy)``, for the warp into the canonical view when
+    ``settings`` has one.
+    """
     if len(paths) < 2:
         where = f'{paths[0].parent}: ' if paths else ''
         raise XirvioError(f'{where}{len(paths)} image(s); flow needs at least two images')
     folder = cache_dir or default_cache_dir()
-    key_doc = {'images': _fingerprint(paths), 'flow': settings.describe(), 'format': 2}
+    key_doc: dict[str, Any] = {
+        'images': _fingerprint(paths),
+        'flow': settings.describe(),
+        'format': 2,
+    }
+    if settings.view_hw is not None and camera_k is not None:
+        key_doc['camera_k'] = [float(v) for v in camera_k]
     key = hashlib.sha1(json.dumps(key_doc, sort_keys=True).encode()).hexdigest()[:20]
     npy = folder / f'{key}.npy'
     if npy.is_file():
         return np.load(npy, mmap_mode='r')
     if settings.backend == 'dis':
-        flows = _dis_flows(paths, settings, progress)
+        flows = _dis_flows(paths, settings, progress, camera_k)
     elif settings.backend == 'raft_small':
-        flows = raft_flows(paths, settings, progress)
+        flows = raft_flows(paths, settings, progress, camera_k=camera_k)
     else:
         raise XirvioError(f'flow backend {settings.backend!r}: expected dis or raft_small')
     folder.mkdir(parents=True, exist_ok=True)

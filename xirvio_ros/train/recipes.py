@@ -63,6 +63,8 @@ PAPER: Mapping[str, Any] = MappingProxyType({
     'critic_rank': 0.0,
     'pose_bias': 0.0,
     'critic_stage': 0,
+    'imu_10hz_fraction': 0.0,  # 100 Hz IMU only
+    'view_hw': (256, 512),  # KITTI's field of view at 256x512: the images the paper feeds RAFT
 })  # fmt: skip
 
 RANKED: Mapping[str, Any] = MappingProxyType({
@@ -79,6 +81,8 @@ RANKED: Mapping[str, Any] = MappingProxyType({
     'critic_rank': 20.0,  # the critic selects an iteration, so it learns to order them
     'pose_bias': 0.0,
     'critic_stage': 0,
+    'imu_10hz_fraction': 0.25,  # KITTI raw synced drives' 10 Hz OXTS is a known input
+    'view_hw': (128, 256),  # the canonical camera at the flow's 128x256 (xirvio_ros.camera)
 })  # fmt: skip
 
 XIRVIO_ROS: Mapping[str, Any] = MappingProxyType({

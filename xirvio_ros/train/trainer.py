@@ -91,7 +91,7 @@ class TrainState:
 
 def load_data(cfg: TrainConfig) -> WindowSet:
     """Return the training sequences of every ``cfg.data`` root as windows (paper split)."""
-    settings = FlowSettings(cfg.flow, cfg.dis_preset, cfg.flow_hw)
+    settings = FlowSettings(cfg.flow, cfg.dis_preset, cfg.flow_hw, view_hw=cfg.view_hw)
     seqs = []
     rank, _ = world()
     for root in cfg.data:
@@ -114,7 +114,7 @@ def load_data(cfg: TrainConfig) -> WindowSet:
             f'no training sequence with poses and imus/*.mat under {where} (KITTI names '
             'outside the paper split 00 01 02 06 08 09 need --seqs)'
         )
-    return WindowSet(seqs)
+    return WindowSet(seqs, imu_10hz_fraction=cfg.imu_10hz_fraction)
 
 
 def model_config(cfg: TrainConfig, data: WindowSet) -> XirvioConfig:
@@ -126,6 +126,7 @@ def model_config(cfg: TrainConfig, data: WindowSet) -> XirvioConfig:
         'imu_std': std,
         'flow_backend': cfg.flow,
         'flow_input_hw': cfg.flow_hw,
+        'view_hw': cfg.view_hw or (0, 0),
         'norm': cfg.norm,
         'imu_prior': cfg.imu_prior,
     }

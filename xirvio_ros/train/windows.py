@@ -22,6 +22,11 @@ k (frames k, k+1) gets: the cached flow ``[2, h, w]``, K IMU samples ``[K, 6]`` 
 a camera degradation on either frame, an IMU degradation, or an IMU gap longer than
 ``max_imu_gap_ns``). A window starting at frame i holds steps i, i+1, i+2.
 
+The IMU of each step is also resampled from every tenth row only (``imu_10hz``): the 10 Hz
+OXTS of KITTI raw synced drives, interpolated as the runtime does. A ``WindowSet`` with
+``imu_10hz_fraction`` gives that fraction of its windows (fixed by a seeded draw) the 10 Hz IMU,
+so that such an input is a condition the model knows.
+
 The camera is ``image_2`` when present, else ``image_0``; the pose file is camera 0's (equal to
 camera 2's motion up to KITTI's 6 cm baseline; the synthetic rig puts them together).
 """
@@ -59,6 +64,7 @@ class SequenceSteps:
         targets: ``[N-1, 6]`` float32 relative poses.
         degraded_visual: ``[N-1]`` a camera degradation touches the step.
         degraded_imu: ``[N-1]`` an IMU degradation or gap touches the step.
+        imu_10hz: ``[N-1, K, 6]`` the IMU resampled from every tenth row (10 Hz), or None.
 
     """
 
@@ -71,6 +77,7 @@ class SequenceSteps:
     targets: NDArray[np.float32]
     degraded_visual: NDArray[np.bool_]
     degraded_imu: NDArray[np.bool_]
+    imu_10hz: NDArray[np.float32] | None = None
 
     @property
     def steps(self) -> int:
@@ -95,9 +102,13 @@ def load_sequence(
         raise XirvioError(f'{root}/imus/{sequence}.mat: training needs the 100 Hz IMU')
     cam = 2 if 2 in seq.images else min(seq.images)
     raw = read_vsvio_imu(seq.imu_mat, seq.frames)
-    imu, gaps = resample_steps(row_times_ns(seq.t_ns, raw.shape[0]), raw, seq.t_ns, imu_samples)
+    rows_t = row_times_ns(seq.t_ns, raw.shape[0])
+    imu, gaps = resample_steps(rows_t, raw, seq.t_ns, imu_samples)
+    imu_10hz, _ = resample_steps(rows_t[::10], raw[::10], seq.t_ns, imu_samples)
     targets = pose6_from_matrix(relative_poses(seq.poses.poses_w_cam)).astype(np.float32)
-    flows = cached_flows(seq.images[cam], settings, cache_dir, progress)
+    k = seq.calib.projections[cam][:, :3]  # [3, 3] the rectified camera's K
+    camera_k = (float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]))
+    flows = cached_flows(seq.images[cam], settings, cache_dir, progress, camera_k)
     visual = np.zeros(seq.frames, dtype=bool)
     imu_bad = np.zeros(seq.frames, dtype=bool)
     sidecar = root / 'sequences' / sequence / SIDECAR
@@ -115,6 +126,7 @@ def load_sequence(
         targets=targets,
         degraded_visual=visual[:-1] | visual[1:],
         degraded_imu=(imu_bad[:-1] | imu_bad[1:]) | (gaps > max_imu_gap_ns),
+        imu_10hz=imu_10hz,
     )
 
 
@@ -144,9 +156,15 @@ class WindowSet:
         sequences: list[SequenceSteps],
         window_frames: int = 4,
         index: NDArray[np.int64] | None = None,
+        imu_10hz_fraction: float = 0.0,
     ) -> None:
-        """Index every window of ``window_frames`` frames (or the ``(sequence, start)`` rows)."""
+        """
+        Index every window of ``window_frames`` frames (or the ``(sequence, start)`` rows).
+
+        ``imu_10hz_fraction`` of the windows get the 10 Hz IMU (module doc).
+        """
         self.sequences = sequences
+        self.imu_10hz_fraction = float(imu_10hz_fraction)
         self.steps = window_frames - 1
         if index is None:
             index = np.array(
@@ -160,6 +178,9 @@ class WindowSet:
         self.index = np.asarray(index, dtype=np.int64).reshape(-1, 2)
         if self.index.shape[0] == 0:
             raise XirvioError(f'no window of {window_frames} frames in the data')
+        draw = np.random.default_rng(10).random(self.index.shape[0])
+        #: ``[N]`` the windows that get the 10 Hz IMU.
+        self.imu_10hz = draw < self.imu_10hz_fraction
 
     def __len__(self) -> int:
         """Return the number of windows."""
@@ -168,11 +189,12 @@ class WindowSet:
     def batch(self, indices: NDArray[np.int64]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Flows, IMU and targets of the windows ``indices``."""
         flows, imus, targets = [], [], []
-        for s, i in self.index[indices]:
+        for (s, i), slow in zip(self.index[indices], self.imu_10hz[indices], strict=True):
             seq = self.sequences[s]
             sl = slice(int(i), int(i) + self.steps)
             flows.append(np.asarray(seq.flows[sl], dtype=np.float32))
-            imus.append(seq.imu[sl])
+            slow_imu = seq.imu_10hz if slow else None
+            imus.append(seq.imu[sl] if slow_imu is None else slow_imu[sl])
             targets.append(seq.targets[sl])
         return (
             torch.from_numpy(np.stack(flows)),
@@ -229,7 +251,8 @@ def split_validation(data: WindowSet, fraction: float) -> tuple[WindowSet, Windo
     window = data.steps + 1
     if not val:
         return data, None
+    slow = data.imu_10hz_fraction
     return (
-        WindowSet(data.sequences, window, np.array(train)),
-        WindowSet(data.sequences, window, np.array(val)),
+        WindowSet(data.sequences, window, np.array(train), slow),
+        WindowSet(data.sequences, window, np.array(val), slow),
     )
