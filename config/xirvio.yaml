@@ -16,3 +16,5 @@ xirvio:
                             # until it resolves); or [x, y, z, qx, qy, qz, qw] (kitti2bag prints it)
     imu_extrinsic: [0.0]    # [0.0]: IMU pose in base_link from TF (without tf2_ros: the samples as
                             # they are, one WARN); or [x, y, z, qx, qy, qz, qw] (rotation used)
+    camera_k: [0.0]         # [0.0]: intrinsics from camera_info (the image topic's sibling); or
+                            # [fx, fy, cx, cy] in pixels of the images, for a camera without one

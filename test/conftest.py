@@ -133,6 +133,16 @@ def synth_bag(synth_odometry, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope='session')
+def synth_camera(synth_bag):
+    """Return the camera of ``synth_bag``'s images, from its first CameraInfo."""
+    from xirvio_ros.bag.reader import read_topics
+    from xirvio_ros.messages.convert import camera_info_intrinsics
+
+    topic = '/kitti/camera_color_left/camera_info'
+    return camera_info_intrinsics(read_topics(synth_bag, [topic])[topic][0][1])
+
+
+@pytest.fixture(scope='session')
 def tiny_model(synth_odometry, tmp_path_factory) -> Path:
     """Return a tiny dis model trained 2 steps on the synthetic fixture, exported to a .ts file."""
     return _tiny_model(synth_odometry, tmp_path_factory.mktemp('model'))

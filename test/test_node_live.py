@@ -136,6 +136,37 @@ def test_diagnostics_say_tf_is_off(live_run) -> None:
     assert status.hardware_id == 'xirvio'
 
 
+def test_the_camera_comes_from_the_sibling_camera_info(live_run) -> None:
+    rec, out = live_run
+    info = '/kitti/camera_color_left/camera_info'
+    assert f'from CameraInfo on {info}: images are warped' in out
+    values = {kv.key: kv.value for kv in rec.decoded('/diagnostics')[-1].status[0].values}
+    assert values['camera intrinsics'] == f'CameraInfo on {info}'
+    assert values['camera'].startswith('256x128 fx') and float(values['view coverage [%]']) > 95
+
+
+def _xyz(rec: Recorder) -> np.ndarray:
+    return np.array([
+        [m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
+        for m in rec.decoded('/xirvio/odom')
+    ])  # fmt: skip
+
+
+def test_node_with_camera_k_equals_replay(live_bag: Path, live_model: Path, extrinsic: str):
+    """A camera that publishes no CameraInfo: the parameter gives the same estimates."""
+    from xirvio_ros.bag.replay import replay
+
+    topic = '/kitti/camera_color_left/camera_info'
+    k = read_topics(live_bag, [topic])[topic][0][1].k
+    param = f'camera_k:=[{k[0]!r}, {k[4]!r}, {k[2]!r}, {k[5]!r}]'
+    rec, out = _run(live_bag, live_model, extrinsic, ('seed:=0', param), EVERY_FRAME_RATE)
+    assert 'from camera_k parameter' in out
+    offline = replay(live_bag, live_model, seed=0, progress=False)
+    node_xyz = _xyz(rec)
+    assert node_xyz.shape == (len(offline.estimates), 3)
+    assert np.abs(node_xyz - np.array([e.pose[:3, 3] for e in offline.estimates])).max() < 1e-6
+
+
 def _set_parameter(name: str, value: int) -> tuple[bool, str]:
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters

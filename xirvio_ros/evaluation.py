@@ -467,14 +467,18 @@ def load_eval_items(
     Raises
     ------
     XirvioError
-        When none of ``sequences`` is under any root (or a root is not an odometry layout).
+        When one of ``sequences`` is complete under no root, naming what is missing
+        (:func:`~xirvio_ros.kitti.odometry.require_sequences`), or a root is not an odometry
+        layout.
 
     """
+    from xirvio_ros.kitti.odometry import require_sequences
     from xirvio_ros.train.flowcache import FlowSettings
     from xirvio_ros.train.windows import list_sequences, load_sequence
 
+    require_sequences(roots, sequences)  # before any work: every name asked for is scored
     cfg = model.config
-    settings = FlowSettings(cfg['flow_backend'], model.flow_preset, tuple(cfg['flow_input_hw']))
+    settings = FlowSettings.of_model(cfg, model.flow_preset)
     items: list[tuple[str, SequenceSteps, Path | None]] = []
     for root in roots:
         for name in list_sequences(root):

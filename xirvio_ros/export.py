@@ -24,6 +24,10 @@ DESIGN.md). Exported methods:
   ``[B, 3, H, W]`` in, RAFT-S inside (``raft_small`` models only; ``dis`` models raise).
 - ``infer(visual [B, S, N_C], imu [B, S, K, 6], iterations, samples)`` -> pose ``[B, S, 6]``,
   covariance ``[B, S, 6, 6]``, weights ``[B, C, S]``, critic scores ``[B, I]``, selected ``[B]``.
+- ``infer_adaptive(visual, imu, iterations, samples, threshold, patience)``: ``infer``'s
+  outputs, the refinement stopped once the critic's best score has not risen by more than
+  ``threshold`` for ``patience`` iterations (at most ``iterations``; scores ``[B, I_run]``).
+  Files exported before it have only ``infer``; the runtime then runs fixed iterations.
 
 :func:`load_exported` checks the metadata against what the caller needs and refuses a mismatch
 with a message that names it.
@@ -37,6 +41,7 @@ from typing import Any
 import torch
 from torch import nn, Tensor
 from xirvio_ros import __version__
+from xirvio_ros.camera import canonical_camera, CANONICAL_SOURCE
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import check_not_input, check_output, write_bytes_atomic
 from xirvio_ros.model.config import XirvioConfig
@@ -86,6 +91,19 @@ class ExportedXirvio(nn.Module):
         """Critic-selected pose, covariance, weights, scores and selected iteration."""
         return self.model.infer(visual, imu, iterations, samples)
 
+    @torch.jit.export
+    def infer_adaptive(
+        self,
+        visual: Tensor,
+        imu: Tensor,
+        iterations: int,
+        samples: int,
+        threshold: float,
+        patience: int,
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """:meth:`infer` with at most ``iterations``, stopped once the critic has converged."""
+        return self.model.infer_adaptive(visual, imu, iterations, samples, threshold, patience)
+
     def forward(
         self, visual: Tensor, imu: Tensor, iterations: int, samples: int
     ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
@@ -122,6 +140,22 @@ def metadata(cfg: XirvioConfig, ckpt: dict[str, Any]) -> dict[str, Any]:
         'package_version': __version__,
         'config': cfg.to_dict(),
         **({'uncertainty': ckpt['calibration']} if ckpt.get('calibration') else {}),
+        **_camera(cfg),
+    }
+
+
+def _camera(cfg: XirvioConfig) -> dict[str, Any]:
+    """Metadata ``camera``: the canonical camera at the image size, and the flow's view size."""
+    if tuple(cfg.view_hw) == (0, 0):
+        return {}
+    model = canonical_camera(cfg.image_hw)
+    return {
+        'camera': {
+            'source': f'KITTI odometry {CANONICAL_SOURCE} left camera, resized per axis',
+            'k': [model.fx, model.fy, model.cx, model.cy],
+            'size': list(cfg.image_hw),
+            'view_size': list(cfg.view_hw),
+        }
     }
 
 
@@ -206,13 +240,51 @@ def export_checkpoint(
     raft_weights: str | Path | None = 'default',
     overwrite: bool = False,
 ) -> dict[str, Any]:
-    """Export a training checkpoint to a TorchScript file (``xirvio export``; see export_model)."""
+    """
+    Export a training checkpoint to a TorchScript file (``xirvio export``; see export_model).
+
+    An exported ``.ts`` file is exported again (:func:`export_model_file`).
+    """
     from xirvio_ros.checkpoint import checkpoint_config, model_from_checkpoint
 
+    if Path(ckpt_path).suffix == '.ts':
+        return export_model_file(ckpt_path, out, overwrite)
     check_model_output(out, overwrite, (ckpt_path,))  # before the checkpoint is read
     model, ckpt = model_from_checkpoint(ckpt_path)
     cfg = checkpoint_config(ckpt, ckpt_path)
     return export_model(model, cfg, ckpt, out, raft_weights, overwrite, (ckpt_path,))
+
+
+def export_model_file(
+    model_path: str | Path, out: str | Path, overwrite: bool = False
+) -> dict[str, Any]:
+    """
+    Export the network of an exported ``model_path`` again, with this version's code.
+
+    The weights (RAFT's too) and the metadata are the file's (``package_version`` becomes this
+    one's), so a file written before a change of the exported code (``infer_adaptive``, the
+    per-call work done once) gains it with nothing else changed. ``out`` is checked as an
+    export's output and written atomically.
+    """
+    from xirvio_ros.modelfile import load_exported
+
+    check_model_output(out, overwrite, (model_path,))
+    module, meta = load_exported(model_path)
+    cfg = XirvioConfig.from_dict(meta['config'])
+    model = Xirvio(cfg)
+    model.load_state_dict(module.model.state_dict())
+    raft = None
+    if cfg.flow_backend == 'raft_small':
+        raft = RaftBackend(cfg, None)
+        raft.load_state_dict(module.raft.state_dict())
+    scripted = torch.jit.script(ExportedXirvio(model.eval(), raft).eval())
+    meta = {**meta, 'package_version': __version__}
+    smoke_test(scripted, meta, out)
+    buffer = io.BytesIO()
+    torch.jit.save(scripted, buffer, _extra_files={METADATA_NAME: json.dumps(meta, indent=1)})
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(Path(out), buffer.getbuffer())
+    return meta
 
 
 def calibrate_model_file(

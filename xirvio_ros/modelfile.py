@@ -30,6 +30,7 @@ import warnings
 import zipfile
 
 import torch
+from xirvio_ros.camera import Intrinsics
 from xirvio_ros.dis_flow import PRESETS
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.options import ITERATIONS
@@ -53,6 +54,9 @@ IMU_CONVENTION = 'x forward, y left, z up (KITTI OXTS)'
 METADATA_NAME = 'xirvio.json'
 #: The longest frame interval a model may say it was trained at [s] (0.1 Hz).
 MAX_FRAME_INTERVAL_S = 10.0
+#: The shortest [s] (1 kHz): below it no camera delivers frames and the runtime's gap checks
+#: would mark every step degraded.
+MIN_FRAME_INTERVAL_S = 0.001
 
 
 def _archive_names(path: Path) -> list[str]:
@@ -159,6 +163,10 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
         found = sorted(p.glob('*.ts'))
         hint = f'e.g. {found[0]}' if found else 'export one with xirvio export CKPT -o NAME.ts'
         raise XirvioError(f'{p}: a folder, not a model file; pass an exported NAME.ts ({hint})')
+    if p.exists() and not p.is_file():
+        raise XirvioError(
+            f'{p}: not a regular file (a pipe, device or socket); pass an exported NAME.ts'
+        )
     if not p.is_file():
         raise XirvioError(f'{p}: model file not found (export one with xirvio export)')
     if not zipfile.is_zipfile(p):
@@ -167,7 +175,8 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
         )
     extra = {METADATA_NAME: ''}
     try:
-        module = torch.jit.load(str(p), map_location='cpu', _extra_files=extra)
+        with p.open('rb') as file:  # torch's own open takes only UTF-8 names
+            module = torch.jit.load(file, map_location='cpu', _extra_files=extra)
     except Exception as exc:  # torch raises RuntimeError, ValueError, zipfile errors...
         if _is_checkpoint(p):
             raise XirvioError(
@@ -180,9 +189,21 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
         raise XirvioError(f'{p}: no {METADATA_NAME} inside; export it with xirvio export')
     try:
         meta = json.loads(extra[METADATA_NAME])
-    except json.JSONDecodeError as exc:
-        raise XirvioError(f'{p}: {METADATA_NAME} is not JSON ({exc})') from exc
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, a 5000-digit int, [[[[...
+        raise XirvioError(
+            f'{p}: {METADATA_NAME} is not JSON metadata ({_json_error(exc)}); export the model '
+            'again from its checkpoint (xirvio export CKPT -o NAME.ts)'
+        ) from exc
     return module, meta
+
+
+def _json_error(exc: Exception) -> str:
+    """Return why ``json.loads`` refused a text, in a few words."""
+    if isinstance(exc, RecursionError):
+        return 'its values are nested too deeply'
+    if isinstance(exc, json.JSONDecodeError):
+        return str(exc)
+    return str(exc).split(';')[0].split(':')[0]  # e.g. 'Exceeds the limit (4300 digits) ...'
 
 
 def _shown(value: Any) -> str:
@@ -227,8 +248,8 @@ _CONTRACT: tuple[tuple[str, Any, str], ...] = (
     ),
     (
         'frame_interval_s',
-        lambda v: _real(v) and 0 < v <= MAX_FRAME_INTERVAL_S,
-        f'seconds between frames, > 0 and <= {MAX_FRAME_INTERVAL_S:g}',
+        lambda v: _real(v) and MIN_FRAME_INTERVAL_S <= v <= MAX_FRAME_INTERVAL_S,
+        f'seconds between frames, >= {MIN_FRAME_INTERVAL_S:g} and <= {MAX_FRAME_INTERVAL_S:g}',
     ),
     ('imu_normalisation', lambda v: isinstance(v, dict), 'an object with mean and std'),
     ('imu_normalisation.mean', lambda v: _reals(v, 6), 'six finite numbers'),
@@ -352,6 +373,38 @@ def check_metadata(
         if not isinstance(meta['uncertainty'], dict):
             raise _contract_error(path, 'uncertainty', meta['uncertainty'], 'an object')
         Calibration.from_meta(meta['uncertainty'], f'{path}: uncertainty')
+    model_view(meta, path)
+
+
+def model_view(meta: dict[str, Any], path: str | Path) -> Intrinsics | None:
+    """
+    Return the canonical camera a model's flow sees, at the size it sees it (None: none).
+
+    Metadata ``camera`` (optional: a model from before the canonical camera takes images as
+    they come): ``k`` ``[fx, fy, cx, cy]`` at ``size`` (the model's ``image_size``: its field
+    of view) and ``view_size``, the size the images are warped to for the flow.
+
+    Raises
+    ------
+    XirvioError
+        ``PATH: ...`` naming the bad key.
+
+    """
+    if 'camera' not in meta:
+        return None
+    cam = meta['camera']
+    if not isinstance(cam, dict):
+        raise _contract_error(path, 'camera', cam, 'an object with k, size and view_size')
+    model = Intrinsics.from_describe(cam, f'{path}: {METADATA_NAME} key camera')
+    if [model.height, model.width] != meta.get('image_size'):
+        raise _contract_error(path, 'camera.size', cam.get('size'), 'the image_size')
+    view = cam.get('view_size', _MISSING)
+    if not _size(view, 16, 4096):
+        raise _contract_error(path, 'camera.view_size', view, '[height, width], 16..4096 each')
+    told = _get(meta['config'], 'view_hw')
+    if not isinstance(told, list) or told != view:
+        raise _contract_error(path, 'config.view_hw', told, f'{view} (as camera.view_size)')
+    return model.resized(int(view[0]), int(view[1]))
 
 
 def load_exported(

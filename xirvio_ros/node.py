@@ -16,7 +16,12 @@
 ``vio_node``: ROS 2 Jazzy wiring around the ROS-free runtime.
 
 Subscriptions: ``image`` (``sensor_msgs/Image``) and ``imu`` (``sensor_msgs/Imu``), sensor-data
-QoS, the IMU queue deep enough for a second of samples at 200 Hz. Publications: ``~/odom``
+QoS, the IMU queue deep enough for a second of samples at 200 Hz; for a model with a canonical
+camera also ``camera_info`` (``sensor_msgs/CameraInfo``): by default the image topic's sibling
+(``.../image_raw`` -> ``.../camera_info``, as image_transport pairs them), or wherever
+``camera_info`` is remapped to, unless the ``camera_k`` parameter gives the intrinsics. Images
+wait for the first CameraInfo (:class:`~xirvio_ros.runtime.camera_source.CameraSource`).
+Publications: ``~/odom``
 (``nav_msgs/Odometry``), ``~/policy_weights`` (``geometry_msgs/Vector3Stamped``), TF
 ``odom_frame -> base_frame`` when ``publish_tf`` and tf2_ros is installed, and
 ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics`` at 1 Hz. Every output carries the image
@@ -78,11 +83,13 @@ from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
-from sensor_msgs.msg import Image, Imu
+from sensor_msgs.msg import CameraInfo, Image, Imu
 from std_msgs.msg import Header
+from xirvio_ros.camera import Intrinsics
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.messages.build import MessageTypes, odometry_msg, transform_msg, weights_msg
 from xirvio_ros.messages.convert import (
+    camera_info_intrinsics,
     image_to_numpy,
     imu_to_numpy,
     matrix_from_transform,
@@ -91,6 +98,10 @@ from xirvio_ros.messages.convert import (
 from xirvio_ros.messages.diagnostics import node_summary
 from xirvio_ros.names import BASE_FRAME, DIAGNOSTICS_TOPIC, NODE_NAME, ODOM_FRAME
 from xirvio_ros.options import (
+    Adaptive,
+    ADAPTIVE_PATIENCE,
+    ADAPTIVE_THRESHOLD,
+    frame_parameters,
     MAX_IMU_GAP_S,
     MC_SAMPLES,
     NODE_ITERATIONS,
@@ -99,6 +110,7 @@ from xirvio_ros.options import (
     pose_parameter,
     validate_parameter,
 )
+from xirvio_ros.runtime.camera_source import camera_k_parameter, CameraSource
 from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.extrinsic import EXTRINSIC_HINT, ExtrinsicResolver
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
@@ -155,9 +167,15 @@ class VioNode(Node):
         """Declare parameters, load the model, subscribe and advertise."""
         super().__init__(name)
         self._declare_parameters()
-        self._frames = (self._str('odom_frame'), self._str('base_frame'))
+        self._frames = frame_parameters(self._str('odom_frame'), self._str('base_frame'))
         self._extrinsics = self._make_resolver()
         self._runtime = self._make_runtime()
+        self._camera = CameraSource(
+            self._runtime.needs_camera,
+            camera_k_parameter(list(self.get_parameter('camera_k').value)),
+            self._camera_info_topic(),
+            TF_WAIT_WARN_S,
+        )
         self._odom_pub = self.create_publisher(Odometry, '~/odom', 10)
         self._weights_pub = self.create_publisher(Vector3Stamped, '~/policy_weights', 10)
         self._tf = None if tf2_ros is None else tf2_ros.TransformBroadcaster(self)
@@ -199,6 +217,12 @@ class VioNode(Node):
         p('device', 'auto', _descriptor('auto, cpu or cuda', read_only=True))
         p('iterations', 0, _descriptor('refinement iterations (0: as trained)', NODE_ITERATIONS))
         p('mc_samples', 1, _descriptor('Monte-Carlo noise samples per frame', MC_SAMPLES))
+        adaptive_doc = 'stop the iterations once the critic has converged (iterations: the cap)'
+        p('adaptive_iterations', False, _descriptor(adaptive_doc))
+        threshold_doc = 'adaptive: a critic-score rise above this counts as an improvement'
+        p('adaptive_threshold', Adaptive.threshold, _descriptor(threshold_doc, ADAPTIVE_THRESHOLD))
+        patience_doc = 'adaptive: iterations without an improvement before it stops'
+        p('adaptive_patience', Adaptive.patience, _descriptor(patience_doc, ADAPTIVE_PATIENCE))
         p('seed', -1, _descriptor('noise seed; -1: random each run', NOISE_SEED, read_only=True))
         p('odom_frame', ODOM_FRAME, _descriptor('frame of the published pose', read_only=True))
         p('base_frame', BASE_FRAME, _descriptor('body frame of the twist', read_only=True))
@@ -211,6 +235,8 @@ class VioNode(Node):
             'IMU pose in base_frame [x, y, z, qx, qy, qz, qw] (its rotation is used); [0.0]: TF'
         )
         p('imu_extrinsic', [0.0], _descriptor(imu_doc, read_only=True))
+        k_doc = 'camera intrinsics [fx, fy, cx, cy] in pixels of the images; [0.0]: camera_info'
+        p('camera_k', [0.0], _descriptor(k_doc, read_only=True))
 
     def _str(self, name: str) -> str:
         return str(self.get_parameter(name).value)
@@ -243,8 +269,18 @@ class VioNode(Node):
             t_base_cam=self._extrinsics.t_base_cam,
             seed=None if seed < 0 else seed,
             r_base_imu=self._extrinsics.r_base_imu,
+            adaptive=self._adaptive(),
         )
         return VioRuntime(cfg, on_estimate=self._publish)
+
+    def _adaptive(self) -> Adaptive | None:
+        """Return the adaptive-iteration settings of the parameters (None: off)."""
+        if not bool(self.get_parameter('adaptive_iterations').value):
+            return None
+        return Adaptive(
+            float(self.get_parameter('adaptive_threshold').value),
+            int(self.get_parameter('adaptive_patience').value),
+        )
 
     def _subscribe(self) -> None:
         imu_qos = QoSProfile(
@@ -254,6 +290,18 @@ class VioNode(Node):
         )
         self.create_subscription(Image, 'image', self._on_image, qos_profile_sensor_data)
         self.create_subscription(Imu, 'imu', self._on_imu, imu_qos)
+        if self._camera.uses_topic:
+            self.create_subscription(
+                CameraInfo, self._camera.topic, self._on_camera_info, qos_profile_sensor_data
+            )
+
+    def _camera_info_topic(self) -> str:
+        """Return ``camera_info`` as remapped, else the image topic's sibling."""
+        remapped = self.resolve_topic_name('camera_info')
+        if remapped != self.resolve_topic_name('camera_info', only_expand=True):
+            return remapped
+        image = self.resolve_topic_name('image')
+        return image.rsplit('/', 1)[0] + '/camera_info'
 
     def _make_diagnostics(self) -> Publisher:
         pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
@@ -267,10 +315,47 @@ class VioNode(Node):
         self._last_input = time.monotonic()
         if not self._extrinsics.done and not self._resolve_extrinsics(msg.header.frame_id):
             return  # held back until TF has the extrinsics
+        ok, camera = self._camera.for_image(int(msg.height), int(msg.width), time.monotonic(), msg)
+        if camera is not None:
+            self._set_camera(camera)
+        if not ok:
+            warning = self._camera.wait_warning(time.monotonic())
+            if warning is not None:
+                self.get_logger().warn(warning)
+            if self._camera.error:
+                self.get_logger().error(self._camera.error, throttle_duration_sec=5.0)
+            return  # held back until camera_info, or refused (its size)
         try:
             self._runtime.add_image(stamp_ns(msg.header), image_to_numpy(msg))
         except XirvioError as exc:
             self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        try:
+            camera = camera_info_intrinsics(msg, self._camera.topic)
+        except XirvioError as exc:
+            self._camera.on_info(None, str(exc))
+            self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+            return
+        new = self._camera.on_info(camera)
+        if new is not None:
+            self._set_camera(new)
+            for held in self._camera.release_held():  # images that came before it, in order
+                self._on_image(held)
+
+    def _set_camera(self, camera: Intrinsics) -> None:
+        try:
+            self._runtime.set_camera(camera)
+        except XirvioError as exc:
+            self._camera.on_info(None, str(exc))
+            self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+            return
+        fov = camera.fov_deg()
+        self.get_logger().info(
+            f'camera {camera.width}x{camera.height} fx {camera.fx:.1f} fy {camera.fy:.1f} '
+            f'({fov[0]:.1f} x {fov[1]:.1f} deg) from {self._camera.described}: images are '
+            "warped into the model's camera"
+        )
 
     def _on_imu(self, msg: Imu) -> None:
         self._last_input = time.monotonic()
@@ -324,6 +409,8 @@ class VioNode(Node):
                 self._runtime.set_iterations(int(param.value) or trained)
             elif param.name == 'mc_samples':
                 self._runtime.set_samples(int(param.value))
+            elif param.name.startswith('adaptive_'):  # the parameters hold the new values here
+                self._runtime.set_adaptive(self._adaptive())
             elif param.name == 'max_imu_gap':
                 self._runtime.set_max_imu_gap_ns(_ns(param.value))
 
@@ -364,6 +451,7 @@ class VioNode(Node):
             self._extrinsics,
             now,
             tf2_ros is not None,
+            self._camera,
         )
         if waiting:
             self._warn_tf_wait()  # the log says it no later than /diagnostics does

@@ -329,6 +329,11 @@ BAD_METADATA = [
     ('config.flow_input_hw', [32, 64], 'config.flow_input_hw is [32, 64]'),
     ('config.iterations', 7, 'config.iterations is 7'),
     ('window_frames', 4.0, 'window_frames = 4.0'),
+    ('camera', 'kitti', "camera is 'kitti'"),
+    ('camera.k', [0.0, 489.4, 250.2, 125.9], 'key camera: focal lengths must be > 0'),
+    ('camera.size', [128, 256], 'camera.size is [128, 256]'),
+    ('camera.view_size', [8, 8], 'camera.view_size is [8, 8]'),
+    ('config.view_hw', [64, 128], 'config.view_hw is [64, 128]'),
 ]
 
 

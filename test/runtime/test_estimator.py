@@ -17,11 +17,10 @@
 
 import time
 
+from bag_events import bag_events, feed
 import numpy as np
 import pytest
-from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
 from xirvio_ros.messages.diagnostics import diagnostics_summary
 from xirvio_ros.runtime import sync
 from xirvio_ros.runtime.sync import IMU_KEEP_NS, Synchronizer
@@ -40,17 +39,14 @@ R_BASE_IMU_X_UP = np.array([[0.0, 0, 1], [0, -1, 0], [1, 0, 0]])
 
 @pytest.fixture(scope='module')
 def events(synth_bag):
-    msgs = read_topics(synth_bag, [IMAGE, IMU])
-    out = [('imu', stamp_ns(x.header), imu_to_numpy(x)) for _, x in msgs[IMU]]
-    out += [('image', stamp_ns(x.header), image_to_numpy(x)) for _, x in msgs[IMAGE]]
-    return sorted(out, key=lambda e: (e[1], e[0] == 'image'))
+    return bag_events(synth_bag)
 
 
 def _run(model, events, timings=None, **cfg):
     runtime = VioRuntime(RuntimeConfig(model, seed=0, threaded=False, **cfg))
     estimates = []
     for kind, t, value in events:
-        (runtime.add_image if kind == 'image' else runtime.add_imu)(t, value)
+        feed(runtime, kind, t, value)
         began = time.perf_counter()
         got = runtime.poll()
         if got and timings is not None:
@@ -101,9 +97,7 @@ def test_twice_the_capacity_keeps_the_replay_estimates(steady_model, events, cle
     for kind, t, value in events:  # a 10 Hz camera: at least twice what the node can infer
         if kind == 'image':
             time.sleep(0.1)
-            runtime.add_image(t, value)
-        else:
-            runtime.add_imu(t, value)
+        feed(runtime, kind, t, value)
     deadline = time.monotonic() + 60
     while runtime.stats().processed + runtime.stats().errors < 12 and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -140,7 +134,7 @@ def test_processing_error_keeps_the_pose(steady_model, events, clean_steady):
     runtime, got = _run(steady_model, broken)
     _, clean = clean_steady
     st = runtime.stats()
-    assert st.errors == 1 and st.resets == 0 and 'flow between images' in st.last_error
+    assert st.errors == 1 and st.resets == 0 and 'intrinsics are for' in st.last_error
     x = [e.pose[0, 3] for e in got]
     assert x == sorted(x)  # no jump back to the origin
     assert any(e.degraded and e.bridged for e in got)
@@ -209,7 +203,7 @@ def test_late_extrinsic_re_expresses_the_path(steady_model, events):
             images += 1
             if images == 7:
                 runtime.set_extrinsic(t_base_cam)
-        (runtime.add_image if kind == 'image' else runtime.add_imu)(t, value)
+        feed(runtime, kind, t, value)
         got += runtime.poll()
     runtime.close()
     assert [e.extrinsic_changed for e in got].count(True) == 1
@@ -279,9 +273,7 @@ def test_sustained_overload_drops_in_blocks_and_keeps_making_windows(steady_mode
     for kind, t, value in long:
         if kind == 'image':
             time.sleep(0.02)
-            runtime.add_image(t, value)
-        else:
-            runtime.add_imu(t, value)
+        feed(runtime, kind, t, value)
     deadline = time.monotonic() + 60
     while runtime.queued_frames and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -296,3 +288,17 @@ def test_sustained_overload_drops_in_blocks_and_keeps_making_windows(steady_mode
     # loaded 2-core machine put the bridged end 10.6 % of the distance off, hence 20 %.
     off = np.linalg.norm(last.pose[:3, 3] - ref[last.t_ns])
     assert off < 0.2 * np.linalg.norm(ref[last.t_ns])
+
+
+def test_a_10hz_imu_is_a_known_rate_and_only_a_real_gap_degrades(tiny_model, events):
+    """KITTI raw synced drives have 10 Hz OXTS: their steps are not degraded, a gap is."""
+    imu = [e for e in events if e[0] == 'imu']
+    keep = {t for _, t, _ in imu[::10]}  # every tenth sample: 10 Hz
+    slow = [e for e in events if e[0] != 'imu' or e[1] in keep]
+    runtime, got = _run(tiny_model, slow)
+    assert got and runtime.stats().degraded_steps == 0
+    assert runtime.estimator.imu_gap_limit_ns == 150_000_000
+    stamps = sorted(keep)
+    gap = set(stamps[4:7])  # 0.4 s without IMU
+    runtime, got = _run(tiny_model, [e for e in slow if e[0] != 'imu' or e[1] not in gap])
+    assert got and runtime.stats().degraded_steps > 0

@@ -24,6 +24,7 @@ from xirvio_ros.bag import reader
 from xirvio_ros.bag.reader import bag_topics, iter_messages, read_topics
 from xirvio_ros.bag.replay import replay, static_transforms
 from xirvio_ros.cli import main
+from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import make_pose, quat_xyzw_from_matrix
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
@@ -33,6 +34,8 @@ from xirvio_ros.runtime.extrinsic import chain
 
 GT = '/kitti/ground_truth/odom'
 IMU = '/kitti/oxts/imu'
+IMAGE = '/kitti/camera_color_left/image_raw'
+INFO = '/kitti/camera_color_left/camera_info'
 #: The IMU turned x up, y right, z forward (as EuRoC's): columns are its axes in base_link.
 R_BASE_IMU_X_UP = np.array([[0.0, 0, 1], [0, -1, 0], [1, 0, 0]])
 TYPES = m.rosbags_types()
@@ -40,7 +43,7 @@ TYPES = m.rosbags_types()
 
 def _rewrite(
     src: Path, dst: Path, rename=None, drop=(), imu_rot=None, trailing_imu_s=0.0,
-    tf_static_last=False,
+    tf_static_last=False, info_k=None,
 ):  # fmt: skip
     """
     Copy the bag ``src`` to ``dst``, changed.
@@ -48,7 +51,8 @@ def _rewrite(
     ``rename`` maps topics to new names, ``drop`` leaves topics out, ``imu_rot`` (the IMU's
     orientation in base_link) turns the IMU samples into a frame ``imu_turned`` and adds
     ``base_link -> imu_turned`` to ``/tf_static``; ``trailing_imu_s`` adds IMU after the images;
-    ``tf_static_last`` moves ``/tf_static`` after everything else.
+    ``tf_static_last`` moves ``/tf_static`` after everything else; ``info_k`` replaces the K
+    of every CameraInfo.
     """
     rename = rename or {}
     have = bag_topics(src)
@@ -74,6 +78,8 @@ def _rewrite(
                     frame = 'imu_turned'
                 msg = m.imu(TYPES, stamp_ns(msg.header), frame, sample, None)
                 last_imu = (t_log, sample, frame)
+            elif topic == INFO and info_k is not None:
+                msg.k = np.asarray(info_k, dtype=np.float64)
             elif topic == '/tf_static' and imu_rot is not None:
                 turned = m.transform(
                     TYPES, t_log, 'base_link', 'imu_turned', make_pose(imu_rot, [0, 0, 0])
@@ -97,7 +103,7 @@ def original(tiny_model, synth_bag):
 
 def test_bag_without_truth_or_tf_replays_and_writes(tiny_model, synth_bag, tmp_path):
     bag = _rewrite(
-        synth_bag, tmp_path / 'bare', {'/kitti/camera_color_left/image_raw': '/cam0/image_raw',
+        synth_bag, tmp_path / 'bare', {IMAGE: '/cam0/image_raw', INFO: '/cam0/camera_info',
                                        IMU: '/imu0'}, drop=(GT, '/tf_static'),
         trailing_imu_s=5.0,
     )  # fmt: skip
@@ -225,3 +231,87 @@ def test_calibrated_model_publishes_its_uncertainty(tiny_model, calibrated_model
     assert set(cal.consistency) == {'step', 'position', 'rotation'}
     assert cal.consistency['position'].n == len(cal.estimates)
     assert any('position: NEES mean' in line for line in cal.lines())
+
+
+def _bag_k(bag: Path) -> tuple[float, float, float, float]:
+    info = read_topics(bag, [INFO])[INFO][0][1]
+    return info.k[0], info.k[4], info.k[2], info.k[5]
+
+
+def test_intrinsics_option_gives_the_camera_info_estimates(tiny_model, synth_bag, original):
+    """The camera warp is the same whether the bag's CameraInfo or the option gives K."""
+    given = replay(synth_bag, tiny_model, intrinsics=_bag_k(synth_bag), progress=False)
+    assert len(given.estimates) == len(original.estimates) > 0
+    for a, b in zip(given.estimates, original.estimates, strict=True):
+        assert np.abs(a.pose - b.pose).max() < 1e-9
+    assert original.stats.view_coverage > 0.95
+    assert 'warped into the model' in '\n'.join(original.lines())
+
+
+def test_a_wrong_k_changes_the_estimates(tiny_model, synth_bag, original):
+    fx, fy, cx, cy = _bag_k(synth_bag)
+    wide = replay(synth_bag, tiny_model, intrinsics=(2 * fx, 2 * fy, cx, cy), progress=False)
+    assert np.abs(wide.estimates[-1].pose - original.estimates[-1].pose).max() > 1e-4
+    assert wide.stats.view_coverage < 0.5  # twice the focal length: narrower than the view
+
+
+def test_a_bag_without_intrinsics_is_one_error_naming_both_options(
+    tiny_model, synth_bag, tmp_path
+):
+    bag = _rewrite(synth_bag, tmp_path / 'noinfo', drop=(INFO,))
+    with pytest.raises(XirvioError, match='--camera-info-topic TOPIC or --intrinsics'):
+        replay(bag, tiny_model, progress=False)
+    assert main(['replay', str(bag), '--model', str(tiny_model), '--quiet']) == 1
+
+
+def test_camera_info_elsewhere_is_named_by_its_option(tiny_model, synth_bag, tmp_path, original):
+    bag = _rewrite(synth_bag, tmp_path / 'moved', {INFO: '/calib/left'})
+    with pytest.raises(XirvioError, match='CameraInfo topics: /calib/left'):
+        replay(bag, tiny_model, progress=False)
+    moved = replay(bag, tiny_model, camera_info_topic='/calib/left', progress=False)
+    assert np.abs(moved.estimates[-1].pose - original.estimates[-1].pose).max() < 1e-9
+
+
+def test_a_camera_info_that_is_no_pinhole_is_one_error(tiny_model, synth_bag, tmp_path):
+    k = [100.0, 3.0, 60.0, 0.0, 100.0, 30.0, 0.0, 0.0, 1.0]  # skewed
+    bag = _rewrite(synth_bag, tmp_path / 'skew', info_k=k)
+    with pytest.raises(XirvioError, match=f'{INFO} at stamp .* is not a pinhole matrix'):
+        replay(bag, tiny_model, progress=False)
+
+
+def test_a_model_before_the_canonical_camera_needs_no_intrinsics(synth_bag, tmp_path):
+    """The shipped model of before the camera (no metadata camera) replays a bag without any."""
+    from xirvio_ros.runtime.engine import Engine
+    from xirvio_ros.shipped import default_model_path
+
+    if Engine(default_model_path(), warmup=False).view is not None:
+        pytest.skip('the shipped model has a canonical camera now')
+    bag = _rewrite(synth_bag, tmp_path / 'noinfo', drop=(INFO,))
+    summary = replay(bag, default_model_path(), progress=False)
+    assert summary.estimates and summary.stats.camera == ''
+
+
+def test_adaptive_iterations_stop_sooner_and_the_summary_says_how_many(
+    tiny_model, synth_bag, original, capsys, tmp_path
+):
+    from xirvio_ros.options import Adaptive
+
+    # No rise beats a threshold of 1000: every window stops after 1 + patience iterations.
+    quick = replay(synth_bag, tiny_model, progress=False, adaptive=Adaptive(1000.0, 1))
+    assert {e.iterations for e in quick.estimates} == {2}
+    assert {e.iterations for e in original.estimates} == {4}  # fixed: as trained
+    assert 'iterations: adaptive (threshold 1000, patience 1), cap 4; 2.00 a window' in (
+        quick.iterations_line()
+    )
+    assert 'iterations: fixed, cap 4; 4.00 a window' in '\n'.join(original.lines())
+    # A patience of the cap never stops early: the fixed run's poses.
+    whole = replay(synth_bag, tiny_model, progress=False, adaptive=Adaptive(0.0, 4))
+    np.testing.assert_allclose(whole.estimates[-1].pose, original.estimates[-1].pose, atol=1e-6)
+    assert main([
+        'replay', str(synth_bag), '--model', str(tiny_model), '--quiet', '--plots',
+        str(tmp_path / 'plots'),
+        '--adaptive', '--adaptive-threshold', '1000', '--adaptive-patience', '1',
+    ]) == 0  # fmt: skip
+    assert 'iterations: adaptive (threshold 1000, patience 1), cap 4; 2.00' in (
+        capsys.readouterr().out
+    )

@@ -14,6 +14,7 @@
 
 """The runtime on real inputs: offline equivalence and every fault case."""
 
+from bag_events import bag_events, feed
 import numpy as np
 import pytest
 import torch
@@ -23,7 +24,7 @@ from xirvio_ros.errors import XirvioError
 from xirvio_ros.evaluation import step_owner, trajectory
 from xirvio_ros.geometry import se3_inverse
 from xirvio_ros.messages import build as m
-from xirvio_ros.messages.convert import image_to_numpy, imu_to_numpy, stamp_ns
+from xirvio_ros.messages.convert import image_to_numpy
 from xirvio_ros.modelfile import load_exported
 from xirvio_ros.names import BASE_FRAME
 from xirvio_ros.runtime.extrinsic import static_lookup
@@ -34,20 +35,17 @@ from xirvio_ros.train.windows import load_sequence
 
 IMAGE = '/kitti/camera_color_left/image_raw'
 IMU = '/kitti/oxts/imu'
+INFO = '/kitti/camera_color_left/camera_info'
 
 
-def _messages(bag):
-    msgs = read_topics(bag, [IMAGE, IMU])
-    out = [('imu', stamp_ns(x.header), imu_to_numpy(x)) for _, x in msgs[IMU]]
-    out += [('image', stamp_ns(x.header), image_to_numpy(x)) for _, x in msgs[IMAGE]]
-    return sorted(out, key=lambda e: (e[1], e[0] == 'image'))
+_messages = bag_events
 
 
 def _run(model, events, **cfg):
     runtime = VioRuntime(RuntimeConfig(model, seed=0, threaded=False, **cfg))
     estimates = []
     for kind, t, value in events:
-        (runtime.add_image if kind == 'image' else runtime.add_imu)(t, value)
+        feed(runtime, kind, t, value)
         estimates += runtime.poll()
     runtime.close()
     return runtime, estimates
@@ -56,9 +54,8 @@ def _run(model, events, **cfg):
 def test_replay_equals_offline_evaluation(tiny_model, synth_bag, synth_odometry, tmp_path):
     summary = replay(synth_bag, tiny_model, tmp_path / 'out', progress=False)
     module, meta = load_exported(tiny_model)
-    settings = FlowSettings(
-        'dis', meta['flow_backend']['preset'], tuple(meta['flow_backend']['flow_size'])
-    )
+    settings = FlowSettings.of_model(meta['config'], meta['flow_backend']['preset'])
+    assert settings.view_hw is not None  # the warp from calib.txt, as replay's from CameraInfo
     seq = load_sequence(synth_odometry, '00', settings, cache_dir=tmp_path / 'c', progress=False)
     with torch.no_grad():
         vis = module.encode_flow(torch.from_numpy(np.asarray(seq.flows, np.float32)))
@@ -116,7 +113,8 @@ def test_duplicates_are_dropped_and_change_nothing(tiny_model, synth_bag):
     _, clean = _run(tiny_model, events)
     runtime, doubled = _run(tiny_model, [e for e in events for _ in range(2)])
     st = runtime.stats()
-    assert st.duplicate_images == 12 and st.duplicate_imu == len(events) - 12
+    imu = sum(kind == 'imu' for kind, _, _ in events)
+    assert st.duplicate_images == 12 and st.duplicate_imu == imu
     np.testing.assert_allclose([e.pose for e in doubled], [e.pose for e in clean], atol=1e-6)
 
 
@@ -207,7 +205,7 @@ def test_threaded_worker_delivers_estimates(tiny_model, synth_bag):
 
     runtime = VioRuntime(RuntimeConfig(tiny_model, seed=0), on_estimate=collect)
     for kind, t, value in _messages(synth_bag):
-        (runtime.add_image if kind == 'image' else runtime.add_imu)(t, value)
+        feed(runtime, kind, t, value)
         if kind == 'image':
             time.sleep(0.1)  # a 10 Hz camera
     assert done.wait(30)

@@ -28,6 +28,13 @@ waiting for IMU are released, degraded). Frames of reference, resolved once by a
   IMU message's frame, else the identity, with a warning. The samples are rotated into the
   model's convention (x forward, y left, z up).
 
+Camera: a model with a canonical camera warps every image from the bag's camera into it (see
+:mod:`xirvio_ros.camera`): the intrinsics come from ``intrinsics`` (``fx, fy, cx, cy``; the size
+from the images) if given, else from the ``sensor_msgs/CameraInfo`` topic beside the image
+topic (``.../image_raw`` -> ``.../camera_info``, as image_transport pairs them) or
+``camera_info_topic``; a change mid-bag rebuilds the warp between frames. Images wait for the
+first CameraInfo, as for the frames below. A model from before the canonical camera needs none.
+
 The bag is opened once and read in one pass. Until the frames can be resolved (every
 ``/tf_static`` message the bag counts read, and an image's and an IMU message's frame id where
 they are needed), images and IMU samples are held back, as ``vio_node`` holds images back for
@@ -62,12 +69,14 @@ from numpy.typing import NDArray
 from rosbags.rosbag2 import StoragePlugin, Writer
 from tqdm import tqdm
 from xirvio_ros.bag.reader import BagReader, BagTopic
+from xirvio_ros.camera import Intrinsics, pinhole
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import atomic_dir, check_output, owned_by
 from xirvio_ros.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_log
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
 from xirvio_ros.messages.convert import (
+    camera_info_intrinsics,
     image_to_numpy,
     imu_to_numpy,
     matrix_from_pose,
@@ -84,6 +93,7 @@ from xirvio_ros.names import (
     WEIGHTS_TOPIC,
 )
 from xirvio_ros.names import KITTI_TRUTH_TOPIC as DEFAULT_TRUTH_TOPIC
+from xirvio_ros.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.extrinsic import ExtrinsicResolver, static_lookup
@@ -157,6 +167,17 @@ class ReplaySummary:
         """Return the image span over the wall time (above 1: faster than real time)."""
         return self.bag_seconds / max(self.seconds, 1e-9)
 
+    def iterations_line(self) -> str:
+        """Return the iterations the estimates ran, in words (adaptive: fewer than the cap)."""
+        runs = np.array([e.iterations for e in self.estimates])
+        s = self.stats
+        mode = f'adaptive ({s.adaptive})' if s.adaptive != 'off' else 'fixed'
+        return (
+            f'iterations: {mode}, cap {s.iterations}; {runs.mean():.2f} a window on average '
+            f'(min {runs.min()}, max {runs.max()}); {1e3 * self.seconds / runs.size:.1f} ms a '
+            'window'
+        )
+
     def lines(self) -> list[str]:
         """Return the human-readable report."""
         s = self.stats
@@ -167,6 +188,8 @@ class ReplaySummary:
             f'{s.degraded_steps} degraded steps ({s.bridged_steps} bridged), {s.resets} resets, '
             f'{s.errors} errors',
         ]
+        if self.estimates:
+            out.append(f'  {self.iterations_line()}')
         if self.metrics is not None:
             mt = self.metrics
             rmse = f't_rmse {mt.t_rmse:.4f} m, r_rmse {mt.r_rmse:.4f} deg, ATE {self.ate_m:.3f} m'
@@ -182,6 +205,14 @@ class ReplaySummary:
                     f'{head}: {rmse}; no t_rel/r_rel: they need a drive of at least '
                     f'{MIN_SEGMENT_M:.0f} m (KITTI segments are 100 to 800 m)'
                 )
+        if s.camera:
+            cover = f'{100 * s.view_coverage:.1f} %' if s.view_coverage >= 0 else 'unknown'
+            out.append(
+                f"  camera {s.camera}: warped into the model's camera ({cover} of its view "
+                f'covered, {s.warp_ms:.1f} ms a frame)'
+            )
+        if s.errors:
+            out.append(f'  {s.errors} frame(s) skipped on an error (the last: {s.last_error})')
         if s.invalid_imu:
             out.append(
                 f'  {s.invalid_imu} invalid IMU samples dropped (not finite or not physical)'
@@ -267,8 +298,10 @@ class _Pass:
     """
     The one pass over the bag: the frames first, then the runtime (module doc).
 
-    ``start(t_base_cam, r_base_imu)`` loads the runtime; image and IMU messages read before
-    the frames are resolved wait in ``held`` and reach it in the order read.
+    ``start(t_base_cam, r_base_imu)`` loads the runtime; image, IMU and camera messages read
+    before the frames (and, for a model that needs it, the camera) are resolved wait in
+    ``held`` and reach it in the order read. ``fixed_k``: the images' ``(fx, fy, cx, cy)``
+    given by the user (the size from the first image), instead of CameraInfo messages.
     """
 
     def __init__(
@@ -277,13 +310,19 @@ class _Pass:
         statics_expected: int,
         start: Callable[[NDArray[np.float64] | None, NDArray[np.float64] | None], VioRuntime],
         bar: Any,
+        needs_camera: bool = False,
+        fixed_k: tuple[float, float, float, float] | None = None,
+        where: str = 'image',
     ) -> None:
+        self.where = where  # names the bag and the image topic in errors
+        self.camera_known = not needs_camera
+        self.fixed_k = fixed_k if needs_camera else None
         self.resolver = resolver
         self.statics: dict[tuple[str, str], NDArray[np.float64]] = {}
         self.statics_left = statics_expected
         self.camera_frame: str | None = None
         self.imu_frame: str | None = None
-        self.held: list[tuple[int | None, Any]] = []  # (image stamp, or None for IMU; msg)
+        self.held: list[tuple[str, int | None, Any]] = []  # (kind, image stamp, message)
         self.runtime: VioRuntime | None = None
         self.estimates: list[Estimate] = []
         self.warnings: list[str] = []
@@ -300,31 +339,49 @@ class _Pass:
     def image(self, t_ns: int, msg: Any) -> None:
         if self.camera_frame is None:
             self.camera_frame = msg.header.frame_id
-        self._take(t_ns, msg)
+        if self.fixed_k is not None:  # the user's intrinsics, at the images' size
+            cam = pinhole(self.fixed_k, (int(msg.height), int(msg.width)))
+            self.fixed_k = None
+            self.camera(cam.check('--intrinsics'))
+        self._take('image', t_ns, msg)
 
     def imu(self, msg: Any) -> None:
         if self.imu_frame is None:
             self.imu_frame = msg.header.frame_id
-        self._take(None, msg)
+        self._take('imu', None, msg)
 
-    def _take(self, image_t_ns: int | None, msg: Any) -> None:
+    def camera(self, cam: Intrinsics) -> None:
+        """Take the images' camera: from a CameraInfo message, or ``fixed_k``."""
+        self.camera_known = True
+        self._take('camera', None, cam)
+
+    def _take(self, kind: str, image_t_ns: int | None, msg: Any) -> None:
         if self.runtime is None:
-            self.held.append((image_t_ns, msg))
+            self.held.append((kind, image_t_ns, msg))
             self._begin_when_ready()
         else:
-            self._feed(image_t_ns, msg)
+            self._feed(kind, image_t_ns, msg)
 
-    def _feed(self, image_t_ns: int | None, msg: Any) -> None:
+    def _feed(self, kind: str, image_t_ns: int | None, msg: Any) -> None:
         assert self.runtime is not None
-        if image_t_ns is not None:
-            self.runtime.add_image(image_t_ns, image_to_numpy(msg))
+        if kind == 'image':
+            assert image_t_ns is not None
+            try:
+                pixels = image_to_numpy(msg)
+            except XirvioError as exc:  # the conversion knows the message, not the bag
+                raise XirvioError(
+                    f'{self.where}: the image stamped {image_t_ns} ns: {exc}'
+                ) from exc
+            self.runtime.add_image(image_t_ns, pixels)
             self._bar.update(1)
+        elif kind == 'camera':
+            self.runtime.set_camera(msg)
         else:
             self.runtime.add_imu(stamp_ns(msg.header), imu_to_numpy(msg))
         self.estimates += self.runtime.poll()
 
     def _begin_when_ready(self) -> None:
-        if self.runtime is not None or self.statics_left > 0:
+        if self.runtime is not None or self.statics_left > 0 or not self.camera_known:
             return
         waiting = self.resolver.waiting_for()
         if 'camera' in waiting and self.camera_frame is None:
@@ -352,8 +409,15 @@ class _Pass:
         for item in held:
             self._feed(*item)
 
-    def finish(self, bag: Path, image_topic: str, imu_topic: str) -> VioRuntime:
+    def finish(
+        self, bag: Path, image_topic: str, imu_topic: str, info_topic: str | None = None
+    ) -> VioRuntime:
         """Start the runtime if the bag ended first, release the last images, return it."""
+        if self.runtime is None and not self.camera_known:
+            raise XirvioError(
+                f'{bag}: no sensor_msgs/CameraInfo message on {info_topic}: the model warps '
+                'images into its camera and needs theirs (pass --intrinsics fx,fy,cx,cy)'
+            )
         if self.runtime is None:
             waiting = self.resolver.waiting_for()
             for what, frame, topic in (
@@ -452,8 +516,18 @@ def replay(
     seed: int | None = 0,
     overwrite: bool = False,
     progress: bool = True,
+    camera_info_topic: str | None = None,
+    intrinsics: tuple[float, float, float, float] | None = None,
+    adaptive: Adaptive | None = None,
 ) -> ReplaySummary:
-    """Replay ``bag`` through the runtime with ``model``; write ``out`` when given."""
+    """
+    Replay ``bag`` through the runtime with ``model``; write ``out`` when given.
+
+    ``intrinsics`` (``fx, fy, cx, cy``) or ``camera_info_topic`` (default: the one beside the
+    image topic) give the images' camera (module doc). ``adaptive``: stop each window's
+    iterations once the critic has converged (``iterations`` is the cap); the summary says how
+    many ran.
+    """
     bag = Path(bag)
     if out is not None:  # before the pass: a refused output fails at once
         check_output(out, overwrite, (bag, model), replaceable=owned_by(TOOL, 'a rosbag2 folder'))
@@ -476,6 +550,10 @@ def replay(
             )
 
         engine = Engine(Path(model), device)  # a bad model is refused before the pass
+        needs_camera = engine.view is not None
+        info_t = _camera_info_topic(
+            topics, img_topic, camera_info_topic, intrinsics, needs_camera, bag
+        )
 
         def start(
             cam: NDArray[np.float64] | None, imu_rot: NDArray[np.float64] | None
@@ -489,6 +567,7 @@ def replay(
                 r_base_imu=imu_rot,
                 seed=seed,
                 threaded=False,
+                adaptive=adaptive,
             )
             return VioRuntime(cfg, engine=engine)
 
@@ -505,10 +584,17 @@ def replay(
         )
         began = time.perf_counter()
         with bar:
-            run = _Pass(resolver, topics[TF_STATIC_TOPIC].count if has_statics else 0, start, bar)
+            run = _Pass(
+                resolver, topics[TF_STATIC_TOPIC].count if has_statics else 0, start, bar,
+                needs_camera, intrinsics, f'{bag}: {img_topic}',
+            )  # fmt: skip
             wanted = [img_topic, imu_t] + [t for t in copy if t != img_topic]
+            wanted += [info_t] if info_t is not None else []
             for topic, t_log, msg in reader.messages(wanted):
-                if topic == imu_t:
+                if topic == info_t:
+                    where = f'{bag}: {info_t} at stamp {stamp_ns(msg.header)} ns'
+                    run.camera(camera_info_intrinsics(msg, where))
+                elif topic == imu_t:
                     run.imu(msg)
                 elif topic == img_topic:
                     image_stamps.append(stamp_ns(msg.header))
@@ -519,7 +605,7 @@ def replay(
                     run.static(msg)
                 if out is not None and topic in copy:
                     copied.append((t_log, topic, msg))
-            runtime = run.finish(bag, img_topic, imu_t)
+            runtime = run.finish(bag, img_topic, imu_t, info_t)
     seconds = time.perf_counter() - began  # the model was loaded before
     estimates = run.estimates
     warnings += run.warnings
@@ -543,6 +629,30 @@ def replay(
         estimates, truth, metrics, stats, seconds, span, path, matched=len(used), ate_m=ate,
         truth_length_m=length, warnings=warnings, consistency=cons,
     )  # fmt: skip
+
+
+def _camera_info_topic(
+    topics: dict[str, BagTopic],
+    image_topic: str,
+    given: str | None,
+    intrinsics: tuple[float, float, float, float] | None,
+    needs_camera: bool,
+    bag: Path,
+) -> str | None:
+    """Return the CameraInfo topic replay reads (None: none needed or ``intrinsics`` given)."""
+    if not needs_camera or intrinsics is not None:
+        return None
+    topic = given or image_topic.rsplit('/', 1)[0] + '/camera_info'
+    if topic not in topics:
+        infos = [t for t, i in topics.items() if i.msgtype == ts.CAMERA_INFO]
+        raise XirvioError(
+            f'{bag}: no camera intrinsics: the model warps images into its camera and the bag '
+            f'has no {topic} (CameraInfo topics: {", ".join(infos) or "none"}); pass '
+            '--camera-info-topic TOPIC or --intrinsics fx,fy,cx,cy'
+        )
+    if topics[topic].msgtype != ts.CAMERA_INFO:
+        raise XirvioError(f'{bag}: {topic} is {topics[topic].msgtype}, not {ts.CAMERA_INFO}')
+    return topic
 
 
 def _write(

@@ -33,6 +33,7 @@ from xirvio_ros.options import (
     positive,
     REPEATS,
     SEED,
+    sequence_name,
     Size,
     UniqueList,
 )
@@ -102,6 +103,7 @@ _RECIPE_OPTIONS = (
     'variant', 'flow', 'norm', 'iterations', 'batch', 'lr', 'seed', 'dropout', 'critic_dropout',
     'imu_prior', 'rotation_scale', 'pose_norm', 'critic_centre', 'critic_rank', 'pose_bias',
     'critic_stage', 'critic_stage_lr', 'val_fraction', 'val_every', 'val_windows',
+    'imu_10hz_fraction',
 )  # fmt: skip
 
 
@@ -133,6 +135,7 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--seqs',
         nargs='*',
+        type=sequence_name,
         action=UniqueList,
         default=[],
         help='only these sequence names (default: KITTI names follow the paper split, '
@@ -197,6 +200,12 @@ def add_train(sub: argparse._SubParsersAction) -> None:
         + recipe,
     )
     p.add_argument(
+        '--imu-10hz-fraction',
+        type=Number(float, 0.0, 1.0),
+        help='share of the training windows whose IMU is subsampled to 10 Hz and interpolated '
+        '(KITTI raw synced drives; default 0.25)',
+    )
+    p.add_argument(
         '--critic-stage-lr',
         type=LEARNING_RATE,
         help="the critic stage's first learning rate (falls linearly to 0 over the stage; "
@@ -237,9 +246,12 @@ def add_train(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_train(args: argparse.Namespace) -> int:
+    from xirvio_ros.kitti.odometry import require_sequences
     from xirvio_ros.train.loop import train
     from xirvio_ros.train.recipes import train_config
 
+    if args.seqs:  # each name asked for is trained on, or refused: none is dropped silently
+        require_sequences(list(args.data), list(args.seqs))
     given = {k: getattr(args, k) for k in _RECIPE_OPTIONS if getattr(args, k) is not None}
     if given.get('critic_centre') == 'off':
         given['critic_centre'] = None
@@ -267,7 +279,12 @@ def _run_train(args: argparse.Namespace) -> int:
 
 def add_export(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser('export', help='a training checkpoint to a TorchScript model file')
-    p.add_argument('checkpoint', type=Path, help='RUN_DIR/ckpt.pt')
+    p.add_argument(
+        'checkpoint',
+        type=Path,
+        help='RUN_DIR/ckpt.pt, or an exported .ts to export again with this version (same '
+        'weights and metadata; gains adaptive iterations)',
+    )
     p.add_argument('-o', '--out', type=Path, required=True, help='models/NAME.ts')
     p.add_argument(
         '--raft-weights',
@@ -305,7 +322,7 @@ def add_calibrate(sub: argparse._SubParsersAction) -> None:
         help='odometry-layout roots',
     )  # fmt: skip
     p.add_argument(
-        '--seqs', nargs='+', action=UniqueList, required=True,
+        '--seqs', nargs='+', type=sequence_name, action=UniqueList, required=True,
         help='sequence names, e.g. 00 01',
     )  # fmt: skip
     p.add_argument(
@@ -349,7 +366,7 @@ def add_eval(sub: argparse._SubParsersAction) -> None:
         help='odometry-layout roots',
     )  # fmt: skip
     p.add_argument(
-        '--seqs', nargs='+', action=UniqueList, required=True,
+        '--seqs', nargs='+', type=sequence_name, action=UniqueList, required=True,
         help='sequence names, e.g. 05 07 10',
     )  # fmt: skip
     p.add_argument('--iterations', type=ITERATIONS, help='I at inference (default: as trained)')

@@ -17,14 +17,19 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from xirvio_ros.names import KITTI_TRUTH_TOPIC, ODOM_TOPIC, TF_TOPIC, WEIGHTS_TOPIC
 from xirvio_ros.options import (
+    Adaptive,
+    ADAPTIVE_PATIENCE,
+    ADAPTIVE_THRESHOLD,
     ITERATIONS,
     MC_SAMPLES,
     NOISE_SEED,
     PLAY_RATE,
+    pose_option,
     POSE_PART,
     positive,
     UniqueList,
@@ -46,9 +51,35 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
     p.add_argument('-o', '--out', type=Path, help='output bag folder')
     p.add_argument('--iterations', type=ITERATIONS, help='I (default: as trained)')
     p.add_argument('--samples', type=MC_SAMPLES, default=1, help='Monte-Carlo samples per frame')
+    p.add_argument(
+        '--adaptive',
+        action='store_true',
+        help="stop each window's iterations once the critic has converged (--iterations is "
+        'the cap), as vio_node -p adaptive_iterations:=true',
+    )
+    p.add_argument(
+        '--adaptive-threshold', type=ADAPTIVE_THRESHOLD, default=Adaptive.threshold,
+        help=f'--adaptive: a critic-score rise above this counts as an improvement '
+        f'(default {Adaptive.threshold:g})',
+    )  # fmt: skip
+    p.add_argument(
+        '--adaptive-patience', type=ADAPTIVE_PATIENCE, default=Adaptive.patience,
+        help=f'--adaptive: iterations without an improvement before it stops (default '
+        f'{Adaptive.patience})',
+    )  # fmt: skip
     p.add_argument('--device', default='auto', help='auto, cpu or cuda')
     p.add_argument('--image-topic', help='default: the one sensor_msgs/Image topic')
     p.add_argument('--imu-topic', help='default: the one sensor_msgs/Imu topic')
+    p.add_argument(
+        '--camera-info-topic',
+        help='sensor_msgs/CameraInfo of the images (default: camera_info beside the image topic)',
+    )
+    p.add_argument(
+        '--intrinsics',
+        type=_intrinsics,
+        metavar='FX,FY,CX,CY',
+        help='the camera intrinsics in pixels of the images (instead of a CameraInfo topic)',
+    )
     p.add_argument(
         '--gt-topic',
         default=KITTI_TRUTH_TOPIC,
@@ -82,11 +113,23 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run_replay)
 
 
+def _intrinsics(text: str) -> tuple[float, float, float, float]:
+    """``fx,fy,cx,cy``: four finite numbers, the focal lengths > 0."""
+    try:
+        fx, fy, cx, cy = (float(v) for v in text.split(','))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected FX,FY,CX,CY, got {text!r}') from None
+    if not all(math.isfinite(v) for v in (fx, fy, cx, cy)) or fx <= 0 or fy <= 0:
+        raise argparse.ArgumentTypeError(f'expected finite numbers and fx, fy > 0, got {text!r}')
+    return fx, fy, cx, cy
+
+
 def _run_replay(args: argparse.Namespace) -> int:
     from xirvio_ros.bag.replay import replay, write_plots
-    from xirvio_ros.geometry import pose_from_xyz_quat_xyzw
 
-    imu_pose = None if args.imu_extrinsic is None else pose_from_xyz_quat_xyzw(args.imu_extrinsic)
+    imu_pose = (
+        None if args.imu_extrinsic is None else pose_option(args.imu_extrinsic, '--imu-extrinsic')
+    )
     summary = replay(
         args.bag,
         args.model,
@@ -97,11 +140,16 @@ def _run_replay(args: argparse.Namespace) -> int:
         image_topic=args.image_topic,
         imu_topic=args.imu_topic,
         truth_topic=args.gt_topic,
-        t_base_cam=None if args.extrinsic is None else pose_from_xyz_quat_xyzw(args.extrinsic),
+        t_base_cam=None if args.extrinsic is None else pose_option(args.extrinsic, '--extrinsic'),
         r_base_imu=None if imu_pose is None else imu_pose[:3, :3],
         overwrite=args.overwrite,
         progress=not args.quiet,
         seed=None if args.seed < 0 else args.seed,
+        camera_info_topic=args.camera_info_topic,
+        intrinsics=args.intrinsics,
+        adaptive=(
+            Adaptive(args.adaptive_threshold, args.adaptive_patience) if args.adaptive else None
+        ),
     )
     print('\n'.join(summary.lines()))
     if args.plots is not None and summary.estimates and summary.truth:

@@ -32,6 +32,7 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from xirvio_ros.camera import DISTORTION_MODELS, Intrinsics
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw
 from xirvio_ros.runtime.extrinsic import rigid_pose
@@ -61,8 +62,9 @@ def image_to_numpy(msg: Any) -> NDArray[np.uint8]:
     )
     if h == 0 or w == 0 or step < row or raw.size < step * (h - 1) + row:
         raise XirvioError(
-            f'image {w}x{h} {enc} with step {step} needs {step * (h - 1) + row} bytes, '
-            f'has {raw.size}'
+            f'{enc} image of width {w} and height {h} with step {step} needs '
+            f'{step * (h - 1) + row} bytes, has {raw.size} (step must be >= width * '
+            f'{ch * depth} and the data hold height rows of step bytes)'
         )
     if raw.size < step * h:
         raw = np.concatenate([raw, np.zeros(step * h - raw.size, np.uint8)])
@@ -123,3 +125,65 @@ def matrix_from_pose(pose: Any) -> NDArray[np.float64]:
     q = pose.orientation
     p = pose.position
     return make_pose(matrix_from_quat_xyzw([q.x, q.y, q.z, q.w]), [p.x, p.y, p.z])
+
+
+def camera_info_intrinsics(msg: Any, where: str = 'camera_info') -> Intrinsics:
+    """
+    Return the camera of a ``sensor_msgs/CameraInfo`` (``K``, ``D``, size), checked.
+
+    The images are the ones ``K`` and ``D`` describe (``image_raw``, or rectified images with
+    zero ``D``, as ``xirvio kitti2bag`` writes). ``K`` must be a pinhole matrix (no skew, last
+    row ``0 0 1``); binning and a region of interest are refused (not handled).
+
+    Raises
+    ------
+    XirvioError
+        ``WHERE: ...`` saying what is wrong.
+
+    """
+    k = np.asarray(msg.k, dtype=np.float64).reshape(-1)
+    if k.size != 9 or not np.isfinite(k).all():
+        raise XirvioError(f'{where}: K must be 9 finite numbers, got {_numbers(k)}')
+    k = k.reshape(3, 3)
+    pinhole_ok = (
+        abs(k[0, 1]) <= 1e-6 * max(abs(k[0, 0]), 1.0)
+        and k[1, 0] == 0.0
+        and k[2, 0] == 0.0
+        and k[2, 1] == 0.0
+        and k[2, 2] == 1.0
+    )
+    if not pinhole_ok or k[0, 0] <= 0 or k[1, 1] <= 0:
+        raise XirvioError(
+            f'{where}: K {_numbers(k.reshape(-1))} is not a pinhole matrix [fx 0 cx; 0 fy cy; '
+            '0 0 1] with fx, fy > 0 (an all-zero K means an uncalibrated camera: calibrate it, '
+            'or give the camera_k parameter)'
+        )
+    model = str(msg.distortion_model)
+    d = np.asarray(msg.d, dtype=np.float64).reshape(-1)
+    if d.size and not np.isfinite(d).all():
+        raise XirvioError(f'{where}: distortion D must be finite, got {_numbers(d)}')
+    if np.any(d != 0.0) and model not in DISTORTION_MODELS:
+        raise XirvioError(
+            f'{where}: distortion model {model!r} is not supported (expected '
+            f'{" or ".join(DISTORTION_MODELS)}, or a zero D)'
+        )
+    if max(int(msg.binning_x), 1) != 1 or max(int(msg.binning_y), 1) != 1:
+        raise XirvioError(f'{where}: binning {msg.binning_x}x{msg.binning_y} is not supported')
+    roi = msg.roi
+    if int(roi.width) not in (0, int(msg.width)) or int(roi.height) not in (0, int(msg.height)):
+        raise XirvioError(
+            f'{where}: a region of interest ({roi.width}x{roi.height}) is not supported'
+        )
+    dist = tuple(float(v) for v in d) if np.any(d != 0.0) else ()
+    if dist and len(dist) not in (4, 5, 8):
+        dist = (dist + (0.0,) * 8)[: 8 if len(dist) > 5 else 5]
+    cam = Intrinsics(
+        float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]),
+        int(msg.width), int(msg.height), dist,
+    )  # fmt: skip
+    return cam.check(where)
+
+
+def _numbers(values: NDArray[np.float64]) -> str:
+    text = '[' + ', '.join(f'{v:.6g}' for v in values[:9]) + (', ...]' if values.size > 9 else ']')
+    return text

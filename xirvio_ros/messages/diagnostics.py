@@ -28,7 +28,8 @@ from xirvio_ros.names import MODALITIES
 
 
 if TYPE_CHECKING:  # the statistics are only read; importing the worker would load torch
-    from xirvio_ros.runtime.extrinsic import ExtrinsicResolver  # noqa: I300 (ruff wants two)
+    from xirvio_ros.runtime.camera_source import CameraSource  # noqa: I300 (ruff wants two)
+    from xirvio_ros.runtime.extrinsic import ExtrinsicResolver  # noqa: I300
     from xirvio_ros.runtime.worker import RuntimeStats
 
 
@@ -36,6 +37,18 @@ if TYPE_CHECKING:  # the statistics are only read; importing the worker would lo
 WEIGHT_FLOOR = 0.05
 #: No estimate for this long while images arrive, or no input at all: WARN.
 STALE_S = 2.0
+
+
+def processing_load(stats: RuntimeStats) -> tuple[float, float] | None:
+    """
+    Return the mean and the largest processing time of a frame over the frame interval.
+
+    Below 1 the runtime keeps up (``1 - load`` is the headroom); None before the first frame.
+    """
+    if stats.processing_max_ms <= 0.0 or stats.frame_interval_s <= 0.0:
+        return None
+    interval_ms = 1e3 * stats.frame_interval_s
+    return stats.processing_ms / interval_ms, stats.processing_max_ms / interval_ms
 
 
 def diagnostics_summary(
@@ -59,6 +72,12 @@ def diagnostics_summary(
     if stats.nonfinite_estimates:
         problems.append(f'{stats.nonfinite_estimates} non-finite estimates (not published)')
     problems += list(stats.warnings)
+    load = processing_load(stats)
+    if load is not None and load[0] > 1.0:
+        problems.append(
+            f'processing a frame takes {load[0]:.2f}x the frame interval: inference is skipped on '
+            'frames that wait (fewer iterations, adaptive_iterations or a smaller model keep up)'
+        )
     values = {
         'image rate [Hz]': f'{stats.image_rate_hz:.1f}',
         'estimate rate [Hz]': f'{stats.estimate_rate_hz:.1f}',
@@ -79,7 +98,18 @@ def diagnostics_summary(
         ),
         'invalid IMU samples': str(stats.invalid_imu),
         'iterations': str(stats.iterations),
+        'adaptive iterations': stats.adaptive,
+        'iterations used': f'{stats.iterations_used:.1f}',
+        'processing [ms] mean / max': f'{stats.processing_ms:.1f} / {stats.processing_max_ms:.1f}',
+        'load (processing / frame interval) mean / max': (
+            f'{load[0]:.2f} / {load[1]:.2f}' if load is not None else 'unknown'
+        ),
         'mc_samples': str(stats.mc_samples),
+        'camera': stats.camera or 'none yet',
+        'view coverage [%]': (
+            f'{100 * stats.view_coverage:.1f}' if stats.view_coverage >= 0 else 'unknown'
+        ),
+        'warp [ms]': f'{stats.warp_ms:.1f}',
     }
     values.update(
         {f'weight {m}': f'{w:.3f}' for m, w in zip(MODALITIES, stats.weights, strict=True)}
@@ -99,6 +129,20 @@ def tf_wait_note(ext: ExtrinsicResolver, now_s: float, values: dict[str, str]) -
     return f'waiting for TF {ext.base_frame} -> {" and ".join(ext.waiting_for())} frame'
 
 
+def camera_notes(camera: CameraSource, now_s: float, values: dict[str, str]) -> list[str]:
+    """Add the intrinsics' source and counts to ``values``; the WARN notes (wait, error)."""
+    values['camera intrinsics'] = camera.described
+    out = []
+    if camera.uses_topic:
+        values['images held back for camera_info'] = str(camera.held_back)
+        values['images refused (size differs from camera_info)'] = str(camera.refused)
+        if camera.waited_s(now_s) > camera.warn_after_s:
+            out.append(camera.wait_note())
+    if camera.error:
+        out.append(camera.error)
+    return out
+
+
 def node_summary(
     stats: RuntimeStats,
     since_estimate_s: float,
@@ -106,17 +150,22 @@ def node_summary(
     ext: ExtrinsicResolver,
     now_s: float,
     tf_available: bool,
+    camera: CameraSource | None = None,
 ) -> tuple[str, str, dict[str, str], bool]:
     """
     ``(level, message, values, waiting_for_tf)`` of the node's ``/diagnostics`` status.
 
     :func:`diagnostics_summary`, with the TF wait (a WARN after the resolver's delay), the
-    sources of the camera extrinsic and of the IMU orientation, and whether TF is on.
+    sources of the camera extrinsic and of the IMU orientation, whether TF is on, and where
+    the camera intrinsics come from (their wait and their errors are WARNs too).
     """
     level, message, values = diagnostics_summary(stats, since_estimate_s, since_input_s)
     note = tf_wait_note(ext, now_s, values)
-    if note is not None:
-        message = note if level == 'OK' else f'{message}; {note}'
+    notes = [note] if note is not None else []
+    if camera is not None:
+        notes += camera_notes(camera, now_s, values)
+    for text in notes:
+        message = text if level == 'OK' else f'{message}; {text}'
         level = 'WARN'
     values['camera extrinsic'] = ext.camera_source
     values['IMU orientation'] = ext.imu_source

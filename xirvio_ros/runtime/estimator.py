@@ -34,11 +34,18 @@ Gaps are bridged, never paired:
   degraded, with a covariance that grows with the gap;
 - a step longer than 1.5 frame intervals (a frame the camera itself dropped) is estimated and
   flagged degraded;
-- a step whose IMU has a gap longer than ``max_imu_gap_ns``, or no IMU at all, is degraded.
+- a step whose IMU has a gap longer than ``max_imu_gap_ns`` (or than 1.5 of the IMU's own
+  median interval, when longer: :attr:`Estimator.imu_gap_limit_ns`), or no IMU at all, is
+  degraded.
 
 A degraded step's covariance is inflated (``DEGRADED_INFLATION``) and the estimate that contains
 it says ``degraded``. The frame interval is the median of the last 20 (per frame, dropped ones
 counted); until there are three, the model's training interval.
+
+Images are warped from their camera (:meth:`Estimator.set_camera`: from ``camera_info``, a
+parameter or a bag) into the model's canonical camera before the flow
+(:class:`~xirvio_ros.camera.CameraWarp`); a model from before the canonical camera takes them
+as they come. A new camera is applied between frames, as below.
 
 IMU samples are rotated into the model's IMU convention (x forward, y left, z up: KITTI OXTS)
 with ``r_base_imu``, the IMU's orientation in ``base_link`` (:meth:`Estimator.set_imu_rotation`).
@@ -51,6 +58,11 @@ Monte-Carlo: the ``samples`` draws run as one batch (:meth:`Engine.infer
 spread (:func:`~xirvio_ros.inference.mean_covariance`), and ``selected`` the iteration that
 most draws' critic chose (ties: the lower index), with every draw's choice in
 ``selected_per_draw``. With one draw the spread is zero and the step covariance is the floor.
+
+Adaptive iterations (``adaptive``, :class:`~xirvio_ros.options.Adaptive`): each window stops
+refining once the critic has converged, at most ``iterations``; each estimate says how many ran
+(:attr:`Estimate.iterations`). A model file exported before them runs the fixed count and
+:attr:`Estimator.warnings` says so.
 """
 
 from __future__ import annotations
@@ -65,6 +77,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 import torch
+from xirvio_ros.camera import CameraWarp, COVERAGE_WARN, Intrinsics
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import quat_xyzw_from_matrix
 from xirvio_ros.imu import (
@@ -74,6 +87,7 @@ from xirvio_ros.imu import (
     resample_step,
 )
 from xirvio_ros.inference import Draws
+from xirvio_ros.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.integrator import bridge_step, Integrator
 from xirvio_ros.runtime.sync import FrameItem, IMU_KEEP_NS
@@ -96,8 +110,16 @@ BRIDGE_NO_GYRO_TURN_STD_RPS = 0.2
 IMU_SIGMA_WARN = 5.0
 IMU_ABS_WARN_MPS2 = 2.0
 IMU_CHECK_SAMPLES = 100
+#: IMU samples whose median interval is the IMU's rate (a gap longer than 1.5 of it degrades).
+IMU_RATE_SAMPLES = 50
 #: Intermediate poses kept for the next estimate's ``extra`` (bridges while no window fills).
 MAX_SINCE = 100
+#: The warning when adaptive iterations are asked of a model file that has none.
+ADAPTIVE_UNAVAILABLE = (
+    'adaptive iterations are unavailable: the model file was exported before them (it has no '
+    'infer_adaptive), so every window runs {iterations} iterations; export it again with this '
+    'version (xirvio export MODEL.ts -o NEW.ts)'
+)
 
 
 @dataclass
@@ -123,6 +145,7 @@ class Estimate:
     steps: int = 1  # steps integrated by this estimate (bridges included)
     bridged: bool = False  # a gap was bridged since the previous estimate
     extrinsic_changed: bool = False  # the path was re-expressed with a new extrinsic
+    iterations: int = 0  # refinement iterations run (the cap, or fewer when adaptive)
 
     @cached_property
     def quat_xyzw(self) -> NDArray[np.float64]:
@@ -164,10 +187,13 @@ class Estimator:
         max_imu_gap_ns: int = DEFAULT_MAX_IMU_GAP_NS,
         seed: int | None = None,
         r_base_imu: NDArray[np.float64] | None = None,
+        adaptive: Adaptive | None = None,
     ) -> None:
         """Set up the estimator around ``engine``."""
         self.engine = engine
         self.iterations = iterations or engine.iterations_trained
+        #: Adaptive iterations (``iterations`` is then the cap); None: fixed.
+        self.adaptive = adaptive
         self.samples = samples
         self.max_imu_gap_ns = max_imu_gap_ns
         self.seed = seed
@@ -176,11 +202,17 @@ class Estimator:
         self.r_base_imu = np.eye(3) if r_base_imu is None else _rotation(r_base_imu)
         self._pending_extrinsic: NDArray[np.float64] | None = None
         self._pending_imu_rotation: NDArray[np.float64] | None = None
+        self._pending_camera: Intrinsics | None = None
+        #: The warp of the images' camera into the model's view (None: none set yet).
+        self.warp: CameraWarp | None = None
+        #: Milliseconds the last frame's warp took.
+        self.warp_ms = 0.0
         self.degraded_steps = self.bridged_steps = self.window_restarts = 0
         self.skipped_inferences = self.nonfinite_estimates = self.inferences = 0
         self._imu_sum = np.zeros(3)
         self._imu_count = 0
         self._intervals: deque[int] = deque(maxlen=20)
+        self._imu_dt: deque[int] = deque(maxlen=IMU_RATE_SAMPLES)  # recent IMU intervals [ns]
         self.reset()
 
     # Settings applied between frames -------------------------------------------------
@@ -192,6 +224,43 @@ class Estimator:
     def set_imu_rotation(self, r_base_imu: NDArray[np.float64]) -> None:
         """Rotate IMU samples by ``r_base_imu`` (the IMU's orientation in base_link) from now."""
         self._pending_imu_rotation = _rotation(r_base_imu)
+
+    def set_camera(self, camera: Intrinsics) -> None:
+        """
+        Warp images of ``camera`` into the model's canonical camera from the next frame on.
+
+        Raises :class:`XirvioError` for intrinsics that are not a camera. The same camera again
+        costs nothing; another one rebuilds the warp between two frames.
+        """
+        camera.check('camera intrinsics')
+        if self.warp is None or self.warp.source != camera:
+            self._pending_camera = camera
+
+    @property
+    def needs_camera(self) -> bool:
+        """Return whether the model warps images into its camera (it has a canonical view)."""
+        return self.engine.view is not None
+
+    @property
+    def coverage(self) -> float | None:
+        """Return the share of the model's view the camera sees (None: not known)."""
+        return None if self.warp is None else self.warp.coverage
+
+    def _warped(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        view = self.engine.view
+        if view is None:
+            return image
+        if self._pending_camera is not None:
+            self.warp, self._pending_camera = CameraWarp(self._pending_camera, view), None
+        if self.warp is None:
+            raise XirvioError(
+                'no camera intrinsics for the images yet: the model warps them into its '
+                'canonical camera (camera_info topic, the camera_k parameter, or --intrinsics)'
+            )
+        t0 = time.perf_counter()
+        out = self.warp.warp(image)
+        self.warp_ms = 1e3 * (time.perf_counter() - t0)
+        return out
 
     def _apply_pending(self) -> bool:
         changed = False
@@ -249,6 +318,14 @@ class Estimator:
     def warnings(self) -> list[str]:
         """Return the problems with the input, in words (empty when none)."""
         out = []
+        if self.adaptive is not None and not self.engine.adaptive_available:
+            out.append(ADAPTIVE_UNAVAILABLE.format(iterations=self.iterations))
+        if self.warp is not None and self.warp.coverage < COVERAGE_WARN:
+            out.append(
+                f"the camera sees {self.warp.coverage:.0%} of the model's canonical view "
+                f"(KITTI's field of view); below {COVERAGE_WARN:.0%} the estimates lose "
+                'accuracy: a wider camera, or a model trained for this one'
+            )
         trained = self.engine.frame_interval_ns
         if len(self._intervals) >= 5:
             got = self.frame_interval_ns
@@ -278,6 +355,8 @@ class Estimator:
         if item.imu_t_ns.size == 0:
             return
         rotated = _rotate(np.asarray(item.imu, np.float64), self.r_base_imu)
+        stamps = np.concatenate([self._hist_t[-1:], np.sort(item.imu_t_ns)])
+        self._imu_dt.extend(int(d) for d in np.diff(stamps) if d > 0)
         self._imu_sum += rotated[:, :3].sum(axis=0)
         self._imu_count += rotated.shape[0]
         t = np.concatenate([self._hist_t, item.imu_t_ns])
@@ -297,7 +376,20 @@ class Estimator:
             last = self._hist[-1] if self._hist.shape[0] else self.engine.imu_mean
             return np.tile(np.asarray(last, np.float32), (self.engine.k, 1)), True
         imu, gap = resample_step(self._hist_t, self._hist, t0, t1, self.engine.k)
-        return imu, gap > self.max_imu_gap_ns
+        return imu, gap > self.imu_gap_limit_ns
+
+    @property
+    def imu_gap_limit_ns(self) -> int:
+        """
+        Return the IMU gap that marks a step degraded.
+
+        ``max_imu_gap_ns``, or 1.5 times the IMU's own median sample interval when that is
+        longer: a 10 Hz IMU (KITTI raw synced drives; the model is trained with it too) is a
+        known rate, and only a gap beyond its own interval is one.
+        """
+        if not self._imu_dt:
+            return self.max_imu_gap_ns
+        return max(self.max_imu_gap_ns, int(1.5 * float(np.median(list(self._imu_dt)))))
 
     def _trim_imu(self, t_ns: int) -> None:
         keep = max(int(np.searchsorted(self._hist_t, t_ns, side='right')) - 1, 0)
@@ -323,7 +415,7 @@ class Estimator:
             self.reset()
         self._since_extrinsic |= self._apply_pending()
         self._add_imu(item)
-        prepared = self.engine.prepare(item.image)
+        prepared = self.engine.prepare(self._warped(item.image))
         if self._last is None and self._t_integrated is None:  # the very first frame
             self._last, self._t_integrated = (item.t_ns, prepared), item.t_ns
             self._trim_imu(item.t_ns)
@@ -390,6 +482,7 @@ class Estimator:
             np.stack([s.imu for s in steps]),
             self.iterations,
             self.samples,
+            self.adaptive if self.engine.adaptive_available else None,
         )
         self.inferences += 1
         if not (np.isfinite(draws.poses).all() and np.isfinite(draws.weights).all()):
@@ -439,6 +532,7 @@ class Estimator:
             steps=len(self._since),
             bridged=self._since_bridged,
             extrinsic_changed=self._since_extrinsic,
+            iterations=draws.iterations,
         )
         self._since = []
         self._since_degraded = self._since_bridged = self._since_extrinsic = False

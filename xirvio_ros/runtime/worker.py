@@ -34,7 +34,9 @@ more than a second (a bag that loops) restarts at identity.
 
 :meth:`stats` gives a snapshot for diagnostics: input and output rates, latency, drops, skipped
 inferences, bridged and degraded steps, resets, errors, the synchroniser's counters, the frame
-interval against the training one, the current policy weights and warnings in words.
+interval against the training one, the current policy weights and warnings in words, the
+iterations each estimate ran (adaptive iterations: fewer than the cap) and each frame's
+processing time, mean and maximum (the headroom against the frame interval).
 """
 
 from __future__ import annotations
@@ -48,7 +50,9 @@ import time
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from xirvio_ros.camera import Intrinsics
 from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS
+from xirvio_ros.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate, Estimator
 from xirvio_ros.runtime.sync import FrameItem, Synchronizer
@@ -78,6 +82,10 @@ class RuntimeConfig:
     seed: int | None = None
     threaded: bool = True
     r_base_imu: NDArray[np.float64] | None = None
+    #: The images' camera, if known at the start (else :meth:`VioRuntime.set_camera` later).
+    camera: Intrinsics | None = None
+    #: Adaptive iterations (``iterations`` is the cap); None: a fixed count.
+    adaptive: Adaptive | None = None
 
 
 @dataclass
@@ -114,6 +122,19 @@ class RuntimeStats:
     frame_interval_s: float = 0.0
     trained_frame_interval_s: float = 0.0
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    #: Share of the model's canonical view the camera sees (-1: not known yet or no view).
+    view_coverage: float = -1.0
+    #: The camera the images are warped from, in words ('' : none).
+    camera: str = ''
+    warp_ms: float = 0.0
+    #: Adaptive iterations in words: 'off', the settings, or why they are unavailable.
+    adaptive: str = 'off'
+    #: Iterations run per estimate, mean of the last 50 (the count itself when fixed).
+    iterations_used: float = 0.0
+    #: Processing time of a frame (warp, flow, encoding, inference when it ran), mean and
+    #: maximum of the last 50 frames [ms]: the headroom against the frame interval.
+    processing_ms: float = 0.0
+    processing_max_ms: float = 0.0
 
     def as_dict(self) -> dict[str, object]:
         """Return the snapshot as plain values."""
@@ -158,7 +179,10 @@ class VioRuntime:
             cfg.max_imu_gap_ns,
             cfg.seed,
             _matrix(cfg.r_base_imu),
+            adaptive=cfg.adaptive,
         )
+        if cfg.camera is not None:
+            self.estimator.set_camera(cfg.camera)
         self.on_estimate = on_estimate
         self.sync = Synchronizer()
         self._lock = threading.Lock()
@@ -170,6 +194,8 @@ class VioRuntime:
         self._img_times: deque[float] = deque(maxlen=50)
         self._est_times: deque[float] = deque(maxlen=50)
         self._latency: deque[float] = deque(maxlen=50)
+        self._processing: deque[float] = deque(maxlen=50)  # ms a processed frame took
+        self._iterations_run: deque[int] = deque(maxlen=50)
         self._weights = (1.0, 1.0, 1.0)
         self._thread: threading.Thread | None = None
         if cfg.threaded:
@@ -201,6 +227,21 @@ class VioRuntime:
         with self._lock:
             self.estimator.set_extrinsic(np.asarray(t_base_cam, dtype=np.float64))
 
+    def set_camera(self, camera: Intrinsics) -> None:
+        """
+        Set the images' camera (from ``camera_info``, a parameter or a bag).
+
+        Images are warped from it into the model's canonical camera; a new one takes effect
+        between two frames. Raises :class:`XirvioError` for intrinsics that are not a camera.
+        """
+        with self._lock:
+            self.estimator.set_camera(camera)
+
+    @property
+    def needs_camera(self) -> bool:
+        """Return whether images need their camera's intrinsics (the model has a view)."""
+        return self.estimator.needs_camera
+
     def set_imu_rotation(self, r_base_imu: NDArray[np.float64]) -> None:
         """
         Set the IMU's orientation in the base frame ``[3, 3]`` (from TF or ``imu_extrinsic``).
@@ -219,6 +260,10 @@ class VioRuntime:
     def set_samples(self, samples: int) -> None:
         """Change the Monte-Carlo samples from the next window on."""
         self.estimator.samples = int(samples)
+
+    def set_adaptive(self, adaptive: Adaptive | None) -> None:
+        """Use adaptive iterations (None: the fixed count) from the next window on."""
+        self.estimator.adaptive = adaptive
 
     def set_max_imu_gap_ns(self, gap_ns: int) -> None:
         """Change the IMU gap that marks a step degraded, from the next window on."""
@@ -266,14 +311,16 @@ class VioRuntime:
                 out.append(est)
 
     def _process(self, item: FrameItem, infer: bool) -> Estimate | None:
+        began = time.perf_counter()
         try:
             est = self.estimator.process(item, infer=infer)
+            self._processing.append(1e3 * (time.perf_counter() - began))
         except FloatingPointError:  # counted by the estimator as non-finite
             self.estimator.fail()
             return None
         except Exception as exc:  # keep the node and the pose; the error shows in diagnostics
             self.errors += 1
-            self.last_error = f'{type(exc).__name__}: {exc}'
+            self.last_error = f'frame stamped {item.t_ns} ns: {type(exc).__name__}: {exc}'
             self.estimator.fail()
             return None
         self.processed += 1
@@ -282,6 +329,7 @@ class VioRuntime:
         self.estimates += 1
         self._est_times.append(time.monotonic())
         self._latency.append(est.latency_ms)
+        self._iterations_run.append(est.iterations)
         self._weights = tuple(float(w) for w in est.weights)  # type: ignore[assignment]
         if self.on_estimate is not None:
             self.on_estimate(est)
@@ -319,6 +367,7 @@ class VioRuntime:
         s = self.sync.stats
         t = self.engine.timing
         e = self.estimator
+        runs, processing = list(self._iterations_run), list(self._processing)  # copies
         return RuntimeStats(
             images=s.images,
             imu=s.imu,
@@ -350,4 +399,26 @@ class VioRuntime:
             frame_interval_s=e.frame_interval_ns * 1e-9,
             trained_frame_interval_s=self.engine.frame_interval_ns * 1e-9,
             warnings=tuple(e.warnings),
+            view_coverage=-1.0 if e.coverage is None else e.coverage,
+            camera=_camera_words(e.warp.source) if e.warp is not None else '',
+            warp_ms=e.warp_ms,
+            adaptive=self._adaptive_words(),
+            iterations_used=float(np.mean(runs)) if runs else 0.0,
+            processing_ms=float(np.mean(processing)) if processing else 0.0,
+            processing_max_ms=max(processing, default=0.0),
         )
+
+    def _adaptive_words(self) -> str:
+        adaptive = self.estimator.adaptive
+        if adaptive is None:
+            return 'off'
+        if not self.engine.adaptive_available:
+            return 'unavailable (the model file was exported before adaptive iterations)'
+        return adaptive.describe()
+
+
+def _camera_words(cam: Intrinsics) -> str:
+    text = (
+        f'{cam.width}x{cam.height} fx {cam.fx:.1f} fy {cam.fy:.1f} cx {cam.cx:.1f} cy {cam.cy:.1f}'
+    )
+    return text + (' with distortion' if any(cam.distortion) else '')
