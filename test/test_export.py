@@ -20,6 +20,7 @@ from pathlib import Path
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 from xirvio_ros.cli import main
@@ -241,3 +242,104 @@ def test_calibrated_file_keeps_the_network_and_carries_the_calibration(
     with pytest.raises(XirvioError, match='bad.ts: uncertainty: standard deviations'):
         calibrate_model_file(tiny_model, bad, tmp_path / 'bad.ts')
     assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+class _BeforeAdaptive(torch.nn.Module):
+    """What xirvio export wrote before adaptive iterations: the same network, ``infer`` only."""
+
+    def __init__(self, model):
+        super().__init__()
+        from xirvio_ros.export import _NoFlowBackend
+
+        self.model = model
+        self.raft = _NoFlowBackend()
+
+    @torch.jit.export
+    def encode_flow(self, flow: torch.Tensor) -> torch.Tensor:
+        return self.model.encode_flow(flow)
+
+    @torch.jit.export
+    def encode_pair(
+        self, img0: torch.Tensor, img1: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        flow = self.raft(img0, img1)
+        return flow, self.model.encode_flow(flow)
+
+    @torch.jit.export
+    def infer(
+        self, visual: torch.Tensor, imu: torch.Tensor, iterations: int, samples: int
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        return self.model.infer(visual, imu, iterations, samples)
+
+    def forward(
+        self, visual: torch.Tensor, imu: torch.Tensor, iterations: int, samples: int
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        return self.infer(visual, imu, iterations, samples)
+
+
+def _window(cfg):
+    gen = torch.Generator().manual_seed(2)
+    imu = torch.randn(3, 11, 6, generator=gen) * 0.1
+    imu[..., 2] += 9.81
+    return torch.randn(3, cfg.feature_width, generator=gen), imu
+
+
+def test_exported_file_has_adaptive_iterations(tmp_path):
+    from xirvio_ros.options import Adaptive
+    from xirvio_ros.runtime.engine import Engine
+
+    model, cfg, path = _export('tiny', tmp_path)
+    engine = Engine(path, 'cpu')  # frozen, as the runtime runs it
+    assert engine.adaptive_available
+    vis, imu = _window(cfg)
+    with torch.no_grad():
+        torch.manual_seed(3)
+        want = model.infer_adaptive(vis[None], imu[None], 16, 1, 1e9, 2)
+    torch.manual_seed(3)
+    draws = engine.infer(vis, imu.numpy(), 16, 1, Adaptive(1e9, 2))
+    assert draws.iterations == want[3].shape[1] == 3  # no rise beats 1e9: 1 + patience
+    np.testing.assert_allclose(draws.scores[0], want[3].numpy(), atol=1e-6)
+    np.testing.assert_allclose(draws.mean[0], want[0][0].numpy(), atol=1e-6)
+    assert engine.infer(vis, imu.numpy(), 16, 1).iterations == 16  # fixed without settings
+
+
+def test_a_file_from_before_adaptive_iterations_runs_fixed_and_exports_again(tmp_path, capsys):
+    from xirvio_ros.options import Adaptive
+    from xirvio_ros.runtime.engine import Engine
+    from xirvio_ros.runtime.estimator import Estimator
+
+    torch.manual_seed(0)
+    cfg = preset('tiny')
+    model = Xirvio(cfg).eval()
+    old = tmp_path / 'before.ts'
+    meta = metadata(cfg, {'state': {'step': 3}})
+    torch.jit.save(
+        torch.jit.script(_BeforeAdaptive(model).eval()), str(old),
+        _extra_files={METADATA_NAME: json.dumps(meta)},
+    )  # fmt: skip
+    engine = Engine(old, 'cpu')  # loads and runs as before
+    assert not engine.adaptive_available
+    vis, imu = _window(cfg)
+    assert engine.infer(vis, imu.numpy(), 5, 1).iterations == 5
+    with pytest.raises(XirvioError, match='exported before adaptive iterations.*xirvio export'):
+        engine.infer(vis, imu.numpy(), 5, 1, Adaptive())
+    estimator = Estimator(engine, iterations=5, adaptive=Adaptive())
+    assert any('adaptive iterations are unavailable' in w and 'runs 5 iterations' in w
+               for w in estimator.warnings)  # fmt: skip
+    assert not Estimator(engine, iterations=5).warnings
+    # Exported again: the same network and metadata, now with adaptive iterations.
+    new = tmp_path / 'again.ts'
+    assert main(['export', str(old), '-o', str(new)]) == 0
+    assert 'XIRVIO-tiny (dis flow), trained 3 steps' in capsys.readouterr().out
+    again, new_meta = load_exported(new)
+    assert hasattr(again, 'infer_adaptive') and new_meta == meta
+    before, _ = load_exported(old)
+    for a, b in zip(before.state_dict().values(), again.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    with torch.no_grad():
+        torch.manual_seed(4)
+        want = before.infer(vis[None], imu[None], 6, 2)
+        torch.manual_seed(4)
+        got = again.infer(vis[None], imu[None], 6, 2)
+    for a, b in zip(got, want, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-6, rtol=0)

@@ -18,10 +18,12 @@
 import numpy as np
 import pytest
 import torch
+from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import so3_exp, so3_log
 from xirvio_ros.inference import Draws, encode_flows, infer_draws, infer_windows, mean_covariance
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
+from xirvio_ros.options import Adaptive
 
 
 @pytest.fixture(scope='module')
@@ -126,3 +128,33 @@ def test_draws_summaries_per_window_and_step():
     assert draws.most_selected.tolist() == [1, 0]  # ties: the lower iteration
     one = _draws(poses[:, :1], [[2], [0]])
     assert not one.covariance.any() and one.most_selected.tolist() == [2, 0]
+
+
+def test_adaptive_windows_each_stop_on_their_own(model):
+    # With adaptive iterations every window runs alone (as the runtime runs it): a window's
+    # draws are those of infer_draws on that window only; the scores of windows that stopped
+    # sooner are padded with NaN, and iterations_used says how many each ran.
+    gen = torch.Generator().manual_seed(5)
+    steps = (
+        torch.randn(7, model.feature_width, generator=gen),
+        torch.randn(7, 11, 6, generator=gen),
+    )
+    settings = Adaptive(threshold=0.0, patience=1)
+    torch.manual_seed(6)
+    whole = infer_windows(model, *steps, model.steps, 12, adaptive=settings)
+    windows = 7 - model.steps + 1
+    torch.manual_seed(6)
+    alone = [
+        infer_draws(model, steps[0][w:][None, :3], steps[1][w:][None, :3], 12, adaptive=settings)
+        for w in range(windows)
+    ]
+    used = [a.iterations for a in alone]
+    assert whole.iterations_used[:, 0].tolist() == used and whole.iterations == max(used)
+    assert min(used) < max(used)  # some windows stopped sooner than others
+    for w, a in enumerate(alone):
+        np.testing.assert_array_equal(whole.poses[w], a.poses[0])
+        np.testing.assert_array_equal(whole.scores[w, :, : used[w]], a.scores[0])
+        assert np.isnan(whole.scores[w, :, used[w] :]).all()
+    with pytest.raises(XirvioError, match='choose one'):
+        infer_draws(model, steps[0][None, :3], steps[1][None, :3], 4, every_iteration=True,
+                    adaptive=settings)  # fmt: skip

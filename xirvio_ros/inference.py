@@ -32,6 +32,12 @@ is over the perturbation ``(exp(d_rot) R, t + d_t)`` of the mean, the one ``nav_
 means and the runtime publishes. The covariance the model's ``infer`` returns (the spread of
 the raw 6-vectors) is part of the export contract and is not used.
 
+Adaptive iterations (:class:`~xirvio_ros.options.Adaptive`): the model's ``infer_adaptive``
+stops refining once the critic's best score has not risen by more than a threshold for a number
+of iterations, at most ``iterations``. A batch stops when all its rows have converged, so a
+window run alone (the runtime's ``B = 1``, one draw) stops when it has. Files exported before
+``infer_adaptive`` have only ``infer`` (:func:`has_adaptive`).
+
 Evaluation also scores the last and the best iteration, not only the critic's: with
 ``every_iteration`` the poses of every iteration are kept. That needs the network's own
 ``noise``, ``generate`` and ``critic.score_iterations`` (the eager model, or ``.model`` of a
@@ -48,11 +54,20 @@ import numpy as np
 from numpy.typing import NDArray
 import torch
 from torch import Tensor
+from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import so3_exp, so3_log
+from xirvio_ros.options import Adaptive
 
 
 #: Windows (or flow fields) per batch when a whole sequence is run.
 BATCH = 256
+#: The exported method of adaptive iterations (absent from files exported before it).
+ADAPTIVE_METHOD = 'infer_adaptive'
+
+
+def has_adaptive(model: Any) -> bool:
+    """Return whether ``model`` (a loaded file or the eager network) has adaptive iterations."""
+    return hasattr(model, ADAPTIVE_METHOD)
 
 
 def mean_covariance(
@@ -135,6 +150,16 @@ class Draws:
         return self.scores.astype(np.float64).mean(axis=1)
 
     @property
+    def iterations(self) -> int:
+        """Return the iterations run (the cap, or fewer in adaptive mode)."""
+        return int(self.scores.shape[-1])
+
+    @property
+    def iterations_used(self) -> NDArray[np.int64]:
+        """``[B, M]`` the iterations each draw ran: its scores that are not NaN padding."""
+        return np.isfinite(self.scores).sum(axis=-1).astype(np.int64)
+
+    @property
     def most_selected(self) -> NDArray[np.int64]:
         """``[B]`` the iteration most draws' critic chose (ties: the lower index)."""
         return np.array([int(np.argmax(np.bincount(row))) for row in self.selected], np.int64)
@@ -152,6 +177,7 @@ def infer_draws(
     iterations: int,
     samples: int = 1,
     every_iteration: bool = False,
+    adaptive: Adaptive | None = None,
 ) -> Draws:
     """
     Run ``samples`` draws of every window in one batch (see the module doc).
@@ -171,10 +197,26 @@ def infer_draws(
         Monte-Carlo draws ``M`` (at least one is run).
     every_iteration
         Keep the poses of every iteration (:attr:`Draws.iteration_poses`).
+    adaptive
+        Stop the iterations once the critic has converged, at most ``iterations`` (the
+        model's ``infer_adaptive``); None: run them all.
+
+    Raises
+    ------
+    XirvioError
+        For ``adaptive`` with a model that has no ``infer_adaptive``, or with
+        ``every_iteration``.
 
     """
     m, b = max(int(samples), 1), int(visual.shape[0])
     iterations = max(int(iterations), 1)
+    if adaptive is not None and every_iteration:
+        raise XirvioError('adaptive iterations keep no poses of every iteration; choose one')
+    if adaptive is not None and not has_adaptive(model):
+        raise XirvioError(
+            f'this model file has no {ADAPTIVE_METHOD} (it was exported before adaptive '
+            'iterations): export it again with this version (xirvio export MODEL.ts -o NEW.ts)'
+        )
     with torch.no_grad():
         vis = visual if m == 1 else visual.repeat(m, 1, 1)  # [M B, S, N_C], draw-major
         imus = imu if m == 1 else imu.repeat(m, 1, 1, 1)  # [M B, S, K, 6], as the model's infer
@@ -185,6 +227,10 @@ def infer_draws(
             scores = model.critic.score_iterations(every, encodings, cond)  # [M B, I]
             selected = scores.argmax(dim=1)
             pose = every[torch.arange(m * b, device=every.device), selected]
+        elif adaptive is not None:
+            pose, _, weights, scores, selected = model.infer_adaptive(
+                vis, imus, iterations, 1, float(adaptive.threshold), int(adaptive.patience)
+            )
         else:
             pose, _, weights, scores, selected = model.infer(vis, imus, iterations, 1)
     return Draws(
@@ -196,13 +242,24 @@ def infer_draws(
     )
 
 
+def _padded(scores: NDArray[np.floating], iterations: int) -> NDArray[np.floating]:
+    """``[B, M, I]`` scores padded with NaN to ``iterations``."""
+    pad = iterations - scores.shape[-1]
+    return np.pad(scores, ((0, 0), (0, 0), (0, pad)), constant_values=np.nan) if pad else scores
+
+
 def concatenate(parts: list[Draws]) -> Draws:
-    """Return the draws of the windows of all ``parts``, in order."""
+    """
+    Return the draws of the windows of all ``parts``, in order.
+
+    Parts that ran fewer iterations (adaptive) have their scores padded with NaN.
+    """
     every = [p.iteration_poses for p in parts]
+    most = max(p.iterations for p in parts)
     return Draws(
         np.concatenate([p.poses for p in parts]),
         np.concatenate([p.weights for p in parts]),
-        np.concatenate([p.scores for p in parts]),
+        np.concatenate([_padded(p.scores, most) for p in parts]),
         np.concatenate([p.selected for p in parts]),
         None if any(e is None for e in every) else np.concatenate(every),  # type: ignore[arg-type]
     )
@@ -217,21 +274,28 @@ def infer_windows(
     samples: int = 1,
     every_iteration: bool = False,
     batch: int = BATCH,
+    adaptive: Adaptive | None = None,
 ) -> Draws:
     """
     Run :func:`infer_draws` on every window of ``steps`` consecutive steps of a sequence.
 
     ``visual`` ``[N, N_C]`` and ``imu`` ``[N, K, 6]`` hold the sequence's ``N`` steps; window
     ``w`` is steps ``w .. w + steps - 1`` (``N - steps + 1`` windows), run ``batch`` windows at
-    a time. Seed before calling for reproducible draws.
+    a time. Seed before calling for reproducible draws. With ``adaptive`` every window runs
+    alone, as the runtime runs it (a batch stops only when all its rows have converged), and
+    the scores of the windows are padded to the longest with NaN (:func:`concatenate`).
     """
+    if adaptive is not None:
+        batch = 1
     starts = np.arange(visual.shape[0] - steps + 1)
     parts = []
     for a in range(0, starts.size, batch):
         idx = starts[a:][:batch]
         win = torch.from_numpy(idx[:, None] + np.arange(steps)[None])
         parts.append(
-            infer_draws(model, visual[win], imu[win], iterations, samples, every_iteration)
+            infer_draws(
+                model, visual[win], imu[win], iterations, samples, every_iteration, adaptive
+            )
         )
     return concatenate(parts)
 

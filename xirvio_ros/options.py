@@ -258,17 +258,19 @@ class Adaptive:
 
     The refinement stops when, for ``patience`` iterations in a row, no critic score has risen
     above the best one before them by more than ``threshold`` (critic score units); the
-    iteration count is the cap (:mod:`xirvio_ros.inference`). The defaults are measured on the
-    shipped model (the README's performance table).
+    iteration count is the cap (:mod:`xirvio_ros.inference`). The defaults were chosen on the
+    shipped model (``test/perf/iterations_table.py``: the fewest iterations, 8.5 of 16 on
+    average, whose mean t_rel and r_rel over 05, 07 and 10 stay within 3 % of I = 16); the
+    threshold is in the units of a model's critic scores, so another model wants its own.
     """
 
     #: A score must beat the best before it by more than this to count as an improvement.
-    threshold: float = 0.0
+    threshold: float = 1.0
     #: Iterations without an improvement before the refinement stops.
-    patience: int = 2
+    patience: int = 5
 
     def describe(self) -> str:
-        """Return the settings in words, e.g. ``threshold 0.05, patience 2``."""
+        """Return the settings in words, e.g. ``threshold 1, patience 5``."""
         return f'threshold {self.threshold:g}, patience {self.patience}'
 
 

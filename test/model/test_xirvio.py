@@ -232,3 +232,168 @@ def test_critic_has_no_dropout_by_default():
     torch.testing.assert_close(train_scores, critic.eval()(poses, feats, cond))
     noisy = Critic(cfg.with_(critic_dropout=0.5)).train()
     assert not torch.equal(noisy(poses, feats, cond), noisy(poses, feats, cond))
+
+
+def _reference_encoder(enc, x, cond, extra=None):
+    """The G_T encoder as it was before per-call precomputation: FiLM from cond in every layer."""
+    h = enc.proj(x) + enc.pos
+    if extra is not None:
+        h = h + extra
+    for layer in enc.layers:
+        a = layer.norm1(h)
+        a, _ = layer.attn(a, a, a, need_weights=False)
+        gamma, beta = layer.film.proj(cond).chunk(2, dim=-1)
+        h = h + a * (1.0 + gamma) + beta
+        h = h + layer.ffn(layer.norm2(h))
+    return enc.norm(h)
+
+
+def _reference_poses(t, features, cond, z, iterations, start):
+    """G_T's loop before: memory keys/values and every FiLM recomputed each iteration."""
+    scale = t.scale()
+    memory = _reference_encoder(t.encoder, features, cond)
+    p, poses = start, []
+    for _ in range(iterations):
+        h = t.query(torch.cat([z, p * scale], dim=-1)) + t.query_pos
+        for layer in t.layers:
+            a = layer.norm1(h)
+            a, _ = layer.self_attn(a, a, a, need_weights=False)
+            gamma, beta = layer.film1.proj(cond).chunk(2, dim=-1)
+            h = h + a * (1.0 + gamma) + beta
+            a, _ = layer.cross_attn(layer.norm2(h), memory, memory, need_weights=False)
+            gamma, beta = layer.film2.proj(cond).chunk(2, dim=-1)
+            h = h + a * (1.0 + gamma) + beta
+            h = h + layer.ffn(layer.norm3(h))
+        p = p + t.head(t.norm(h)) / scale
+        poses.append(p)
+    return torch.stack(poses, dim=1)
+
+
+def _reference_scores(critic, poses, features, cond):
+    """The critic before: the encodings and the condition repeated for every iteration."""
+    b, i, s, d = poses.shape
+    feats = features.unsqueeze(1).expand(b, i, s, features.shape[-1]).reshape(b * i, s, -1)
+    conds = cond.unsqueeze(1).expand(b, i, s, cond.shape[-1]).reshape(b * i, s, -1)
+    extra = critic.pose_embed(poses.reshape(b * i, s, d) * torch.tensor(critic.pose_weight))
+    h = _reference_encoder(critic.encoder, feats, conds, extra)
+    return critic.score(h.mean(dim=1)).view(b, i)
+
+
+def _reference_infer(model, visual, imu, iterations, samples):
+    b, m = visual.shape[0], samples
+    vis, imus = visual.repeat(m, 1, 1), imu.repeat(m, 1, 1, 1)
+    z = model.noise(m * b, torch.device('cpu'))
+    gyro, accel = model.encode_imu(imus)
+    parts = [vis, gyro, accel]
+    enc = torch.cat(parts, dim=-1)
+    weights = model.policy(enc)
+    cond = torch.cat([gyro, accel], dim=-1)
+    weighted = torch.cat([f * weights[:, k, :].unsqueeze(-1) for k, f in enumerate(parts)], -1)
+    poses = _reference_poses(
+        model.transformer, weighted, cond, z, iterations, model.start_pose(imus)
+    )
+    scores = _reference_scores(model.critic, poses, enc, cond)
+    kept = poses[torch.arange(m * b), scores.argmax(dim=1)].view(m, b, S, 6)
+    mean = kept.mean(dim=0)
+    c = kept - mean
+    cov = torch.einsum('mbsi,mbsj->bsij', c, c) / max(m - 1, 1)
+    scores = scores.view(m, b, iterations).mean(dim=0)
+    return mean, cov, weights.view(m, b, 3, S).mean(dim=0), scores, scores.argmax(dim=1)
+
+
+def _conditioned(variant):
+    """A fresh model whose FiLM and head are off zero (FiLM starts as the identity)."""
+    torch.manual_seed(0)
+    model = Xirvio(preset(variant)).eval()
+    with torch.no_grad():
+        for name, p in model.named_parameters():
+            if 'film' in name or 'head' in name:
+                p.normal_(std=0.02)
+    return model
+
+
+@pytest.mark.parametrize('variant', ['tiny', 's', 'm', 'l'])
+def test_per_call_work_done_once_gives_the_same_outputs(variant):
+    # G_T computes the memory's keys and values and every FiLM once per call, the critic its
+    # encodings' part: the outputs are those of the plain per-iteration loop, eager and
+    # scripted, and the state dict is the plain layers' (nothing added or renamed).
+    model = _conditioned(variant)
+    names = set(model.state_dict())
+    assert {
+        'transformer.layers.0.cross_attn.in_proj_weight',
+        'critic.encoder.layers.0.film.proj.weight',
+    } <= names
+    scripted = torch.jit.script(model)
+    assert set(scripted.state_dict()) == names
+    gen = torch.Generator().manual_seed(3)
+    vis = torch.randn(1, S, model.feature_width, generator=gen)
+    imu = torch.randn(1, S, K, 6, generator=gen)
+    with torch.no_grad():
+        torch.manual_seed(1)
+        want = _reference_infer(model, vis, imu, 5, 2)
+        for run in (model.infer, scripted.infer):
+            torch.manual_seed(1)
+            got = run(vis, imu, 5, 2)
+            for a, b in zip(got, want, strict=True):
+                torch.testing.assert_close(a, b, atol=1e-6, rtol=0)
+    assert float(want[0].abs().max()) > 1e-3  # poses that moved: the comparison means something
+
+
+def _stop_after(scores, threshold, patience):
+    """The iterations adaptive mode runs on one row's scores of every iteration (the rule)."""
+    reference, since = scores[0], 0
+    for i, score in enumerate(scores[1:], start=2):
+        if score > reference + threshold:
+            reference, since = score, 0
+        else:
+            since += 1
+        if since >= patience:
+            return i
+    return len(scores)
+
+
+@pytest.fixture(scope='module')
+def conditioned_tiny():
+    model = _conditioned('tiny')
+    return model, torch.jit.script(model)
+
+
+def test_adaptive_iterations_stop_where_the_critic_has_converged(conditioned_tiny):
+    model, scripted = conditioned_tiny
+    gen = torch.Generator().manual_seed(4)
+    vis, imu = torch.randn(2, S, 32, generator=gen), torch.randn(2, S, K, 6, generator=gen)
+    with torch.no_grad():
+        torch.manual_seed(2)
+        z = model.noise(2, torch.device('cpu'))
+        poses, _, enc, cond = model.generate(vis, imu, 16, z)
+        full = model.critic.score_iterations(poses, enc, cond)  # [2, 16]
+        rises = (full[:, 1:] - full[:, :-1]).flatten()
+        middle = float(rises[rises > 0].median())  # some rises count, others do not
+        for threshold, patience in ((0.0, 1), (middle, 2), (1e9, 3), (0.0, 16)):
+            # A batch stops when all its rows have converged.
+            want = max(_stop_after(row.tolist(), threshold, patience) for row in full)
+            assert 1 < want <= 16
+            for run in (model.infer_adaptive, scripted.infer_adaptive):
+                torch.manual_seed(2)
+                pose, _, _, scores, selected = run(vis, imu, 16, 1, threshold, patience)
+                assert scores.shape == (2, want), (threshold, patience)
+                torch.testing.assert_close(scores, full[:, :want], atol=1e-6, rtol=0)
+                assert torch.equal(selected, full[:, :want].argmax(dim=1))
+                torch.testing.assert_close(
+                    pose, poses[torch.arange(2), selected], atol=1e-6, rtol=0
+                )
+
+
+def test_adaptive_iterations_without_stopping_are_infer(conditioned_tiny):
+    # Patience of at least the cap: the outputs of the fixed count, Monte-Carlo draws included.
+    model, scripted = conditioned_tiny
+    vis, imu = torch.randn(1, S, 32), torch.randn(1, S, K, 6)
+    with torch.no_grad():
+        for run, adaptive in ((model.infer, model.infer_adaptive),
+                              (scripted.infer, scripted.infer_adaptive)):  # fmt: skip
+            torch.manual_seed(5)
+            want = run(vis, imu, 6, 3)
+            torch.manual_seed(5)
+            got = adaptive(vis, imu, 6, 3, 0.0, 6)
+            for a, b in zip(got, want, strict=True):
+                torch.testing.assert_close(a, b, atol=1e-6, rtol=0)

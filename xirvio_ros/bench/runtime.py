@@ -22,6 +22,14 @@ and the whole cached pipeline (one flow and one encoding per frame, then ``infer
 exported model) against a naive one that recomputes the three flows of every window. Frames are
 rendered by the synthetic world so that DIS sees real texture. Peak memory is the process's
 maximum resident set size after each backend.
+
+The bound of an iteration (:func:`iteration_bound`): one iteration of G_T refines three tokens,
+so it is bound by reading its weights, not by arithmetic. The report gives the bytes of the
+weights one iteration reads (:func:`iteration_weight_bytes`: the decoder's, not the memory's
+keys and values or the FiLM, which are computed once a call), the time this machine takes to
+stream as many bytes through one matrix-vector product (``torch.mv``, best of the repeats), and
+the per-iteration time of the exported model's ``infer`` (I = 16 against I = 1, so the critic's
+share of an iteration is in it) over that bound.
 """
 
 from __future__ import annotations
@@ -45,6 +53,20 @@ from xirvio_ros.runtime.engine import Engine
 
 
 @dataclass
+class Bound:
+    """An iteration's time against streaming its weights through a matrix-vector product."""
+
+    weight_bytes: int
+    stream_ms: float
+    iteration_ms: float
+
+    @property
+    def ratio(self) -> float:
+        """Return the iteration's time over the bound (1: as fast as the weights stream)."""
+        return self.iteration_ms / max(self.stream_ms, 1e-9)
+
+
+@dataclass
 class BackendBench:
     """Milliseconds per frame of one backend."""
 
@@ -55,6 +77,46 @@ class BackendBench:
     cached_ms: dict[int, float]
     naive_ms: dict[int, float]
     peak_rss_mb: float
+    bound: Bound | None = None
+
+
+def iteration_weight_bytes(model: Xirvio) -> int:
+    """
+    Return the bytes of the weights one G_T iteration reads.
+
+    The query projection, each decoder layer's norms, self-attention, the cross-attention's
+    query and output projections and feed-forward block, the final norm and the head; not the
+    encoder, the memory's keys and values or the FiLM layers (once a call).
+    """
+    t = model.transformer
+    tensors = [*t.query.parameters(), t.query_pos, *t.norm.parameters(), *t.head.parameters()]
+    for layer in t.layers:
+        d = layer.width
+        cross = layer.cross_attn
+        tensors += [*layer.norm1.parameters(), *layer.norm2.parameters()]
+        tensors += [*layer.norm3.parameters(), *layer.self_attn.parameters()]
+        tensors += [cross.in_proj_weight[:d], cross.in_proj_bias[:d], *cross.out_proj.parameters()]
+        tensors += list(layer.ffn.parameters())
+    return sum(x.numel() * x.element_size() for x in tensors)
+
+
+def stream_ms(weight_bytes: int, repeats: int) -> float:
+    """Milliseconds of one ``torch.mv`` over a float32 matrix of ``weight_bytes`` (best)."""
+    cols = 1024
+    rows = max(weight_bytes // (4 * cols), 1)
+    matrix = torch.randn(rows, cols)
+    vector = torch.randn(cols)
+    return _best_ms(lambda: torch.mv(matrix, vector), max(repeats, 10))
+
+
+def iteration_bound(model: Xirvio, engine: Engine, repeats: int, high: int = 16) -> Bound:
+    """Time an iteration of ``engine`` (I = ``high`` against I = 1) against its weight stream."""
+    vis = torch.randn(3, model.feature_width)
+    imu = np.zeros((3, 11, 6), np.float32)
+    one = _best_ms(lambda: engine.infer(vis, imu, 1, 1), repeats)
+    many = _best_ms(lambda: engine.infer(vis, imu, high, 1), repeats)
+    nbytes = iteration_weight_bytes(model)
+    return Bound(nbytes, stream_ms(nbytes, repeats), (many - one) / (high - 1))
 
 
 def _frames(count: int, hw: tuple[int, int]) -> list[np.ndarray]:
@@ -145,8 +207,9 @@ def bench_backend(
             cached[count] = per_pair + infer
             naive[count] = 3 * per_pair + infer
             stages[count] = _stages(model, count, repeats)
+        bound = iteration_bound(model, engine, repeats) if backend == 'dis' else None
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return BackendBench(backend, flow_ms, per_pair, stages, cached, naive, peak)
+    return BackendBench(backend, flow_ms, per_pair, stages, cached, naive, peak, bound)
 
 
 def lines(results: list[BackendBench], variant: str) -> list[str]:
@@ -166,5 +229,13 @@ def lines(results: list[BackendBench], variant: str) -> list[str]:
                 f'({r.naive_ms[count] / ms:.2f}x)  vs one flow pass {ms / r.flow_ms:.2f}x  '
                 f'real-time factor at 10 Hz {rtf:.2f}  [encoders {st["encoders"]:.1f}, '
                 f'transformer {st["transformer"]:.1f}, critic {st["critic"]:.1f} ms]'
+            )
+        b = r.bound
+        if b is not None:
+            out.append(
+                f'    per iteration {b.iteration_ms:.2f} ms (infer, I=16 against I=1); G_T reads '
+                f'{b.weight_bytes / 1e6:.1f} MB of weights an iteration, a matrix-vector '
+                f'product over as many bytes takes {b.stream_ms:.2f} ms here: {b.ratio:.2f}x '
+                'that bound'
             )
     return out

@@ -21,7 +21,8 @@ from pathlib import Path
 
 from xirvio_ros.cli.args import parse_size
 from xirvio_ros.errors import XirvioError
-from xirvio_ros.options import IMAGE_SIZE, integers, LEARNING_RATE, positive, REPEATS
+from xirvio_ros.model.config import VARIANTS
+from xirvio_ros.options import IMAGE_SIZE, integers, LEARNING_RATE, positive, REPEATS, UniqueList
 
 
 def add_bench(sub: argparse._SubParsersAction) -> None:
@@ -63,6 +64,12 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument('--out', type=Path, default=Path('runs/learn'), help='learn: output folder')
     p.add_argument(
+        '--real',
+        type=Path,
+        help='learn: an odometry-layout root with real KITTI 00 frames (../shared/data/kitti/'
+        'real): its first 160 frames are mixed into training (three times), the rest held out',
+    )
+    p.add_argument(
         '--minutes', type=positive(100_000.0), default=30.0, help='learn: training wall time'
     )
     p.add_argument(
@@ -70,7 +77,22 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
         type=LEARNING_RATE,
         help="learn: learning rate (default: the xirvio_ros recipe's, 1e-3)",
     )
-    p.add_argument('--variant', default='s', help='runtime: model variant (default s)')
+    p.add_argument(
+        '--variant',
+        nargs='+',
+        action=UniqueList,
+        choices=VARIANTS,
+        default=['s'],
+        help='runtime: model variants, each reported in turn (default s)',
+    )
+    p.add_argument(
+        '--backends',
+        nargs='+',
+        action=UniqueList,
+        choices=('dis', 'raft_small'),
+        default=['dis', 'raft_small'],
+        help='runtime: flow backends (default both; the bound is reported with dis)',
+    )
     p.set_defaults(func=_run_bench)
 
 
@@ -80,19 +102,21 @@ def _run_bench(args: argparse.Namespace) -> int:
     if args.what == 'runtime':
         from xirvio_ros.bench.runtime import bench_backend, lines
 
-        variant = args.variant
-        results = [
-            bench_backend(b, variant, (1, 4, 16), args.frames, args.repeats)
-            for b in ('dis', 'raft_small')
-        ]
-        print('\n'.join(lines(results, variant)))
+        for variant in args.variant:
+            results = [
+                bench_backend(b, variant, (1, 4, 16), args.frames, args.repeats)
+                for b in args.backends
+            ]
+            print('\n'.join(lines(results, variant)), flush=True)
         return 0
     if args.what == 'learn':
         from xirvio_ros.bench.learn import run_learning_benchmark
 
         if args.kitti is None:
             raise XirvioError('bench learn needs --kitti DIR with poses/XX.txt and imus/XX.mat')
-        report = run_learning_benchmark(args.kitti, args.out, args.minutes, args.lr, args.repeats)
+        report = run_learning_benchmark(
+            args.kitti, args.out, args.minutes, args.lr, args.repeats, real=args.real
+        )
         print('\n'.join(report))
         return 0
     return _run_bench_synth(args)

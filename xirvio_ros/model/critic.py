@@ -23,6 +23,11 @@ with rotation multiplied by ``rotation_scale``. The critic has its own dropout,
 ``forward(poses [B, S, 6], features [B, S, C N_C], cond [B, S, 2 N_C])`` -> ``[B]``; higher
 means more like a real (ground-truth) pose sequence (WGAN-GP sign). :func:`score_iterations`
 scores all I iterations of a generator output at once: ``[B, I, S, 6]`` -> ``[B, I]``.
+
+The encodings and the IMU condition are the same for every iteration of a call, so their part
+of the critic is computed once (:meth:`Critic.context`: the encodings' projection with the
+position embedding and every layer's FiLM scale and shift) and shared by every pose scored with
+it (:meth:`Critic.score_context`, a whole stack of iterations or one at a time).
 """
 
 from dataclasses import replace
@@ -30,7 +35,18 @@ from dataclasses import replace
 import torch
 from torch import nn, Tensor
 from xirvio_ros.model.config import XirvioConfig
-from xirvio_ros.model.transformer import TransformerEncoder
+from xirvio_ros.model.transformer import Film, TransformerEncoder
+
+
+#: The critic's per-call inputs: the projected encodings with positions ``[B, S, N_C]`` and
+#: every layer's FiLM scale and shift ``[B, S, N_C]``.
+CriticContext = tuple[Tensor, list[Film]]
+
+
+def _repeat(x: Tensor, i: int) -> Tensor:
+    """``[B, S, D]`` -> ``[B I, S, D]``: each row ``i`` times, row-major (``b * I + i``)."""
+    b, s, d = x.shape[0], x.shape[1], x.shape[2]
+    return x.unsqueeze(1).expand(b, i, s, d).reshape(b * i, s, d)  # [B I, S, D]
 
 
 class Critic(nn.Module):
@@ -66,10 +82,22 @@ class Critic(nn.Module):
         h = self.encoder(features, cond, self.pose_embed(poses * scale))  # [B, S, N_C]
         return self.score(h.mean(dim=1)).squeeze(-1)  # [B]
 
+    def context(self, features: Tensor, cond: Tensor) -> CriticContext:
+        """Return the part of the critic that ``features`` and ``cond`` fix (once per call)."""
+        return self.encoder.context(features, cond)
+
+    def score_context(self, poses: Tensor, ctx: CriticContext) -> Tensor:
+        """Scores of ``poses`` ``[B, I, S, 6]`` given the call's :meth:`context`: ``[B, I]``."""
+        b, i, s, d = poses.shape
+        scale = torch.tensor(self.pose_weight, device=poses.device, dtype=poses.dtype)
+        extra = self.pose_embed(poses.reshape(b * i, s, d) * scale)  # [B I, S, N_C]
+        base, films = ctx
+        repeated: list[Film] = []
+        for film in films:
+            repeated.append((_repeat(film[0], i), _repeat(film[1], i)))
+        h = self.encoder.run(_repeat(base, i) + extra, repeated)  # [B I, S, N_C]
+        return self.score(h.mean(dim=1)).view(b, i)  # [B, I]
+
     def score_iterations(self, poses: Tensor, features: Tensor, cond: Tensor) -> Tensor:
         """Scores of every iteration: ``poses`` ``[B, I, S, 6]`` -> ``[B, I]``."""
-        b, i, s, d = poses.shape
-        flat = poses.reshape(b * i, s, d)  # [B I, S, 6]
-        feats = features.unsqueeze(1).expand(b, i, s, features.shape[-1]).reshape(b * i, s, -1)
-        conds = cond.unsqueeze(1).expand(b, i, s, cond.shape[-1]).reshape(b * i, s, -1)
-        return self.forward(flat, feats, conds).view(b, i)  # [B, I]
+        return self.score_context(poses, self.context(features, cond))

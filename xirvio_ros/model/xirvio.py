@@ -25,10 +25,27 @@ cached) and IMU windows:
 - ``infer(visual, imu, iterations, samples)`` -> pose ``[B, S, 6]``, covariance ``[B, S, 6, 6]``,
   weights ``[B, C, S]``, critic scores ``[B, I]``, selected iteration ``[B]``.
 
+- ``infer_adaptive(visual, imu, iterations, samples, threshold, patience)``: the same outputs,
+  with the iterations stopped once the critic has converged (at most ``iterations``; below).
+
 Monte-Carlo: the batch is repeated for ``samples`` noise draws; each draw's poses are scored by
 the critic and the best-scored iteration of that draw is kept. The returned pose is the mean of
 the kept poses and the covariance their spread (unbiased; zero for one sample). The returned
 scores are averaged over draws and ``selected`` is their argmax.
+
+Adaptive iterations: the critic scores every iteration (a chunk at a time, in one call: the
+first ``patience + 1``, then ``ADAPTIVE_CHUNK`` at a time). A row's reference is the first
+score, and then any score that beats the reference by more than ``threshold`` (critic units);
+at the first iteration after which, in every row, no score has done so for ``patience``
+iterations in a row, the refinement stops. The outputs are those of :meth:`Xirvio.infer` over
+the iterations up to that one (the scores ``[B, I_run]``, so ``I_run`` is the count used; the
+rest of its chunk is dropped); with ``patience >= iterations`` they are ``infer``'s.
+
+What a call fixes is computed once per call: the encoders, the policy, G_T's memory with its
+cross-attention keys and values and every FiLM (:meth:`PoseTransformer.context
+<xirvio_ros.model.transformer.PoseTransformer.context>`) and the critic's encodings and FiLM
+(:meth:`Critic.context <xirvio_ros.model.critic.Critic.context>`); an iteration runs only what
+depends on the pose accumulator.
 """
 
 import torch
@@ -41,6 +58,12 @@ from xirvio_ros.model.policy import apply_weights, PolicyEncoder
 from xirvio_ros.model.transformer import PoseTransformer
 
 
+#: Adaptive iterations are scored a chunk at a time, one critic call for each: first the
+#: ``patience + 1`` iterations before which no stop can come, then this many (the stop is the
+#: same as scoring each one; the iterations after it are dropped).
+ADAPTIVE_CHUNK = 2
+
+
 class Xirvio(nn.Module):
     """The XIRVIO network of one :class:`XirvioConfig`."""
 
@@ -49,6 +72,7 @@ class Xirvio(nn.Module):
     steps: int
     imu_samples: int
     noise_width: int
+    adaptive_chunk: int
 
     def __init__(self, cfg: XirvioConfig) -> None:
         """Build every component from ``cfg`` (nothing else)."""
@@ -58,6 +82,8 @@ class Xirvio(nn.Module):
         self.steps = cfg.steps
         self.imu_samples = cfg.imu_samples
         self.noise_width = cfg.noise_width
+        #: Iterations the adaptive mode refines before one critic call scores them all.
+        self.adaptive_chunk = ADAPTIVE_CHUNK
         self.flow_encoder = FlowEncoder(cfg)
         self.gyro_encoder = ImuEncoder(cfg)
         self.accel_encoder = ImuEncoder(cfg)
@@ -103,20 +129,34 @@ class Xirvio(nn.Module):
     @torch.jit.export
     def noise(self, batch: int, device: torch.device) -> Tensor:
         """Return a draw of z ~ N(0, 1): ``[B, S, Z]``."""
-        return torch.randn(batch, self.steps, self.noise_width, device=device)
+        dtype = self.prior_bias.dtype  # the network's (float32 unless converted)
+        return torch.randn(batch, self.steps, self.noise_width, device=device, dtype=dtype)
+
+    @torch.jit.export
+    def condition(
+        self, visual: Tensor, imu: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """
+        Return what G_T and the critic take of a window, once per call.
+
+        The weighted encodings ``[B, S, C N_C]``, the policy weights ``[B, C, S]``, the
+        encodings ``[B, S, C N_C]``, the IMU condition ``[B, S, 2 N_C]`` and the start pose
+        ``[B, S, 6]``.
+        """
+        gyro, accel = self.encode_imu(imu)
+        parts = [visual, gyro, accel]  # flow, imu_rotation, imu_translation
+        encodings = torch.cat(parts, dim=-1)  # [B, S, C N_C]
+        weights = self.policy(encodings)  # [B, C, S]
+        cond = torch.cat([gyro, accel], dim=-1)  # [B, S, 2 N_C]
+        return apply_weights(parts, weights), weights, encodings, cond, self.start_pose(imu)
 
     @torch.jit.export
     def generate(
         self, visual: Tensor, imu: Tensor, iterations: int, z: Tensor
     ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Poses ``[B, I, S, 6]``, weights ``[B, C, S]``, encodings and IMU condition."""
-        gyro, accel = self.encode_imu(imu)
-        parts = [visual, gyro, accel]  # flow, imu_rotation, imu_translation
-        encodings = torch.cat(parts, dim=-1)  # [B, S, C N_C]
-        weights = self.policy(encodings)  # [B, C, S]
-        cond = torch.cat([gyro, accel], dim=-1)  # [B, S, 2 N_C]
-        start = self.start_pose(imu)
-        poses = self.transformer(apply_weights(parts, weights), cond, z, iterations, start)
+        weighted, weights, encodings, cond, start = self.condition(visual, imu)
+        poses = self.transformer(weighted, cond, z, iterations, start)
         return poses, weights, encodings, cond
 
     @torch.jit.export
@@ -131,6 +171,64 @@ class Xirvio(nn.Module):
         z = self.noise(m * b, visual.device)
         poses, weights, encodings, cond = self.generate(vis, imus, iterations, z)
         scores = self.critic.score_iterations(poses, encodings, cond)  # [M B, I]
+        return self._select(poses, scores, weights, m, b)
+
+    @torch.jit.export
+    def infer_adaptive(
+        self,
+        visual: Tensor,
+        imu: Tensor,
+        iterations: int,
+        samples: int,
+        threshold: float,
+        patience: int,
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """:meth:`infer`, stopped once the critic has converged (module doc); ``I_run`` scores."""
+        b, m = visual.shape[0], max(samples, 1)
+        iterations = max(iterations, 1)
+        vis = visual.repeat(m, 1, 1)  # [M B, S, N_C]
+        imus = imu.repeat(m, 1, 1, 1)  # [M B, S, K, 6]
+        z = self.noise(m * b, visual.device)
+        weighted, weights, encodings, cond, start = self.condition(vis, imus)
+        g = self.transformer
+        scale = g.scale().to(vis.device, vis.dtype)
+        g_ctx = g.context(weighted, cond)
+        c_ctx = self.critic.context(encodings, cond)
+        p = g.start(weighted, start)
+        poses: list[Tensor] = []
+        scores: list[Tensor] = []
+        reference = torch.zeros([m * b], device=vis.device, dtype=vis.dtype)
+        since = torch.zeros([m * b], dtype=torch.long, device=vis.device)  # [M B]
+        done = False
+        while len(poses) < iterations and not done:
+            # A chunk of iterations, then one critic call for all of them; the rule is applied
+            # iteration by iteration, and what follows the stop is dropped.
+            block: list[Tensor] = []
+            size = patience + 1 if len(poses) == 0 else self.adaptive_chunk
+            for _ in range(min(size, iterations - len(poses))):
+                p = g.refine(p, z, scale, g_ctx)
+                block.append(p)
+            chunk = self.critic.score_context(torch.stack(block, dim=1), c_ctx)  # [M B, n]
+            for j in range(len(block)):
+                score = chunk[:, j]  # [M B]
+                poses.append(block[j])
+                scores.append(score)
+                if len(poses) == 1:
+                    reference = score
+                    continue
+                better = score > reference + threshold
+                reference = torch.where(better, score, reference)
+                since = torch.where(better, torch.zeros_like(since), since + 1)
+                if bool((since >= patience).all()):
+                    done = True
+                    break
+        return self._select(torch.stack(poses, dim=1), torch.stack(scores, dim=1), weights, m, b)
+
+    def _select(
+        self, poses: Tensor, scores: Tensor, weights: Tensor, m: int, b: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Critic selection and the Monte-Carlo summary of ``poses`` ``[M B, I, S, 6]``."""
+        iterations = scores.shape[1]
         best = scores.argmax(dim=1)  # [M B]
         kept = poses[torch.arange(m * b, device=poses.device), best]  # [M B, S, 6]
         kept = kept.view(m, b, self.steps, 6)

@@ -19,8 +19,10 @@ Engine: the exported model and its flow backend.
 (``auto``: CUDA when available), warms up, and offers ``encode_pair`` (one flow and one encoding
 per new frame) and ``infer`` (one window's Monte-Carlo draws with the run-time iteration count,
 their mean and covariance: :func:`xirvio_ros.inference.infer_draws`, the path evaluation takes
-too). It also reads what the runtime needs to know about the training data from the metadata:
-the frame interval, the IMU convention and normalisation. The estimator is in
+too; with :class:`~xirvio_ros.options.Adaptive` settings the iterations stop once the critic
+has converged, where the file has ``infer_adaptive``: :attr:`Engine.adaptive_available`). It
+also reads what the runtime needs to know about the training data from the metadata: the frame
+interval, the IMU convention and normalisation. The estimator is in
 :mod:`~xirvio_ros.runtime.estimator`.
 """
 
@@ -36,8 +38,9 @@ from numpy.typing import NDArray
 import torch
 from xirvio_ros.device import pick_device
 from xirvio_ros.dis_flow import DisFlow, to_gray
-from xirvio_ros.inference import Draws, infer_draws
-from xirvio_ros.modelfile import load_exported
+from xirvio_ros.inference import ADAPTIVE_METHOD, Draws, has_adaptive, infer_draws
+from xirvio_ros.modelfile import load_exported, model_view
+from xirvio_ros.options import Adaptive
 from xirvio_ros.uncertainty import Calibration, flow_magnitude_px
 
 
@@ -58,10 +61,12 @@ class Engine:
         self.module, self.meta = load_exported(model_path)
         self.device = pick_device(device)
         self.module = self.module.to(self.device).eval()
+        #: Whether the file has adaptive iterations (files exported before them do not).
+        self.adaptive_available = has_adaptive(self.module)
+        methods = ['infer', 'encode_flow', 'encode_pair']
+        methods += [ADAPTIVE_METHOD] if self.adaptive_available else []
         # Freezing inlines the weights as constants: about 30 % faster inference on a CPU.
-        self.module = torch.jit.freeze(
-            self.module, preserved_attrs=['infer', 'encode_flow', 'encode_pair']
-        )
+        self.module = torch.jit.freeze(self.module, preserved_attrs=methods)
         self.steps = int(self.meta['window_frames']) - 1
         self.k = int(self.meta['imu_samples_per_step'])
         self.width = int(self.meta['feature_width'])
@@ -76,6 +81,9 @@ class Engine:
         self.imu_std = np.asarray(norm.get('std', np.ones(6)), np.float64)
         self.frame_interval_ns = int(round(float(self.meta['frame_interval_s']) * 1e9))
         self.imu_convention = str(self.meta['imu_convention'])
+        #: The canonical camera the flow sees, at the size it sees it (metadata ``camera``);
+        #: None for a model from before it (images reach the flow as they come).
+        self.view = model_view(self.meta, model_path)
         #: The fitted step uncertainty (metadata ``uncertainty``), None for an older file.
         self.calibration = (
             Calibration.from_meta(self.meta['uncertainty'], f'{model_path}: uncertainty')
@@ -90,16 +98,21 @@ class Engine:
 
     def warm_up(self) -> None:
         """Run every path once so the first real frame is not slow."""
-        img = np.zeros((*self.image_hw, 3), dtype=np.uint8)
+        hw = self.image_hw if self.view is None else self.view.size_hw  # what the flow sees
+        img = np.zeros((*hw, 3), dtype=np.uint8)
         self.encode_pair(img, img)
-        # TorchScript's profiling executor optimises on the second call: warm up twice.
-        for _ in range(2):
-            self.infer(
-                torch.zeros(self.steps, self.width),
-                np.zeros((self.steps, self.k, 6)),
-                self.iterations_trained,
-                1,
-            )
+        # TorchScript's profiling executor optimises on the second call: warm up twice, each
+        # method the runtime may call (adaptive iterations are a method of their own).
+        modes = [None, Adaptive()] if self.adaptive_available else [None]
+        for adaptive in modes:
+            for _ in range(2):
+                self.infer(
+                    torch.zeros(self.steps, self.width),
+                    np.zeros((self.steps, self.k, 6)),
+                    self.iterations_trained,
+                    1,
+                    adaptive,
+                )
 
     def prepare(self, image: NDArray[np.uint8]) -> Any:
         """
@@ -138,18 +151,25 @@ class Engine:
         return enc
 
     def infer(
-        self, visual: torch.Tensor, imu: NDArray[np.float32], iterations: int, samples: int
+        self,
+        visual: torch.Tensor,
+        imu: NDArray[np.float32],
+        iterations: int,
+        samples: int,
+        adaptive: Adaptive | None = None,
     ) -> Draws:
         """
         One window: visual ``[S, N_C]``, IMU ``[S, K, 6]`` -> its ``samples`` draws (one batch).
 
         :class:`~xirvio_ros.inference.Draws` of one window (``B = 1``): each draw's pose,
-        weights, critic scores and choice, and their mean and covariance.
+        weights, critic scores and choice, and their mean and covariance. With ``adaptive``
+        at most ``iterations`` run (:attr:`Draws.iterations <xirvio_ros.inference.Draws>`
+        says how many); a file without adaptive iterations raises :class:`XirvioError`.
         """
         t0 = time.perf_counter()
         vis = visual.unsqueeze(0).to(self.device)
         imu_t = torch.as_tensor(np.asarray(imu, np.float32)).unsqueeze(0).to(self.device)
-        draws = infer_draws(self.module, vis, imu_t, iterations, samples)
+        draws = infer_draws(self.module, vis, imu_t, iterations, samples, adaptive=adaptive)
         self.timing.infer_ms = 1e3 * (time.perf_counter() - t0)
         return draws
 
