@@ -1,5 +1,5 @@
 # Parameters of vio_node (node name xirvio). Every one is declared with a description and range;
-# iterations, mc_samples, publish_tf and max_imu_gap can be changed at run time with
+# iterations, mc_samples, adaptive_*, publish_tf and max_imu_gap can be changed at run time with
 # `ros2 param set`; the others are read once at start-up.
 xirvio:
   ros__parameters:
@@ -7,6 +7,9 @@ xirvio:
     device: auto            # auto (CUDA when available), cpu or cuda
     iterations: 0           # refinement iterations per frame, 0..64; 0: as trained
     mc_samples: 1           # Monte-Carlo noise samples per frame, 1..64 (covariance: their spread)
+    adaptive_iterations: false  # stop once the critic has converged (iterations: the cap)
+    adaptive_threshold: 1.0 # a critic-score rise above this counts as an improvement, 0..1e6
+    adaptive_patience: 5    # iterations without an improvement before it stops, 1..64
     seed: -1                # noise seed; -1: random each run (xirvio replay --seed N to compare)
     odom_frame: odom
     base_frame: base_link

@@ -32,19 +32,21 @@ INFO = '/kitti/camera_color_left/camera_info'
 
 
 def bag_events(bag: Path) -> list[tuple[str, int, Any]]:
-    """Return the bag's first CameraInfo (the camera), then its IMU and images by stamp."""
-    msgs = read_topics(bag, [IMAGE, IMU, INFO])
+    """Return the bag's IMU and image messages by stamp (images after IMU of their stamp)."""
+    msgs = read_topics(bag, [IMAGE, IMU])
     out = [('imu', stamp_ns(x.header), imu_to_numpy(x)) for _, x in msgs[IMU]]
     out += [('image', stamp_ns(x.header), image_to_numpy(x)) for _, x in msgs[IMAGE]]
-    camera = ('camera', 0, camera_info_intrinsics(msgs[INFO][0][1]))
-    return [camera] + sorted(out, key=lambda e: (e[1], e[0] == 'image'))
+    return sorted(out, key=lambda e: (e[1], e[0] == 'image'))
+
+
+def bag_camera(bag: Path) -> Any:
+    """Return the camera of the bag's images, from its first CameraInfo."""
+    return camera_info_intrinsics(read_topics(bag, [INFO])[INFO][0][1])
 
 
 def feed(runtime: Any, kind: str, t_ns: int, value: Any) -> None:
     """Give a :class:`~xirvio_ros.runtime.worker.VioRuntime` one event of :func:`bag_events`."""
-    if kind == 'camera':
-        runtime.set_camera(value)
-    elif kind == 'image':
+    if kind == 'image':
         runtime.add_image(t_ns, value)
     else:
         runtime.add_imu(t_ns, value)

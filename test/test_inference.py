@@ -151,10 +151,10 @@ def test_adaptive_windows_each_stop_on_their_own(model):
     used = [a.iterations for a in alone]
     assert whole.iterations_used[:, 0].tolist() == used and whole.iterations == max(used)
     assert min(used) < max(used)  # some windows stopped sooner than others
-    for w, a in enumerate(alone):
+    for w, (a, n) in enumerate(zip(alone, used, strict=True)):
         np.testing.assert_array_equal(whole.poses[w], a.poses[0])
-        np.testing.assert_array_equal(whole.scores[w, :, : used[w]], a.scores[0])
-        assert np.isnan(whole.scores[w, :, used[w] :]).all()
+        np.testing.assert_array_equal(whole.scores[w, :, :n], a.scores[0])
+        assert np.isnan(whole.scores[w, :, n:]).all()
     with pytest.raises(XirvioError, match='choose one'):
         infer_draws(model, steps[0][None, :3], steps[1][None, :3], 4, every_iteration=True,
                     adaptive=settings)  # fmt: skip

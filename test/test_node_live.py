@@ -158,7 +158,7 @@ def test_node_with_camera_k_equals_replay(live_bag: Path, live_model: Path, extr
 
     topic = '/kitti/camera_color_left/camera_info'
     k = read_topics(live_bag, [topic])[topic][0][1].k
-    param = f'camera_k:=[{k[0]!r}, {k[4]!r}, {k[2]!r}, {k[5]!r}]'
+    param = 'camera_k:=[' + ', '.join(repr(float(k[i])) for i in (0, 4, 2, 5)) + ']'
     rec, out = _run(live_bag, live_model, extrinsic, ('seed:=0', param), EVERY_FRAME_RATE)
     assert 'from camera_k parameter' in out
     offline = replay(live_bag, live_model, seed=0, progress=False)

@@ -83,6 +83,13 @@ def _dds_environment() -> dict[str, str]:
     return env
 
 
+def _played_topics(bag: Path) -> tuple[str, ...]:
+    """Return the image topic, its sibling camera_info when the bag has it, and the IMU."""
+    image = _image_topic(bag)
+    info = image.rsplit('/', 1)[0] + '/camera_info'
+    return (image, info, IMU_TOPIC) if info in bag_topics(bag) else (image, IMU_TOPIC)
+
+
 def _image_topic(bag: Path) -> str:
     images = [t for t, info in bag_topics(bag).items() if info.msgtype == 'sensor_msgs/msg/Image']
     if len(images) != 1:
@@ -200,7 +207,7 @@ def run_node_on_bag(
                 wait_for_subscribers=2,
                 wait_timeout_s=120.0,
                 progress=progress,
-                topics=(_image_topic(bag), IMU_TOPIC),
+                topics=_played_topics(bag),
             )
             played = play(bag, options, stop)
             wait_until_settled(rec, ODOM, stop)

@@ -34,15 +34,18 @@ def _count(module):
 
 def test_an_iteration_reads_the_decoder_but_not_what_a_call_fixes():
     # G_T's parameters less the encoder (the memory), the FiLM layers and the cross-attention's
-    # key and value rows (computed once a call): what one iteration reads, in float32 bytes.
+    # projections but its output bias (folded into keys and values once a call), plus those
+    # folded keys and values: what one iteration reads, in float32 bytes.
     for variant in ('tiny', 's'):
         model = Xirvio(preset(variant))
         t, d = model.transformer, model.feature_width
-        once = _count(t.encoder) + sum(
-            _count(layer.film1) + _count(layer.film2) + 2 * d * d + 2 * d for layer in t.layers
-        )
-        assert iteration_weight_bytes(model) == 4 * (_count(t) - once)
-    assert 10e6 < iteration_weight_bytes(Xirvio(preset('s'))) < 11e6  # S: about 2.6 M weights
+        once = _count(t.encoder)
+        folded = 0
+        for layer in t.layers:
+            once += _count(layer.film1) + _count(layer.film2) + _count(layer.cross_attn) - d
+            folded += layer.heads * 3 * (2 * d + 1)
+        assert iteration_weight_bytes(model) == 4 * (_count(t) - once + folded)
+    assert 8.5e6 < iteration_weight_bytes(Xirvio(preset('s'))) < 9e6  # S: about 2.2 M values
 
 
 def test_bound_and_report(tmp_path):

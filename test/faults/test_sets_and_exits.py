@@ -129,7 +129,8 @@ def test_every_list_option_of_every_subcommand_is_a_set():
                 lists.add(f'{name} {action.option_strings[0]}')
                 assert isinstance(action, UniqueList), f'{name} {action.option_strings}'
     expected = {f'{c} {o}' for c in ('train', 'calibrate', 'eval') for o in ('--data', '--seqs')}
-    assert lists == expected | {'play --topics', 'synth --degrade'}
+    assert lists == expected | {'play --topics', 'synth --degrade', 'bench --variant',
+                                'bench --backends'}  # fmt: skip
 
 
 def test_check_unique_names_the_option_for_library_callers():

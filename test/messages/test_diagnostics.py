@@ -77,3 +77,21 @@ def test_node_summary_warns_while_tf_is_awaited_and_names_the_sources():
     assert level == 'OK' and not waiting and 'images held back for TF' not in values
     assert values['camera extrinsic'] == 'TF base_link -> cam'
     assert values['TF'] == 'off (tf2_ros not installed)'
+
+
+def test_diagnostics_give_the_headroom_and_the_iterations_used():
+    calm = _stats(frame_interval_s=0.1, processing_ms=42.0, processing_max_ms=81.0,
+                  adaptive='threshold 1, patience 5', iterations_used=8.5)  # fmt: skip
+    level, _, values = diagnostics_summary(calm, 0.1, 0.1)
+    assert level == 'OK'
+    assert values['processing [ms] mean / max'] == '42.0 / 81.0'
+    assert values['load (processing / frame interval) mean / max'] == '0.42 / 0.81'
+    assert values['adaptive iterations'] == 'threshold 1, patience 5'
+    assert values['iterations used'] == '8.5'
+    level, message, values = diagnostics_summary(
+        dataclasses.replace(calm, processing_ms=130.0, processing_max_ms=200.0), 0.1, 0.1
+    )
+    assert level == 'WARN' and 'processing a frame takes 1.30x the frame interval' in message
+    _, _, values = diagnostics_summary(_stats(), 0.1, 0.1)  # before the first frame
+    assert values['load (processing / frame interval) mean / max'] == 'unknown'
+    assert values['adaptive iterations'] == 'off'

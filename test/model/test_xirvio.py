@@ -235,7 +235,7 @@ def test_critic_has_no_dropout_by_default():
 
 
 def _reference_encoder(enc, x, cond, extra=None):
-    """The G_T encoder as it was before per-call precomputation: FiLM from cond in every layer."""
+    """Run the G_T encoder as it was before per-call precomputation (FiLM in every layer)."""
     h = enc.proj(x) + enc.pos
     if extra is not None:
         h = h + extra
@@ -270,7 +270,7 @@ def _reference_poses(t, features, cond, z, iterations, start):
 
 
 def _reference_scores(critic, poses, features, cond):
-    """The critic before: the encodings and the condition repeated for every iteration."""
+    """Score as the critic did before: the encodings and condition repeated per iteration."""
     b, i, s, d = poses.shape
     feats = features.unsqueeze(1).expand(b, i, s, features.shape[-1]).reshape(b * i, s, -1)
     conds = cond.unsqueeze(1).expand(b, i, s, cond.shape[-1]).reshape(b * i, s, -1)
@@ -302,7 +302,7 @@ def _reference_infer(model, visual, imu, iterations, samples):
 
 
 def _conditioned(variant):
-    """A fresh model whose FiLM and head are off zero (FiLM starts as the identity)."""
+    """Return a fresh model whose FiLM and head are off zero (FiLM starts as the identity)."""
     torch.manual_seed(0)
     model = Xirvio(preset(variant)).eval()
     with torch.no_grad():
@@ -340,7 +340,7 @@ def test_per_call_work_done_once_gives_the_same_outputs(variant):
 
 
 def _stop_after(scores, threshold, patience):
-    """The iterations adaptive mode runs on one row's scores of every iteration (the rule)."""
+    """Return the iterations adaptive mode runs on one row's scores (the rule in words)."""
     reference, since = scores[0], 0
     for i, score in enumerate(scores[1:], start=2):
         if score > reference + threshold:

@@ -12,11 +12,11 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""
+r"""
 Fixed iteration counts against adaptive iterations: t_rel, r_rel and ms a frame.
 
-    .venv/bin/python test/perf/iterations_table.py --model models/xirvio_synth.ts \\
-        --data runs/learn/data/test/05 runs/learn/data/test/07 runs/learn/data/test/10 \\
+    .venv/bin/python test/perf/iterations_table.py --model models/xirvio_synth.ts \
+        --data runs/learn/data/test/05 runs/learn/data/test/07 runs/learn/data/test/10 \
         --cache runs/learn/flows
 
 Accuracy: for each sequence (``xirvio bench learn``'s held-out 05, 07, 10, flows from the
@@ -44,6 +44,7 @@ from pathlib import Path
 import sys
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 import torch
@@ -84,33 +85,34 @@ def choices(scores: np.ndarray, mode: int | Adaptive) -> tuple[np.ndarray, np.nd
     return picked, runs
 
 
-def score(poses: np.ndarray, picked: np.ndarray, seq: object) -> tuple[float, float]:
+def score(poses: np.ndarray, picked: np.ndarray, seq: Any) -> tuple[float, float]:
     """t_rel [%] and r_rel [deg/100 m] of the windows' ``picked`` iterations (as the runtime)."""
     w_count, steps = poses.shape[0], poses.shape[2]
     owner, index = step_owner(w_count, steps)
     rel = poses[owner, picked[owner], index]  # [N-1, 6]
-    gt = seq.poses[: owner.size + 1]  # type: ignore[attr-defined]
+    gt = seq.poses[: owner.size + 1]
     m = evaluate(gt, trajectory(rel, gt[0]))
     return m.t_rel, m.r_rel
 
 
 def timing(
-    engine: Engine, seq: object, images: list[Path], modes: list, windows: int
+    engine: Engine, seq: Any, images: list[Path], modes: list, windows: int
 ) -> tuple[dict, float]:
     """Median ms of one window's inference per mode, and of a frame's flow and encoding."""
     import cv2
 
-    flows = torch.from_numpy(seq.flows[: windows + 3].astype(np.float32))  # type: ignore[attr-defined]
+    flows = torch.from_numpy(seq.flows[: windows + 3].astype(np.float32))
     with torch.no_grad():
         enc = engine.module.encode_flow(flows)  # [N, N_C]
-    imu = seq.imu  # type: ignore[attr-defined]
+    imu = seq.imu
     ms: dict[str, list[float]] = {label(m): [] for m in modes}
     for w in range(windows):  # the modes in turn on each window: a change of load hits all
         for mode in modes:
             adaptive = mode if isinstance(mode, Adaptive) else None
             cap = 16 if adaptive is not None else mode
             t0 = time.perf_counter()
-            engine.infer(enc[w : w + 3], imu[w : w + 3], cap, 1, adaptive)
+            window = slice(w, w + 3)
+            engine.infer(enc[window], imu[window], cap, 1, adaptive)
             ms[label(mode)].append(1e3 * (time.perf_counter() - t0))
     out = {key: float(np.median(v)) for key, v in ms.items()}
     frames = [cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB) for f in images[:51]]
@@ -163,7 +165,7 @@ def main() -> int:
             for repeat in range(args.repeats):
                 torch.manual_seed(repeat)
                 draws = infer_windows(model.network, visual, imu, 3, 16, every_iteration=True)
-                poses, scores = draws.iteration_poses[:, 0], draws.scores[:, 0]  # type: ignore[index]
+                poses, scores = draws.iteration_poses[:, 0], draws.scores[:, 0]
                 for mode in modes:
                     picked, ran = choices(scores, mode)
                     rows[label(mode)].setdefault(name, []).append(score(poses, picked, seq))

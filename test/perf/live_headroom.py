@@ -40,7 +40,7 @@ import time
 
 
 def _demo_bag(out: Path) -> Path:
-    """The demo's test bag (``xirvio_ros.demo``: seed 99, 300 frames, 128 x 256)."""
+    """Write the demo's test bag (``xirvio_ros.demo``: seed 99, 300 frames, 128 x 256)."""
     from xirvio_ros.bag.kitti2bag import convert
     from xirvio_ros.demo import _synth, DemoConfig
     from xirvio_ros.kitti.sources import open_source, select_frames

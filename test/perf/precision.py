@@ -12,11 +12,11 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""
+r"""
 Lower-precision weights: dynamic int8 and bfloat16 against float32, speed and accuracy.
 
-    .venv/bin/python test/perf/precision.py --model models/xirvio_synth.ts \\
-        --data runs/learn/data/test/05 runs/learn/data/test/07 runs/learn/data/test/10 \\
+    .venv/bin/python test/perf/precision.py --model models/xirvio_synth.ts \
+        --data runs/learn/data/test/05 runs/learn/data/test/07 runs/learn/data/test/10 \
         --cache runs/learn/flows
 
 The three forms of one network, as an export would write them:
@@ -103,7 +103,7 @@ def int8(model: Xirvio) -> Xirvio:
 
 
 def forms(model: Xirvio) -> dict[str, Any]:
-    """The three forms of ``model`` (module doc)."""
+    """Return the three forms of ``model`` (module doc)."""
     return {
         'float32': model,
         'int8': int8(model),
@@ -152,7 +152,7 @@ def accuracy(model: Xirvio, items: list, repeats: int) -> dict[str, list[tuple[f
             for seed in range(repeats):
                 torch.manual_seed(seed)
                 draws = infer_windows(form, visual, imu, 3, 16, every_iteration=True)
-                poses, scores = draws.iteration_poses[:, 0], draws.scores[:, 0]  # type: ignore[index]
+                poses, scores = draws.iteration_poses[:, 0], draws.scores[:, 0]
                 owner, index = step_owner(poses.shape[0], poses.shape[2])
                 picked = scores.argmax(axis=1)
                 rel = poses[owner, picked[owner], index]
@@ -165,7 +165,7 @@ def accuracy(model: Xirvio, items: list, repeats: int) -> dict[str, list[tuple[f
 
 
 def shipped(path: Path) -> Xirvio:
-    """The eager network with the weights of the exported ``path``."""
+    """Return the eager network with the weights of the exported ``path``."""
     module, meta = load_exported(path)
     model = Xirvio(XirvioConfig.from_dict(meta['config'])).eval()
     model.load_state_dict(module.model.state_dict())

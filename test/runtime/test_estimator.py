@@ -17,7 +17,7 @@
 
 import time
 
-from bag_events import bag_events, feed
+from bag_events import bag_camera, bag_events, feed
 import numpy as np
 import pytest
 from xirvio_ros.errors import XirvioError
@@ -42,8 +42,19 @@ def events(synth_bag):
     return bag_events(synth_bag)
 
 
+#: The synthetic bag's camera, given to every runtime here (set by ``_bag_camera``).
+CAMERA: dict = {}
+
+
+@pytest.fixture(scope='module', autouse=True)
+def _bag_camera(synth_bag):
+    CAMERA['synth'] = bag_camera(synth_bag)
+
+
 def _run(model, events, timings=None, **cfg):
-    runtime = VioRuntime(RuntimeConfig(model, seed=0, threaded=False, **cfg))
+    runtime = VioRuntime(
+        RuntimeConfig(model, seed=0, threaded=False, camera=CAMERA['synth'], **cfg)
+    )
     estimates = []
     for kind, t, value in events:
         feed(runtime, kind, t, value)
@@ -93,7 +104,9 @@ def test_twice_the_capacity_keeps_the_replay_estimates(steady_model, events, cle
         kept.append(est)
         time.sleep(0.2)
 
-    runtime = VioRuntime(RuntimeConfig(steady_model, seed=0), on_estimate=slow_publisher)
+    runtime = VioRuntime(
+        RuntimeConfig(steady_model, seed=0, camera=CAMERA['synth']), on_estimate=slow_publisher
+    )
     for kind, t, value in events:  # a 10 Hz camera: at least twice what the node can infer
         if kind == 'image':
             time.sleep(0.1)
@@ -196,7 +209,9 @@ def test_late_extrinsic_re_expresses_the_path(steady_model, events):
 
     t_base_cam = make_pose(np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]]), [1.2, -0.3, 0.8])
     _, known = _run(steady_model, events, t_base_cam=tuple(map(tuple, t_base_cam)))
-    runtime = VioRuntime(RuntimeConfig(steady_model, seed=0, threaded=False))
+    runtime = VioRuntime(
+        RuntimeConfig(steady_model, seed=0, threaded=False, camera=CAMERA['synth'])
+    )
     got, images = [], 0
     for kind, t, value in events:
         if kind == 'image':
@@ -269,7 +284,9 @@ def test_sustained_overload_drops_in_blocks_and_keeps_making_windows(steady_mode
         kept.append(est)
         time.sleep(0.25)
 
-    runtime = VioRuntime(RuntimeConfig(steady_model, seed=0), on_estimate=slow_publisher)
+    runtime = VioRuntime(
+        RuntimeConfig(steady_model, seed=0, camera=CAMERA['synth']), on_estimate=slow_publisher
+    )
     for kind, t, value in long:
         if kind == 'image':
             time.sleep(0.02)

@@ -130,7 +130,7 @@ def test_renamed_truth_topic(tiny_model, synth_bag, tmp_path):
 
 def test_short_drive_gives_the_reason_ate_and_rmses(original):
     summary = original
-    line = summary.lines()[1]
+    line = next(x for x in summary.lines() if 'against the ground truth' in x)
     assert 'nan' not in line
     assert 'no t_rel/r_rel: they need a drive of at least 100 m' in line
     assert 'ATE' in line and 't_rmse' in line and 'r_rmse' in line
@@ -212,7 +212,7 @@ def test_image_topic_without_messages_is_one_error(tiny_model, synth_bag, tmp_pa
         for _, t_log, msg in iter_messages(synth_bag, [IMU]):
             writer.write(imu, t_log, ts.serialize(msg, ts.IMU))
     with pytest.raises(XirvioError, match=f'no message on {image}'):
-        replay(bag, tiny_model, progress=False)
+        replay(bag, tiny_model, intrinsics=(100.0, 100.0, 63.5, 31.5), progress=False)
 
 
 def test_calibrated_model_publishes_its_uncertainty(tiny_model, calibrated_model, synth_bag):
@@ -220,7 +220,7 @@ def test_calibrated_model_publishes_its_uncertainty(tiny_model, calibrated_model
     cal = replay(synth_bag, calibrated_model, seed=0, progress=False)
     # the same network: the same poses; only the covariances differ
     for a, b in zip(plain.estimates, cal.estimates, strict=True):
-        np.testing.assert_allclose(a.pose, b.pose, atol=1e-9)
+        np.testing.assert_allclose(a.pose, b.pose, atol=1e-7)  # float noise of two loads
     twist = np.array([e.twist_cov for e in cal.estimates])  # [N, 6, 6]
     assert np.isfinite(twist).all()
     assert np.all(np.linalg.eigvalsh(twist) > 0)  # positive definite

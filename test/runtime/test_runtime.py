@@ -14,7 +14,7 @@
 
 """The runtime on real inputs: offline equivalence and every fault case."""
 
-from bag_events import bag_events, feed
+from bag_events import bag_camera, bag_events, feed
 import numpy as np
 import pytest
 import torch
@@ -41,8 +41,19 @@ INFO = '/kitti/camera_color_left/camera_info'
 _messages = bag_events
 
 
+#: The synthetic bag's camera, given to every runtime here (set by ``_bag_camera``).
+CAMERA: dict = {}
+
+
+@pytest.fixture(scope='module', autouse=True)
+def _bag_camera(synth_bag):
+    CAMERA['synth'] = bag_camera(synth_bag)
+
+
 def _run(model, events, **cfg):
-    runtime = VioRuntime(RuntimeConfig(model, seed=0, threaded=False, **cfg))
+    runtime = VioRuntime(
+        RuntimeConfig(model, seed=0, threaded=False, camera=CAMERA['synth'], **cfg)
+    )
     estimates = []
     for kind, t, value in events:
         feed(runtime, kind, t, value)
@@ -203,7 +214,9 @@ def test_threaded_worker_delivers_estimates(tiny_model, synth_bag):
 
     import time
 
-    runtime = VioRuntime(RuntimeConfig(tiny_model, seed=0), on_estimate=collect)
+    runtime = VioRuntime(
+        RuntimeConfig(tiny_model, seed=0, camera=CAMERA['synth']), on_estimate=collect
+    )
     for kind, t, value in _messages(synth_bag):
         feed(runtime, kind, t, value)
         if kind == 'image':

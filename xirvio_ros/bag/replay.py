@@ -413,6 +413,8 @@ class _Pass:
         self, bag: Path, image_topic: str, imu_topic: str, info_topic: str | None = None
     ) -> VioRuntime:
         """Start the runtime if the bag ended first, release the last images, return it."""
+        if self.runtime is None and self.camera_frame is None:
+            raise XirvioError(f'{bag}: no message on {image_topic}; nothing to replay')
         if self.runtime is None and not self.camera_known:
             raise XirvioError(
                 f'{bag}: no sensor_msgs/CameraInfo message on {info_topic}: the model warps '

@@ -84,20 +84,20 @@ def iteration_weight_bytes(model: Xirvio) -> int:
     """
     Return the bytes of the weights one G_T iteration reads.
 
-    The query projection, each decoder layer's norms, self-attention, the cross-attention's
-    query and output projections and feed-forward block, the final norm and the head; not the
-    encoder, the memory's keys and values or the FiLM layers (once a call).
+    The query projection, each decoder layer's norms, self-attention and feed-forward block,
+    the cross-attention's folded keys and values (``2 H S N_C`` values and ``H S`` offsets, made
+    once a call in place of its query and output projections) with its output bias, the final
+    norm and the head; not the encoder, the memory or the FiLM layers (once a call).
     """
     t = model.transformer
     tensors = [*t.query.parameters(), t.query_pos, *t.norm.parameters(), *t.head.parameters()]
+    values = 0
     for layer in t.layers:
-        d = layer.width
-        cross = layer.cross_attn
         tensors += [*layer.norm1.parameters(), *layer.norm2.parameters()]
         tensors += [*layer.norm3.parameters(), *layer.self_attn.parameters()]
-        tensors += [cross.in_proj_weight[:d], cross.in_proj_bias[:d], *cross.out_proj.parameters()]
-        tensors += list(layer.ffn.parameters())
-    return sum(x.numel() * x.element_size() for x in tensors)
+        tensors += [layer.cross_attn.out_proj.bias, *layer.ffn.parameters()]
+        values += layer.heads * model.steps * (2 * layer.width + 1)  # folded keys and values
+    return sum(x.numel() * x.element_size() for x in tensors) + 4 * values
 
 
 def stream_ms(weight_bytes: int, repeats: int) -> float:
