@@ -44,11 +44,11 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--camera',
-        default='kitti',
+        default='square',
         metavar='CAMERA',
-        help="the camera that renders the images, written to the calibration: 'kitti' (KITTI "
-        "00's camera scaled to --size per axis; default), 'kitti:NN' (sequence NN's), 'square' "
-        "(square pixels, KITTI's horizontal field of view), 'hfov:DEG', or 'fx,fy,cx,cy'",
+        help="the camera that renders the images, written to the calibration: 'square' (square "
+        "pixels, KITTI's horizontal field of view: the shipped model's; default), 'kitti' (KITTI "
+        "00's camera scaled to --size per axis), 'kitti:NN', 'hfov:DEG', or 'fx,fy,cx,cy'",
     )
     p.add_argument('--seed', type=SEED, default=0, help='seed of path, world, noise (default 0)')
     p.add_argument(

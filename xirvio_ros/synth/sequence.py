@@ -94,8 +94,9 @@ class SynthConfig:
     ----------
         frames: Number of images (10 Hz).
         height, width: Image size in pixels.
-        camera: The camera that renders them (:func:`xirvio_ros.camera.parse_camera`): ``kitti``
-            (KITTI 00's camera scaled to the size per axis; at 256x512 the canonical view),
+        camera: The camera that renders them (:func:`xirvio_ros.camera.parse_camera`; default
+            ``square``, the shipped model's): ``kitti`` (KITTI 00's camera scaled to the size
+            per axis; at 256x512 the canonical view),
             ``kitti:NN``, ``square`` (square pixels, KITTI's horizontal field of view: the
             camera of this project's data before the canonical camera), ``hfov:DEG`` or
             ``fx,fy,cx,cy``. Its ``K`` goes into the calibration files.
@@ -121,7 +122,7 @@ class SynthConfig:
     frames: int = 100
     height: int = 256
     width: int = 512
-    camera: str = 'kitti'
+    camera: str = 'square'
     randomise: bool = False
     seed: int = 0
     layout: str = 'odometry'
