@@ -225,6 +225,28 @@ def test_iterations_change_at_run_time(live_model: Path, extrinsic: str) -> None
     assert status == 0 and 'Traceback' not in out, out
 
 
+def test_adaptive_iterations_are_parameters_of_the_running_node(
+    live_model: Path, extrinsic: str
+) -> None:
+    adaptive = 'adaptive_iterations:=true'
+    node = live_ros.start(live_ros.node_command(live_model, extrinsic, adaptive))
+    try:
+        with Recorder(live_ros.OUTPUTS) as rec:
+            live_ros.wait_matched(rec, '/diagnostics')
+            assert _diagnostic_value(rec, 'adaptive iterations') == 'threshold 1, patience 5'
+            ok, _ = _set_parameter('adaptive_patience', 3)
+            assert ok
+            assert _diagnostic_value(rec, 'adaptive iterations') == 'threshold 1, patience 3'
+            ok, reason = _set_parameter('adaptive_patience', 0)
+            assert not ok and '64' in reason  # the declared range
+            assert _diagnostic_value(rec, 'load (processing / frame interval) mean / max') == (
+                'unknown'  # no frame yet
+            )
+    finally:
+        status, out, _ = live_ros.stop(node)
+    assert status == 0 and 'Traceback' not in out, out
+
+
 def test_sim_time_with_clock_gives_the_same_stamps(live_run, live_bag: Path, live_model: Path,
                                                    extrinsic: str) -> None:  # fmt: skip
     params, play = ('use_sim_time:=true', 'seed:=0'), ('--clock', *EVERY_FRAME_RATE)

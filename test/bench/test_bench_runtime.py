@@ -60,5 +60,5 @@ def test_bound_and_report(tmp_path):
     bench = BackendBench('dis', 5.0, 7.0, {16: stages}, {16: 20.0}, {16: 34.0}, 900.0,
                          Bound(10_600_000, 0.8, 1.2))  # fmt: skip
     text = '\n'.join(lines([bench], 's'))
-    assert 'per iteration 1.20 ms' in text and '10.6 MB of weights an iteration' in text
+    assert 'per iteration 1.20 ms' in text and '10.60 MB of weights an iteration' in text
     assert 'takes 0.80 ms here: 1.50x that bound' in text

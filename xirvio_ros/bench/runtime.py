@@ -234,7 +234,7 @@ def lines(results: list[BackendBench], variant: str) -> list[str]:
         if b is not None:
             out.append(
                 f'    per iteration {b.iteration_ms:.2f} ms (infer, I=16 against I=1); G_T reads '
-                f'{b.weight_bytes / 1e6:.1f} MB of weights an iteration, a matrix-vector '
+                f'{b.weight_bytes / 1e6:.2f} MB of weights an iteration, a matrix-vector '
                 f'product over as many bytes takes {b.stream_ms:.2f} ms here: {b.ratio:.2f}x '
                 'that bound'
             )
