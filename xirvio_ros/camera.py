@@ -185,6 +185,29 @@ def canonical_camera(size_hw: tuple[int, int]) -> Intrinsics:
     return kitti_camera().resized(int(size_hw[0]), int(size_hw[1]))
 
 
+def pinhole_k(values: Any, what: str, hint: str = '') -> tuple[float, float, float, float]:
+    """
+    Return ``values`` as ``(fx, fy, cx, cy)``: four finite numbers with fx, fy > 0.
+
+    Raises
+    ------
+    XirvioError
+        ``WHAT [...]: expected [fx, fy, cx, cy] ...`` and ``hint``.
+
+    """
+    try:
+        vals = [float(v) for v in values]
+    except (TypeError, ValueError):
+        vals = []
+    if len(vals) != 4 or not all(math.isfinite(v) for v in vals) or min(vals[:2]) <= 0:
+        shown = vals or list(values)
+        raise XirvioError(
+            f'{what} {shown}: expected [fx, fy, cx, cy] in pixels of the images (finite, fx '
+            f'and fy > 0){hint}'
+        )
+    return vals[0], vals[1], vals[2], vals[3]
+
+
 def pinhole(k: tuple[float, float, float, float], size_hw: tuple[int, int]) -> Intrinsics:
     """Return a distortion-free camera of ``k`` = ``(fx, fy, cx, cy)`` at ``size_hw``."""
     return Intrinsics(*(float(v) for v in k), int(size_hw[1]), int(size_hw[0]))

@@ -17,7 +17,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from xirvio_ros.names import KITTI_TRUTH_TOPIC, ODOM_TOPIC, TF_TOPIC, WEIGHTS_TOPIC
@@ -115,13 +114,13 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
 
 def _intrinsics(text: str) -> tuple[float, float, float, float]:
     """``fx,fy,cx,cy``: four finite numbers, the focal lengths > 0."""
+    from xirvio_ros.camera import pinhole_k
+    from xirvio_ros.errors import XirvioError
+
     try:
-        fx, fy, cx, cy = (float(v) for v in text.split(','))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected FX,FY,CX,CY, got {text!r}') from None
-    if not all(math.isfinite(v) for v in (fx, fy, cx, cy)) or fx <= 0 or fy <= 0:
-        raise argparse.ArgumentTypeError(f'expected finite numbers and fx, fy > 0, got {text!r}')
-    return fx, fy, cx, cy
+        return pinhole_k(text.split(','), 'intrinsics')
+    except XirvioError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _run_replay(args: argparse.Namespace) -> int:

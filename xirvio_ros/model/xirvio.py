@@ -159,6 +159,12 @@ class Xirvio(nn.Module):
         poses = self.transformer(weighted, cond, z, iterations, start)
         return poses, weights, encodings, cond
 
+    def _draws(self, visual: Tensor, imu: Tensor, m: int) -> tuple[Tensor, Tensor, Tensor]:
+        """Return the ``m`` Monte-Carlo draws of a batch as one batch: visual, IMU, noise."""
+        vis = visual.repeat(m, 1, 1)  # [M B, S, N_C]
+        imus = imu.repeat(m, 1, 1, 1)  # [M B, S, K, 6]
+        return vis, imus, self.noise(m * visual.shape[0], visual.device)
+
     @torch.jit.export
     def infer(
         self, visual: Tensor, imu: Tensor, iterations: int, samples: int
@@ -166,9 +172,7 @@ class Xirvio(nn.Module):
         """Critic-selected poses with Monte-Carlo mean and covariance (see the module doc)."""
         b, m = visual.shape[0], max(samples, 1)
         iterations = max(iterations, 1)
-        vis = visual.repeat(m, 1, 1)  # [M B, S, N_C]
-        imus = imu.repeat(m, 1, 1, 1)  # [M B, S, K, 6]
-        z = self.noise(m * b, visual.device)
+        vis, imus, z = self._draws(visual, imu, m)
         poses, weights, encodings, cond = self.generate(vis, imus, iterations, z)
         scores = self.critic.score_iterations(poses, encodings, cond)  # [M B, I]
         return self._select(poses, scores, weights, m, b)
@@ -186,9 +190,7 @@ class Xirvio(nn.Module):
         """:meth:`infer`, stopped once the critic has converged (module doc); ``I_run`` scores."""
         b, m = visual.shape[0], max(samples, 1)
         iterations = max(iterations, 1)
-        vis = visual.repeat(m, 1, 1)  # [M B, S, N_C]
-        imus = imu.repeat(m, 1, 1, 1)  # [M B, S, K, 6]
-        z = self.noise(m * b, visual.device)
+        vis, imus, z = self._draws(visual, imu, m)
         weighted, weights, encodings, cond, start = self.condition(vis, imus)
         g = self.transformer
         scale = g.scale().to(vis.device, vis.dtype)

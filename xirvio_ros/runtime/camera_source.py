@@ -29,11 +29,9 @@ last one is handed on, so the runtime rebuilds its warp between frames.
 from __future__ import annotations
 
 from collections import deque
-import math
 from typing import Any
 
-from xirvio_ros.camera import Intrinsics, pinhole
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.camera import Intrinsics, pinhole, pinhole_k
 
 
 #: Images kept while waiting for the first CameraInfo (older ones are dropped, counted).
@@ -60,13 +58,7 @@ class CameraSource:
 
         """
         self.needed = needed
-        self.fixed_k = fixed_k
-        if fixed_k is not None:
-            finite = all(isinstance(v, float) and math.isfinite(v) for v in fixed_k)
-            if len(fixed_k) != 4 or not finite or min(fixed_k[:2]) <= 0:
-                raise XirvioError(
-                    f'camera_k {list(fixed_k)}: expected [fx, fy, cx, cy], finite, fx and fy > 0'
-                )
+        self.fixed_k = None if fixed_k is None else pinhole_k(fixed_k, 'camera_k')
         self.topic = topic
         self.warn_after_s = warn_after_s
         self.camera: Intrinsics | None = None
@@ -175,12 +167,6 @@ def camera_k_parameter(values: list[float]) -> tuple[float, float, float, float]
         Unless ``[0.0]`` or four finite numbers ``[fx, fy, cx, cy]`` with fx, fy > 0.
 
     """
-    vals = [float(v) for v in values]
-    if vals == [0.0]:
+    if [float(v) for v in values] == [0.0]:
         return None
-    if len(vals) != 4 or not all(math.isfinite(v) for v in vals) or min(vals[:2]) <= 0:
-        raise XirvioError(
-            f'camera_k {vals}: expected [fx, fy, cx, cy] in pixels of the images (finite, fx '
-            'and fy > 0), or [0.0] to take the intrinsics from camera_info'
-        )
-    return vals[0], vals[1], vals[2], vals[3]
+    return pinhole_k(values, 'camera_k', ', or [0.0] to take the intrinsics from camera_info')

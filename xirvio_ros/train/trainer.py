@@ -93,16 +93,19 @@ def load_data(cfg: TrainConfig) -> WindowSet:
     """Return the training sequences of every ``cfg.data`` root as windows (paper split)."""
     settings = FlowSettings(cfg.flow, cfg.dis_preset, cfg.flow_hw, view_hw=cfg.view_hw)
     seqs = []
+    slow = cfg.imu_10hz_fraction > 0  # the 10 Hz IMU only where windows use it
     rank, _ = world()
     for root in cfg.data:
         names, notes = training_sequences(list_sequences(Path(root)), cfg.sequences)
         if rank == 0:
             for note in notes:
                 print(f'{root}: {note}', flush=True)
-        seqs += [
-            load_sequence(Path(root), n, settings, cache_dir=cfg.cache_dir, progress=cfg.progress)
-            for n in names
-        ]
+        for n in names:
+            seq = load_sequence(
+                Path(root), n, settings, cache_dir=cfg.cache_dir, progress=cfg.progress,
+                imu_10hz=slow,
+            )  # fmt: skip
+            seqs.append(seq)
     if not seqs:
         where = ', '.join(map(str, cfg.data))
         if cfg.sequences:

@@ -93,8 +93,14 @@ def load_sequence(
     cache_dir: Path | None = None,
     max_imu_gap_ns: int = DEFAULT_MAX_IMU_GAP_NS,
     progress: bool = True,
+    imu_10hz: bool = False,
 ) -> SequenceSteps:
-    """Read one odometry-layout sequence into per-step arrays (flows from the cache)."""
+    """
+    Read one odometry-layout sequence into per-step arrays (flows from the cache).
+
+    ``imu_10hz``: also resample the IMU from every tenth row (training with
+    ``imu_10hz_fraction``; evaluation does not need it).
+    """
     seq = read_odometry_sequence(root, sequence)
     if seq.poses is None or seq.poses.indexed:
         raise XirvioError(f'{root}/poses/{sequence}.txt: training needs one pose per frame')
@@ -104,7 +110,7 @@ def load_sequence(
     raw = read_vsvio_imu(seq.imu_mat, seq.frames)
     rows_t = row_times_ns(seq.t_ns, raw.shape[0])
     imu, gaps = resample_steps(rows_t, raw, seq.t_ns, imu_samples)
-    imu_10hz, _ = resample_steps(rows_t[::10], raw[::10], seq.t_ns, imu_samples)
+    slow = resample_steps(rows_t[::10], raw[::10], seq.t_ns, imu_samples)[0] if imu_10hz else None
     targets = pose6_from_matrix(relative_poses(seq.poses.poses_w_cam)).astype(np.float32)
     k = seq.calib.projections[cam][:, :3]  # [3, 3] the rectified camera's K
     camera_k = (float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]))
@@ -126,7 +132,7 @@ def load_sequence(
         targets=targets,
         degraded_visual=visual[:-1] | visual[1:],
         degraded_imu=(imu_bad[:-1] | imu_bad[1:]) | (gaps > max_imu_gap_ns),
-        imu_10hz=imu_10hz,
+        imu_10hz=slow,
     )
 
 
@@ -193,8 +199,9 @@ class WindowSet:
             seq = self.sequences[s]
             sl = slice(int(i), int(i) + self.steps)
             flows.append(np.asarray(seq.flows[sl], dtype=np.float32))
-            slow_imu = seq.imu_10hz if slow else None
-            imus.append(seq.imu[sl] if slow_imu is None else slow_imu[sl])
+            if slow and seq.imu_10hz is None:
+                raise XirvioError(f'{seq.name}: loaded without its 10 Hz IMU (imu_10hz=True)')
+            imus.append(seq.imu_10hz[sl] if slow else seq.imu[sl])  # type: ignore[index]
             targets.append(seq.targets[sl])
         return (
             torch.from_numpy(np.stack(flows)),
