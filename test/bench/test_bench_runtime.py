@@ -12,15 +12,18 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``xirvio bench runtime``: the weight-streaming bound of an iteration beside its time."""
+"""``xirvio bench runtime``: the weight-streaming bound of an iteration, the camera warp."""
 
 import torch
 from xirvio_ros.bench.runtime import (
     BackendBench,
+    bench_warp,
     Bound,
     iteration_bound,
     iteration_weight_bytes,
     lines,
+    WARP_CAMERAS,
+    warp_lines,
 )
 from xirvio_ros.export import export_model
 from xirvio_ros.model.config import preset
@@ -62,3 +65,20 @@ def test_bound_and_report(tmp_path):
     text = '\n'.join(lines([bench], 's'))
     assert 'per iteration 1.20 ms' in text and '10.60 MB of weights an iteration' in text
     assert 'takes 0.80 ms here: 1.50x that bound' in text
+
+
+def test_warp_is_timed_for_each_camera_with_its_coverage():
+    results = bench_warp((128, 256), repeats=2)
+    assert [r.camera for r in results] == [c[0] for c in WARP_CAMERAS]
+    by_name = {r.camera: r for r in results}
+    # KITTI 00's own camera is the canonical one: it covers all of the view; a 4:3 camera of
+    # 65 deg is narrower than KITTI's 81.6 deg and leaves black sides.
+    assert by_name['KITTI 00-02'].coverage > 0.99
+    assert 0.5 < by_name['VGA 4:3 65 deg'].coverage < 0.9
+    assert all(r.warp_ms > 0 for r in results)
+    text = '\n'.join(warp_lines(results, (128, 256)))
+    assert 'camera warp into the canonical 128x256 view' in text
+    assert (
+        f'KITTI 00-02       1241x376: {by_name["KITTI 00-02"].warp_ms:5.2f} ms, coverage 100 %'
+        in text
+    )

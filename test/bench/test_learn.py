@@ -17,6 +17,7 @@
 import numpy as np
 from xirvio_ros.bench.learn import plan_learning_data, RECIPE
 from xirvio_ros.kitti.poses import read_poses
+from xirvio_ros.synth.degrade import IMU_KINDS
 from xirvio_ros.train.recipes import RECIPES
 from xirvio_ros.train.splits import EVAL_SEQUENCES, TRAIN_SEQUENCES
 
@@ -26,7 +27,7 @@ def test_plan_covers_the_paper_split(kitti_data, tmp_path):
     assert len(data.train) == 3 * len(TRAIN_SEQUENCES) and len(data.test) == len(EVAL_SEQUENCES)
     assert [r.name for r in data.test] == ['05', '07', '10'] and len(data.test_degraded) == 1
     assert len(jobs) == len(data.train) + len(data.test) + len(data.test_degraded)
-    seeds = [cfg.seed for cfg, _ in jobs if cfg.random_degradations and cfg.frames == 250]
+    seeds = [cfg.seed for cfg, r in jobs if r.parent.name == 'train']
     assert len(set(seeds)) == len(seeds)
     for cfg, root in jobs:
         frames = read_poses(kitti_data / 'poses' / f'{cfg.sequence}.txt').poses_w_cam.shape[0]
@@ -41,3 +42,16 @@ def test_plan_covers_the_paper_split(kitti_data, tmp_path):
 
 def test_the_benchmark_trains_the_shipped_recipe():
     assert RECIPE == 'xirvio_ros' and RECIPE in RECIPES
+
+
+def test_training_pieces_break_the_camera_more_often_than_the_imu(kitti_data, tmp_path):
+    jobs, _ = plan_learning_data(kitti_data, tmp_path, chunks=3, chunk_frames=250)
+    for cfg, root in jobs:
+        kinds = [d.kind for d in cfg.degradations]
+        if root.parent.name != 'train':
+            assert not kinds  # evaluation pieces draw theirs in the synthesiser, every kind alike
+            continue
+        assert len(kinds) == 10 and cfg.random_degradations == 0
+        assert sum(k in IMU_KINDS for k in kinds) == 1  # IMU_SHARE of 10
+        assert all(d.end_frame < cfg.frames and d.start_frame > 0 for d in cfg.degradations)
+    assert plan_learning_data(kitti_data, tmp_path)[0][4][0] == jobs[4][0]  # drawn from the seed

@@ -17,17 +17,19 @@ Old code against new, timed side by side in one run: the runtime's time a frame.
 
     git -C /work/main archive 30d4e9c | tar -x -C /tmp/old30
     .venv/bin/python test/perf/side_by_side.py --old /tmp/old30 --variant s
+    .venv/bin/python test/perf/side_by_side.py --old /tmp/old30 --size 376x1241 --view 128x256
 
 Two worker processes, one per source tree (``--old``, and this checkout), each build the same
 network (seed 0; the old one loads the new one's state dict, so the weights are the same and
 the state dict is unchanged), export it with their own ``export_model`` and load it with their
 own runtime ``Engine`` (frozen, warmed up). The frames are rendered once by the synthetic world
 (real texture for DIS). The parent asks the workers in turn, never both at once, to time
-``--frames`` frames as the runtime runs them: one DIS flow and one encoding of the new frame
-(``encode_prepared``), then ``infer`` of the window at I iterations with one sample. Each
-round gives each side's median a frame; the report gives both medians and the new/old ratio
-(median over rounds), and the largest difference between the two sides' outputs on the same
-inputs (a check that they compute the same thing).
+``--frames`` frames as the runtime runs them: with ``--view`` on the new side, the warp of the
+new frame into the model's canonical view (its camera: KITTI's field of view at ``--size``);
+one DIS flow and one encoding of the new frame (``encode_prepared``), then ``infer`` of the
+window at I iterations with one sample. Each round gives each side's median a frame; the report
+gives both medians and the new/old ratio (median over rounds), and the largest difference
+between the two sides' outputs on the same inputs (a check that they compute the same thing).
 """
 
 from __future__ import annotations
@@ -64,6 +66,8 @@ def _worker(tree: str) -> None:
             torch.set_num_threads(req['threads'])
             torch.manual_seed(0)
             cfg = preset(req['variant'])
+            if req.get('view'):  # the new side only: a model with the canonical camera
+                cfg = cfg.with_(view_hw=tuple(req['view']))
             model = Xirvio(cfg).eval()
             if Path(req['state']).exists():
                 model.load_state_dict(torch.load(req['state']))
@@ -77,6 +81,11 @@ def _worker(tree: str) -> None:
             export_model(model, cfg, {}, path, raft_weights=None)
             engine = Engine(path, 'cpu')
             frames = np.load(req['frames'])
+            warp = None
+            if req.get('view'):  # the runtime warps each frame into the view before its flow
+                from xirvio_ros.camera import CameraWarp, parse_camera
+
+                warp = CameraWarp(parse_camera('kitti', frames.shape[1:3]), engine.view)
             torch.manual_seed(1)
             vis, imu = (
                 torch.randn(3, cfg.feature_width),
@@ -93,12 +102,16 @@ def _worker(tree: str) -> None:
         else:
             imu = np.zeros((3, 11, 6), np.float32)
             imu[..., 2] = 9.81
-            prepared = [engine.prepare(f) for f in frames]
+
+            def prepare(frame: Any, engine: Any = engine, warp: Any = warp) -> Any:
+                return engine.prepare(frame if warp is None else warp.warp(frame))
+
+            prepared = [prepare(f) for f in frames]
             window = [engine.encode_prepared(prepared[i], prepared[i + 1]) for i in range(3)]
             times = []
             for i in range(req['frames']):
                 t0 = time.perf_counter()
-                p = engine.prepare(frames[i + 1])
+                p = prepare(frames[i + 1])
                 window = (window + [engine.encode_prepared(prepared[i], p)])[-3:]
                 engine.infer(torch.stack(window), imu, req['iterations'], 1)
                 times.append(1e3 * (time.perf_counter() - t0))
@@ -130,14 +143,18 @@ class _Side:
         self.proc.wait(timeout=60)
 
 
-def _render(count: int, path: Path) -> None:
+def _render(count: int, path: Path, size_hw: tuple[int, int]) -> None:
+    """Render ``count`` frames at ``size_hw`` through KITTI's field of view (``kitti``)."""
     import numpy as np
-    from xirvio_ros.synth.render import kitti_like_camera, Renderer
+    from xirvio_ros.camera import parse_camera
+    from xirvio_ros.synth.render import Camera, Renderer
     from xirvio_ros.synth.trajectory import procedural_trajectory
     from xirvio_ros.synth.world import build_world
 
     poses = procedural_trajectory(count, seed=3).frame_poses
-    renderer = Renderer(build_world(poses[:, :3, 3], seed=3), kitti_like_camera(256, 512))
+    cam = parse_camera('kitti', size_hw)
+    camera = Camera(cam.k, cam.height, cam.width)
+    renderer = Renderer(build_world(poses[:, :3, 3], seed=3), camera)
     np.save(path, np.stack([renderer.render(p)[0] for p in poses]))
 
 
@@ -151,7 +168,15 @@ def main() -> int:
     parser.add_argument('--rounds', type=int, default=5)
     parser.add_argument('--frames', type=int, default=20, help='frames timed a round')
     parser.add_argument('--threads', type=int, default=2, help='torch threads of each side')
+    parser.add_argument(
+        '--size', default='256x512', help='frame size HxW (KITTI field of view; 376x1241: KITTI)'
+    )
+    parser.add_argument(
+        '--view', help='the new side: a model with this canonical view HxW (128x256: the recipe)'
+    )
     args = parser.parse_args()
+    size_hw = tuple(int(v) for v in args.size.split('x'))
+    view = [int(v) for v in args.view.split('x')] if args.view else None
     if args.worker:
         _worker(args.worker)
         return 0
@@ -159,14 +184,14 @@ def main() -> int:
         parser.error('--old TREE is needed')
     with tempfile.TemporaryDirectory() as tmp:
         frames = Path(tmp) / 'frames.npy'
-        _render(args.frames + 2, frames)
+        _render(args.frames + 2, frames, size_hw)  # type: ignore[arg-type]
         state = str(Path(tmp) / 'state.pt')
         sides = [_Side('new', NEW_TREE), _Side('old', args.old.resolve())]
         loaded = {}
         for s in sides:  # new first: it writes the state dict the old one loads
             loaded[s.name] = s.ask(
                 op='load', variant=args.variant, threads=args.threads, state=state, dir=tmp,
-                frames=str(frames), side=s.name,
+                frames=str(frames), side=s.name, view=view if s.name == 'new' else None,
             )  # fmt: skip
         diff = max(
             abs(a - b)
@@ -183,7 +208,8 @@ def main() -> int:
         for s in sides:
             s.close()
     print(
-        f'side by side: XIRVIO-{args.variant.upper()} dis at 256x512, {args.threads} threads '
+        f'side by side: XIRVIO-{args.variant.upper()} dis, frames {args.size}, new side view '
+        f'{args.view or "none (images as they come)"}, {args.threads} threads '
         f'each, {args.rounds} rounds of {args.frames} frames, load average '
         f'{began:.2f} -> {os.getloadavg()[0]:.2f}'
     )

@@ -57,6 +57,21 @@ def test_same_seed_same_bytes(tmp_path):
     assert (tmp_path / 'a/poses/00.txt').read_bytes() != (tmp_path / 'c/poses/00.txt').read_bytes()
 
 
+def test_world_style_fixed_drawn_or_given(tmp_path):
+    import cv2
+    from xirvio_ros.synth.world import WorldStyle
+
+    def image(name, **kw):
+        synthesize(SynthConfig(frames=2, seed=3, **SMALL, **kw), tmp_path / name, progress=False)
+        return cv2.imread(str(tmp_path / name / 'sequences/00/image_2/000001.png')).astype(float)
+
+    fixed = image('fixed')
+    assert np.array_equal(fixed, image('given', style=WorldStyle()))  # the default style
+    assert not np.array_equal(fixed, image('drawn', randomise=True))  # drawn from the seed
+    dark = image('dark', style=WorldStyle(gain=0.6), randomise=True)  # style wins over randomise
+    assert dark.mean() == pytest.approx(0.6 * fixed.mean(), rel=0.02)
+
+
 def test_kitti_trajectory_with_real_imu(kitti_data, tmp_path):
     cfg = SynthConfig(
         frames=6,

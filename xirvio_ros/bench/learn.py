@@ -17,8 +17,10 @@ The learning benchmark's data: the synthetic world along real KITTI trajectories
 
 Training: ``chunks`` contiguous pieces of ``chunk_frames`` frames, spread evenly along each of
 KITTI 00, 01, 02, 06, 08 and 09 (frames subsampled as a CPU allows), each with random
-degradations. Evaluation: the whole of 05, 07 and 10, clean; and 07 again with degradations (for
-the policy-weight analysis). Every piece is an odometry-layout root ``OUT/{train,test}/NAME``
+degradations (:func:`training_degradations`: camera kinds, one in ten of an IMU kind).
+Evaluation: the whole of 05, 07 and 10, clean; and 07 again with degradations of every kind
+alike (for the policy-weight analysis). Every piece is an odometry-layout root
+``OUT/{train,test}/NAME``
 (sequence named after its KITTI sequence), rendered with the KITTI pose file and the VSVIO
 ``.mat`` IMU of ``../shared/data``-style folders (``KITTI/poses/XX.txt``, ``KITTI/imus/XX.mat``).
 Existing roots are kept, so a second call costs nothing.
@@ -49,12 +51,16 @@ import numpy as np
 from xirvio_ros.camera import kitti_camera
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.kitti.poses import read_poses
+from xirvio_ros.synth.degrade import CAMERA_KINDS, Degradation, IMU_KINDS, random_degradations
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
 from xirvio_ros.train.splits import EVAL_SEQUENCES, TRAIN_SEQUENCES
 
 
 #: The recipe the benchmark trains (the shipped model's).
 RECIPE = 'xirvio_ros'
+#: Share of a training piece's degradations that are of an IMU kind (spike, dropout).
+IMU_SHARE = 0.1
+
 #: The evaluation sequence rendered a second time with degradations.
 DEGRADED_TEST = '07'
 #: Cameras other than KITTI's for the last training piece of each sequence, in turn:
@@ -98,6 +104,21 @@ def _job(args: tuple[SynthConfig, Path]) -> Path:
     return root
 
 
+def training_degradations(seed: int, frames: int, count: int) -> tuple[Degradation, ...]:
+    """
+    ``count`` random degradations of a training piece: camera kinds, and one IMU kind in ten.
+
+    The synthesiser's own draw (every kind alike) puts an IMU spike or dropout on about 8 % of
+    the frames; attempt 1 trained with it and lost its rotation to the gyro
+    (experiments/README.md).
+    """
+    rng = np.random.default_rng([seed, 98])
+    imu = int(round(count * IMU_SHARE))
+    degs = random_degradations(rng, frames, count - imu, CAMERA_KINDS)
+    degs += random_degradations(rng, frames, imu, IMU_KINDS)
+    return tuple(sorted(degs, key=lambda d: d.start_frame))
+
+
 def plan_learning_data(
     kitti: Path,
     out: Path,
@@ -130,12 +151,13 @@ def plan_learning_data(
                 if c == chunks - 1 and chunks > 1:  # the last piece: another camera
                     spec, size = piece_camera(seq, n, kitti_scale)
                     base = {**base, 'camera': spec, 'height': size[0], 'width': size[1]}
+                seed = 100 + 10 * int(seq) + c
                 cfg = SynthConfig(
                     randomise=True,
                     frames=chunk_frames,
                     first_frame=int(first),
-                    seed=100 + 10 * int(seq) + c,
-                    random_degradations=train_degradations,
+                    seed=seed,
+                    degradations=training_degradations(seed, chunk_frames, train_degradations),
                     **base,
                 )
                 root = out / 'train' / f'{seq}_{c}'

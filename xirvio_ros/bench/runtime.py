@@ -30,6 +30,10 @@ keys and values or the FiLM, which are computed once a call), the time this mach
 stream as many bytes through one matrix-vector product (``torch.mv``, best of the repeats), and
 the per-iteration time of the exported model's ``infer`` (I = 16 against I = 1, so the critic's
 share of an iteration is in it) over that bound.
+
+The camera warp (:func:`bench_warp`): the time to warp one image of a few real cameras (KITTI's
+two, a 4:3 and a 16:9 one) into the canonical view that a model trained through it flows on
+(:mod:`xirvio_ros.camera`; the training recipe's 128 x 256), which the runtime adds to every frame.
 """
 
 from __future__ import annotations
@@ -117,6 +121,55 @@ def iteration_bound(model: Xirvio, engine: Engine, repeats: int, high: int = 16)
     many = _best_ms(lambda: engine.infer(vis, imu, high, 1), repeats)
     nbytes = iteration_weight_bytes(model)
     return Bound(nbytes, stream_ms(nbytes, repeats), (many - one) / (high - 1))
+
+
+#: Cameras whose warp into the canonical view is timed: label, spec, height x width.
+WARP_CAMERAS: tuple[tuple[str, str, tuple[int, int]], ...] = (
+    ('KITTI 00-02', 'kitti:00', (376, 1241)),
+    ('KITTI 04-10', 'kitti:05', (370, 1226)),
+    ('VGA 4:3 65 deg', 'hfov:65', (480, 640)),
+    ('720p 16:9 70 deg', 'hfov:70', (720, 1280)),
+)
+
+
+@dataclass
+class WarpBench:
+    """Milliseconds a frame of one camera's warp into the canonical view."""
+
+    camera: str
+    size_hw: tuple[int, int]
+    warp_ms: float
+    coverage: float
+
+
+def bench_warp(view_hw: tuple[int, int], repeats: int) -> list[WarpBench]:
+    """
+    Time :class:`~xirvio_ros.camera.CameraWarp` of each :data:`WARP_CAMERAS` into ``view_hw``.
+
+    The runtime warps every colour image once before its flow (best of ``repeats``; a
+    textured frame, since the cost does not depend on the content).
+    """
+    from xirvio_ros.camera import CameraWarp, canonical_camera, parse_camera
+
+    out = []
+    rng = np.random.default_rng(0)
+    for label, spec, hw in WARP_CAMERAS:
+        warp = CameraWarp(parse_camera(spec, hw), canonical_camera(view_hw))
+        image = rng.integers(0, 256, size=(*hw, 3), dtype=np.uint8)
+        ms = _best_ms(lambda warp=warp, image=image: warp.warp(image), max(repeats, 10))
+        out.append(WarpBench(label, hw, ms, warp.coverage))
+    return out
+
+
+def warp_lines(results: list[WarpBench], view_hw: tuple[int, int]) -> list[str]:
+    """Return the warp's part of the report."""
+    out = [f'  camera warp into the canonical {view_hw[0]}x{view_hw[1]} view (once a frame):']
+    for r in results:
+        out.append(
+            f'    {r.camera:<17} {r.size_hw[1]}x{r.size_hw[0]}: {r.warp_ms:5.2f} ms, '
+            f'coverage {100.0 * r.coverage:.0f} %'
+        )
+    return out
 
 
 def _frames(count: int, hw: tuple[int, int]) -> list[np.ndarray]:

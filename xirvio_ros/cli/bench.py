@@ -56,8 +56,8 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
         '--repeats',
         type=REPEATS,
         default=3,
-        help='convert: best of this many; learn: Monte-Carlo repeats (the paper: 10; 3 fit '
-        "the benchmark's time)",
+        help='convert, runtime: best of this many; learn: Monte-Carlo repeats (the paper: 10; '
+        "3 fit the benchmark's time)",
     )
     p.add_argument(
         '--kitti', type=Path, help='learn: folder with poses/XX.txt and imus/XX.mat (real KITTI)'
@@ -100,7 +100,8 @@ def _run_bench(args: argparse.Namespace) -> int:
     if args.what == 'convert':
         return _run_bench_convert(args)
     if args.what == 'runtime':
-        from xirvio_ros.bench.runtime import bench_backend, lines
+        from xirvio_ros.bench.runtime import bench_backend, bench_warp, lines, warp_lines
+        from xirvio_ros.train.config import TrainConfig
 
         for variant in args.variant:
             results = [
@@ -108,6 +109,8 @@ def _run_bench(args: argparse.Namespace) -> int:
                 for b in args.backends
             ]
             print('\n'.join(lines(results, variant)), flush=True)
+        view_hw = TrainConfig.view_hw or (128, 256)  # the recipe's canonical view
+        print('\n'.join(warp_lines(bench_warp(view_hw, args.repeats), view_hw)), flush=True)
         return 0
     if args.what == 'learn':
         from xirvio_ros.bench.learn import run_learning_benchmark

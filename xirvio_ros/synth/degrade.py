@@ -88,9 +88,13 @@ def _checked(deg: Degradation, where: str) -> Degradation:
     return deg
 
 
-def random_degradations(rng: np.random.Generator, frames: int, count: int) -> list[Degradation]:
-    """``count`` random degradations of 3-12 frames, spread over the sequence (none on frame 0)."""
-    kinds = CAMERA_KINDS + IMU_KINDS
+def random_degradations(
+    rng: np.random.Generator,
+    frames: int,
+    count: int,
+    kinds: tuple[str, ...] = CAMERA_KINDS + IMU_KINDS,
+) -> list[Degradation]:
+    """``count`` random degradations of 3-12 frames of ``kinds`` (none on frame 0)."""
     out = []
     for _ in range(count):
         length = int(rng.integers(3, 13))

@@ -103,6 +103,8 @@ class SynthConfig:
         randomise: Draw the street and the picture from the seed
             (:meth:`xirvio_ros.synth.world.WorldStyle.draw`: street width, building sizes, open
             road, exposure, noise, vignetting) instead of the fixed style.
+        style: This world style instead (over ``randomise``; the randomisation study of
+            ``experiments/randomisation.py`` changes one of its factors at a time).
         seed: Seed of the path, the world, the noise and the degradations.
         layout: ``"odometry"`` or ``"raw"``.
         sequence: Odometry sequence name.
@@ -124,6 +126,7 @@ class SynthConfig:
     width: int = 512
     camera: str = 'square'
     randomise: bool = False
+    style: WorldStyle | None = None
     seed: int = 0
     layout: str = 'odometry'
     sequence: str = '00'
@@ -343,7 +346,9 @@ def synthesize(
     check_output(out, overwrite, inputs, replaceable=earlier_output)  # before any rendering
     began = time.perf_counter()
     traj, real_imu = _trajectory(cfg)
-    style = WorldStyle.draw(np.random.default_rng([cfg.seed, 7])) if cfg.randomise else None
+    style = cfg.style
+    if style is None and cfg.randomise:
+        style = WorldStyle.draw(np.random.default_rng([cfg.seed, 7]))
     world = build_world(traj.poses_w_cam[:, :3, 3], cfg.seed, style)
     cam = parse_camera(cfg.camera, (cfg.height, cfg.width))
     camera = Camera(cam.k, cam.height, cam.width)
