@@ -79,6 +79,6 @@ def test_warp_is_timed_for_each_camera_with_its_coverage():
     text = '\n'.join(warp_lines(results, (128, 256)))
     assert 'camera warp into the canonical 128x256 view' in text
     assert (
-        f'KITTI 00-02       1241x376: {by_name["KITTI 00-02"].warp_ms:5.2f} ms, coverage 100 %'
+        f'KITTI 00-02        1241x376: {by_name["KITTI 00-02"].warp_ms:5.2f} ms, coverage 100 %'
         in text
     )

@@ -166,7 +166,7 @@ def warp_lines(results: list[WarpBench], view_hw: tuple[int, int]) -> list[str]:
     out = [f'  camera warp into the canonical {view_hw[0]}x{view_hw[1]} view (once a frame):']
     for r in results:
         out.append(
-            f'    {r.camera:<17} {r.size_hw[1]}x{r.size_hw[0]}: {r.warp_ms:5.2f} ms, '
+            f'    {r.camera:<17} {f"{r.size_hw[1]}x{r.size_hw[0]}":>9}: {r.warp_ms:5.2f} ms, '
             f'coverage {100.0 * r.coverage:.0f} %'
         )
     return out
