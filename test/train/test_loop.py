@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The training loop: exact resume, the CSV log, a run folder in use, two gloo processes."""
+"""The training loop: exact resume, a fine-tune, the CSV log, a run folder in use, gloo."""
 
 import csv
 import os
@@ -25,6 +25,7 @@ import pytest
 import torch
 from xirvio_ros.checkpoint import model_from_checkpoint
 from xirvio_ros.cli import main
+from xirvio_ros.errors import XirvioError
 from xirvio_ros.train.config import TrainConfig
 from xirvio_ros.train.logs import LOG_FIELDS
 from xirvio_ros.train.loop import train
@@ -57,6 +58,42 @@ def test_resume_is_exact(synth_odometry, tmp_path):
     assert set(rows[0]) == set(LOG_FIELDS)
     straight_rows = list(csv.DictReader((straight / 'log.csv').open()))
     assert [r['loss_g'] for r in rows] == [r['loss_g'] for r in straight_rows]
+
+
+def test_init_fine_tunes_a_trained_network(synth_odometry, tmp_path):
+    first = tmp_path / 'first'
+    train(_cfg(synth_odometry, first, tmp_path / 'c', max_steps=3, imu_10hz_fraction=0.0))
+    base, base_ckpt = model_from_checkpoint(first / 'ckpt.pt')
+    # A fine-tune at a vanishing rate starts from the checkpoint's networks and stays there; a
+    # new run at the same rate does not (its weights are new), nor does a fine-tune that learns.
+    for name, lr in (('tune', 1e-12), ('tune_fast', 1e-2)):
+        cfg = _cfg(synth_odometry, tmp_path / name, tmp_path / 'c', max_steps=2, lr=lr,
+                   imu_10hz_fraction=0.0, init=first / 'ckpt.pt')  # fmt: skip
+        train(cfg)
+    train(_cfg(synth_odometry, tmp_path / 'new', tmp_path / 'c', max_steps=2, lr=1e-12, seed=5))
+    tuned, ckpt = model_from_checkpoint(tmp_path / 'tune' / 'ckpt.pt')
+    assert ckpt['state']['step'] == 2  # the step count started afresh
+    assert ckpt['config'] == base_ckpt['config']  # the model configuration is the checkpoint's
+    weights = [n for n, _ in base.named_parameters()]
+    fast = model_from_checkpoint(tmp_path / 'tune_fast' / 'ckpt.pt')[0].state_dict()
+    new = model_from_checkpoint(tmp_path / 'new' / 'ckpt.pt')[0].state_dict()
+    for name in weights:
+        torch.testing.assert_close(tuned.state_dict()[name], base.state_dict()[name], msg=name)
+    assert any(not torch.allclose(fast[n], base.state_dict()[n]) for n in weights)
+    assert any(not torch.allclose(new[n], base.state_dict()[n]) for n in weights)
+
+
+def test_init_refuses_another_flow(synth_odometry, tmp_path):
+    first = tmp_path / 'first'
+    train(_cfg(synth_odometry, first, tmp_path / 'c', max_steps=1))
+    cfg = _cfg(synth_odometry, tmp_path / 'tune', tmp_path / 'c', max_steps=1,
+               flow_hw=(32, 64), init=first / 'ckpt.pt')  # fmt: skip
+    with pytest.raises(
+        XirvioError,
+        match=r'flow_input_hw \(64, 128\), this run \(32, 64\); give the same --flow-size',
+    ):
+        train(cfg)
+    assert not (tmp_path / 'tune').exists()  # nothing written
 
 
 def test_training_lowers_pose_loss(synth_odometry, tmp_path):

@@ -240,6 +240,12 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument('--cache', type=Path, help='flow cache folder (default ~/.cache/xirvio/flows)')
     p.add_argument('--resume', action='store_true', help='continue the run in --out')
+    p.add_argument(
+        '--init',
+        type=Path,
+        help="a fine-tune: start a new run from this checkpoint's networks and model "
+        'configuration (optimisers and schedules start afresh)',
+    )
     p.add_argument('--device', default='auto', help='auto (CUDA if any), cpu or cuda')
     p.add_argument('--quiet', action='store_true', help='no progress bars')
     p.set_defaults(func=_run_train)
@@ -269,8 +275,11 @@ def _run_train(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         sequences=list(args.seqs),
         device=args.device,
+        init=args.init,
         **given,
     )
+    if args.init is not None and args.resume:
+        raise XirvioError('--init starts a new run and --resume continues one: give one of them')
     summary = train(cfg, resume=args.resume)
     if int(os.environ.get('RANK', '0')) == 0:
         print('\n'.join(summary.lines()))

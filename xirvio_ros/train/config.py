@@ -87,6 +87,9 @@ class TrainConfig:
     progress: bool = True  # progress bars
     sequences: list[str] = field(default_factory=list)  # --seqs (empty: the paper split)
     device: str = 'auto'  # auto (CUDA if any), cpu, cuda
+    # A fine-tune: start from this checkpoint's networks and model configuration (optimisers,
+    # schedules and the step count start afresh); None: new weights.
+    init: Path | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types (paths as strings) for the checkpoint."""

@@ -43,7 +43,7 @@ from pathlib import Path
 import time
 
 from tqdm import tqdm
-from xirvio_ros.checkpoint import checkpoint_config, read_checkpoint
+from xirvio_ros.checkpoint import checkpoint_config, load_weights, read_checkpoint
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import not_owned, read_manifest, run_lock, write_manifest
 from xirvio_ros.train.config import TrainConfig
@@ -111,6 +111,8 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
     _check_batch(cfg, len(data))
     if resume:
         trainer = _resumed(cfg, data, val, ckpt_path)
+    elif cfg.init is not None:
+        trainer = _initialised(cfg, data, val, Path(cfg.init))
     else:
         trainer = Trainer(cfg, data, model_config(cfg, data), val)
     began = time.perf_counter()
@@ -173,6 +175,29 @@ def _calibrate(cfg: TrainConfig, trainer: Trainer, ckpt_path: Path) -> str:
         f'(scale std {cal.scale_std:.3f}, rotation bias std {cal.rotation_bias_std_rad:.1e} '
         'rad a step)'
     )
+
+
+def _initialised(cfg: TrainConfig, data: WindowSet, val: WindowSet | None, init: Path) -> Trainer:
+    """
+    Return a new run's trainer whose networks are those of the checkpoint ``init`` (a fine-tune).
+
+    The model configuration is the checkpoint's (its IMU normalisation and start-pose prior
+    stay); the flows of this run must be those it was trained on, so its flow settings must be
+    this run's.
+    """
+    ckpt = read_checkpoint(init)
+    model_cfg = checkpoint_config(ckpt, init)
+    mine = model_config(cfg, data)
+    options = {'flow_backend': '--flow', 'flow_input_hw': '--flow-size', 'variant': '--variant'}
+    for key, option in {**options, 'view_hw': "the recipe's view_hw"}.items():
+        if getattr(model_cfg, key) != getattr(mine, key):
+            raise XirvioError(
+                f'--init {init}: its model has {key} {getattr(model_cfg, key)}, this run '
+                f'{getattr(mine, key)}; give the same {option} (or train from new weights)'
+            )
+    trainer = Trainer(cfg, data, model_cfg, val)
+    load_weights(trainer.model, ckpt, init)
+    return trainer
 
 
 def _resumed(cfg: TrainConfig, data: WindowSet, val: WindowSet | None, ckpt_path: Path) -> Trainer:
