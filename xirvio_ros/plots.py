@@ -46,15 +46,20 @@ LABELS = {
 }
 
 
-def plot_trajectories(path: Path, title: str, paths: dict[str, NDArray[np.float64]]) -> None:
-    """Top view of each ``[N, 4, 4]`` camera trajectory (x against z)."""
+def plot_trajectories(
+    path: Path,
+    title: str,
+    paths: dict[str, NDArray[np.float64]],
+    labels: tuple[str, str] = ('x [m]', 'z [m]'),
+) -> None:
+    """Top view of each ``[N, 4, 4]`` camera trajectory (x against z), axes named ``labels``."""
     fig, ax = plt.subplots(figsize=(6, 6))
     for name, poses in paths.items():
         style = {'color': 'k', 'lw': 2} if name == 'ground truth' else {'lw': 1}
         ax.plot(poses[:, 0, 3], poses[:, 2, 3], label=name, **style)
     ax.set_aspect('equal', adjustable='datalim')
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('z [m]')
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
     ax.set_title(title)
     ax.legend(loc='best', fontsize=8)
     fig.tight_layout()
@@ -137,13 +142,19 @@ def plot_replay(out: Path, result: Any, prefix: str = 'replay') -> None:
     gt = np.stack([result.truth[t] for t in sorted(result.truth)])
     gt = np.linalg.inv(gt[0]) @ gt  # both start at the first frame's base_link
     paths = {'ground truth': _top(gt), 'XIRVIO': _top(est)}
-    plot_trajectories(out / f'{prefix}_trajectory.png', f'{prefix}: base_link in odom', paths)
+    plot_trajectories(
+        out / f'{prefix}_trajectory.png', f'{prefix}: base_link in odom', paths, BASE_TOP_LABELS
+    )
     weights = np.stack([e.weights for e in result.estimates]).astype(np.float32)
     poses = _top(np.stack([np.eye(4)] + [e.pose for e in result.estimates]))
     speed = np.array([np.linalg.norm(e.twist[:3]) for e in result.estimates])
     degraded = np.array([e.degraded for e in result.estimates])
     title = f'{prefix}: policy weights along the estimated path'
     plot_policy(out / f'{prefix}_policy.png', title, poses, weights, speed, degraded)
+
+
+#: Axes of :func:`_top`'s view of base_link positions in odom (REP-103: x forward, y left).
+BASE_TOP_LABELS = ('-y: right of the start [m]', 'x: ahead of the start [m]')
 
 
 def _top(poses: NDArray[np.float64]) -> NDArray[np.float64]:
