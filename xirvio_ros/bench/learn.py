@@ -20,9 +20,9 @@ KITTI 00, 01, 02, 06, 08 and 09 (frames subsampled as a CPU allows), each with r
 degradations (:func:`training_degradations`: camera kinds, one in ten of an IMU kind).
 Evaluation: the whole of 05, 07 and 10, clean; and 07 again with degradations of every kind
 alike (for the policy-weight analysis). Every piece is an odometry-layout root
-``OUT/{train,test}/NAME``
-(sequence named after its KITTI sequence), rendered with the KITTI pose file and the VSVIO
-``.mat`` IMU of ``../shared/data``-style folders (``KITTI/poses/XX.txt``, ``KITTI/imus/XX.mat``).
+``OUT/{train,test}/NAME`` (sequence named after its KITTI sequence), rendered with the KITTI pose
+file and the VSVIO ``.mat`` IMU of ``../shared/data``-style folders (``KITTI/poses/XX.txt``,
+``KITTI/imus/XX.mat``).
 Existing roots are kept, so a second call costs nothing.
 
 Cameras (:func:`piece_camera`): every piece is rendered through a real camera and reaches the
