@@ -46,6 +46,7 @@ import tempfile
 import time
 from typing import Any
 
+from eval_args import add_eval_args
 import numpy as np
 import torch
 from xirvio_ros.evaluation import (
@@ -132,10 +133,7 @@ def label(mode: int | Adaptive) -> str:
 def main() -> int:
     """Print the table (module doc)."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--model', type=Path, default=Path('models/xirvio_synth.ts'))
-    parser.add_argument('--data', type=Path, nargs='+', required=True)
-    parser.add_argument('--seqs', nargs='+', default=['05', '07', '10'])
-    parser.add_argument('--cache', type=Path)
+    add_eval_args(parser)
     parser.add_argument('--counts', type=int, nargs='+', default=[1, 2, 4, 8, 16])
     parser.add_argument(
         '--adaptive', nargs='+', default=['0:2'], help='THRESHOLD:PATIENCE settings to score'

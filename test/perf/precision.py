@@ -44,6 +44,7 @@ import time
 from typing import Any
 import warnings
 
+from eval_args import add_eval_args
 import numpy as np
 import torch
 from torch import nn, Tensor
@@ -175,10 +176,7 @@ def shipped(path: Path) -> Xirvio:
 def main() -> int:
     """Print the speed and accuracy tables (module doc)."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--model', type=Path, default=Path('models/xirvio_synth.ts'))
-    parser.add_argument('--data', type=Path, nargs='+', required=True)
-    parser.add_argument('--seqs', nargs='+', default=['05', '07', '10'])
-    parser.add_argument('--cache', type=Path)
+    add_eval_args(parser)
     parser.add_argument('--repeats', type=int, default=3, help='noise seeds of the accuracy')
     parser.add_argument('--timed', type=int, default=20, help='timed calls of each form')
     parser.add_argument('--threads', type=int, default=2)
