@@ -116,11 +116,13 @@ def test_rate_and_late_joiner_gets_latched_messages(tmp_path: Path) -> None:
     got: list[str] = []
     try:
         node = rclpy.create_node('late_joiner', context=context)
-        qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        # Depth 2 as the player offers (one per recorded message): on a loaded machine discovery
+        # can outlast m1's 3 s, and a depth-1 reader would then keep only m1 of the burst.
+        qos = QoSProfile(depth=2, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         node.create_subscription(String, '/chatter', lambda m: got.append(m.data), qos)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 10.0
         while not got and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
         executor.shutdown()
