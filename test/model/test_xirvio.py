@@ -138,6 +138,39 @@ def test_selection_takes_best_critic_iteration(tiny):
     assert not torch.allclose(poses[:, 0], poses[:, -1])
 
 
+def test_later_iterations_keep_the_rotation_of_the_first_k():
+    # The same weights with rotation_iterations 2: the first two iterations are the model's of
+    # every-iteration rotation, the later ones move the translation and keep iteration 2's
+    # rotation; the adaptive loop does the same.
+    torch.manual_seed(3)
+    model = Xirvio(preset('tiny')).eval()
+    vis, imu = torch.randn(B, S, 32), torch.randn(B, S, K, 6)
+    with torch.no_grad():
+        model.transformer.head.weight.normal_(std=0.5)  # iterations that differ noticeably
+        z = model.noise(B, torch.device('cpu'))
+        every = model.generate(vis, imu, 6, z)[0]  # [B, I, S, 6]
+        model.transformer.rotation_iterations = 2
+        kept = model.generate(vis, imu, 6, z)[0]
+        torch.manual_seed(5)
+        fixed = model.infer(vis, imu, 6, 2)
+        torch.manual_seed(5)
+        adaptive = model.infer_adaptive(vis, imu, 6, 2, 0.0, 6)
+    torch.testing.assert_close(kept[:, :2], every[:, :2])
+    for i in range(2, 6):
+        assert torch.equal(kept[:, i, :, 3:], kept[:, 1, :, 3:])
+        assert not torch.allclose(kept[:, i, :, :3], kept[:, i - 1, :, :3])
+    assert not torch.allclose(every[:, 5, :, 3:], every[:, 1, :, 3:])
+    for a, b in zip(adaptive, fixed, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-6, rtol=0)
+
+
+def test_rotation_iterations_are_checked():
+    with pytest.raises(XirvioError, match='rotation_iterations -1: expected >= 0'):
+        preset('tiny').with_(rotation_iterations=-1).check()
+    cfg = preset('tiny').with_(rotation_iterations=1)
+    assert XirvioConfig.from_dict(cfg.to_dict()) == cfg
+
+
 @pytest.mark.parametrize('iterations', [1, 2, 7, 16, 20])
 def test_trained_for_16_runs_any_count(tiny, iterations):
     _, _, _, scores, selected = tiny.infer(
@@ -147,13 +180,16 @@ def test_trained_for_16_runs_any_count(tiny, iterations):
 
 
 @pytest.mark.parametrize(
-    ('variant', 'iterations', 'pose_std'),
-    [(v, i, ()) for v in ('tiny', 's') for i in (1, 4, 16)] + [('tiny', 4, STD6)],
+    ('variant', 'iterations', 'pose_std', 'rotating'),
+    [(v, i, (), 0) for v in ('tiny', 's') for i in (1, 4, 16)]
+    + [('tiny', 4, STD6, 0), ('tiny', 6, (), 2)],
 )
-def test_eager_and_scripted_agree(variant, iterations, pose_std):
-    # pose_std: a critic that divides the poses by their spread (pose normalisation).
+def test_eager_and_scripted_agree(variant, iterations, pose_std, rotating):
+    # pose_std: a critic that divides the poses by their spread (pose normalisation);
+    # rotating: only the first iterations refine the rotation.
     torch.manual_seed(0)
-    model = Xirvio(preset(variant).with_(critic_pose_std=pose_std)).eval()
+    cfg = preset(variant).with_(critic_pose_std=pose_std, rotation_iterations=rotating)
+    model = Xirvio(cfg).eval()
     scripted = torch.jit.script(model)
     n = model.feature_width
     flow = torch.randn(2, 2, 64, 128) * 5

@@ -83,6 +83,25 @@ def test_init_fine_tunes_a_trained_network(synth_odometry, tmp_path):
     assert any(not torch.allclose(new[n], base.state_dict()[n]) for n in weights)
 
 
+def test_init_may_change_the_rotation_iterations(synth_odometry, tmp_path):
+    # The one model setting a fine-tune may change: the networks' shapes do not depend on it.
+    first = tmp_path / 'first'
+    train(_cfg(synth_odometry, first, tmp_path / 'c', max_steps=1, imu_10hz_fraction=0.0))
+    cfg = _cfg(synth_odometry, tmp_path / 'tune', tmp_path / 'c', max_steps=1, lr=1e-12,
+               imu_10hz_fraction=0.0, rotation_iterations=1, init=first / 'ckpt.pt')  # fmt: skip
+    train(cfg)
+    base, base_ckpt = model_from_checkpoint(first / 'ckpt.pt')
+    tuned, ckpt = model_from_checkpoint(tmp_path / 'tune' / 'ckpt.pt')
+    assert (base_ckpt['config']['rotation_iterations'], ckpt['config']['rotation_iterations']) == (
+        0,
+        1,
+    )
+    assert tuned.transformer.rotation_iterations == 1
+    assert {k: v for k, v in ckpt['config'].items() if k != 'rotation_iterations'} == {
+        k: v for k, v in base_ckpt['config'].items() if k != 'rotation_iterations'
+    }
+
+
 def test_init_refuses_another_flow(synth_odometry, tmp_path):
     first = tmp_path / 'first'
     train(_cfg(synth_odometry, first, tmp_path / 'c', max_steps=1))

@@ -25,6 +25,7 @@ from xirvio_ros.train.losses import (
     iteration_weights,
     pose_losses,
     ranking_loss,
+    rotation_weights,
 )
 
 
@@ -48,6 +49,23 @@ def test_pose_loss_split_by_hand():
     # Means over the 3 components: it1 t = 1/3, r = 0.01/3; it2 t = 4/3, r = 0.09/3.
     assert loss_t.item() == pytest.approx(0.25 * 1 / 3 + 0.75 * 4 / 3)
     assert loss_r.item() == pytest.approx(0.25 * 0.01 / 3 + 0.75 * 0.09 / 3)
+
+
+def test_rotation_loss_only_where_the_rotation_is_refined():
+    lam = torch.tensor([0.1, 0.2, 0.3, 0.4])
+    assert torch.equal(rotation_weights(lam, 0), lam)  # every iteration refines the rotation
+    torch.testing.assert_close(rotation_weights(lam, 1), torch.tensor([0.1, 0.0, 0.0, 0.0]))
+    torch.testing.assert_close(rotation_weights(lam, 9), lam)
+    target = torch.zeros(1, 1, 6)
+    poses = torch.zeros(1, 2, 1, 6)
+    poses[0, :, 0, 3] = 0.3  # the rotation of iteration 1, kept by iteration 2
+    poses[0, 1, 0, 0] = 1.0
+    both = torch.tensor([0.25, 0.75])
+    loss_t, loss_r = pose_losses(poses, target, both, lam_r=rotation_weights(both, 1))
+    assert loss_t.item() == pytest.approx(0.75 / 3)  # translation: every iteration
+    assert loss_r.item() == pytest.approx(0.25 * 0.09 / 3)  # rotation: iteration 1's only
+    bias_t, bias_r = bias_losses(poses, target, both, lam_r=rotation_weights(both, 1))
+    assert bias_r.item() == pytest.approx(0.25 * 0.09 / 3) and bias_t.item() > 0
 
 
 def test_adversarial_loss_by_hand():

@@ -65,7 +65,8 @@ def test_train_recipe_paper_trains_the_papers_configuration(synth_odometry, tmp_
 def test_flags_override_the_recipe(synth_odometry, tmp_path):
     flags = ['--recipe', 'paper', *TINY, '--imu-prior', '--critic-rank', '5',
              '--critic-centre', '0.5', '--rotation-scale', '10', '--critic-dropout', '0',
-             '--lr', '3e-4', '--critic-stage', '1', '--val-every', '1']  # fmt: skip
+             '--lr', '3e-4', '--critic-stage', '1', '--val-every', '1',
+             '--rotation-iterations', '2', '--no-kept-rotation-loss']  # fmt: skip
     ckpt = _train(synth_odometry, tmp_path / 'run', tmp_path / 'c', *flags)
     stored = ckpt['train']
     assert stored['recipe'] == 'paper' and stored['imu_prior'] is True
@@ -73,6 +74,7 @@ def test_flags_override_the_recipe(synth_odometry, tmp_path):
     assert (stored['critic_stage'], stored['val_every']) == (1, 1)
     assert (stored['alpha'], stored['pose_norm'], stored['pose_bias']) == (100.0, False, 0.0)
     assert ckpt['config']['rotation_scale'] == 10.0 and ckpt['config']['critic_dropout'] == 0.0
+    assert ckpt['config']['rotation_iterations'] == 2 and stored['kept_rotation_loss'] is False
     assert ckpt['model']['prior_weight'].any()  # the gyro start pose was fitted
     assert ckpt['state']['stage_step'] == 1
     # Off switches override a recipe that has them on.

@@ -101,9 +101,9 @@ class _NumberOrOff:
 #: None: the recipe's value).
 _RECIPE_OPTIONS = (
     'variant', 'flow', 'norm', 'iterations', 'batch', 'lr', 'seed', 'dropout', 'critic_dropout',
-    'imu_prior', 'rotation_scale', 'pose_norm', 'critic_centre', 'critic_rank', 'pose_bias',
-    'critic_stage', 'critic_stage_lr', 'val_fraction', 'val_every', 'val_windows',
-    'imu_10hz_fraction',
+    'imu_prior', 'rotation_scale', 'rotation_iterations', 'kept_rotation_loss', 'pose_norm',
+    'critic_centre', 'critic_rank', 'pose_bias', 'critic_stage', 'critic_stage_lr',
+    'val_fraction', 'val_every', 'val_windows', 'imu_10hz_fraction',
 )  # fmt: skip
 
 
@@ -170,6 +170,20 @@ def add_train(sub: argparse._SubParsersAction) -> None:
         '--rotation-scale',
         type=Number(float, 1e-3, 1e6),
         help='factor of the rotation where poses enter the networks (the paper: 1)' + recipe,
+    )
+    p.add_argument(
+        '--rotation-iterations',
+        type=Number(int, 0, 1000),
+        help='how many first iterations refine the rotation; the later ones keep it and '
+        'refine the translation (0: all, the paper; with --init it may change the '
+        "checkpoint's)" + recipe,
+    )
+    p.add_argument(
+        '--kept-rotation-loss',
+        action=argparse.BooleanOptionalAction,
+        help='with --rotation-iterations: count the rotation error of the iterations that keep '
+        'it in the pose loss (--no-kept-rotation-loss: only the rotating iterations, at their '
+        'own weights)' + recipe,
     )
     p.add_argument(
         '--pose-norm',

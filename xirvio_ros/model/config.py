@@ -34,6 +34,8 @@ Decisions the paper leaves open (also in docs/model.md; departures in docs/devia
 - Poses enter the decoder as ``[t, r * rotation_scale]`` and each iteration's delta is
   predicted in those units, so translation (metres) and rotation (radians) have similar size.
   The critic takes them the same way, or divided by ``critic_pose_std`` when that is set.
+- ``rotation_iterations`` k > 0: only the first k iterations refine the rotation; the later
+  ones refine the translation and keep the rotation (0: every iteration refines all six).
 """
 
 from __future__ import annotations
@@ -91,6 +93,10 @@ class XirvioConfig:
         critic_pose_std: Six per-component spreads the critic divides the poses by (the
             training targets' std under pose normalisation); empty: ``rotation_scale`` as in
             G_T.
+        rotation_iterations: How many of the first iterations refine the rotation (0: all).
+            The later ones keep it and refine the translation only: on the models trained
+            with every iteration refining all six, rotation drift grew with each iteration
+            while translation fell (docs/model.md).
 
     """
 
@@ -120,6 +126,7 @@ class XirvioConfig:
     imu_prior: bool = True
     critic_dropout: float = 0.0
     critic_pose_std: tuple[float, ...] = ()
+    rotation_iterations: int = 0
     modalities: tuple[str, ...] = field(default=MODALITIES)
 
     @property
@@ -150,6 +157,10 @@ class XirvioConfig:
             raise XirvioError('critic_pose_std needs 6 finite values > 0 (or none)')
         if not 0.0 <= self.critic_dropout < 1.0:
             raise XirvioError(f'critic_dropout {self.critic_dropout}: expected 0 <= p < 1')
+        if self.rotation_iterations < 0:
+            raise XirvioError(
+                f'rotation_iterations {self.rotation_iterations}: expected >= 0 (0: all)'
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types, for checkpoints and JSON."""

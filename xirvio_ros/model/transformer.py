@@ -20,7 +20,8 @@ Generative-iterative pose transformer G_T: Pre-LN encoder-decoder with FiLM from
   learned position embedding. Memory ``[B, S, N_C]`` is computed once per call.
 - Decoder input per step: the noise z ``[B, S, Z]`` and the pose accumulator p ``[B, S, 6]``
   (rotation scaled by ``rotation_scale``). Each iteration i predicts a delta and
-  ``p_i = p_{i-1} + dp_i``; every p_i is kept: ``[B, I, S, 6]``.
+  ``p_i = p_{i-1} + dp_i``; every p_i is kept: ``[B, I, S, 6]``. With ``rotation_iterations``
+  k > 0 the rotation of dp_i is zero for i > k (those iterations refine the translation).
 - FiLM: every attention output ``a`` becomes ``a * (1 + gamma) + beta`` with ``gamma, beta``
   linear in the step's IMU encodings ``[B, S, 2 N_C]`` (zero-initialised, so FiLM starts as the
   identity).
@@ -293,6 +294,7 @@ class PoseTransformer(nn.Module):
     """
 
     rotation_scale: float
+    rotation_iterations: int
 
     def __init__(self, cfg: XirvioConfig) -> None:
         """Build G_T for ``cfg``."""
@@ -300,6 +302,7 @@ class PoseTransformer(nn.Module):
         width = cfg.feature_width
         cond = 2 * cfg.feature_width
         self.rotation_scale = cfg.rotation_scale
+        self.rotation_iterations = cfg.rotation_iterations
         in_width = len(cfg.modalities) * cfg.feature_width
         self.encoder = TransformerEncoder(cfg, in_width, cfg.transformer_layers)
         self.query = nn.Linear(cfg.noise_width + 6, width)
@@ -329,17 +332,33 @@ class PoseTransformer(nn.Module):
             ctx.append(layer.context(memory, cond))
         return ctx
 
-    def refine(self, p: Tensor, z: Tensor, scale: Tensor, ctx: list[DecoderContext]) -> Tensor:
+    def rotates(self, i: int) -> bool:
+        """Return whether iteration ``i`` (0-based) refines the rotation."""
+        return self.rotation_iterations <= 0 or i < self.rotation_iterations
+
+    def gains(self, scale: Tensor) -> tuple[Tensor, Tensor]:
+        """
+        Return the ``[6]`` factors from the head's output to dp, with and without rotation.
+
+        ``1 / scale`` (network units to poses'), and the same with the rotation's zeroed (for
+        the iterations that keep the rotation: :meth:`rotates`).
+        """
+        gain = 1.0 / scale
+        return gain, gain * torch.tensor([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]).to(gain)
+
+    def refine(
+        self, p: Tensor, z: Tensor, scale: Tensor, ctx: list[DecoderContext], gain: Tensor
+    ) -> Tensor:
         """
         One iteration: ``p_i = p_{i-1} + dp_i`` for ``p`` ``[B, S, 6]`` and noise ``z``.
 
         ``scale`` is :meth:`scale` on ``p``'s device and dtype, ``ctx`` the call's
-        :meth:`context`.
+        :meth:`context`, ``gain`` one of :meth:`gains` (the iteration's).
         """
         h = self.query(torch.cat([z, p * scale], dim=-1)) + self.query_pos  # [B, S, N_C]
         for i, layer in enumerate(self.layers):
             h = layer.step(h, ctx[i])
-        return p + self.head(self.norm(h)) / scale  # dp in poses' units
+        return p + self.head(self.norm(h)) * gain  # dp in poses' units
 
     def start(self, features: Tensor, start: Tensor | None) -> Tensor:
         """Return the accumulator's start ``[B, S, 6]``: ``start``, or zero when None."""
@@ -363,7 +382,8 @@ class PoseTransformer(nn.Module):
         ctx = self.context(features, cond)
         p = self.start(features, start)
         poses: list[Tensor] = []
-        for _ in range(iterations):
-            p = self.refine(p, z, scale, ctx)
+        rotating, keeping = self.gains(scale)
+        for i in range(iterations):
+            p = self.refine(p, z, scale, ctx, rotating if self.rotates(i) else keeping)
             poses.append(p)
         return torch.stack(poses, dim=1)  # [B, I, S, 6]

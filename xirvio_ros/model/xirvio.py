@@ -194,6 +194,7 @@ class Xirvio(nn.Module):
         weighted, weights, encodings, cond, start = self.condition(vis, imus)
         g = self.transformer
         scale = g.scale().to(vis.device, vis.dtype)
+        rotating, keeping = g.gains(scale)
         g_ctx = g.context(weighted, cond)
         c_ctx = self.critic.context(encodings, cond)
         p = g.start(weighted, start)
@@ -208,7 +209,8 @@ class Xirvio(nn.Module):
             block: list[Tensor] = []
             size = patience + 1 if len(poses) == 0 else self.adaptive_chunk
             for _ in range(min(size, iterations - len(poses))):
-                p = g.refine(p, z, scale, g_ctx)
+                gain = rotating if g.rotates(len(poses) + len(block)) else keeping
+                p = g.refine(p, z, scale, g_ctx, gain)
                 block.append(p)
             chunk = self.critic.score_context(torch.stack(block, dim=1), c_ctx)  # [M B, n]
             for j in range(len(block)):

@@ -53,6 +53,13 @@ class TrainConfig:
     imu_prior: bool = True  # start pose from the gyro (the paper: p_0 = 0)
     # Rotation's factor where poses enter the networks (None: the model's 10; the paper: 1).
     rotation_scale: float | None = None
+    # Iterations that refine the rotation, the later ones keep it (0: all; None: the model's,
+    # which for --init is the checkpoint's).
+    rotation_iterations: int | None = None
+    # Whether L_r counts the rotation of the iterations that keep it (True: every iteration's,
+    # which trains the rotating iterations with the weight of all; False: only the rotating
+    # iterations' own weights).
+    kept_rotation_loss: bool = True
     # Optimisers and schedules (the paper's table I).
     batch: int = 64  # the global batch
     lr: float = 1e-4  # AdamW learning rate of both networks

@@ -182,8 +182,8 @@ def _initialised(cfg: TrainConfig, data: WindowSet, val: WindowSet | None, init:
     Return a new run's trainer whose networks are those of the checkpoint ``init`` (a fine-tune).
 
     The model configuration is the checkpoint's (its IMU normalisation and start-pose prior
-    stay); the flows of this run must be those it was trained on, so its flow settings must be
-    this run's.
+    stay; ``rotation_iterations`` may be given anew); the flows of this run must be those it
+    was trained on, so its flow settings must be this run's.
     """
     ckpt = read_checkpoint(init)
     model_cfg = checkpoint_config(ckpt, init)
@@ -195,6 +195,8 @@ def _initialised(cfg: TrainConfig, data: WindowSet, val: WindowSet | None, init:
                 f'--init {init}: its model has {key} {getattr(model_cfg, key)}, this run '
                 f'{getattr(mine, key)}; give the same {option} (or train from new weights)'
             )
+    if cfg.rotation_iterations is not None:  # the networks' shapes do not depend on it
+        model_cfg = model_cfg.with_(rotation_iterations=cfg.rotation_iterations)
     trainer = Trainer(cfg, data, model_cfg, val)
     load_weights(trainer.model, ckpt, init)
     return trainer

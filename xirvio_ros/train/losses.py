@@ -20,7 +20,8 @@ Shapes: generator poses ``[B, I, S, 6]``, targets ``[B, S, 6]``, critic scores `
 - Iteration weights ``lambda_i = gamma^(I - i) / integral_0^I gamma^x dx`` for i = 1..I (later
   iterations weigh more; the integral is ``(1 - gamma^I) / -ln(gamma)``).
 - ``L_t = sum_i lambda_i mean((y_t - y_hat_t,i)^2)``, ``L_r`` likewise on the rotation,
-  ``L_pose = L_t + beta L_r``.
+  ``L_pose = L_t + beta L_r``. For a model whose iterations after the k-th keep the rotation,
+  ``L_r`` may weigh only the first k (:func:`rotation_weights`; a deviation from the paper).
 - ``L_adv = -mean_b sum_i lambda_i C(x, y_hat_i)`` and ``L_G = alpha L_pose + L_adv``.
 - Bias (``bias`` > 0, a deviation from the paper): ``L_bias = sum_i lambda_i (mean_t(e_t^2) +
   beta mean_r(e_r^2))`` with ``e`` the batch-mean error of each component (over windows and
@@ -72,13 +73,32 @@ def iteration_weights(iterations: int, gamma: float) -> Tensor:
     return gamma**exponents / integral
 
 
+def rotation_weights(lam: Tensor, rotation_iterations: int) -> Tensor:
+    """
+    ``lam`` ``[I]`` with the iterations after the first ``rotation_iterations`` zeroed (0: all).
+
+    For ``L_r`` counted only where the rotation is refined: the later iterations' rotation is
+    iteration k's, and counting it again at their (larger) weights would train iteration k's
+    rotation with the weight of all of them.
+    """
+    if rotation_iterations <= 0:
+        return lam
+    keep = torch.arange(lam.shape[0], device=lam.device) < rotation_iterations
+    return lam * keep.to(lam.dtype)
+
+
 def pose_losses(
-    poses: Tensor, target: Tensor, lam: Tensor, scale: Tensor | None = None
+    poses: Tensor,
+    target: Tensor,
+    lam: Tensor,
+    scale: Tensor | None = None,
+    lam_r: Tensor | None = None,
 ) -> tuple[Tensor, Tensor]:
     """
     ``(L_t, L_r)`` of poses ``[B, I, S, 6]`` against ``target`` ``[B, S, 6]``.
 
-    ``scale`` ``[6]`` divides each component's error (per-component target normalisation).
+    ``scale`` ``[6]`` divides each component's error (per-component target normalisation);
+    ``lam_r`` weighs the rotation's iterations (None: ``lam``; :func:`rotation_weights`).
     """
     err = poses - target.unsqueeze(1)
     if scale is not None:
@@ -86,22 +106,27 @@ def pose_losses(
     err2 = err**2  # [B, I, S, 6]
     per_t = err2[..., :3].mean(dim=(0, 2, 3))  # [I]
     per_r = err2[..., 3:].mean(dim=(0, 2, 3))  # [I]
-    return (lam * per_t).sum(), (lam * per_r).sum()
+    return (lam * per_t).sum(), ((lam if lam_r is None else lam_r) * per_r).sum()
 
 
 def bias_losses(
-    poses: Tensor, target: Tensor, lam: Tensor, scale: Tensor | None = None
+    poses: Tensor,
+    target: Tensor,
+    lam: Tensor,
+    scale: Tensor | None = None,
+    lam_r: Tensor | None = None,
 ) -> tuple[Tensor, Tensor]:
     """
     ``(L_bias_t, L_bias_r)``: the squared batch-mean error per component, iteration-weighted.
 
-    Shapes as :func:`pose_losses`; the mean is over windows and steps, ``[I, 6]``.
+    Shapes and ``lam_r`` as :func:`pose_losses`; the mean is over windows and steps, ``[I, 6]``.
     """
     err = poses - target.unsqueeze(1)
     if scale is not None:
         err = err / scale
     mean2 = err.mean(dim=(0, 2)) ** 2  # [I, 6]
-    return (lam * mean2[:, :3].mean(dim=1)).sum(), (lam * mean2[:, 3:].mean(dim=1)).sum()
+    rot = lam if lam_r is None else lam_r
+    return (lam * mean2[:, :3].mean(dim=1)).sum(), (rot * mean2[:, 3:].mean(dim=1)).sum()
 
 
 def adversarial_loss(scores: Tensor, lam: Tensor) -> Tensor:

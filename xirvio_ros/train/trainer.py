@@ -72,6 +72,7 @@ from xirvio_ros.train.losses import (
     CriticTerms,
     iteration_weights,
     pose_losses,
+    rotation_weights,
 )
 from xirvio_ros.train.prior import fit_prior
 from xirvio_ros.train.splits import training_sequences
@@ -139,6 +140,8 @@ def model_config(cfg: TrainConfig, data: WindowSet) -> XirvioConfig:
         changes['critic_dropout'] = cfg.critic_dropout
     if cfg.rotation_scale is not None:
         changes['rotation_scale'] = cfg.rotation_scale
+    if cfg.rotation_iterations is not None:
+        changes['rotation_iterations'] = cfg.rotation_iterations
     if cfg.pose_norm:
         changes['critic_pose_std'] = tuple(data.target_std())
     return preset(cfg.variant).with_(**changes)
@@ -190,6 +193,9 @@ class Trainer:
             for o in (self.opt_g, self.opt_c)
         )
         self.lam = iteration_weights(model_cfg.iterations, cfg.gamma).to(self.device)
+        # L_r's iteration weights: every iteration's, or only those that refine the rotation.
+        k = 0 if cfg.kept_rotation_loss else model_cfg.rotation_iterations
+        self.lam_r = rotation_weights(self.lam, k)
         self.state = TrainState()
         self._stage_batches: SpeedBalancedBatches | None = None
         # Seconds of the joint steps' stage-like work in this process, and how many were timed.
@@ -296,9 +302,13 @@ class Trainer:
             self._stage_like_s += generated - began + critic_s
             self._timed_steps += 1
         poses, _, enc, cond = self._generate(flows, imu, z)
-        loss_t, loss_r = pose_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
+        loss_t, loss_r = pose_losses(
+            poses, target, self.lam.to(poses.dtype), self.pose_scale, self.lam_r.to(poses.dtype)
+        )
         loss_pose = loss_t + cfg.beta * loss_r
-        bias_t, bias_r = bias_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
+        bias_t, bias_r = bias_losses(
+            poses, target, self.lam.to(poses.dtype), self.pose_scale, self.lam_r.to(poses.dtype)
+        )
         loss_bias = bias_t + cfg.beta * bias_r
         scores = self.model.critic.score_iterations(poses, enc.detach(), cond.detach())
         loss_adv = adversarial_loss(scores, self.lam)
@@ -361,7 +371,8 @@ class Trainer:
                 b, s = flows.shape[:2]
                 z = torch.randn(b, s, self.model_cfg.noise_width, generator=gen).to(self.device)
                 poses = self._generate(flows, imu, z)[0]
-                lt, lr = pose_losses(poses, target, self.lam.to(poses.dtype), self.pose_scale)
+                lam, lam_r = self.lam.to(poses.dtype), self.lam_r.to(poses.dtype)
+                lt, lr = pose_losses(poses, target, lam, self.pose_scale, lam_r)
                 total += float(lt + self.cfg.beta * lr) * len(part)
         self.model.train(was_training)
         return total / n
