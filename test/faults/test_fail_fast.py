@@ -39,7 +39,13 @@ def test_export_follows_the_overwrite_rule(xirvio, fault_ckpt, fault_model, tmp_
     out.write_bytes(fault_model.read_bytes())
     before = out.stat()
     xirvio.fails('export', fault_ckpt, '-o', out, match='pass --overwrite')
-    assert out.stat() == before
+    after = out.stat()  # export reads the file to name it, so only its access time may move
+    assert (after.st_ino, after.st_size, after.st_mtime_ns) == (
+        before.st_ino,
+        before.st_size,
+        before.st_mtime_ns,
+    )
+    assert out.read_bytes() == fault_model.read_bytes()
     rc, printed, _ = xirvio('export', fault_ckpt, '-o', out, '--overwrite')
     assert rc == 0 and 'wrote' in printed and out.stat().st_ino != before.st_ino  # replaced
     assert sorted(p.name for p in tmp_path.iterdir()) == ['m.ts']  # no .m.ts.tmp left
