@@ -332,19 +332,17 @@ class PoseTransformer(nn.Module):
             ctx.append(layer.context(memory, cond))
         return ctx
 
-    def rotates(self, i: int) -> bool:
-        """Return whether iteration ``i`` (0-based) refines the rotation."""
-        return self.rotation_iterations <= 0 or i < self.rotation_iterations
-
-    def gains(self, scale: Tensor) -> tuple[Tensor, Tensor]:
+    def step_gains(self, scale: Tensor, iterations: int) -> list[Tensor]:
         """
-        Return the ``[6]`` factors from the head's output to dp, with and without rotation.
+        Return each iteration's ``[6]`` factors from the head's output to dp, once a call.
 
-        ``1 / scale`` (network units to poses'), and the same with the rotation's zeroed (for
-        the iterations that keep the rotation: :meth:`rotates`).
+        ``1 / scale`` (network units to poses'); for the iterations after the first
+        ``rotation_iterations`` (when > 0) the same with the rotation's zeroed.
         """
         gain = 1.0 / scale
-        return gain, gain * torch.tensor([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]).to(gain)
+        keeping = gain * torch.tensor([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]).to(gain)
+        k = self.rotation_iterations
+        return [gain if k <= 0 or i < k else keeping for i in range(iterations)]
 
     def refine(
         self, p: Tensor, z: Tensor, scale: Tensor, ctx: list[DecoderContext], gain: Tensor
@@ -353,7 +351,7 @@ class PoseTransformer(nn.Module):
         One iteration: ``p_i = p_{i-1} + dp_i`` for ``p`` ``[B, S, 6]`` and noise ``z``.
 
         ``scale`` is :meth:`scale` on ``p``'s device and dtype, ``ctx`` the call's
-        :meth:`context`, ``gain`` one of :meth:`gains` (the iteration's).
+        :meth:`context`, ``gain`` the iteration's of :meth:`step_gains`.
         """
         h = self.query(torch.cat([z, p * scale], dim=-1)) + self.query_pos  # [B, S, N_C]
         for i, layer in enumerate(self.layers):
@@ -382,8 +380,7 @@ class PoseTransformer(nn.Module):
         ctx = self.context(features, cond)
         p = self.start(features, start)
         poses: list[Tensor] = []
-        rotating, keeping = self.gains(scale)
-        for i in range(iterations):
-            p = self.refine(p, z, scale, ctx, rotating if self.rotates(i) else keeping)
+        for gain in self.step_gains(scale, iterations):
+            p = self.refine(p, z, scale, ctx, gain)
             poses.append(p)
         return torch.stack(poses, dim=1)  # [B, I, S, 6]

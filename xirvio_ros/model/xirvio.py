@@ -194,7 +194,7 @@ class Xirvio(nn.Module):
         weighted, weights, encodings, cond, start = self.condition(vis, imus)
         g = self.transformer
         scale = g.scale().to(vis.device, vis.dtype)
-        rotating, keeping = g.gains(scale)
+        gains = g.step_gains(scale, iterations)
         g_ctx = g.context(weighted, cond)
         c_ctx = self.critic.context(encodings, cond)
         p = g.start(weighted, start)
@@ -209,8 +209,7 @@ class Xirvio(nn.Module):
             block: list[Tensor] = []
             size = patience + 1 if len(poses) == 0 else self.adaptive_chunk
             for _ in range(min(size, iterations - len(poses))):
-                gain = rotating if g.rotates(len(poses) + len(block)) else keeping
-                p = g.refine(p, z, scale, g_ctx, gain)
+                p = g.refine(p, z, scale, g_ctx, gains[len(poses) + len(block)])
                 block.append(p)
             chunk = self.critic.score_context(torch.stack(block, dim=1), c_ctx)  # [M B, n]
             for j in range(len(block)):
