@@ -37,6 +37,9 @@ def test_iteration_weights_by_hand():
     lam16 = iteration_weights(16, 0.8)
     assert lam16.shape == (16,) and torch.all(lam16[1:] > lam16[:-1])
     assert lam16[-1].item() == pytest.approx(-math.log(0.8) / (1 - 0.8**16))
+    # gamma 1 (the limit of the integral, I): every iteration alike, 1 / I.
+    torch.testing.assert_close(iteration_weights(4, 1.0), torch.full((4,), 0.25))
+    assert iteration_weights(4, 0.999)[0].item() == pytest.approx(0.25, rel=1e-2)
 
 
 def test_pose_loss_split_by_hand():

@@ -66,7 +66,8 @@ def test_flags_override_the_recipe(synth_odometry, tmp_path):
     flags = ['--recipe', 'paper', *TINY, '--imu-prior', '--critic-rank', '5',
              '--critic-centre', '0.5', '--rotation-scale', '10', '--critic-dropout', '0',
              '--lr', '3e-4', '--critic-stage', '1', '--val-every', '1',
-             '--rotation-iterations', '2', '--no-kept-rotation-loss']  # fmt: skip
+             '--rotation-iterations', '2', '--no-kept-rotation-loss',
+             '--gamma', '0.95']  # fmt: skip
     ckpt = _train(synth_odometry, tmp_path / 'run', tmp_path / 'c', *flags)
     stored = ckpt['train']
     assert stored['recipe'] == 'paper' and stored['imu_prior'] is True
@@ -75,6 +76,7 @@ def test_flags_override_the_recipe(synth_odometry, tmp_path):
     assert (stored['alpha'], stored['pose_norm'], stored['pose_bias']) == (100.0, False, 0.0)
     assert ckpt['config']['rotation_scale'] == 10.0 and ckpt['config']['critic_dropout'] == 0.0
     assert ckpt['config']['rotation_iterations'] == 2 and stored['kept_rotation_loss'] is False
+    assert stored['gamma'] == 0.95
     assert ckpt['model']['prior_weight'].any()  # the gyro start pose was fitted
     assert ckpt['state']['stage_step'] == 1
     # Off switches override a recipe that has them on.

@@ -102,7 +102,7 @@ class _NumberOrOff:
 _RECIPE_OPTIONS = (
     'variant', 'flow', 'norm', 'iterations', 'batch', 'lr', 'seed', 'dropout', 'critic_dropout',
     'imu_prior', 'rotation_scale', 'rotation_iterations', 'kept_rotation_loss', 'pose_norm',
-    'critic_centre', 'critic_rank', 'pose_bias', 'critic_stage', 'critic_stage_lr',
+    'critic_centre', 'critic_rank', 'pose_bias', 'critic_stage', 'critic_stage_lr', 'gamma',
     'val_fraction', 'val_every', 'val_windows', 'imu_10hz_fraction',
 )  # fmt: skip
 
@@ -206,6 +206,12 @@ def add_train(sub: argparse._SubParsersAction) -> None:
         '--pose-bias',
         type=Number(float, 0.0, 1e6),
         help='weight of the batch-mean pose error (0: off)' + recipe,
+    )
+    p.add_argument(
+        '--gamma',
+        type=Number(float, 0.5, 1.0),
+        help='base of the iteration weights gamma^(I - i): nearer 1 weighs the early '
+        'iterations more, so that they converge sooner (the paper: 0.8)' + recipe,
     )
     p.add_argument(
         '--critic-stage',

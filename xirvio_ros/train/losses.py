@@ -67,8 +67,8 @@ CriticFn = Callable[[Tensor, Tensor, Tensor], Tensor]
 
 
 def iteration_weights(iterations: int, gamma: float) -> Tensor:
-    """``[I]`` weights ``gamma^(I - i) / integral_0^I gamma^x dx``, i = 1..I."""
-    integral = (1.0 - gamma**iterations) / -math.log(gamma)
+    """``[I]`` weights ``gamma^(I - i) / integral_0^I gamma^x dx``, i = 1..I (gamma 1: 1 / I)."""
+    integral = float(iterations) if gamma == 1.0 else (1.0 - gamma**iterations) / -math.log(gamma)
     exponents = torch.arange(iterations - 1, -1, -1, dtype=torch.float32)
     return gamma**exponents / integral
 
