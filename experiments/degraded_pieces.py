@@ -31,6 +31,7 @@ import os
 from pathlib import Path
 
 from xirvio_ros.bench import learn
+from xirvio_ros.synth.degrade import CAMERA_KINDS
 
 
 def main() -> None:
@@ -42,10 +43,11 @@ def main() -> None:
     parser.add_argument('--blind', type=int, default=2, help='weight of blackout and frozen')
     parser.add_argument('--workers', type=int, default=2)
     args = parser.parse_args()
-    blind = ('blackout', 'frozen') * args.blind
-    # the kinds the benchmark's training_degradations draws its camera degradations from
-    learn.CAMERA_KINDS = blind + tuple(k for k in learn.CAMERA_KINDS if k not in blind)
-    jobs, _ = learn.plan_learning_data(args.kitti, args.out, train_degradations=args.count)
+    blind = ('blackout', 'frozen')
+    kinds = blind * args.blind + tuple(k for k in CAMERA_KINDS if k not in blind)
+    jobs, _ = learn.plan_learning_data(
+        args.kitti, args.out, train_degradations=args.count, camera_kinds=kinds
+    )
     todo = [j for j in jobs if j[1].parent.name == 'train' and not j[1].is_dir()]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for root in pool.map(learn._job, todo):

@@ -104,9 +104,13 @@ def _job(args: tuple[SynthConfig, Path]) -> Path:
     return root
 
 
-def training_degradations(seed: int, frames: int, count: int) -> tuple[Degradation, ...]:
+def training_degradations(
+    seed: int, frames: int, count: int, camera_kinds: tuple[str, ...] = CAMERA_KINDS
+) -> tuple[Degradation, ...]:
     """
-    ``count`` random degradations of a training piece: camera kinds, and one IMU kind in ten.
+    ``count`` random degradations of a training piece: ``camera_kinds``, and one IMU kind in ten.
+
+    A kind named twice in ``camera_kinds`` is drawn twice as often.
 
     The synthesiser's own draw (every kind alike) puts an IMU spike or dropout on about 8 % of
     the frames; attempt 1 trained with it and lost its rotation to the gyro
@@ -114,7 +118,7 @@ def training_degradations(seed: int, frames: int, count: int) -> tuple[Degradati
     """
     rng = np.random.default_rng([seed, 98])
     imu = int(round(count * IMU_SHARE))
-    degs = random_degradations(rng, frames, count - imu, CAMERA_KINDS)
+    degs = random_degradations(rng, frames, count - imu, camera_kinds)
     degs += random_degradations(rng, frames, imu, IMU_KINDS)
     return tuple(sorted(degs, key=lambda d: d.start_frame))
 
@@ -127,8 +131,9 @@ def plan_learning_data(
     chunk_frames: int = 250,
     train_degradations: int = 10,
     test_degradations: int = 10,
+    camera_kinds: tuple[str, ...] = CAMERA_KINDS,
 ) -> tuple[list[tuple[SynthConfig, Path]], LearningData]:
-    """Return the synthesis jobs and the roots they produce."""
+    """Return the synthesis jobs and the roots they produce (``camera_kinds``: of training)."""
     jobs: list[tuple[SynthConfig, Path]] = []
     train, test, degraded = [], [], []
     for n, seq in enumerate(TRAIN_SEQUENCES + EVAL_SEQUENCES):
@@ -157,7 +162,9 @@ def plan_learning_data(
                     frames=chunk_frames,
                     first_frame=int(first),
                     seed=seed,
-                    degradations=training_degradations(seed, chunk_frames, train_degradations),
+                    degradations=training_degradations(
+                        seed, chunk_frames, train_degradations, camera_kinds
+                    ),
                     **base,
                 )
                 root = out / 'train' / f'{seq}_{c}'
