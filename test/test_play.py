@@ -186,10 +186,16 @@ def test_loop_plays_again_until_stopped(tmp_path: Path) -> None:
     with Recorder({'/chatter': STRING}) as rec:
         player = live_ros.start(live_ros.play_command(bag, '--loop', '--rate', '5',
                                                       '--wait-for-subscribers', '1'))  # fmt: skip
-        time.sleep(4.0)
+        # Three messages a loop: more than six means it played at least three times. The wait is
+        # bounded, not fixed, so that slow DDS discovery under a parallel suite cannot miss it.
+        deadline = time.monotonic() + 30.0
+        while rec.count('/chatter') <= 6 and player.poll() is None:
+            if time.monotonic() > deadline:
+                break
+            time.sleep(0.1)
         status, out, seconds = live_ros.stop(player)
     assert status == 0 and 'Traceback' not in out and seconds < 2.0, out
-    assert rec.count('/chatter') > 6 and 'stopped after' in out
+    assert rec.count('/chatter') > 6 and 'stopped after' in out, (rec.count('/chatter'), out)
 
 
 @pytest.mark.parametrize(
