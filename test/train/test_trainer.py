@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 import pytest
+import torch
 from xirvio_ros.train.config import TrainConfig
 from xirvio_ros.train.flowcache import FlowSettings
 from xirvio_ros.train.loop import train
@@ -105,3 +106,43 @@ def test_named_sequences_that_are_not_there_are_named(synth_odometry, tmp_path):
     cfg = TrainConfig(data=[synth_odometry], out=tmp_path / 'r', sequences=['07'], progress=False)
     with pytest.raises(XirvioError, match=r'none of the sequences 07 .* found under .*--seqs'):
         load_data(cfg)
+
+
+def _flow_weights(trainer: Trainer) -> torch.Tensor:
+    """Return the policy's flow weight ``[N, S]`` of every window, in eval mode."""
+    trainer.model.eval()
+    with torch.no_grad():
+        flows, imu, _ = trainer.data.batch(np.arange(len(trainer.data)))
+        b, s = flows.shape[:2]
+        visual = trainer.model.encode_flow(flows.flatten(0, 1)).view(b, s, -1)
+        return trainer.model.condition(visual, imu)[1][:, 0, :]
+
+
+def test_the_policy_loss_lowers_the_flow_weight_of_blind_steps(tmp_path):
+    from xirvio_ros.synth.degrade import Degradation
+    from xirvio_ros.synth.sequence import SynthConfig, synthesize
+
+    degs = (Degradation('blackout', 4, 5), Degradation('frozen', 9, 10))
+    synthesize(
+        SynthConfig(frames=14, height=32, width=64, seed=6, gray=True, degradations=degs),
+        tmp_path / 'odo', progress=False,
+    )  # fmt: skip
+    seq = load_sequence(tmp_path / 'odo', '00', FlowSettings(out_hw=(16, 32)), cache_dir=tmp_path)
+    data = WindowSet([seq])
+    ratios = {}
+    for weight in (0.0, 1.0):
+        cfg = TrainConfig(
+            data=[tmp_path / 'odo'], out=tmp_path / 'r', batch=8, iterations=2, lr=3e-3,
+            policy_loss=weight, val_fraction=0.0,
+        )  # fmt: skip
+        trainer = Trainer(cfg, data, model_config(cfg, data))
+        first = trainer.train_step()
+        trainer.end_step(first['loss_pose'])
+        assert (first['loss_policy'] > 0) == (weight > 0)  # off: not computed
+        for _ in range(14):
+            terms = trainer.train_step()
+            trainer.end_step(terms['loss_pose'])
+        _, blind = data.step_flags(np.arange(len(data)))
+        flow = _flow_weights(trainer)
+        ratios[weight] = float(flow[blind].mean() / flow[~blind].mean())
+    assert ratios[1.0] < 0.6 and ratios[1.0] < ratios[0.0] - 0.2, ratios

@@ -58,3 +58,21 @@ def test_window_speeds_are_the_mean_step_lengths(steps_of):
     speeds = data.window_speeds_m()
     assert speeds.shape == (len(data),) and speeds[0] == pytest.approx(1.2)
     assert speeds[4] == pytest.approx(0.4) and speeds[-1] == 0.0
+
+
+def test_step_flags_mark_degraded_and_blind_steps(tmp_path):
+    from xirvio_ros.synth.degrade import Degradation
+    from xirvio_ros.synth.sequence import SynthConfig, synthesize
+
+    degs = (Degradation('blackout', 3, 3), Degradation('dark', 7, 8, 0.5))
+    synthesize(
+        SynthConfig(frames=12, height=32, width=64, seed=5, gray=True, degradations=degs),
+        tmp_path / 'odo', progress=False,
+    )  # fmt: skip
+    settings = FlowSettings(out_hw=(16, 32))
+    seq = load_sequence(tmp_path / 'odo', '00', settings, cache_dir=tmp_path / 'c', progress=False)
+    # Frame 3 black: steps 2 (2 -> 3) and 3 (3 -> 4) are blind; frames 7-8 dark: steps 6-8.
+    assert np.flatnonzero(seq.blind_visual).tolist() == [2, 3]
+    degraded, blind = WindowSet([seq]).step_flags(np.array([2, 6]))
+    assert blind.tolist() == [[True, True, False], [False, False, False]]
+    assert degraded.tolist() == [[True, True, False], [True, True, True]]

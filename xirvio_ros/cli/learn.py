@@ -102,8 +102,8 @@ class _NumberOrOff:
 _RECIPE_OPTIONS = (
     'variant', 'flow', 'norm', 'iterations', 'batch', 'lr', 'seed', 'dropout', 'critic_dropout',
     'imu_prior', 'rotation_scale', 'rotation_iterations', 'kept_rotation_loss', 'pose_norm',
-    'critic_centre', 'critic_rank', 'pose_bias', 'critic_stage', 'critic_stage_lr', 'gamma',
-    'val_fraction', 'val_every', 'val_windows', 'imu_10hz_fraction',
+    'critic_centre', 'critic_rank', 'pose_bias', 'policy_loss', 'critic_stage', 'critic_stage_lr',
+    'gamma', 'val_fraction', 'val_every', 'val_windows', 'imu_10hz_fraction',
 )  # fmt: skip
 
 
@@ -206,6 +206,13 @@ def add_train(sub: argparse._SubParsersAction) -> None:
         '--pose-bias',
         type=Number(float, 0.0, 1e6),
         help='weight of the batch-mean pose error (0: off)' + recipe,
+    )
+    p.add_argument(
+        '--policy-loss',
+        type=Number(float, 0.0, 1e6),
+        help="weight of a hinge on the flow weight of the training data's degraded camera steps "
+        "(blackout and frozen under 0.4x the clean steps' mean, other kinds under 0.8x; 0: off, "
+        'the paper: the policy learns only from the pose loss)' + recipe,
     )
     p.add_argument(
         '--gamma',

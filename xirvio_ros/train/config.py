@@ -79,6 +79,8 @@ class TrainConfig:
     critic_centre: float | None = 1e-2
     critic_rank: float = 20.0  # weight of the critic's ranking of a window's iterations (0: off)
     pose_bias: float = 0.0  # weight of the batch-mean pose error (0: off)
+    # Weight of the hinge on degraded camera steps' flow weight (losses.policy_loss; 0: off).
+    policy_loss: float = 0.0
     critic_stage: int = 0  # critic-only steps on the frozen generator after training (0: none)
     critic_stage_lr: float = 1e-3  # the critic stage's first rate (falls linearly to 0)
     # Validation: what the plateau scheduler steps on (the paper does not say).

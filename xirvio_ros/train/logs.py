@@ -36,7 +36,7 @@ from typing import Any
 LOG_FIELDS = (
     'step', 'epoch', 'lr', 'loss_g', 'loss_pose', 'loss_t', 'loss_r', 'loss_bias', 'loss_adv',
     'loss_c', 'critic_real', 'critic_fake', 'penalty', 'critic_weight', 'critic_rank', 'val_pose',
-    'seconds',
+    'loss_policy', 'seconds',
 )  # fmt: skip
 STAGE_FIELDS = (
     'stage_step', 'loss_c', 'critic_real', 'critic_fake', 'penalty', 'critic_rank', 'seconds'

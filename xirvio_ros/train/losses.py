@@ -129,6 +129,32 @@ def bias_losses(
     return (lam * mean2[:, :3].mean(dim=1)).sum(), (rot * mean2[:, 3:].mean(dim=1)).sum()
 
 
+#: The flow weight a blind step (blackout, frozen) should stay under, as a fraction of the
+#: batch's mean clean-step flow weight, and the same for the other camera degradations.
+BLIND_RATIO = 0.4
+DEGRADED_RATIO = 0.8
+
+
+def policy_loss(flow_weight: Tensor, degraded: Tensor, blind: Tensor) -> Tensor:
+    """
+    ``L_w``: a hinge on the flow weight ``[B, S]`` of the degraded camera steps.
+
+    The reference is the mean flow weight of the batch's clean steps (``~degraded``, detached:
+    the loss cannot be met by raising it). A blind step's weight above :data:`BLIND_RATIO` times
+    the reference, or another degraded step's above :data:`DEGRADED_RATIO` times it, costs the
+    squared excess over the reference; the mean over the degraded steps (masks ``[B, S]``; blind
+    steps count as degraded). 0 for a batch without both clean and degraded steps.
+    """
+    degraded = degraded | blind
+    clean = ~degraded
+    if not bool(clean.any()) or not bool(degraded.any()):
+        return flow_weight.sum() * 0.0
+    ref = flow_weight.detach()[clean].mean()
+    ratio = torch.where(blind, BLIND_RATIO, DEGRADED_RATIO).to(flow_weight.dtype)
+    excess = torch.relu(flow_weight - ratio * ref) / ref  # [B, S]
+    return (excess[degraded] ** 2).mean()
+
+
 def adversarial_loss(scores: Tensor, lam: Tensor) -> Tensor:
     """``L_adv = -mean_b sum_i lambda_i C_bi`` for scores ``[B, I]``."""
     return -(scores * lam).sum(dim=1).mean()

@@ -62,6 +62,7 @@ PAPER: Mapping[str, Any] = MappingProxyType({
     'critic_centre': None,  # L_C = E[w C(y_hat)] - E[C(y)] + psi GP
     'critic_rank': 0.0,
     'pose_bias': 0.0,
+    'policy_loss': 0.0,
     'critic_stage': 0,
     'imu_10hz_fraction': 0.0,  # 100 Hz IMU only
     'view_hw': (256, 512),  # KITTI's field of view at 256x512: the images the paper feeds RAFT
@@ -80,6 +81,7 @@ RANKED: Mapping[str, Any] = MappingProxyType({
     'critic_centre': 1e-2,  # a common offset of the scores earns nothing and is held near 0
     'critic_rank': 20.0,  # the critic selects an iteration, so it learns to order them
     'pose_bias': 0.0,
+    'policy_loss': 0.0,
     'critic_stage': 0,
     'imu_10hz_fraction': 0.25,  # KITTI raw synced drives' 10 Hz OXTS is a known input
     'view_hw': (128, 256),  # the canonical camera at the flow's 128x256 (xirvio_ros.camera)

@@ -71,6 +71,7 @@ from xirvio_ros.train.losses import (
     critic_loss,
     CriticTerms,
     iteration_weights,
+    policy_loss,
     pose_losses,
     rotation_weights,
 )
@@ -301,7 +302,7 @@ class Trainer:
             critic_s = (self._clock() - generated) / max(cfg.critic_steps, 1)
             self._stage_like_s += generated - began + critic_s
             self._timed_steps += 1
-        poses, _, enc, cond = self._generate(flows, imu, z)
+        poses, weights, enc, cond = self._generate(flows, imu, z)
         loss_t, loss_r = pose_losses(
             poses, target, self.lam.to(poses.dtype), self.pose_scale, self.lam_r.to(poses.dtype)
         )
@@ -312,7 +313,9 @@ class Trainer:
         loss_bias = bias_t + cfg.beta * bias_r
         scores = self.model.critic.score_iterations(poses, enc.detach(), cond.detach())
         loss_adv = adversarial_loss(scores, self.lam)
-        loss_g = cfg.alpha * (loss_pose + cfg.pose_bias * loss_bias) + loss_adv
+        loss_w = self._policy_loss(weights, step)
+        loss_g = cfg.alpha * (loss_pose + cfg.pose_bias * loss_bias + cfg.policy_loss * loss_w)
+        loss_g = loss_g + loss_adv
         self.opt_g.zero_grad(set_to_none=True)
         self.opt_c.zero_grad(set_to_none=True)
         loss_g.backward()
@@ -321,12 +324,21 @@ class Trainer:
         self.opt_c.zero_grad(set_to_none=True)
         out = {
             'loss_g': loss_g, 'loss_pose': loss_pose, 'loss_t': loss_t, 'loss_r': loss_r,
-            'loss_bias': loss_bias,
+            'loss_bias': loss_bias, 'loss_policy': loss_w,
             'loss_adv': loss_adv, 'loss_c': terms.loss, 'critic_real': terms.real,
             'critic_fake': terms.fake, 'penalty': terms.penalty, 'critic_weight': terms.weight,
             'critic_rank': terms.rank,
         }  # fmt: skip
         return average_terms(out)
+
+    def _policy_loss(self, weights: torch.Tensor, step: int) -> torch.Tensor:
+        """``L_w`` of this rank's windows of joint ``step`` (0 without the option)."""
+        if self.cfg.policy_loss <= 0:
+            return weights.sum() * 0.0
+        mine = slice(self.rank, None, self.world)
+        degraded, blind = self.data.step_flags(self.batch_indices(step)[mine])
+        flow = weights[:, 0, :]  # [B, S]: the modalities' order is flow, imu_rotation, ...
+        return policy_loss(flow, degraded.to(flow.device), blind.to(flow.device))
 
     def critic_stage_step(self) -> dict[str, float]:
         """

@@ -48,6 +48,10 @@ from xirvio_ros.synth.degrade import degraded_frames, read_sidecar, SIDECAR
 from xirvio_ros.train.flowcache import cached_flows, FlowSettings
 
 
+#: Camera degradations that leave a frame without new image content (its flow is no motion).
+BLIND_KINDS = ('blackout', 'frozen')
+
+
 @dataclass(frozen=True)
 class SequenceSteps:
     """
@@ -65,6 +69,8 @@ class SequenceSteps:
         degraded_visual: ``[N-1]`` a camera degradation touches the step.
         degraded_imu: ``[N-1]`` an IMU degradation or gap touches the step.
         imu_10hz: ``[N-1, K, 6]`` the IMU resampled from every tenth row (10 Hz), or None.
+        blind_visual: ``[N-1]`` a blackout or a frozen frame touches the step (no new image
+            content), or None (no such step).
 
     """
 
@@ -78,6 +84,7 @@ class SequenceSteps:
     degraded_visual: NDArray[np.bool_]
     degraded_imu: NDArray[np.bool_]
     imu_10hz: NDArray[np.float32] | None = None
+    blind_visual: NDArray[np.bool_] | None = None
 
     @property
     def steps(self) -> int:
@@ -117,11 +124,13 @@ def load_sequence(
     flows = cached_flows(seq.images[cam], settings, cache_dir, progress, camera_k)
     visual = np.zeros(seq.frames, dtype=bool)
     imu_bad = np.zeros(seq.frames, dtype=bool)
+    blind = np.zeros(seq.frames, dtype=bool)
     sidecar = root / 'sequences' / sequence / SIDECAR
     if sidecar.is_file():
         degs, _ = read_sidecar(sidecar)
         visual = degraded_frames(degs, seq.frames, 'camera')
         imu_bad = degraded_frames(degs, seq.frames, 'imu')
+        blind = degraded_frames([d for d in degs if d.kind in BLIND_KINDS], seq.frames)
     return SequenceSteps(
         name=f'{root.name}/{sequence}',
         sequence=sequence,
@@ -133,6 +142,7 @@ def load_sequence(
         degraded_visual=visual[:-1] | visual[1:],
         degraded_imu=(imu_bad[:-1] | imu_bad[1:]) | (gaps > max_imu_gap_ns),
         imu_10hz=slow,
+        blind_visual=blind[:-1] | blind[1:],
     )
 
 
@@ -208,6 +218,22 @@ class WindowSet:
             torch.from_numpy(np.stack(imus)),
             torch.from_numpy(np.stack(targets)),
         )
+
+    def step_flags(self, indices: NDArray[np.int64]) -> tuple[torch.Tensor, torch.Tensor]:
+        """
+        Return ``[B, S]`` masks of the windows ``indices``: degraded camera steps, and blind ones.
+
+        A blind step (a blackout or a frozen frame) is also a degraded one.
+        """
+        degraded, blind = [], []
+        for s, i in self.index[indices]:
+            seq = self.sequences[s]
+            sl = slice(int(i), int(i) + self.steps)
+            none = np.zeros(self.steps, dtype=bool)
+            flags = none if seq.blind_visual is None else seq.blind_visual[sl]
+            blind.append(flags)
+            degraded.append(seq.degraded_visual[sl] | flags)
+        return torch.from_numpy(np.stack(degraded)), torch.from_numpy(np.stack(blind))
 
     def window_speeds_m(self) -> NDArray[np.float64]:
         """Return each window's mean translation per step ``[N]`` (m a step)."""
