@@ -227,14 +227,17 @@ def test_bias_loss_by_hand_and_blind_to_zero_mean_noise():
 
 
 def test_policy_loss_by_hand_and_only_on_degraded_steps():
-    flow = torch.tensor([[1.2, 0.8, 0.5, 0.9, 0.3]], requires_grad=True)
+    flow = torch.tensor([[2.4, 1.6, 1.0, 1.8, 0.6]], requires_grad=True)
     degraded = torch.tensor([[False, False, True, True, True]])
     blind = torch.tensor([[False, False, True, False, False]])
     loss = policy_loss(flow, degraded, blind)
-    # Clean mean 1.0: the blind step is 0.1 over 0.4, the dark one 0.1 over 0.8, the third under.
+    # Clean mean 2.0: the blind step is 0.2 over 0.4 x 2, the dark one 0.2 over 0.8 x 2, the
+    # third under; each excess is divided by the clean mean (scale-free).
     assert loss.item() == pytest.approx((0.1**2 + 0.1**2) / 3)
     loss.backward()
     assert flow.grad is not None and flow.grad[0, :2].tolist() == [0.0, 0.0]  # the reference
     assert flow.grad[0, 2] > 0 and flow.grad[0, 4] == 0
     none = torch.zeros(1, 5, dtype=torch.bool)
     assert policy_loss(flow, none, none).item() == 0.0
+    every = torch.ones(1, 5, dtype=torch.bool)  # no clean step: no reference
+    assert policy_loss(flow, every, none).item() == 0.0

@@ -140,10 +140,11 @@ def policy_loss(flow_weight: Tensor, degraded: Tensor, blind: Tensor) -> Tensor:
     ``L_w``: a hinge on the flow weight ``[B, S]`` of the degraded camera steps.
 
     The reference is the mean flow weight of the batch's clean steps (``~degraded``, detached:
-    the loss cannot be met by raising it). A blind step's weight above :data:`BLIND_RATIO` times
-    the reference, or another degraded step's above :data:`DEGRADED_RATIO` times it, costs the
-    squared excess over the reference; the mean over the degraded steps (masks ``[B, S]``; blind
-    steps count as degraded). 0 for a batch without both clean and degraded steps.
+    the loss cannot be met by raising it; with several processes, of each one's share). A blind
+    step's weight above :data:`BLIND_RATIO` times the reference, or another degraded step's
+    above :data:`DEGRADED_RATIO` times it, costs the square of that excess divided by the
+    reference; the mean over the degraded steps (masks ``[B, S]``; blind steps count as
+    degraded). 0 for a batch without both clean and degraded steps.
     """
     degraded = degraded | blind
     clean = ~degraded

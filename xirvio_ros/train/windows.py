@@ -70,7 +70,7 @@ class SequenceSteps:
         degraded_imu: ``[N-1]`` an IMU degradation or gap touches the step.
         imu_10hz: ``[N-1, K, 6]`` the IMU resampled from every tenth row (10 Hz), or None.
         blind_visual: ``[N-1]`` a blackout or a frozen frame touches the step (no new image
-            content), or None (no such step).
+            content); None in sequences built without it (no blind step).
 
     """
 
