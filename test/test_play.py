@@ -189,9 +189,7 @@ def test_loop_plays_again_until_stopped(tmp_path: Path) -> None:
         # Three messages a loop: more than six means it played at least three times. The wait is
         # bounded, not fixed, so that slow DDS discovery under a parallel suite cannot miss it.
         deadline = time.monotonic() + 30.0
-        while rec.count('/chatter') <= 6 and player.poll() is None:
-            if time.monotonic() > deadline:
-                break
+        while rec.count('/chatter') <= 6 and player.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
         status, out, seconds = live_ros.stop(player)
     assert status == 0 and 'Traceback' not in out and seconds < 2.0, out

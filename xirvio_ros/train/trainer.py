@@ -291,7 +291,8 @@ class Trainer:
         """One global batch: critic steps, then a generator step. Returns the logged terms."""
         cfg, step = self.cfg, self.state.step
         began = self._clock() if self._time_stage else 0.0
-        flows, imu, target, z, eps = self._local_batch(self.batch_indices(step), step)
+        idx = self.batch_indices(step)
+        flows, imu, target, z, eps = self._local_batch(idx, step)
         self.model.train()
         with torch.no_grad():
             fake, _, enc, cond = self._generate(flows, imu, z)
@@ -313,7 +314,7 @@ class Trainer:
         loss_bias = bias_t + cfg.beta * bias_r
         scores = self.model.critic.score_iterations(poses, enc.detach(), cond.detach())
         loss_adv = adversarial_loss(scores, self.lam)
-        loss_w = self._policy_loss(weights, step)
+        loss_w = self._policy_loss(weights, idx)
         loss_g = cfg.alpha * (loss_pose + cfg.pose_bias * loss_bias + cfg.policy_loss * loss_w)
         loss_g = loss_g + loss_adv
         self.opt_g.zero_grad(set_to_none=True)
@@ -331,12 +332,11 @@ class Trainer:
         }  # fmt: skip
         return average_terms(out)
 
-    def _policy_loss(self, weights: torch.Tensor, step: int) -> torch.Tensor:
-        """``L_w`` of this rank's windows of joint ``step`` (0 without the option)."""
+    def _policy_loss(self, weights: torch.Tensor, idx: NDArray[np.int64]) -> torch.Tensor:
+        """``L_w`` of this rank's share of the global batch ``idx`` (0 without the option)."""
         if self.cfg.policy_loss <= 0:
             return weights.sum() * 0.0
-        mine = slice(self.rank, None, self.world)
-        degraded, blind = self.data.step_flags(self.batch_indices(step)[mine])
+        degraded, blind = self.data.step_flags(idx[slice(self.rank, None, self.world)])
         flow = weights[:, 0, :]  # [B, S]: the modalities' order is flow, imu_rotation, ...
         return policy_loss(flow, degraded.to(flow.device), blind.to(flow.device))
 

@@ -223,16 +223,15 @@ class WindowSet:
         """
         Return ``[B, S]`` masks of the windows ``indices``: degraded camera steps, and blind ones.
 
-        A blind step (a blackout or a frozen frame) is also a degraded one.
+        A blind step (a blackout or a frozen frame) is a camera degradation, so also degraded.
         """
+        none = np.zeros(self.steps, dtype=bool)
         degraded, blind = [], []
         for s, i in self.index[indices]:
             seq = self.sequences[s]
             sl = slice(int(i), int(i) + self.steps)
-            none = np.zeros(self.steps, dtype=bool)
-            flags = none if seq.blind_visual is None else seq.blind_visual[sl]
-            blind.append(flags)
-            degraded.append(seq.degraded_visual[sl] | flags)
+            degraded.append(seq.degraded_visual[sl])
+            blind.append(none if seq.blind_visual is None else seq.blind_visual[sl])
         return torch.from_numpy(np.stack(degraded)), torch.from_numpy(np.stack(blind))
 
     def window_speeds_m(self) -> NDArray[np.float64]:
