@@ -64,6 +64,33 @@ def _path_lengths(summary) -> tuple[float, float]:
     return length(est), length(gt)
 
 
+def camera_rows(kitti: Path, model: Path, out: Path) -> list[dict]:
+    """Replay every drive through every camera (rendered under ``out`` once); a row each."""
+    rows = []
+    for seq, first, frames in DRIVES:
+        for name, spec, size in CAMERAS:
+            root = out / f'{seq}_{name.split()[0].replace(":", "x")}'
+            if not root.is_dir():
+                cfg = SynthConfig(
+                    frames=frames, first_frame=first, height=size[0], width=size[1],
+                    camera=spec.format(seq=seq), seed=0, sequence=seq,
+                    trajectory=kitti / 'poses' / f'{seq}.txt',
+                    imu_mat=kitti / 'imus' / f'{seq}.mat',
+                )  # fmt: skip
+                synthesize(cfg, root, progress=False)
+            bag = root.with_name(root.name + '_bag')
+            if not bag.is_dir():
+                convert(select_frames(open_source(root), None, None), bag, progress=False)
+            summary = replay(bag, model, seed=0, progress=False)
+            est, truth = _path_lengths(summary)
+            rows.append({
+                'seq': seq, 'drive': f'{seq} {first}-{first + frames - 1}', 'camera': name,
+                'coverage': summary.stats.view_coverage, 'path_m': est, 'truth_m': truth,
+                'error_pct': 100 * (est / truth - 1),
+            })  # fmt: skip
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--kitti', type=Path, required=True, help='poses/XX.txt and imus/XX.mat')
@@ -72,29 +99,15 @@ def main() -> None:
     args = parser.parse_args()
     print('| drive | camera | coverage [%] | path [m] | truth [m] | error [%] |')
     print('| --- | --- | --- | --- | --- | --- |')
-    for seq, first, frames in DRIVES:
-        lengths = []
-        for name, spec, size in CAMERAS:
-            root = args.out / f'{seq}_{name.split()[0].replace(":", "x")}'
-            if not root.is_dir():
-                cfg = SynthConfig(
-                    frames=frames, first_frame=first, height=size[0], width=size[1],
-                    camera=spec.format(seq=seq), seed=0, sequence=seq,
-                    trajectory=args.kitti / 'poses' / f'{seq}.txt',
-                    imu_mat=args.kitti / 'imus' / f'{seq}.mat',
-                )  # fmt: skip
-                synthesize(cfg, root, progress=False)
-            bag = root.with_name(root.name + '_bag')
-            if not bag.is_dir():
-                convert(select_frames(open_source(root), None, None), bag, progress=False)
-            summary = replay(bag, args.model, seed=0, progress=False)
-            est, truth = _path_lengths(summary)
-            lengths.append(est)
-            cover = summary.stats.view_coverage
+    rows = camera_rows(args.kitti, args.model, args.out)
+    for seq, _, _ in DRIVES:
+        mine = [r for r in rows if r['seq'] == seq]
+        for r in mine:
             print(
-                f'| {seq} {first}-{first + frames - 1} | {name} | '
-                f'{100 * cover:.1f} | {est:.2f} | {truth:.2f} | {100 * (est / truth - 1):+.1f} |'
+                f'| {r["drive"]} | {r["camera"]} | {100 * r["coverage"]:.1f} | '
+                f'{r["path_m"]:.2f} | {r["truth_m"]:.2f} | {r["error_pct"]:+.1f} |'
             )
+        lengths = [r['path_m'] for r in mine]
         spread = 100 * (max(lengths) - min(lengths)) / float(np.mean(lengths))
         print(f'| {seq} | spread between cameras | | {spread:.1f} % | | |')
 

@@ -48,17 +48,15 @@ def _track(msgs: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, p, np.unwrap(yaw)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    parser.add_argument('bag', type=Path)
-    parser.add_argument('--model', type=Path, default=Path('models/xirvio_synth.ts'))
-    args = parser.parse_args()
+def drive_figures(bag: Path, model: Path, verbose: bool = False) -> dict[str, float]:
+    """Replay ``bag`` through ``model`` (seed 0); path, yaw and end point against the truth."""
     work = Path(tempfile.mkdtemp())
     try:
-        summary = replay(args.bag, args.model, work / 'out', seed=0, progress=False)
-        print('\n'.join(summary.lines()))
+        summary = replay(bag, model, work / 'out', seed=0, progress=False)
+        if verbose:
+            print('\n'.join(summary.lines()))
         est = _track(read_topics(work / 'out', [ODOM_TOPIC])[ODOM_TOPIC])
-        truth = _track(read_topics(args.bag, [TRUTH])[TRUTH])
+        truth = _track(read_topics(bag, [TRUTH])[TRUTH])
     finally:
         shutil.rmtree(work)
     idx = np.abs(truth[0][None, :] - est[0][:, None]).argmin(axis=1)  # nearest truth stamp
@@ -67,17 +65,34 @@ def main() -> None:
     def length(p: np.ndarray) -> float:
         return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
 
-    print(f'{len(est[0])} estimates against the nearest of {len(truth[0])} truth stamps:')
-    print(f'  yaw change {np.degrees(est[2][-1] - est[2][0]):.2f} deg, '
-          f'truth {np.degrees(gt_yaw[-1] - gt_yaw[0]):.2f} deg')  # fmt: skip
-    print(f'  path length {length(est[1]):.2f} m, truth {length(gt_p):.2f} m')
     # End point in the first estimate's frame for both (rotated by their own first yaw).
     ends = []
     for p, yaw in ((est[1], est[2]), (gt_p, gt_yaw)):
         c, s = np.cos(-yaw[0]), np.sin(-yaw[0])
         d = p[-1] - p[0]
         ends.append(np.array([c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]]))
-    print(f'  end-point error {np.linalg.norm(ends[0] - ends[1]):.2f} m')
+    return {
+        'estimates': float(len(est[0])),
+        'truth_stamps': float(len(truth[0])),
+        'yaw_deg': float(np.degrees(est[2][-1] - est[2][0])),
+        'truth_yaw_deg': float(np.degrees(gt_yaw[-1] - gt_yaw[0])),
+        'path_m': length(est[1]),
+        'truth_path_m': length(gt_p),
+        'end_error_m': float(np.linalg.norm(ends[0] - ends[1])),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('bag', type=Path)
+    parser.add_argument('--model', type=Path, default=Path('models/xirvio_synth.ts'))
+    args = parser.parse_args()
+    f = drive_figures(args.bag, args.model, verbose=True)
+    n, stamps = f['estimates'], f['truth_stamps']
+    print(f'{n:.0f} estimates against the nearest of {stamps:.0f} truth stamps:')
+    print(f'  yaw change {f["yaw_deg"]:.2f} deg, truth {f["truth_yaw_deg"]:.2f} deg')
+    print(f'  path length {f["path_m"]:.2f} m, truth {f["truth_path_m"]:.2f} m')
+    print(f'  end-point error {f["end_error_m"]:.2f} m')
 
 
 if __name__ == '__main__':
