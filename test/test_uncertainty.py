@@ -153,3 +153,16 @@ def test_drive_terms_make_a_biased_drive_consistent() -> None:
     # a 5 % scale error and 0.2 mrad a step: without the drive terms the NEES is far above 3
     assert _drive_nees(0.05, 2e-4, model_drive=False) > 10.0
     assert _drive_nees(0.05, 2e-4, model_drive=True) == pytest.approx(3.0, rel=0.25)
+
+
+def test_weights_reference_is_the_fitting_steps_mean_weight() -> None:
+    rng = np.random.default_rng(2)
+    pose6 = np.zeros((300, 6))
+    pose6[:, 2] = rng.uniform(0.2, 1.2, 300)
+    weights = rng.uniform(0.0, 1.0, (300, 3)) * np.array([0.3, 0.7, 0.35])  # levels per modality
+    feats = step_features(pose6, np.zeros(300), weights, 5 * pose6[:, 2], np.ones(300))
+    cal = fit_calibration(feats, rng.normal(size=(300, 6)) * 0.01, np.arange(300) // 30, pose6)
+    np.testing.assert_allclose(cal.weights_reference, weights.mean(axis=0), rtol=1e-12)
+    assert Calibration.from_meta(cal.to_meta()).weights_reference.tolist() == (
+        cal.weights_reference.tolist()
+    )

@@ -132,6 +132,18 @@ class Calibration:
         return var[:, :, None] * np.eye(6)[None]
 
     @property
+    def weights_reference(self) -> Array:
+        """
+        ``[3]`` the mean policy weights (flow, gyro, accelerometer) of the fitting steps.
+
+        The level of a modality's weight is arbitrary (the next layer scales its features
+        again); divided by this, a weight reads as a multiple of its usual value on held-out
+        data, which is what ``~/policy_weights`` publishes.
+        """
+        idx = [self.features.index(f'w_{m}') for m in ('flow', 'imu_rotation', 'imu_translation')]
+        return np.maximum(np.asarray(self.feature_mean, np.float64)[idx], 1e-9)
+
+    @property
     def bias_covariance(self) -> Array:
         """``[4, 4]`` the drive terms' covariance: scale, then the rotation bias."""
         return np.diag([self.scale_std**2] + [self.rotation_bias_std_rad**2] * 3)

@@ -233,6 +233,28 @@ def test_calibrated_model_publishes_its_uncertainty(tiny_model, calibrated_model
     assert any('position: NEES mean' in line for line in cal.lines())
 
 
+def test_calibrated_model_publishes_weights_relative_to_its_held_out_mean(
+    tiny_model, calibrated_model, synth_bag, tmp_path
+):
+    from xirvio_ros.modelfile import load_exported
+    from xirvio_ros.names import WEIGHTS_TOPIC
+    from xirvio_ros.uncertainty import Calibration
+
+    plain = replay(synth_bag, tiny_model, seed=0, progress=False)
+    cal = replay(synth_bag, calibrated_model, tmp_path / 'out', seed=0, progress=False)
+    meta = load_exported(calibrated_model)[1]
+    ref = Calibration.from_meta(meta['uncertainty']).weights_reference
+    assert not np.allclose(ref, 1.0)  # the check below tells a division from none
+    for a, b in zip(plain.estimates, cal.estimates, strict=True):
+        np.testing.assert_allclose(a.weights, a.weights_raw)  # no calibration: as the network
+        np.testing.assert_allclose(b.weights_raw, a.weights_raw, atol=1e-6)  # the same network
+        np.testing.assert_allclose(b.weights, b.weights_raw / ref, rtol=1e-12)
+    # the bag's /xirvio/policy_weights carries the published (relative) weights
+    msgs = read_topics(tmp_path / 'out', [WEIGHTS_TOPIC])[WEIGHTS_TOPIC]
+    got = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in msgs])
+    np.testing.assert_allclose(got, [e.weights for e in cal.estimates], rtol=1e-12)
+
+
 def _bag_k(bag: Path) -> tuple[float, float, float, float]:
     info = read_topics(bag, [INFO])[INFO][0][1]
     return info.k[0], info.k[4], info.k[2], info.k[5]

@@ -131,7 +131,10 @@ class Estimate:
     pose_cov: NDArray[np.float64]  # [6, 6] over (x, y, z, rot x, rot y, rot z) in odom
     twist: NDArray[np.float64]  # [6] in base_link
     twist_cov: NDArray[np.float64]  # [6, 6]
-    weights: NDArray[np.float64]  # [C] of the newest step: flow, imu_rotation, imu_translation
+    #: ``[C]`` of the newest step (flow, imu_rotation, imu_translation), each divided by its
+    #: mean on the model's held-out calibration steps (1: as usual); a model without a
+    #: calibration gives them as the network does (:attr:`weights_raw`).
+    weights: NDArray[np.float64]
     selected: int  # the iteration most draws' critic chose
     scores: NDArray[np.float64]  # [I] critic scores, mean over the draws
     degraded: bool  # a step integrated into this estimate was degraded
@@ -146,6 +149,8 @@ class Estimate:
     bridged: bool = False  # a gap was bridged since the previous estimate
     extrinsic_changed: bool = False  # the path was re-expressed with a new extrinsic
     iterations: int = 0  # refinement iterations run (the cap, or fewer when adaptive)
+    #: ``[C]`` the policy's own weights of the newest step (an empty array: as :attr:`weights`).
+    weights_raw: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @cached_property
     def quat_xyzw(self) -> NDArray[np.float64]:
@@ -199,6 +204,8 @@ class Estimator:
         self.seed = seed
         cal = engine.calibration
         self.integrator = Integrator(t_base_cam, None if cal is None else cal.bias_covariance)
+        #: ``[C]`` what the published weights are divided by (ones without a calibration).
+        self.weights_reference = np.ones(3) if cal is None else cal.weights_reference
         self.r_base_imu = np.eye(3) if r_base_imu is None else _rotation(r_base_imu)
         self._pending_extrinsic: NDArray[np.float64] | None = None
         self._pending_imu_rotation: NDArray[np.float64] | None = None
@@ -520,7 +527,8 @@ class Estimator:
             pose_cov=pose_cov,
             twist=twist,
             twist_cov=twist_cov,
-            weights=draws.mean_weights[0, :, -1],
+            weights=draws.mean_weights[0, :, -1] / self.weights_reference,
+            weights_raw=draws.mean_weights[0, :, -1],
             selected=int(draws.most_selected[0]),
             scores=draws.mean_scores[0],
             degraded=self._since_degraded,
