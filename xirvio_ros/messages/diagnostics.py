@@ -33,7 +33,8 @@ if TYPE_CHECKING:  # the statistics are only read; importing the worker would lo
     from xirvio_ros.runtime.worker import RuntimeStats
 
 
-#: A modality whose weight falls below this is reported as collapsed (WARN).
+#: A modality whose published weight (for a calibrated model: a multiple of its usual value)
+#: falls below this is reported as collapsed (WARN).
 WEIGHT_FLOOR = 0.05
 #: No estimate for this long while images arrive, or no input at all: WARN.
 STALE_S = 2.0
