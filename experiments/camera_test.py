@@ -64,6 +64,12 @@ def _path_lengths(summary) -> tuple[float, float]:
     return length(est), length(gt)
 
 
+def spread_pct(rows: list[dict], seq: str) -> float:
+    """Spread [%] of the estimated path lengths of ``seq``'s rows: (max - min) / mean."""
+    lengths = [r['path_m'] for r in rows if r['seq'] == seq]
+    return 100 * (max(lengths) - min(lengths)) / float(np.mean(lengths))
+
+
 def camera_rows(kitti: Path, model: Path, out: Path) -> list[dict]:
     """Replay every drive through every camera (rendered under ``out`` once); a row each."""
     rows = []
@@ -107,9 +113,7 @@ def main() -> None:
                 f'| {r["drive"]} | {r["camera"]} | {100 * r["coverage"]:.1f} | '
                 f'{r["path_m"]:.2f} | {r["truth_m"]:.2f} | {r["error_pct"]:+.1f} |'
             )
-        lengths = [r['path_m'] for r in mine]
-        spread = 100 * (max(lengths) - min(lengths)) / float(np.mean(lengths))
-        print(f'| {seq} | spread between cameras | | {spread:.1f} % | | |')
+        print(f'| {seq} | spread between cameras | | {spread_pct(rows, seq):.1f} % | | |')
 
 
 if __name__ == '__main__':

@@ -41,7 +41,7 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-from camera_test import camera_rows
+from camera_test import camera_rows, DRIVES, spread_pct
 import numpy as np
 from real_drive import drive_figures
 from xirvio_ros.bench.learn import plan_learning_data
@@ -53,6 +53,7 @@ BASE = WorldStyle()
 STREET = ('offset_m', 'depth_m', 'height_m', 'open_chance', 'long_gap_m')
 PICTURE = ('gain', 'noise', 'vignette')
 ARMS = ('all', 'street_fixed', 'picture_fixed', 'none')
+SEQS = tuple(seq for seq, _, _ in DRIVES)  # the camera test's drives: 06, 07
 
 
 def arm_config(cfg: SynthConfig, arm: str) -> SynthConfig:
@@ -81,7 +82,7 @@ def table(kitti: Path, bags: list[Path], renders: Path, models: list[str]) -> No
     head = ['arm']
     for bag in bags:
         head += [f'{bag.name} path [%]', f'{bag.name} yaw error [deg]']
-    head += [f'{seq} error kitti / 4:3 / 2:1 [%]' for seq in ('06', '07')]
+    head += [f'{seq} error kitti / 4:3 / 2:1 [%]' for seq in SEQS]
     head.append('spread 06 / 07 [%]')
     print('| ' + ' | '.join(head) + ' |')
     print('|' + ' --- |' * len(head))
@@ -95,13 +96,9 @@ def table(kitti: Path, bags: list[Path], renders: Path, models: list[str]) -> No
                 f'{fig["yaw_deg"] - fig["truth_yaw_deg"]:+.2f}',
             ]
         rows = camera_rows(kitti, Path(path), renders)
-        spreads = []
-        for seq in ('06', '07'):
-            mine = [r for r in rows if r['seq'] == seq]
-            cells.append(' / '.join(f'{r["error_pct"]:+.1f}' for r in mine))
-            est = [r['path_m'] for r in mine]
-            spreads.append(100 * (max(est) - min(est)) / float(np.mean(est)))
-        cells.append(f'{spreads[0]:.1f} / {spreads[1]:.1f}')
+        for seq in SEQS:
+            cells.append(' / '.join(f'{r["error_pct"]:+.1f}' for r in rows if r['seq'] == seq))
+        cells.append(' / '.join(f'{spread_pct(rows, seq):.1f}' for seq in SEQS))
         print('| ' + ' | '.join(cells) + ' |', flush=True)
 
 

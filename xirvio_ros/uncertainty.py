@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.geometry import skew, so3_exp, so3_log
+from xirvio_ros.names import MODALITIES
 
 
 Array = NDArray[np.float64]
@@ -140,7 +141,7 @@ class Calibration:
         again); divided by this, a weight reads as a multiple of its usual value on held-out
         data, which is what ``~/policy_weights`` publishes.
         """
-        idx = [self.features.index(f'w_{m}') for m in ('flow', 'imu_rotation', 'imu_translation')]
+        idx = [self.features.index(f'w_{m}') for m in MODALITIES]
         return np.maximum(np.asarray(self.feature_mean, np.float64)[idx], 1e-9)
 
     @property

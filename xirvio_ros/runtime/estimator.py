@@ -521,14 +521,15 @@ class Estimator:
         if not publish:
             return None
         pose, pose_cov, twist, twist_cov = outs[-1]
+        weights = draws.mean_weights[0, :, -1]  # [C] of the newest step
         est = Estimate(
             t_ns=t_ns,
             pose=pose,
             pose_cov=pose_cov,
             twist=twist,
             twist_cov=twist_cov,
-            weights=draws.mean_weights[0, :, -1] / self.weights_reference,
-            weights_raw=draws.mean_weights[0, :, -1],
+            weights=weights / self.weights_reference,
+            weights_raw=weights,
             selected=int(draws.most_selected[0]),
             scores=draws.mean_scores[0],
             degraded=self._since_degraded,
