@@ -45,6 +45,8 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
+    # The C source of the native iterations, compiled where it runs (xirvio_ros/native).
+    package_data={f'{PACKAGE}.native': ['iterate.c']},
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),

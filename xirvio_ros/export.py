@@ -104,6 +104,31 @@ class ExportedXirvio(nn.Module):
         """:meth:`infer` with at most ``iterations``, stopped once the critic has converged."""
         return self.model.infer_adaptive(visual, imu, iterations, samples, threshold, patience)
 
+    # infer split in three for a runner of G_T's iterations outside the file (native/).
+    @torch.jit.export
+    def iteration_inputs(
+        self, visual: Tensor, imu: Tensor, samples: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, list[Tensor]]:
+        """:meth:`Xirvio.iteration_inputs <xirvio_ros.model.xirvio.Xirvio.iteration_inputs>`."""
+        return self.model.iteration_inputs(visual, imu, samples)
+
+    @torch.jit.export
+    def iteration_gains(self, iterations: int, scale: Tensor) -> Tensor:
+        """Each iteration's ``[I, 6]`` factors from G_T's head to the pose step."""
+        return self.model.iteration_gains(iterations, scale)
+
+    @torch.jit.export
+    def critic_scores(self, poses: Tensor, encodings: Tensor, cond: Tensor) -> Tensor:
+        """Critic scores ``[M B, I]`` of the draws' poses ``[M B, I, S, 6]``."""
+        return self.model.critic_scores(poses, encodings, cond)
+
+    @torch.jit.export
+    def summarise(
+        self, poses: Tensor, scores: Tensor, weights: Tensor, samples: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """:meth:`infer`'s outputs from the draws' poses and their critic scores."""
+        return self.model.summarise(poses, scores, weights, samples)
+
     def forward(
         self, visual: Tensor, imu: Tensor, iterations: int, samples: int
     ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:

@@ -207,6 +207,8 @@ class VioNode(Node):
             f'{self._runtime.cfg.model_path}; listening on {self.resolve_topic_name("image")} '
             f'and {self.resolve_topic_name("imu")}'
         )
+        if engine.native is None and engine.native_reason and engine.device.type == 'cpu':
+            self.get_logger().info(f'iterations run in TorchScript: {engine.native_reason}')
 
     # Set-up --------------------------------------------------------------------------
 
@@ -215,6 +217,8 @@ class VioNode(Node):
         model_doc = 'exported XIRVIO .ts file ("": the shipped models/xirvio_synth.ts)'
         p('model_path', '', _descriptor(model_doc, read_only=True))
         p('device', 'auto', _descriptor('auto, cpu or cuda', read_only=True))
+        native_doc = "run G_T's iterations by the compiled kernel on a CPU (false: TorchScript's)"
+        p('native_iterations', True, _descriptor(native_doc, read_only=True))
         p('iterations', 0, _descriptor('refinement iterations (0: as trained)', NODE_ITERATIONS))
         p('mc_samples', 1, _descriptor('Monte-Carlo noise samples per frame', MC_SAMPLES))
         adaptive_doc = 'stop the iterations once the critic has converged (iterations: the cap)'
@@ -270,6 +274,7 @@ class VioNode(Node):
             seed=None if seed < 0 else seed,
             r_base_imu=self._extrinsics.r_base_imu,
             adaptive=self._adaptive(),
+            native_iterations=bool(self.get_parameter('native_iterations').value),
         )
         return VioRuntime(cfg, on_estimate=self._publish)
 

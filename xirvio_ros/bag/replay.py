@@ -175,7 +175,7 @@ class ReplaySummary:
         return (
             f'iterations: {mode}, cap {s.iterations}; {runs.mean():.2f} a window on average '
             f'(min {runs.min()}, max {runs.max()}); {1e3 * self.seconds / runs.size:.1f} ms a '
-            'window'
+            f'window; run by {s.iterations_backend}'
         )
 
     def lines(self) -> list[str]:
@@ -521,6 +521,7 @@ def replay(
     camera_info_topic: str | None = None,
     intrinsics: tuple[float, float, float, float] | None = None,
     adaptive: Adaptive | None = None,
+    native_iterations: bool = True,
 ) -> ReplaySummary:
     """
     Replay ``bag`` through the runtime with ``model``; write ``out`` when given.
@@ -528,7 +529,8 @@ def replay(
     ``intrinsics`` (``fx, fy, cx, cy``) or ``camera_info_topic`` (default: the one beside the
     image topic) give the images' camera (module doc). ``adaptive``: stop each window's
     iterations once the critic has converged (``iterations`` is the cap); the summary says how
-    many ran.
+    many ran. ``native_iterations``: G_T's iterations by the compiled kernel where it can
+    (:mod:`xirvio_ros.native`; the summary says which ran them).
     """
     bag = Path(bag)
     if out is not None:  # before the pass: a refused output fails at once
@@ -551,7 +553,8 @@ def replay(
                 f'{", ".join(TRUTH_TYPES)}'
             )
 
-        engine = Engine(Path(model), device)  # a bad model is refused before the pass
+        # A bad model is refused before the pass.
+        engine = Engine(Path(model), device, native=native_iterations)
         needs_camera = engine.view is not None
         info_t = _camera_info_topic(
             topics, img_topic, camera_info_topic, intrinsics, needs_camera, bag
@@ -570,6 +573,7 @@ def replay(
                 seed=seed,
                 threaded=False,
                 adaptive=adaptive,
+                native_iterations=native_iterations,
             )
             return VioRuntime(cfg, engine=engine)
 

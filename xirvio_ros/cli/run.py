@@ -67,6 +67,10 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
         f'{Adaptive.patience})',
     )  # fmt: skip
     p.add_argument('--device', default='auto', help='auto, cpu or cuda')
+    p.add_argument(
+        '--torchscript-iterations', action='store_true',
+        help="run G_T's iterations in the model file's TorchScript instead of the compiled kernel",
+    )  # fmt: skip
     p.add_argument('--image-topic', help='default: the one sensor_msgs/Image topic')
     p.add_argument('--imu-topic', help='default: the one sensor_msgs/Imu topic')
     p.add_argument(
@@ -136,6 +140,7 @@ def _run_replay(args: argparse.Namespace) -> int:
         iterations=args.iterations,
         samples=args.samples,
         device=args.device,
+        native_iterations=not args.torchscript_iterations,
         image_topic=args.image_topic,
         imu_topic=args.imu_topic,
         truth_topic=args.gt_topic,

@@ -101,6 +101,7 @@ def diagnostics_summary(
         'iterations': str(stats.iterations),
         'adaptive iterations': stats.adaptive,
         'iterations used': f'{stats.iterations_used:.1f}',
+        'iterations run by': stats.iterations_backend,
         'processing [ms] mean / max': f'{stats.processing_ms:.1f} / {stats.processing_max_ms:.1f}',
         'load (processing / frame interval) mean / max': (
             f'{load[0]:.2f} / {load[1]:.2f}' if load is not None else 'unknown'

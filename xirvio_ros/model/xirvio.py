@@ -64,6 +64,35 @@ from xirvio_ros.model.transformer import PoseTransformer
 ADAPTIVE_CHUNK = 2
 
 
+def adaptive_chunk_size(done: int, iterations: int, patience: int, chunk: int) -> int:
+    """Return how many iterations to refine before the next critic call (``done`` so far)."""
+    size = patience + 1 if done == 0 else chunk
+    return min(size, iterations - done)
+
+
+def adaptive_scan(
+    chunk: Tensor, reference: Tensor, since: Tensor, first: bool, threshold: float, patience: int
+) -> tuple[int, Tensor, Tensor, bool]:
+    """
+    Apply the adaptive stop rule (module doc) to a chunk's scores ``[M B, n]`` in order.
+
+    ``first``: the chunk starts the call (its first score is the reference). Returns how many
+    of the chunk's iterations are kept, the updated reference and patience counters ``[M B]``
+    and whether the refinement stops there.
+    """
+    for j in range(chunk.shape[1]):
+        score = chunk[:, j]  # [M B]
+        if first and j == 0:
+            reference = score
+            continue
+        better = score > reference + threshold
+        reference = torch.where(better, score, reference)
+        since = torch.where(better, torch.zeros_like(since), since + 1)
+        if bool((since >= patience).all()):
+            return j + 1, reference, since, True
+    return chunk.shape[1], reference, since, False
+
+
 class Xirvio(nn.Module):
     """The XIRVIO network of one :class:`XirvioConfig`."""
 
@@ -207,25 +236,59 @@ class Xirvio(nn.Module):
             # A chunk of iterations, then one critic call for all of them; the rule is applied
             # iteration by iteration, and what follows the stop is dropped.
             block: list[Tensor] = []
-            size = patience + 1 if len(poses) == 0 else self.adaptive_chunk
-            for _ in range(min(size, iterations - len(poses))):
+            size = adaptive_chunk_size(len(poses), iterations, patience, self.adaptive_chunk)
+            for _ in range(size):
                 p = g.refine(p, z, scale, g_ctx, gains[len(poses) + len(block)])
                 block.append(p)
             chunk = self.critic.score_context(torch.stack(block, dim=1), c_ctx)  # [M B, n]
-            for j in range(len(block)):
-                score = chunk[:, j]  # [M B]
-                poses.append(block[j])
-                scores.append(score)
-                if len(poses) == 1:
-                    reference = score
-                    continue
-                better = score > reference + threshold
-                reference = torch.where(better, score, reference)
-                since = torch.where(better, torch.zeros_like(since), since + 1)
-                if bool((since >= patience).all()):
-                    done = True
-                    break
+            kept, reference, since, done = adaptive_scan(
+                chunk, reference, since, len(poses) == 0, threshold, patience
+            )
+            poses += block[:kept]
+            scores += [chunk[:, j] for j in range(kept)]
         return self._select(torch.stack(poses, dim=1), torch.stack(scores, dim=1), weights, m, b)
+
+    @torch.jit.export
+    def iteration_inputs(
+        self, visual: Tensor, imu: Tensor, samples: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, list[Tensor]]:
+        """
+        Return what G_T's iterations take of a window's draws, for a runner outside the network.
+
+        :meth:`infer` split for :mod:`xirvio_ros.native`: the draws as :meth:`infer` makes
+        them (the same noise for the same seed), then the start ``[M B, S, 6]``, the noise
+        ``[M B, S, Z]``, the policy weights, the encodings, the IMU condition, the pose scale
+        ``[6]`` and every decoder layer's :meth:`DecoderLayer.context
+        <xirvio_ros.model.transformer.DecoderLayer.context>`, seven contiguous tensors a layer.
+        """
+        m = max(samples, 1)
+        vis, imus, z = self._draws(visual, imu, m)
+        weighted, weights, encodings, cond, start = self.condition(vis, imus)
+        g = self.transformer
+        flat: list[Tensor] = []
+        for c in g.context(weighted, cond):
+            flat += [c[0], c[1], c[2], c[3], c[4], c[5], c[6]]
+        flat = [t.contiguous() for t in flat]
+        scale = g.scale().to(vis.device, vis.dtype)
+        return g.start(weighted, start), z, weights, encodings, cond, scale, flat
+
+    @torch.jit.export
+    def iteration_gains(self, iterations: int, scale: Tensor) -> Tensor:
+        """Return each iteration's factors from G_T's head to dp: ``[I, 6]`` (:meth:`infer`'s)."""
+        return torch.stack(self.transformer.step_gains(scale, max(iterations, 1)))
+
+    @torch.jit.export
+    def critic_scores(self, poses: Tensor, encodings: Tensor, cond: Tensor) -> Tensor:
+        """Critic scores ``[M B, I]`` of poses ``[M B, I, S, 6]`` of :meth:`iteration_inputs`."""
+        return self.critic.score_iterations(poses, encodings, cond)
+
+    @torch.jit.export
+    def summarise(
+        self, poses: Tensor, scores: Tensor, weights: Tensor, samples: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """:meth:`infer`'s outputs from the draws' poses ``[M B, I, S, 6]`` and their scores."""
+        m = max(samples, 1)
+        return self._select(poses, scores, weights, m, poses.shape[0] // m)
 
     def _select(
         self, poses: Tensor, scores: Tensor, weights: Tensor, m: int, b: int

@@ -40,8 +40,20 @@ from xirvio_ros.device import pick_device
 from xirvio_ros.dis_flow import DisFlow, to_gray
 from xirvio_ros.inference import ADAPTIVE_METHOD, Draws, has_adaptive, infer_draws
 from xirvio_ros.modelfile import load_exported, model_view
+from xirvio_ros.native import (
+    load_kernel,
+    NATIVE_METHODS,
+    native_methods_of,
+    NativeInfer,
+    NativeRefiner,
+)
 from xirvio_ros.options import Adaptive
 from xirvio_ros.uncertainty import Calibration, flow_magnitude_px
+
+
+#: Largest difference of the native path's outputs from the file's (poses, covariance,
+#: weights, scores) on the load-time check; above it the file's own iterations run.
+NATIVE_TOLERANCE = 1e-4
 
 
 @dataclass
@@ -56,8 +68,20 @@ class Timing:
 class Engine:
     """The exported model behind the runtime."""
 
-    def __init__(self, model_path: str | Path, device: str = 'auto', warmup: bool = True) -> None:
-        """Load and check ``model_path``; raise :class:`XirvioError` with the reason if bad."""
+    def __init__(
+        self,
+        model_path: str | Path,
+        device: str = 'auto',
+        warmup: bool = True,
+        native: bool = True,
+    ) -> None:
+        """
+        Load and check ``model_path``; raise :class:`XirvioError` with the reason if bad.
+
+        ``native``: run G_T's iterations by :mod:`xirvio_ros.native`'s kernel where it can
+        (a CPU, a C compiler, a file with the split ``infer``); :attr:`native_reason` says why
+        not, and the file's own iterations run.
+        """
         self.module, self.meta = load_exported(model_path)
         self.device = pick_device(device)
         self.module = self.module.to(self.device).eval()
@@ -65,8 +89,21 @@ class Engine:
         self.adaptive_available = has_adaptive(self.module)
         methods = ['infer', 'encode_flow', 'encode_pair']
         methods += [ADAPTIVE_METHOD] if self.adaptive_available else []
+        refiner, reason = None, 'off (native_iterations is false)'
+        if native:
+            refiner, reason = self._refiner()
+        methods += list(NATIVE_METHODS) if refiner is not None else []
         # Freezing inlines the weights as constants: about 30 % faster inference on a CPU.
         self.module = torch.jit.freeze(self.module, preserved_attrs=methods)
+        #: The file's infer with native iterations; None: the file's own iterations run.
+        self.native: NativeInfer | None = None
+        if refiner is not None:
+            self.native = NativeInfer(self.module, refiner)
+            reason = self._check_native()
+            if reason:
+                self.native = None
+        #: Why G_T's iterations run in TorchScript ('' when they run natively).
+        self.native_reason = reason
         self.steps = int(self.meta['window_frames']) - 1
         self.k = int(self.meta['imu_samples_per_step'])
         self.width = int(self.meta['feature_width'])
@@ -95,6 +132,43 @@ class Engine:
         self.timing = Timing()
         if warmup:
             self.warm_up()
+
+    @property
+    def iterations_backend(self) -> str:
+        """Return what runs G_T's iterations: ``native`` or ``torchscript``."""
+        return 'native' if self.native is not None else 'torchscript'
+
+    def _refiner(self) -> tuple[NativeRefiner | None, str]:
+        """Return the native iterations of the loaded (not yet frozen) file, or why none."""
+        if self.device.type != 'cpu':
+            return None, f'the model runs on {self.device.type} (native iterations are CPU only)'
+        if not (native_methods_of(self.module) and self.adaptive_available):
+            return None, 'the model file predates native iterations (export it again)'
+        lib, reason = load_kernel()
+        if lib is None:
+            return None, reason
+        heads = int(self.meta['config']['heads'])
+        return NativeRefiner(lib, dict(self.module.state_dict()), heads, prefix='model.'), ''
+
+    def _check_native(self) -> str:
+        """Return '' when the native path gives the file's outputs on a random window."""
+        assert self.native is not None
+        steps = int(self.meta['window_frames']) - 1
+        gen = torch.Generator().manual_seed(0)
+        vis = torch.randn(1, steps, int(self.meta['feature_width']), generator=gen)
+        imu = torch.randn(1, steps, int(self.meta['imu_samples_per_step']), 6, generator=gen)
+        iterations = int(self.meta['iterations_trained'])
+        worst = 0.0
+        with torch.no_grad(), torch.random.fork_rng():
+            torch.manual_seed(0)
+            ref = self.module.infer(vis, imu, iterations, 2)
+            torch.manual_seed(0)
+            out = self.native.infer(vis, imu, iterations, 2)
+        for a, b in zip(ref[:4], out[:4], strict=True):  # pose, covariance, weights, scores
+            worst = max(worst, float((a - b).abs().max()))
+        if not worst <= NATIVE_TOLERANCE:  # also NaN
+            return f"the native iterations differ from the file's by {worst:.2g}"
+        return ''
 
     def warm_up(self) -> None:
         """Run every path once so the first real frame is not slow."""
@@ -169,7 +243,8 @@ class Engine:
         t0 = time.perf_counter()
         vis = visual.unsqueeze(0).to(self.device)
         imu_t = torch.as_tensor(np.asarray(imu, np.float32)).unsqueeze(0).to(self.device)
-        draws = infer_draws(self.module, vis, imu_t, iterations, samples, adaptive=adaptive)
+        model = self.native if self.native is not None else self.module
+        draws = infer_draws(model, vis, imu_t, iterations, samples, adaptive=adaptive)
         self.timing.infer_ms = 1e3 * (time.perf_counter() - t0)
         return draws
 

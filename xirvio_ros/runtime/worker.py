@@ -86,6 +86,8 @@ class RuntimeConfig:
     camera: Intrinsics | None = None
     #: Adaptive iterations (``iterations`` is the cap); None: a fixed count.
     adaptive: Adaptive | None = None
+    #: Run G_T's iterations by the native kernel where it can (:mod:`xirvio_ros.native`).
+    native_iterations: bool = True
 
 
 @dataclass
@@ -135,6 +137,8 @@ class RuntimeStats:
     #: maximum of the last 50 frames [ms]: the headroom against the frame interval.
     processing_ms: float = 0.0
     processing_max_ms: float = 0.0
+    #: What runs G_T's iterations: 'native', or 'torchscript (why not native)'.
+    iterations_backend: str = ''
 
     def as_dict(self) -> dict[str, object]:
         """Return the snapshot as plain values."""
@@ -170,7 +174,9 @@ class VioRuntime:
         so that a bad model is refused before any work); None loads it here.
         """
         self.cfg = cfg
-        self.engine = engine if engine is not None else Engine(cfg.model_path, cfg.device)
+        if engine is None:
+            engine = Engine(cfg.model_path, cfg.device, native=cfg.native_iterations)
+        self.engine = engine
         self.estimator = Estimator(
             self.engine,
             _matrix(cfg.t_base_cam),
@@ -406,7 +412,13 @@ class VioRuntime:
             iterations_used=float(np.mean(runs)) if runs else 0.0,
             processing_ms=float(np.mean(processing)) if processing else 0.0,
             processing_max_ms=max(processing, default=0.0),
+            iterations_backend=self._backend_words(),
         )
+
+    def _backend_words(self) -> str:
+        if self.engine.native is not None:
+            return 'native'
+        return f'torchscript ({self.engine.native_reason})'
 
     def _adaptive_words(self) -> str:
         adaptive = self.estimator.adaptive

@@ -1,0 +1,143 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The native iterations: the kernel against G_T's own, the engine's path, the fallbacks."""
+
+import os
+from pathlib import Path
+import shutil
+
+import numpy as np
+import pytest
+import torch
+from xirvio_ros.export import export_model
+from xirvio_ros.model.config import preset
+from xirvio_ros.model.xirvio import Xirvio
+from xirvio_ros.native import load_kernel, NativeRefiner
+from xirvio_ros.options import Adaptive
+from xirvio_ros.runtime.engine import Engine
+
+needs_cc = pytest.mark.skipif(
+    shutil.which(os.environ.get('CC') or 'cc') is None, reason='no C compiler (cc) on PATH'
+)
+
+
+def _model(variant: str) -> Xirvio:
+    """A network with random weights, FiLM and head included (zero at initialisation)."""
+    torch.manual_seed(0)
+    model = Xirvio(preset(variant)).eval()
+    with torch.no_grad():
+        for name, value in model.named_parameters():
+            if 'film' in name or 'head' in name:
+                value.normal_(0.0, 0.05)
+    return model
+
+
+@pytest.fixture(scope='module')
+def kernel(tmp_path_factory):
+    lib, reason = load_kernel(tmp_path_factory.mktemp('kernel'))
+    if lib is None:
+        pytest.skip(f'the native kernel does not build here: {reason}')
+    return lib
+
+
+@needs_cc
+@pytest.mark.parametrize('variant', ['tiny', 's'])
+@pytest.mark.parametrize('rows', [1, 3])
+def test_kernel_iterations_equal_the_transformers(kernel, variant, rows):
+    model = _model(variant)
+    g, cfg = model.transformer, preset(variant)
+    gen = torch.Generator().manual_seed(1)
+    steps, width = model.steps, model.feature_width
+    features = torch.randn(rows, steps, 3 * width, generator=gen)
+    cond = torch.randn(rows, steps, 2 * width, generator=gen)
+    z = torch.randn(rows, steps, model.noise_width, generator=gen)
+    start = 0.1 * torch.randn(rows, steps, 6, generator=gen)
+    with torch.no_grad():
+        want = g(features, cond, z, 16, start)  # [R, I, S, 6], the plain loop
+        scripted = torch.jit.script(g)(features, cond, z, 16, start)
+        scale = g.scale()
+        flat = [t.contiguous() for c in g.context(features, cond) for t in c]
+        gains = torch.stack(g.step_gains(scale, 16))
+    refiner = NativeRefiner(kernel, model.state_dict(), cfg.heads)
+    got = refiner.run(start, z, scale, gains, flat)
+    assert got.shape == want.shape == (rows, 16, steps, 6)
+    assert float(want[:, -1].abs().max()) > 0.1  # the iterations moved the poses
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(got, scripted, rtol=1e-5, atol=1e-5)
+    # A part of the iterations from where the last part stopped continues them exactly.
+    first = refiner.run(start, z, scale, gains[:5], flat)
+    rest = refiner.run(first[:, -1], z, scale, gains[5:], flat)
+    torch.testing.assert_close(torch.cat([first, rest], dim=1), got, rtol=0, atol=0)
+
+
+@pytest.fixture(scope='module')
+def random_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp('native') / 'tiny.ts'
+    export_model(_model('tiny'), preset('tiny'), {}, path, raft_weights=None)
+    return path
+
+
+@needs_cc
+@pytest.mark.parametrize('adaptive', [None, Adaptive(), Adaptive(1e9, 2)], ids=str)
+@pytest.mark.parametrize('samples', [1, 3])
+def test_the_engine_gives_the_files_outputs_with_native_iterations(
+    random_file, adaptive, samples
+):
+    native = Engine(random_file, 'cpu', warmup=False)
+    plain = Engine(random_file, 'cpu', warmup=False, native=False)
+    assert native.iterations_backend == 'native' and native.native_reason == ''
+    assert plain.iterations_backend == 'torchscript' and 'native_iterations' in plain.native_reason
+    gen = torch.Generator().manual_seed(2)
+    vis = torch.randn(native.steps, native.width, generator=gen)
+    imu = torch.randn(native.steps, native.k, 6, generator=gen).numpy()
+    torch.manual_seed(5)
+    got = native.infer(vis, imu, 12, samples, adaptive)
+    torch.manual_seed(5)
+    want = plain.infer(vis, imu, 12, samples, adaptive)
+    assert got.iterations == want.iterations  # the same stop of adaptive iterations
+    if adaptive is not None and adaptive.threshold > 1e6:
+        assert want.iterations == 3  # no rise beats 1e9: the first score and its patience
+    np.testing.assert_allclose(got.poses, want.poses, atol=1e-5)
+    np.testing.assert_allclose(got.scores, want.scores, atol=1e-5)
+    np.testing.assert_allclose(got.weights, want.weights, atol=1e-6)
+    np.testing.assert_array_equal(got.selected, want.selected)
+
+
+@pytest.mark.parametrize(
+    ('cc', 'words'),
+    [('/nonexistent/cc', 'no C compiler'), ('false', 'failed on iterate.c')],
+)
+def test_without_a_working_compiler_the_files_iterations_run_and_say_why(
+    random_file, tmp_path, monkeypatch, cc, words
+):
+    monkeypatch.setenv('CC', cc)
+    monkeypatch.setenv('XIRVIO_CACHE', str(tmp_path / 'cache'))
+    engine = Engine(random_file, 'cpu', warmup=False)
+    assert engine.iterations_backend == 'torchscript' and words in engine.native_reason
+    assert not list((tmp_path / 'cache').glob('**/*.so'))  # nothing half-written is left
+    vis = torch.zeros(engine.steps, engine.width)
+    assert engine.infer(vis, np.zeros((engine.steps, engine.k, 6)), 4, 1).iterations == 4
+
+
+@needs_cc
+def test_the_kernel_is_compiled_once_into_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv('XIRVIO_CACHE', str(tmp_path))
+    lib, reason = load_kernel()
+    assert lib is not None and reason == ''
+    built = list(tmp_path.iterdir())
+    assert len(built) == 1 and built[0].suffix == '.so'
+    stamp = built[0].stat().st_mtime_ns
+    assert load_kernel()[0] is not None
+    assert list(tmp_path.iterdir()) == built and built[0].stat().st_mtime_ns == stamp

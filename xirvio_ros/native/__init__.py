@@ -1,0 +1,268 @@
+# Copyright 2026 xirvio_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+G_T's refinement iterations outside TorchScript: a small C kernel beside the model file.
+
+An iteration of G_T refines a window's three tokens: its time is that of reading the decoder's
+weights once, if each linear layer reads each weight row once for all the tokens. TorchScript's
+matrix products on three rows take about three times a matrix-vector product, and an
+iteration's ~80 small operators take as long again (docs/performance.md), so the runtime runs
+the iterations by ``iterate.c`` (the same arithmetic: the fused self-attention, the folded
+cross-attention, FiLM, the erf GELU) and everything else by the model file:
+
+- :func:`load_kernel` compiles ``iterate.c`` with the system's C compiler (``$CC``, else
+  ``cc``) once per source, compiler and CPU, into the cache (``$XIRVIO_CACHE``, else
+  ``$XDG_CACHE_HOME/xirvio_ros``, else ``~/.cache/xirvio_ros``), and loads it; without a
+  compiler it says why, and the runtime runs the model file's own iterations.
+- :class:`NativeRefiner` holds one model's decoder weights (from its state dict) and runs
+  ``n`` iterations of a batch of rows: ``[R, S, 6]`` -> ``[R, n, S, 6]``.
+- :class:`NativeInfer` is the file's ``infer`` and ``infer_adaptive`` with the iterations
+  native: the file's ``iteration_inputs``, the kernel, the file's ``critic_scores`` and
+  ``summarise``. The same noise and the same outputs up to float32 summation order
+  (``test/native/test_native.py``: within 1e-5 of the file's).
+
+Nothing here changes the model file: a file exported before the split has no
+``iteration_inputs`` and runs as before (:func:`native_methods_of`).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+from importlib import resources
+import os
+from pathlib import Path
+import platform
+import shutil
+import subprocess
+import tempfile
+from typing import Any
+
+import torch
+from torch import Tensor
+from xirvio_ros.model.xirvio import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_scan
+
+
+#: The file's methods the native path calls (files exported before it lack them).
+NATIVE_METHODS = ('iteration_inputs', 'iteration_gains', 'critic_scores', 'summarise')
+#: Compiler flags: no -ffast-math, whose start file would change the process's float mode.
+FLAGS = (
+    '-O3', '-march=native', '-fno-math-errno', '-fno-trapping-math', '-fno-signed-zeros',
+    '-fassociative-math', '-shared', '-fPIC',
+)  # fmt: skip
+#: Per-layer tensors of the weight table, in ``iterate.c``'s order (its header).
+LAYER_WEIGHTS = (
+    'norm1.weight', 'norm1.bias', 'self_attn.in_proj_weight', 'self_attn.in_proj_bias',
+    'self_attn.out_proj.weight', 'self_attn.out_proj.bias', 'norm2.weight', 'norm2.bias',
+    'cross_attn.out_proj.bias', 'norm3.weight', 'norm3.bias', 'ffn.0.weight', 'ffn.0.bias',
+)  # fmt: skip
+_P = ctypes.c_void_p
+
+
+def cache_dir() -> Path:
+    """Return the folder compiled kernels are kept in."""
+    if os.environ.get('XIRVIO_CACHE'):
+        return Path(os.environ['XIRVIO_CACHE'])
+    base = os.environ.get('XDG_CACHE_HOME') or str(Path.home() / '.cache')
+    return Path(base) / 'xirvio_ros'
+
+
+def _cpu_signature() -> str:
+    """Return what ``-march=native`` depends on: the machine and its CPU flags."""
+    flags = ''
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith(('flags', 'Features')):
+                flags = line
+                break
+    except OSError:
+        pass
+    return f'{platform.machine()} {platform.processor()} {flags}'
+
+
+def load_kernel(cache: Path | None = None) -> tuple[Any | None, str]:
+    """
+    Return the compiled kernel (a ``ctypes.CDLL``) and ``''``, or None and why it is not there.
+
+    Compiles on the first call for a source, compiler and CPU (about a second), written
+    atomically into ``cache`` (default :func:`cache_dir`), so runs beside each other share it.
+    """
+    source = resources.files(__package__).joinpath('iterate.c').read_text()
+    compiler = shutil.which(os.environ.get('CC') or 'cc')
+    if compiler is None:
+        return None, f'no C compiler ({os.environ.get("CC") or "cc"}) on PATH'
+    key = hashlib.sha256('\n'.join([source, compiler, *FLAGS, _cpu_signature()]).encode())
+    folder = cache if cache is not None else cache_dir()
+    lib_path = folder / f'iterate-{key.hexdigest()[:16]}.so'
+    if not lib_path.exists():
+        reason = _compile(compiler, source, folder, lib_path)
+        if reason:
+            return None, reason
+    try:
+        lib = ctypes.CDLL(str(lib_path))
+    except OSError as err:
+        return None, f'cannot load {lib_path}: {err}'
+    lib.xirvio_scratch.restype = ctypes.c_long
+    lib.xirvio_scratch.argtypes = [_P, ctypes.c_int]
+    lib.xirvio_iterate.restype = ctypes.c_int
+    lib.xirvio_iterate.argtypes = [_P, _P, _P, ctypes.c_int, _P, _P, _P, _P, ctypes.c_int, _P, _P]
+    return lib, ''
+
+
+def _compile(compiler: str, source: str, folder: Path, lib_path: Path) -> str:
+    """Compile ``source`` to ``lib_path`` atomically; return '' or why it failed."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=folder) as tmp:
+            src = Path(tmp) / 'iterate.c'
+            src.write_text(source)
+            out = Path(tmp) / lib_path.name
+            cmd = [compiler, *FLAGS, '-o', str(out), str(src), '-lm']
+            done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+            if done.returncode != 0:
+                first = (done.stderr.strip().splitlines() or ['no message'])[0]
+                return f'{Path(compiler).name} failed on iterate.c: {first}'
+            os.replace(out, lib_path)
+    except (OSError, subprocess.SubprocessError) as err:
+        return f'cannot compile the native iterations in {folder}: {err}'
+    return ''
+
+
+def native_methods_of(module: Any) -> bool:
+    """Return whether a loaded model file has the methods the native path calls."""
+    return all(hasattr(module, name) for name in NATIVE_METHODS)
+
+
+def _address(t: Tensor) -> int:
+    return int(t.data_ptr())
+
+
+class NativeRefiner:
+    """
+    G_T's decoder weights of one model, and the kernel that runs its iterations.
+
+    ``state`` is the network's state dict (the model file's ``model.*`` entries, or an eager
+    :class:`~xirvio_ros.model.xirvio.Xirvio`'s); ``heads`` the config's. Float32 on the CPU.
+    """
+
+    def __init__(self, lib: Any, state: dict[str, Tensor], heads: int, prefix: str = '') -> None:
+        """Take the decoder's weights out of ``state`` (keys under ``prefix``)."""
+        self.lib = lib
+        t = f'{prefix}transformer.'
+        layers = 0
+        while f'{t}layers.{layers}.norm1.weight' in state:
+            layers += 1
+
+        def get(name: str) -> Tensor:
+            return state[t + name].detach().to('cpu', torch.float32).contiguous()
+
+        table = [
+            get('query.weight'), get('query.bias'), get('query_pos')[0].contiguous(),
+            get('norm.weight'), get('norm.bias'), get('head.weight'), get('head.bias'),
+        ]  # fmt: skip
+        for i in range(layers):
+            table += [get(f'layers.{i}.{name}') for name in LAYER_WEIGHTS]
+        for i in range(layers):
+            table += [get(f'layers.{i}.ffn.3.weight'), get(f'layers.{i}.ffn.3.bias')]
+        self._weights = table  # kept alive: the table holds their addresses
+        self._table = (_P * len(table))(*[_address(x) for x in table])
+        query = table[0]
+        self.width = int(query.shape[0])
+        self.noise_width = int(query.shape[1]) - 6
+        self.hidden = int(table[7 + 11].shape[0]) if layers else 0
+        self.heads = int(heads)
+        self.layers = layers
+        self.steps = int(table[2].shape[0])
+
+    def run(
+        self, start: Tensor, z: Tensor, scale: Tensor, gains: Tensor, ctx: list[Tensor]
+    ) -> Tensor:
+        """
+        Run ``len(gains)`` iterations from ``start`` ``[R, S, 6]``: poses ``[R, n, S, 6]``.
+
+        ``z`` ``[R, S, Z]``, ``scale`` ``[6]``, ``gains`` ``[n, 6]`` and ``ctx`` (seven
+        tensors a layer) as the file's ``iteration_inputs`` and ``iteration_gains`` give them.
+        """
+        rows, n = int(start.shape[0]), int(gains.shape[0])
+        keys = int(ctx[0].shape[1])
+        dims = (ctypes.c_int * 7)(
+            self.width, self.hidden, self.heads, self.steps, self.noise_width, self.layers, keys
+        )
+        inputs = [c.to(torch.float32).contiguous() for c in ctx]
+        table = (_P * len(inputs))(*[_address(c) for c in inputs])
+        p = start.to(torch.float32).contiguous().clone()
+        zc, sc, gc = (x.to(torch.float32).contiguous() for x in (z, scale, gains))
+        out = torch.empty(rows, n, self.steps, 6)
+        scratch = torch.empty(int(self.lib.xirvio_scratch(dims, rows)))
+        rc = self.lib.xirvio_iterate(
+            dims, self._table, table, rows, _address(p), _address(zc), _address(sc),
+            _address(gc), n, _address(out), _address(scratch),
+        )  # fmt: skip
+        if rc != 0:
+            raise RuntimeError(f'native iterations refused sizes {list(dims)}')
+        return out
+
+
+class NativeInfer:
+    """A loaded model file's ``infer`` and ``infer_adaptive`` with native iterations."""
+
+    def __init__(self, module: Any, refiner: NativeRefiner) -> None:
+        """Run ``module``'s (a frozen file keeping :data:`NATIVE_METHODS`) with ``refiner``."""
+        self.module = module
+        self.refiner = refiner
+
+    def infer(
+        self, visual: Tensor, imu: Tensor, iterations: int, samples: int
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Run the file's ``infer`` with the iterations run by the kernel."""
+        mod = self.module
+        start, z, weights, encodings, cond, scale, ctx = mod.iteration_inputs(visual, imu, samples)
+        gains = mod.iteration_gains(max(int(iterations), 1), scale)
+        poses = self.refiner.run(start, z, scale, gains, ctx)  # [M B, I, S, 6]
+        scores = mod.critic_scores(poses, encodings, cond)  # [M B, I]
+        return mod.summarise(poses, scores, weights, samples)
+
+    def infer_adaptive(
+        self,
+        visual: Tensor,
+        imu: Tensor,
+        iterations: int,
+        samples: int,
+        threshold: float,
+        patience: int,
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Run the file's ``infer_adaptive`` (its chunks and stop rule), iterations native."""
+        mod = self.module
+        iterations = max(int(iterations), 1)
+        start, z, weights, encodings, cond, scale, ctx = mod.iteration_inputs(visual, imu, samples)
+        gains = mod.iteration_gains(iterations, scale)
+        rows = int(start.shape[0])
+        reference = torch.zeros(rows)
+        since = torch.zeros(rows, dtype=torch.long)
+        poses: list[Tensor] = []
+        scores: list[Tensor] = []
+        p, done = start, False
+        while len(poses) < iterations and not done:
+            size = adaptive_chunk_size(len(poses), iterations, patience, ADAPTIVE_CHUNK)
+            block = self.refiner.run(p, z, scale, gains[len(poses) : len(poses) + size], ctx)
+            p = block[:, -1]
+            chunk = mod.critic_scores(block, encodings, cond)  # [M B, n]
+            kept, reference, since, done = adaptive_scan(
+                chunk, reference, since, len(poses) == 0, float(threshold), int(patience)
+            )
+            poses += [block[:, j] for j in range(kept)]
+            scores += [chunk[:, j] for j in range(kept)]
+        stacked = torch.stack(poses, dim=1)  # [M B, I_run, S, 6]
+        return mod.summarise(stacked, torch.stack(scores, dim=1), weights, samples)
