@@ -14,6 +14,8 @@
 
 """``xirvio bench runtime``: the weight-streaming bound of an iteration, the camera warp."""
 
+import math
+
 import torch
 from xirvio_ros.bench.runtime import (
     BackendBench,
@@ -56,15 +58,25 @@ def test_bound_and_report(tmp_path):
     cfg = preset('tiny')
     model = Xirvio(cfg).eval()
     export_model(model, cfg, {}, tmp_path / 'm.ts', raft_weights=None)
-    bound = iteration_bound(model, Engine(tmp_path / 'm.ts', 'cpu'), repeats=2, high=4)
+    path = tmp_path / 'm.ts'
+    plain = Engine(path, 'cpu', native=False)
+    engine = Engine(path, 'cpu')
+    bound = iteration_bound(model, engine, repeats=2, high=4, torchscript=plain)
     assert bound.weight_bytes == iteration_weight_bytes(model)
     assert bound.stream_ms > 0 and bound.ratio == bound.iteration_ms / bound.stream_ms
+    assert bound.backend == engine.iterations_backend
+    if engine.native is not None:  # a C compiler here: the kernel and TorchScript both timed
+        # (their difference of 4 and 1 tiny iterations, a few microseconds: any sign)
+        assert math.isfinite(bound.kernel_ms) and math.isfinite(bound.torchscript_ms)
     stages = {'encoders': 1.0, 'transformer': 2.0, 'critic': 0.5}
     bench = BackendBench('dis', 5.0, 7.0, {16: stages}, {16: 20.0}, {16: 34.0}, 900.0,
-                         Bound(10_600_000, 0.8, 1.2))  # fmt: skip
+                         Bound(10_600_000, 0.8, 1.2, 'native', 4.0, 0.9))  # fmt: skip
     text = '\n'.join(lines([bench], 's'))
-    assert 'per iteration 1.20 ms' in text and '10.60 MB of weights an iteration' in text
-    assert 'takes 0.80 ms here: 1.50x that bound' in text
+    assert '10.60 MB of weights an iteration; a matrix-vector product over as many bytes ' \
+        'takes 0.80 ms here' in text  # fmt: skip
+    assert 'scoring included), native: 1.20 ms, 1.50x that bound' in text
+    assert 'torchscript: 4.00 ms, 5.00x that bound' in text
+    assert 'native kernel: 0.900 ms, 1.12x that bound' in text
 
 
 def test_warp_is_timed_for_each_camera_with_its_coverage():

@@ -28,6 +28,7 @@ from xirvio_ros.native import load_kernel, NativeRefiner
 from xirvio_ros.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 
+
 needs_cc = pytest.mark.skipif(
     shutil.which(os.environ.get('CC') or 'cc') is None, reason='no C compiler (cc) on PATH'
 )
@@ -92,9 +93,7 @@ def random_file(tmp_path_factory) -> Path:
 @needs_cc
 @pytest.mark.parametrize('adaptive', [None, Adaptive(), Adaptive(1e9, 2)], ids=str)
 @pytest.mark.parametrize('samples', [1, 3])
-def test_the_engine_gives_the_files_outputs_with_native_iterations(
-    random_file, adaptive, samples
-):
+def test_the_engine_gives_the_files_outputs_with_native_iterations(random_file, adaptive, samples):
     native = Engine(random_file, 'cpu', warmup=False)
     plain = Engine(random_file, 'cpu', warmup=False, native=False)
     assert native.iterations_backend == 'native' and native.native_reason == ''
@@ -141,3 +140,13 @@ def test_the_kernel_is_compiled_once_into_the_cache(tmp_path, monkeypatch):
     stamp = built[0].stat().st_mtime_ns
     assert load_kernel()[0] is not None
     assert list(tmp_path.iterdir()) == built and built[0].stat().st_mtime_ns == stamp
+
+
+@needs_cc
+def test_the_load_check_catches_a_kernel_that_disagrees(random_file):
+    engine = Engine(random_file, 'cpu', warmup=False)
+    assert engine.check_native() == ''
+    weights = engine.native.refiner._weights  # the tensors the kernel reads
+    with torch.no_grad():
+        weights[6].add_(0.5)  # G_T's head bias: every iteration's step changes
+    assert 'differ from the file' in engine.check_native()

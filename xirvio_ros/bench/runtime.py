@@ -29,7 +29,9 @@ weights one iteration reads (:func:`iteration_weight_bytes`: the decoder's, not 
 keys and values or the FiLM, which are computed once a call), the time this machine takes to
 stream as many bytes through one matrix-vector product (``torch.mv``, best of the repeats), and
 the per-iteration time of the exported model's ``infer`` (I = 16 against I = 1, so the critic's
-share of an iteration is in it) over that bound.
+share of an iteration is in it) over that bound: as the runtime runs it (the native iterations
+of :mod:`xirvio_ros.native` where they build) and with the file's TorchScript iterations, and
+G_T's iteration alone in the native kernel.
 
 The camera warp (:func:`bench_warp`): the time to warp one image of a few real cameras (KITTI's
 two, a 4:3 and a 16:9 one) into the canonical view that a model trained through it flows on
@@ -46,6 +48,7 @@ import tempfile
 import time
 
 import numpy as np
+from numpy.typing import NDArray
 import torch
 from xirvio_ros.dis_flow import DisFlow, to_gray
 from xirvio_ros.export import export_model
@@ -62,12 +65,23 @@ class Bound:
 
     weight_bytes: int
     stream_ms: float
+    #: Per iteration of the engine's ``infer`` (I = 16 against I = 1, the critic's scoring of
+    #: each iteration included), run by ``backend``.
     iteration_ms: float
+    backend: str = 'torchscript'
+    #: The same with the file's TorchScript iterations, when the engine runs native ones.
+    torchscript_ms: float | None = None
+    #: G_T's iteration alone in the native kernel (no critic), when the engine has it.
+    kernel_ms: float | None = None
 
     @property
     def ratio(self) -> float:
         """Return the iteration's time over the bound (1: as fast as the weights stream)."""
         return self.iteration_ms / max(self.stream_ms, 1e-9)
+
+    def times(self, ms: float) -> float:
+        """Return ``ms`` over the bound."""
+        return ms / max(self.stream_ms, 1e-9)
 
 
 @dataclass
@@ -113,14 +127,52 @@ def stream_ms(weight_bytes: int, repeats: int) -> float:
     return _best_ms(lambda: torch.mv(matrix, vector), max(repeats, 10))
 
 
-def iteration_bound(model: Xirvio, engine: Engine, repeats: int, high: int = 16) -> Bound:
-    """Time an iteration of ``engine`` (I = ``high`` against I = 1) against its weight stream."""
+def iteration_bound(
+    model: Xirvio,
+    engine: Engine,
+    repeats: int,
+    high: int = 16,
+    torchscript: Engine | None = None,
+) -> Bound:
+    """
+    Time an iteration of ``engine`` (I = ``high`` against I = 1) against its weight stream.
+
+    With native iterations, also G_T's iteration alone in the kernel and, given
+    ``torchscript`` (the same file with ``native=False``), the file's own iterations.
+    """
     vis = torch.randn(3, model.feature_width)
     imu = np.zeros((3, 11, 6), np.float32)
-    one = _best_ms(lambda: engine.infer(vis, imu, 1, 1), repeats)
-    many = _best_ms(lambda: engine.infer(vis, imu, high, 1), repeats)
+
+    def per_iteration(e: Engine) -> float:
+        one = _best_ms(lambda: e.infer(vis, imu, 1, 1), repeats)
+        many = _best_ms(lambda: e.infer(vis, imu, high, 1), repeats)
+        return (many - one) / (high - 1)
+
     nbytes = iteration_weight_bytes(model)
-    return Bound(nbytes, stream_ms(nbytes, repeats), (many - one) / (high - 1))
+    bound = Bound(
+        nbytes, stream_ms(nbytes, repeats), per_iteration(engine), engine.iterations_backend
+    )
+    if engine.native is not None:
+        bound.kernel_ms = _kernel_ms(engine, vis, imu, repeats, high)
+        if torchscript is not None:
+            bound.torchscript_ms = per_iteration(torchscript)
+    return bound
+
+
+def _kernel_ms(
+    engine: Engine, vis: torch.Tensor, imu: NDArray[np.float32], repeats: int, high: int
+) -> float:
+    """Milliseconds of one G_T iteration in the native kernel (``high`` against one)."""
+    assert engine.native is not None
+    module, refiner = engine.native.module, engine.native.refiner
+    with torch.no_grad():
+        start, z, _, _, _, scale, ctx = module.iteration_inputs(
+            vis[None], torch.as_tensor(imu)[None], 1
+        )
+        gains = module.iteration_gains(high, scale)
+        one = _best_ms(lambda: refiner.run(start, z, scale, gains[:1], ctx), repeats)
+        many = _best_ms(lambda: refiner.run(start, z, scale, gains, ctx), repeats)
+    return (many - one) / (high - 1)
 
 
 #: Cameras whose warp into the canonical view is timed: label, spec, height x width.
@@ -260,7 +312,10 @@ def bench_backend(
             cached[count] = per_pair + infer
             naive[count] = 3 * per_pair + infer
             stages[count] = _stages(model, count, repeats)
-        bound = iteration_bound(model, engine, repeats) if backend == 'dis' else None
+        bound = None
+        if backend == 'dis':
+            plain = Engine(path, 'cpu', native=False)
+            bound = iteration_bound(model, engine, repeats, torchscript=plain)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return BackendBench(backend, flow_ms, per_pair, stages, cached, naive, peak, bound)
 
@@ -285,10 +340,26 @@ def lines(results: list[BackendBench], variant: str) -> list[str]:
             )
         b = r.bound
         if b is not None:
-            out.append(
-                f'    per iteration {b.iteration_ms:.2f} ms (infer, I=16 against I=1); G_T reads '
-                f'{b.weight_bytes / 1e6:.2f} MB of weights an iteration, a matrix-vector '
-                f'product over as many bytes takes {b.stream_ms:.2f} ms here: {b.ratio:.2f}x '
-                'that bound'
-            )
+            out += _bound_lines(b)
+    return out
+
+
+def _bound_lines(b: Bound) -> list[str]:
+    """Return the per-iteration part of the report."""
+    out = [
+        f'    the bound: G_T reads {b.weight_bytes / 1e6:.2f} MB of weights an iteration; a '
+        f'matrix-vector product over as many bytes takes {b.stream_ms:.2f} ms here',
+        f"    per iteration of infer (I=16 against I=1, the critic's scoring included), "
+        f'{b.backend}: {b.iteration_ms:.2f} ms, {b.ratio:.2f}x that bound',
+    ]
+    if b.torchscript_ms is not None:
+        out.append(
+            f'    per iteration of infer, torchscript: {b.torchscript_ms:.2f} ms, '
+            f'{b.times(b.torchscript_ms):.2f}x that bound'
+        )
+    if b.kernel_ms is not None:
+        out.append(
+            f"    G_T's iteration alone in the native kernel: {b.kernel_ms:.3f} ms, "
+            f'{b.times(b.kernel_ms):.2f}x that bound'
+        )
     return out

@@ -158,7 +158,7 @@ class NativeRefiner:
     """
 
     def __init__(self, lib: Any, state: dict[str, Tensor], heads: int, prefix: str = '') -> None:
-        """Take the decoder's weights out of ``state`` (keys under ``prefix``)."""
+        """Copy the decoder's weights out of ``state`` (keys under ``prefix``)."""
         self.lib = lib
         t = f'{prefix}transformer.'
         layers = 0
@@ -166,7 +166,7 @@ class NativeRefiner:
             layers += 1
 
         def get(name: str) -> Tensor:
-            return state[t + name].detach().to('cpu', torch.float32).contiguous()
+            return state[t + name].detach().to('cpu', torch.float32).contiguous().clone()
 
         table = [
             get('query.weight'), get('query.bias'), get('query_pos')[0].contiguous(),

@@ -52,8 +52,10 @@ from xirvio_ros.uncertainty import Calibration, flow_magnitude_px
 
 
 #: Largest difference of the native path's outputs from the file's (poses, covariance,
-#: weights, scores) on the load-time check; above it the file's own iterations run.
-NATIVE_TOLERANCE = 1e-4
+#: weights, scores; relative to each one's largest value, or absolute below 1) on the
+#: load-time check; above it the file's own iterations run. Float32 summation order alone
+#: gives about 1e-7.
+NATIVE_TOLERANCE = 1e-5
 
 
 @dataclass
@@ -99,7 +101,7 @@ class Engine:
         self.native: NativeInfer | None = None
         if refiner is not None:
             self.native = NativeInfer(self.module, refiner)
-            reason = self._check_native()
+            reason = self.check_native()
             if reason:
                 self.native = None
         #: Why G_T's iterations run in TorchScript ('' when they run natively).
@@ -150,7 +152,7 @@ class Engine:
         heads = int(self.meta['config']['heads'])
         return NativeRefiner(lib, dict(self.module.state_dict()), heads, prefix='model.'), ''
 
-    def _check_native(self) -> str:
+    def check_native(self) -> str:
         """Return '' when the native path gives the file's outputs on a random window."""
         assert self.native is not None
         steps = int(self.meta['window_frames']) - 1
@@ -165,9 +167,10 @@ class Engine:
             torch.manual_seed(0)
             out = self.native.infer(vis, imu, iterations, 2)
         for a, b in zip(ref[:4], out[:4], strict=True):  # pose, covariance, weights, scores
-            worst = max(worst, float((a - b).abs().max()))
+            size = max(1.0, float(a.abs().max()))
+            worst = max(worst, float((a - b).abs().max()) / size)
         if not worst <= NATIVE_TOLERANCE:  # also NaN
-            return f"the native iterations differ from the file's by {worst:.2g}"
+            return f"the native iterations differ from the file's by {worst:.2g} (relative)"
         return ''
 
     def warm_up(self) -> None:
