@@ -21,6 +21,7 @@ from xirvio_ros.bench.runtime import (
     BackendBench,
     bench_warp,
     Bound,
+    critic_weight_bytes,
     iteration_bound,
     iteration_weight_bytes,
     lines,
@@ -51,6 +52,12 @@ def test_an_iteration_reads_the_decoder_but_not_what_a_call_fixes():
             folded += layer.heads * 3 * (2 * d + 1)
         assert iteration_weight_bytes(model) == 4 * (_count(t) - once + folded)
     assert 8.5e6 < iteration_weight_bytes(Xirvio(preset('s'))) < 9e6  # S: about 2.2 M values
+    # The critic's scoring of one more iteration: all of it but what its context makes once.
+    for variant in ('tiny', 's'):
+        c = Xirvio(preset(variant)).critic
+        once = _count(c.encoder.proj) + c.encoder.pos.numel()
+        once += sum(_count(layer.film) for layer in c.encoder.layers)
+        assert critic_weight_bytes(Xirvio(preset(variant))) == 4 * (_count(c) - once)
 
 
 def test_bound_and_report(tmp_path):
@@ -63,20 +70,23 @@ def test_bound_and_report(tmp_path):
     engine = Engine(path, 'cpu')
     bound = iteration_bound(model, engine, repeats=2, high=4, torchscript=plain)
     assert bound.weight_bytes == iteration_weight_bytes(model)
+    assert bound.critic_bytes == critic_weight_bytes(model) and bound.both_stream_ms > 0
     assert bound.stream_ms > 0 and bound.ratio == bound.iteration_ms / bound.stream_ms
     assert bound.backend == engine.iterations_backend
     if engine.native is not None:  # a C compiler here: the kernel and TorchScript both timed
         # (their difference of 4 and 1 tiny iterations, a few microseconds: any sign)
         assert math.isfinite(bound.kernel_ms) and math.isfinite(bound.torchscript_ms)
     stages = {'encoders': 1.0, 'transformer': 2.0, 'critic': 0.5}
-    bench = BackendBench('dis', 5.0, 7.0, {16: stages}, {16: 20.0}, {16: 34.0}, 900.0,
-                         Bound(10_600_000, 0.8, 1.2, 'native', 4.0, 0.9))  # fmt: skip
+    bound = Bound(10_600_000, 0.8, 1.2, 'native', 4.0, 0.9, 9_400_000, 1.2)
+    bench = BackendBench('dis', 5.0, 7.0, {16: stages}, {16: 20.0}, {16: 34.0}, 900.0, bound)
     text = '\n'.join(lines([bench], 's'))
     assert '10.60 MB of weights an iteration; a matrix-vector product over as many bytes ' \
-        'takes 0.80 ms here' in text  # fmt: skip
-    assert 'scoring included), native: 1.20 ms, 1.50x that bound' in text
-    assert 'torchscript: 4.00 ms, 5.00x that bound' in text
+        "takes 0.80 ms here (with the critic's 9.40 MB that scoring it reads: 1.20 ms)" \
+        in text  # fmt: skip
     assert 'native kernel: 0.900 ms, 1.12x that bound' in text
+    assert 'scoring included), native: 1.20 ms, 1.50x the bound of G_T, 1.00x that of the ' \
+        '20.00 MB of both' in text  # fmt: skip
+    assert 'torchscript: 4.00 ms, 5.00x the bound of G_T, 3.33x' in text
 
 
 def test_warp_is_timed_for_each_camera_with_its_coverage():

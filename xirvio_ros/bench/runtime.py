@@ -73,6 +73,10 @@ class Bound:
     torchscript_ms: float | None = None
     #: G_T's iteration alone in the native kernel (no critic), when the engine has it.
     kernel_ms: float | None = None
+    #: The critic's weights that scoring one more iteration reads (:func:`critic_weight_bytes`)
+    #: and the stream time of G_T's and those together: the bound of ``iteration_ms``.
+    critic_bytes: int = 0
+    both_stream_ms: float = 0.0
 
     @property
     def ratio(self) -> float:
@@ -82,6 +86,10 @@ class Bound:
     def times(self, ms: float) -> float:
         """Return ``ms`` over the bound."""
         return ms / max(self.stream_ms, 1e-9)
+
+    def times_both(self, ms: float) -> float:
+        """Return ``ms`` over the bound of G_T's and the critic's weights together."""
+        return ms / max(self.both_stream_ms, 1e-9)
 
 
 @dataclass
@@ -118,6 +126,22 @@ def iteration_weight_bytes(model: Xirvio) -> int:
     return sum(x.numel() * x.element_size() for x in tensors) + 4 * values
 
 
+def critic_weight_bytes(model: Xirvio) -> int:
+    """
+    Return the bytes of the critic's weights that scoring one iteration's poses reads.
+
+    The pose embedding, each encoder layer's norms, self-attention and feed-forward block, the
+    final norm and the score; not the encodings' projection, the positions or the FiLM layers
+    (once a call: :meth:`Critic.context <xirvio_ros.model.critic.Critic.context>`).
+    """
+    c = model.critic
+    tensors = [*c.pose_embed.parameters(), *c.encoder.norm.parameters(), *c.score.parameters()]
+    for layer in c.encoder.layers:
+        tensors += [*layer.norm1.parameters(), *layer.attn.parameters()]
+        tensors += [*layer.norm2.parameters(), *layer.ffn.parameters()]
+    return sum(x.numel() * x.element_size() for x in tensors)
+
+
 def stream_ms(weight_bytes: int, repeats: int) -> float:
     """Milliseconds of one ``torch.mv`` over a float32 matrix of ``weight_bytes`` (best)."""
     cols = 1024
@@ -144,14 +168,16 @@ def iteration_bound(
     imu = np.zeros((3, 11, 6), np.float32)
 
     def per_iteration(e: Engine) -> float:
-        one = _best_ms(lambda: e.infer(vis, imu, 1, 1), repeats)
-        many = _best_ms(lambda: e.infer(vis, imu, high, 1), repeats)
+        one = _best_ms(lambda: e.infer(vis, imu, 1, 1), max(repeats, 20))
+        many = _best_ms(lambda: e.infer(vis, imu, high, 1), max(repeats, 20))
         return (many - one) / (high - 1)
 
-    nbytes = iteration_weight_bytes(model)
+    nbytes, critic = iteration_weight_bytes(model), critic_weight_bytes(model)
     bound = Bound(
-        nbytes, stream_ms(nbytes, repeats), per_iteration(engine), engine.iterations_backend
-    )
+        nbytes, stream_ms(nbytes, max(repeats, 50)), per_iteration(engine),
+        engine.iterations_backend, critic_bytes=critic,
+        both_stream_ms=stream_ms(nbytes + critic, max(repeats, 50)),
+    )  # fmt: skip
     if engine.native is not None:
         bound.kernel_ms = _kernel_ms(engine, vis, imu, repeats, high)
         if torchscript is not None:
@@ -170,8 +196,8 @@ def _kernel_ms(
             vis[None], torch.as_tensor(imu)[None], 1
         )
         gains = module.iteration_gains(high, scale)
-        one = _best_ms(lambda: refiner.run(start, z, scale, gains[:1], ctx), repeats)
-        many = _best_ms(lambda: refiner.run(start, z, scale, gains, ctx), repeats)
+        one = _best_ms(lambda: refiner.run(start, z, scale, gains[:1], ctx), max(repeats, 50))
+        many = _best_ms(lambda: refiner.run(start, z, scale, gains, ctx), max(repeats, 50))
     return (many - one) / (high - 1)
 
 
@@ -346,20 +372,24 @@ def lines(results: list[BackendBench], variant: str) -> list[str]:
 
 def _bound_lines(b: Bound) -> list[str]:
     """Return the per-iteration part of the report."""
+    both = (b.weight_bytes + b.critic_bytes) / 1e6
     out = [
         f'    the bound: G_T reads {b.weight_bytes / 1e6:.2f} MB of weights an iteration; a '
-        f'matrix-vector product over as many bytes takes {b.stream_ms:.2f} ms here',
-        f"    per iteration of infer (I=16 against I=1, the critic's scoring included), "
-        f'{b.backend}: {b.iteration_ms:.2f} ms, {b.ratio:.2f}x that bound',
+        f'matrix-vector product over as many bytes takes {b.stream_ms:.2f} ms here (with the '
+        f"critic's {b.critic_bytes / 1e6:.2f} MB that scoring it reads: "
+        f'{b.both_stream_ms:.2f} ms)',
     ]
-    if b.torchscript_ms is not None:
-        out.append(
-            f'    per iteration of infer, torchscript: {b.torchscript_ms:.2f} ms, '
-            f'{b.times(b.torchscript_ms):.2f}x that bound'
-        )
     if b.kernel_ms is not None:
         out.append(
             f"    G_T's iteration alone in the native kernel: {b.kernel_ms:.3f} ms, "
             f'{b.times(b.kernel_ms):.2f}x that bound'
+        )
+    rows = [(b.backend, b.iteration_ms)]
+    rows += [('torchscript', b.torchscript_ms)] if b.torchscript_ms is not None else []
+    for name, ms in rows:
+        out.append(
+            f"    per iteration of infer (I=16 against I=1, the critic's scoring included), "
+            f'{name}: {ms:.2f} ms, {b.times(ms):.2f}x the bound of G_T, '
+            f'{b.times_both(ms):.2f}x that of the {both:.2f} MB of both'
         )
     return out
