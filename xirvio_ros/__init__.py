@@ -23,9 +23,9 @@ circle.
 - ``core``: errors, files, geometry, names of frames and topics, option ranges, IMU maths,
   metrics, DIS flow, plots. No torch model, no ROS.
 - ``data``: the KITTI readers. ``synth``: the synthetic world that writes KITTI-format data.
-- ``modelfile``: loading a ``.ts`` model file with ``torch.jit`` and its metadata contract, and
-  the one inference path (Monte-Carlo draws, their mean and covariance) shared by runtime
-  and evaluation.
+- ``modelfile``: loading a ``.ts`` model file with ``torch.jit`` and its metadata contract, the
+  one inference path (Monte-Carlo draws, their mean and covariance) shared by runtime and
+  evaluation, and the native kernel that runs a loaded file's iterations.
 - ``model``: the eager PyTorch model. ``learning``: training, checkpoints, export, evaluation.
 - ``runtime``: the ROS-free core of the node (sync, engine, estimator, integrator, extrinsic).
   It sees a model only through ``modelfile``; it never imports the eager model or training.
@@ -42,10 +42,10 @@ __version__ = '0.1.0'
 #: (layer, its modules and subpackages, the layers it may import), lowest first.
 LAYERS = (
     ('core', ('errors', 'fsutil', 'geometry', 'names', 'options', 'imu', 'metrics', 'device',
-              'shipped', 'dis_flow', 'plots', 'uncertainty', 'camera'), ()),
+              'shipped', 'dis_flow', 'plots', 'uncertainty', 'camera', 'adaptive'), ()),
     ('data', ('kitti',), ('core',)),
     ('synth', ('synth',), ('core', 'data')),
-    ('modelfile', ('modelfile', 'inference'), ('core',)),
+    ('modelfile', ('modelfile', 'inference', 'native'), ('core',)),
     ('model', ('model',), ('core',)),
     ('learning', ('train', 'checkpoint', 'export', 'evaluation'),
      ('core', 'data', 'synth', 'modelfile', 'model')),

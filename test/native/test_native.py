@@ -35,7 +35,7 @@ needs_cc = pytest.mark.skipif(
 
 
 def _model(variant: str) -> Xirvio:
-    """A network with random weights, FiLM and head included (zero at initialisation)."""
+    """Return a network with random weights, FiLM and head too (zero at initialisation)."""
     torch.manual_seed(0)
     model = Xirvio(preset(variant)).eval()
     with torch.no_grad():
@@ -150,3 +150,13 @@ def test_the_load_check_catches_a_kernel_that_disagrees(random_file):
     with torch.no_grad():
         weights[6].add_(0.5)  # G_T's head bias: every iteration's step changes
     assert 'differ from the file' in engine.check_native()
+
+
+def test_an_unwritable_cache_falls_back_and_names_the_variable(random_file, tmp_path, monkeypatch):
+    blocker = tmp_path / 'a file'
+    blocker.write_text('not a folder')
+    monkeypatch.setenv('XIRVIO_CACHE', str(blocker / 'cache'))
+    engine = Engine(random_file, 'cpu', warmup=False)
+    if shutil.which(os.environ.get('CC') or 'cc') is not None:
+        assert 'cannot compile' in engine.native_reason and 'XIRVIO_CACHE' in engine.native_reason
+    assert engine.iterations_backend == 'torchscript'

@@ -173,8 +173,10 @@ def test_tf_static_after_the_images_gives_the_same_estimates(
     late = replay(bag, tiny_model, tmp_path / 'out', progress=False)
     assert late.warnings == original.warnings == []
     assert [e.t_ns for e in late.estimates] == [e.t_ns for e in original.estimates]
+    # Up to float32 rounding: MKL picks its thread count by the machine's load (MKL_DYNAMIC),
+    # which changes the order of its sums between two runs (2.6e-8 seen under load).
     np.testing.assert_allclose(
-        [e.pose for e in late.estimates], [e.pose for e in original.estimates], atol=1e-9
+        [e.pose for e in late.estimates], [e.pose for e in original.estimates], atol=1e-6
     )
     assert len(read_topics(tmp_path / 'out', ['/tf_static'])['/tf_static']) == 1
 

@@ -50,47 +50,13 @@ depends on the pose accumulator.
 
 import torch
 from torch import nn, Tensor
+from xirvio_ros.adaptive import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_scan
 from xirvio_ros.imu import gyro_step_mean
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.critic import Critic
 from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder
 from xirvio_ros.model.policy import apply_weights, PolicyEncoder
 from xirvio_ros.model.transformer import PoseTransformer
-
-
-#: Adaptive iterations are scored a chunk at a time, one critic call for each: first the
-#: ``patience + 1`` iterations before which no stop can come, then this many (the stop is the
-#: same as scoring each one; the iterations after it are dropped).
-ADAPTIVE_CHUNK = 2
-
-
-def adaptive_chunk_size(done: int, iterations: int, patience: int, chunk: int) -> int:
-    """Return how many iterations to refine before the next critic call (``done`` so far)."""
-    size = patience + 1 if done == 0 else chunk
-    return min(size, iterations - done)
-
-
-def adaptive_scan(
-    chunk: Tensor, reference: Tensor, since: Tensor, first: bool, threshold: float, patience: int
-) -> tuple[int, Tensor, Tensor, bool]:
-    """
-    Apply the adaptive stop rule (module doc) to a chunk's scores ``[M B, n]`` in order.
-
-    ``first``: the chunk starts the call (its first score is the reference). Returns how many
-    of the chunk's iterations are kept, the updated reference and patience counters ``[M B]``
-    and whether the refinement stops there.
-    """
-    for j in range(chunk.shape[1]):
-        score = chunk[:, j]  # [M B]
-        if first and j == 0:
-            reference = score
-            continue
-        better = score > reference + threshold
-        reference = torch.where(better, score, reference)
-        since = torch.where(better, torch.zeros_like(since), since + 1)
-        if bool((since >= patience).all()):
-            return j + 1, reference, since, True
-    return chunk.shape[1], reference, since, False
 
 
 class Xirvio(nn.Module):

@@ -52,7 +52,7 @@ from typing import Any
 
 import torch
 from torch import Tensor
-from xirvio_ros.model.xirvio import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_scan
+from xirvio_ros.adaptive import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_scan
 
 
 #: The file's methods the native path calls (files exported before it lack them).
@@ -136,7 +136,10 @@ def _compile(compiler: str, source: str, folder: Path, lib_path: Path) -> str:
                 return f'{Path(compiler).name} failed on iterate.c: {first}'
             os.replace(out, lib_path)
     except (OSError, subprocess.SubprocessError) as err:
-        return f'cannot compile the native iterations in {folder}: {err}'
+        return (
+            f'cannot compile the native iterations in {folder}: {err} (XIRVIO_CACHE names '
+            'another folder)'
+        )
     return ''
 
 
@@ -256,7 +259,8 @@ class NativeInfer:
         p, done = start, False
         while len(poses) < iterations and not done:
             size = adaptive_chunk_size(len(poses), iterations, patience, ADAPTIVE_CHUNK)
-            block = self.refiner.run(p, z, scale, gains[len(poses) : len(poses) + size], ctx)
+            done_count = len(poses)
+            block = self.refiner.run(p, z, scale, gains[done_count:][:size], ctx)
             p = block[:, -1]
             chunk = mod.critic_scores(block, encodings, cond)  # [M B, n]
             kept, reference, since, done = adaptive_scan(

@@ -165,7 +165,10 @@ class Engine:
             torch.manual_seed(0)
             ref = self.module.infer(vis, imu, iterations, 2)
             torch.manual_seed(0)
-            out = self.native.infer(vis, imu, iterations, 2)
+            try:
+                out = self.native.infer(vis, imu, iterations, 2)
+            except RuntimeError as err:  # sizes the kernel does not take
+                return str(err)
         for a, b in zip(ref[:4], out[:4], strict=True):  # pose, covariance, weights, scores
             size = max(1.0, float(a.abs().max()))
             worst = max(worst, float((a - b).abs().max()) / size)
