@@ -122,6 +122,7 @@ def main() -> int:
         print(f'  status: {diagnostics[-1].status[0].message}')
         for key in ('image rate [Hz]', 'estimate rate [Hz]', 'dropped frames',
                     'skipped inferences', 'iterations', 'adaptive iterations', 'iterations used',
+                    'iterations run by',
                     'latency [ms]', 'flow [ms]', 'warp [ms]', 'inference [ms]',
                     'processing [ms] mean / max',
                     'load (processing / frame interval) mean / max',

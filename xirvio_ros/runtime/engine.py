@@ -91,7 +91,7 @@ class Engine:
         self.adaptive_available = has_adaptive(self.module)
         methods = ['infer', 'encode_flow', 'encode_pair']
         methods += [ADAPTIVE_METHOD] if self.adaptive_available else []
-        refiner, reason = None, 'off (native_iterations is false)'
+        refiner, reason = None, 'native_iterations is false'
         if native:
             refiner, reason = self._refiner()
         methods += list(NATIVE_METHODS) if refiner is not None else []
