@@ -45,6 +45,7 @@ from xirvio_ros.camera import canonical_camera, CANONICAL_SOURCE
 from xirvio_ros.errors import XirvioError
 from xirvio_ros.fsutil import check_not_input, check_output, write_bytes_atomic
 from xirvio_ros.model.config import XirvioConfig
+from xirvio_ros.model.critic import CriticContext
 from xirvio_ros.model.encoders import RaftBackend
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.modelfile import (
@@ -121,6 +122,16 @@ class ExportedXirvio(nn.Module):
     def critic_scores(self, poses: Tensor, encodings: Tensor, cond: Tensor) -> Tensor:
         """Critic scores ``[M B, I]`` of the draws' poses ``[M B, I, S, 6]``."""
         return self.model.critic_scores(poses, encodings, cond)
+
+    @torch.jit.export
+    def critic_context(self, encodings: Tensor, cond: Tensor) -> CriticContext:
+        """Return the critic's per-call part (its projection of the encodings and its FiLM)."""
+        return self.model.critic_context(encodings, cond)
+
+    @torch.jit.export
+    def critic_scores_in(self, poses: Tensor, ctx: CriticContext) -> Tensor:
+        """Return the critic scores ``[M B, n]`` of a chunk of poses in the call's context."""
+        return self.model.critic_scores_in(poses, ctx)
 
     @torch.jit.export
     def summarise(

@@ -81,7 +81,7 @@ def test_bound_and_report(tmp_path):
     bench = BackendBench('dis', 5.0, 7.0, {16: stages}, {16: 20.0}, {16: 34.0}, 900.0, bound)
     text = '\n'.join(lines([bench], 's'))
     assert '10.60 MB of weights an iteration; a matrix-vector product over as many bytes ' \
-        "takes 0.80 ms here (with the critic's 9.40 MB that scoring it reads: 1.20 ms)" \
+        "takes 0.800 ms here (with the critic's 9.40 MB that scoring it reads: 1.200 ms)" \
         in text  # fmt: skip
     assert 'native kernel: 0.900 ms, 1.12x that bound' in text
     assert 'scoring included), native: 1.20 ms, 1.50x the bound of G_T, 1.00x that of the ' \

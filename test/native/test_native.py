@@ -146,10 +146,11 @@ def test_the_kernel_is_compiled_once_into_the_cache(tmp_path, monkeypatch):
 def test_the_load_check_catches_a_kernel_that_disagrees(random_file):
     engine = Engine(random_file, 'cpu', warmup=False)
     assert engine.check_native() == ''
-    weights = engine.native.refiner._weights  # the tensors the kernel reads
+    weights = engine.native.refiner._weights  # the tensors the kernel reads (its own copies)
     with torch.no_grad():
         weights[6].add_(0.5)  # G_T's head bias: every iteration's step changes
-    assert 'differ from the file' in engine.check_native()
+    reason = engine.check_native()
+    assert 'differ from the file' in reason or 'select other iterations' in reason
 
 
 def test_an_unwritable_cache_falls_back_and_names_the_variable(random_file, tmp_path, monkeypatch):
@@ -160,3 +161,29 @@ def test_an_unwritable_cache_falls_back_and_names_the_variable(random_file, tmp_
     if shutil.which(os.environ.get('CC') or 'cc') is not None:
         assert 'cannot compile' in engine.native_reason and 'XIRVIO_CACHE' in engine.native_reason
     assert engine.iterations_backend == 'torchscript'
+
+
+@needs_cc
+def test_a_compiler_command_with_arguments_builds_the_kernel(tmp_path, monkeypatch):
+    monkeypatch.setenv('XIRVIO_CACHE', str(tmp_path))
+    monkeypatch.setenv('CC', f'{os.environ.get("CC") or "cc"} -DXIRVIO_TEST=1')
+    lib, reason = load_kernel()
+    assert lib is not None, reason
+
+
+@needs_cc
+def test_the_refiner_refuses_inputs_of_other_shapes(kernel):
+    model = _model('tiny')
+    g = model.transformer
+    refiner = NativeRefiner(kernel, model.state_dict(), preset('tiny').heads)
+    features, cond = torch.zeros(1, 3, 3 * 32), torch.zeros(1, 3, 2 * 32)
+    with torch.no_grad():
+        flat = [t.contiguous() for c in g.context(features, cond) for t in c]
+        scale = g.scale()
+        gains = torch.stack(g.step_gains(scale, 2))
+    start, z = torch.zeros(1, 3, 6), torch.zeros(1, 3, model.noise_width)
+    assert refiner.run(start, z, scale, gains, flat).shape == (1, 2, 3, 6)
+    with pytest.raises(RuntimeError, match='z is'):
+        refiner.run(start, torch.zeros(2, 3, model.noise_width), scale, gains, flat)
+    with pytest.raises(RuntimeError, match='context tensors'):
+        refiner.run(start, z, scale, gains, flat[:-1])

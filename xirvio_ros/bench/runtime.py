@@ -375,9 +375,9 @@ def _bound_lines(b: Bound) -> list[str]:
     both = (b.weight_bytes + b.critic_bytes) / 1e6
     out = [
         f'    the bound: G_T reads {b.weight_bytes / 1e6:.2f} MB of weights an iteration; a '
-        f'matrix-vector product over as many bytes takes {b.stream_ms:.2f} ms here (with the '
+        f'matrix-vector product over as many bytes takes {b.stream_ms:.3f} ms here (with the '
         f"critic's {b.critic_bytes / 1e6:.2f} MB that scoring it reads: "
-        f'{b.both_stream_ms:.2f} ms)',
+        f'{b.both_stream_ms:.3f} ms)',
     ]
     if b.kernel_ms is not None:
         out.append(

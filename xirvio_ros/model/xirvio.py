@@ -53,7 +53,7 @@ from torch import nn, Tensor
 from xirvio_ros.adaptive import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_scan
 from xirvio_ros.imu import gyro_step_mean
 from xirvio_ros.model.config import XirvioConfig
-from xirvio_ros.model.critic import Critic
+from xirvio_ros.model.critic import Critic, CriticContext
 from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder
 from xirvio_ros.model.policy import apply_weights, PolicyEncoder
 from xirvio_ros.model.transformer import PoseTransformer
@@ -247,6 +247,16 @@ class Xirvio(nn.Module):
     def critic_scores(self, poses: Tensor, encodings: Tensor, cond: Tensor) -> Tensor:
         """Critic scores ``[M B, I]`` of poses ``[M B, I, S, 6]`` of :meth:`iteration_inputs`."""
         return self.critic.score_iterations(poses, encodings, cond)
+
+    @torch.jit.export
+    def critic_context(self, encodings: Tensor, cond: Tensor) -> CriticContext:
+        """Return the critic's per-call part of :meth:`iteration_inputs`' encodings (once)."""
+        return self.critic.context(encodings, cond)
+
+    @torch.jit.export
+    def critic_scores_in(self, poses: Tensor, ctx: CriticContext) -> Tensor:
+        """:meth:`critic_scores` with the call's :meth:`critic_context` (a chunk at a time)."""
+        return self.critic.score_context(poses, ctx)
 
     @torch.jit.export
     def summarise(

@@ -45,6 +45,7 @@ from importlib import resources
 import os
 from pathlib import Path
 import platform
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -56,12 +57,18 @@ from xirvio_ros.adaptive import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_sc
 
 
 #: The file's methods the native path calls (files exported before it lack them).
-NATIVE_METHODS = ('iteration_inputs', 'iteration_gains', 'critic_scores', 'summarise')
+NATIVE_METHODS = (
+    'iteration_inputs', 'iteration_gains', 'critic_scores', 'critic_context', 'critic_scores_in',
+    'summarise',
+)  # fmt: skip
 #: Compiler flags: no -ffast-math, whose start file would change the process's float mode.
 FLAGS = (
-    '-O3', '-march=native', '-fno-math-errno', '-fno-trapping-math', '-fno-signed-zeros',
-    '-fassociative-math', '-shared', '-fPIC',
+    '-O3', '-fno-math-errno', '-fno-trapping-math', '-fno-signed-zeros', '-fassociative-math',
+    '-shared', '-fPIC',
 )  # fmt: skip
+#: Tuned for the CPU it runs on, where the CPU's features are known (``/proc/cpuinfo``) and
+#: the compiler takes it; otherwise the portable build.
+NATIVE_FLAG = '-march=native'
 #: Per-layer tensors of the weight table, in ``iterate.c``'s order (its header).
 LAYER_WEIGHTS = (
     'norm1.weight', 'norm1.bias', 'self_attn.in_proj_weight', 'self_attn.in_proj_bias',
@@ -79,17 +86,15 @@ def cache_dir() -> Path:
     return Path(base) / 'xirvio_ros'
 
 
-def _cpu_signature() -> str:
-    """Return what ``-march=native`` depends on: the machine and its CPU flags."""
-    flags = ''
+def _cpu_flags() -> str:
+    """Return the CPU's feature line of ``/proc/cpuinfo`` ('' where there is none)."""
     try:
         for line in Path('/proc/cpuinfo').read_text().splitlines():
             if line.startswith(('flags', 'Features')):
-                flags = line
-                break
+                return line
     except OSError:
         pass
-    return f'{platform.machine()} {platform.processor()} {flags}'
+    return ''
 
 
 def load_kernel(cache: Path | None = None) -> tuple[Any | None, str]:
@@ -98,18 +103,44 @@ def load_kernel(cache: Path | None = None) -> tuple[Any | None, str]:
 
     Compiles on the first call for a source, compiler and CPU (about a second), written
     atomically into ``cache`` (default :func:`cache_dir`), so runs beside each other share it.
+    ``-march=native`` only where the CPU's features are known (they are in the cache key: a
+    cache shared by two CPUs holds a build for each), and the portable build where the
+    compiler refuses it.
     """
+    try:
+        return _load_kernel(cache)
+    except Exception as err:  # noqa: BLE001  (any failure here means: run TorchScript)
+        return None, f'the native iterations cannot be set up: {type(err).__name__}: {err}'
+
+
+def _load_kernel(cache: Path | None) -> tuple[Any | None, str]:
     source = resources.files(__package__).joinpath('iterate.c').read_text()
-    compiler = shutil.which(os.environ.get('CC') or 'cc')
+    command = shlex.split(os.environ.get('CC') or 'cc')
+    compiler = shutil.which(command[0]) if command else None
     if compiler is None:
         return None, f'no C compiler ({os.environ.get("CC") or "cc"}) on PATH'
-    key = hashlib.sha256('\n'.join([source, compiler, *FLAGS, _cpu_signature()]).encode())
+    command[0] = compiler
+    cpu = _cpu_flags()
+    tunings = ([NATIVE_FLAG] if cpu else []) + ['']
     folder = cache if cache is not None else cache_dir()
-    lib_path = folder / f'iterate-{key.hexdigest()[:16]}.so'
-    if not lib_path.exists():
-        reason = _compile(compiler, source, folder, lib_path)
-        if reason:
-            return None, reason
+    reason = ''
+    for tuning in tunings:
+        flags = [*FLAGS, tuning] if tuning else list(FLAGS)
+        key = '\n'.join([source, *command, *flags, platform.machine(), cpu])
+        lib_path = folder / f'iterate-{hashlib.sha256(key.encode()).hexdigest()[:16]}.so'
+        if not lib_path.exists():
+            reason = _compile(command, flags, source, folder, lib_path)
+            if reason:
+                continue
+        return _open(lib_path)
+    return None, reason
+
+
+def _open(lib_path: Path) -> tuple[Any | None, str]:
+    """Load a compiled kernel that only this user could have written."""
+    info = lib_path.stat()
+    if info.st_uid != os.getuid() or info.st_mode & 0o022:
+        return None, f"{lib_path} is not this user's alone (owner or mode): not loaded"
     try:
         lib = ctypes.CDLL(str(lib_path))
     except OSError as err:
@@ -121,7 +152,9 @@ def load_kernel(cache: Path | None = None) -> tuple[Any | None, str]:
     return lib, ''
 
 
-def _compile(compiler: str, source: str, folder: Path, lib_path: Path) -> str:
+def _compile(
+    command: list[str], flags: list[str], source: str, folder: Path, lib_path: Path
+) -> str:
     """Compile ``source`` to ``lib_path`` atomically; return '' or why it failed."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -129,11 +162,12 @@ def _compile(compiler: str, source: str, folder: Path, lib_path: Path) -> str:
             src = Path(tmp) / 'iterate.c'
             src.write_text(source)
             out = Path(tmp) / lib_path.name
-            cmd = [compiler, *FLAGS, '-o', str(out), str(src), '-lm']
+            cmd = [*command, *flags, '-o', str(out), str(src), '-lm']
             done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
             if done.returncode != 0:
                 first = (done.stderr.strip().splitlines() or ['no message'])[0]
-                return f'{Path(compiler).name} failed on iterate.c: {first}'
+                return f'{Path(command[0]).name} failed on iterate.c: {first}'
+            os.chmod(out, 0o755)
             os.replace(out, lib_path)
     except (OSError, subprocess.SubprocessError) as err:
         return (
@@ -200,6 +234,7 @@ class NativeRefiner:
         """
         rows, n = int(start.shape[0]), int(gains.shape[0])
         keys = int(ctx[0].shape[1])
+        self._check(start, z, gains, ctx, rows, keys)
         dims = (ctypes.c_int * 7)(
             self.width, self.hidden, self.heads, self.steps, self.noise_width, self.layers, keys
         )
@@ -207,8 +242,8 @@ class NativeRefiner:
         table = (_P * len(inputs))(*[_address(c) for c in inputs])
         p = start.to(torch.float32).contiguous().clone()
         zc, sc, gc = (x.to(torch.float32).contiguous() for x in (z, scale, gains))
-        out = torch.empty(rows, n, self.steps, 6)
-        scratch = torch.empty(int(self.lib.xirvio_scratch(dims, rows)))
+        out = torch.empty(rows, n, self.steps, 6, dtype=torch.float32)
+        scratch = torch.empty(int(self.lib.xirvio_scratch(dims, rows)), dtype=torch.float32)
         rc = self.lib.xirvio_iterate(
             dims, self._table, table, rows, _address(p), _address(zc), _address(sc),
             _address(gc), n, _address(out), _address(scratch),
@@ -216,6 +251,28 @@ class NativeRefiner:
         if rc != 0:
             raise RuntimeError(f'native iterations refused sizes {list(dims)}')
         return out
+
+    def _check(
+        self, start: Tensor, z: Tensor, gains: Tensor, ctx: list[Tensor], rows: int, keys: int
+    ) -> None:
+        """Raise ``RuntimeError`` for inputs of other shapes than the kernel reads."""
+        s, d = self.steps, self.width
+        if len(ctx) != 7 * self.layers:
+            raise RuntimeError(f'native iterations: {len(ctx)} context tensors, expected '
+                               f'{7 * self.layers}')  # fmt: skip
+        want = {
+            'start': (start, (rows, s, 6)), 'z': (z, (rows, s, self.noise_width)),
+            'gains': (gains, (gains.shape[0], 6)),
+        }  # fmt: skip
+        for i in range(self.layers):
+            for j, shape in enumerate(
+                [(rows, keys, d), (rows, keys, d), (rows, 1, keys)] + [(rows, s, d)] * 4
+            ):
+                want[f'context {i}.{j}'] = (ctx[7 * i + j], shape)
+        for name, (t, shape) in want.items():
+            if tuple(t.shape) != shape:
+                raise RuntimeError(f'native iterations: {name} is {tuple(t.shape)}, expected '
+                                   f'{shape}')  # fmt: skip
 
 
 class NativeInfer:
@@ -251,6 +308,7 @@ class NativeInfer:
         iterations = max(int(iterations), 1)
         start, z, weights, encodings, cond, scale, ctx = mod.iteration_inputs(visual, imu, samples)
         gains = mod.iteration_gains(iterations, scale)
+        critic = mod.critic_context(encodings, cond)  # once a call, as the file's
         rows = int(start.shape[0])
         reference = torch.zeros(rows)
         since = torch.zeros(rows, dtype=torch.long)
@@ -262,7 +320,7 @@ class NativeInfer:
             done_count = len(poses)
             block = self.refiner.run(p, z, scale, gains[done_count:][:size], ctx)
             p = block[:, -1]
-            chunk = mod.critic_scores(block, encodings, cond)  # [M B, n]
+            chunk = mod.critic_scores_in(block, critic)  # [M B, n]
             kept, reference, since, done = adaptive_scan(
                 chunk, reference, since, len(poses) == 0, float(threshold), int(patience)
             )

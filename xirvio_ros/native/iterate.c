@@ -222,7 +222,7 @@ int xirvio_iterate(
   const int D = dims[0], F = dims[1], H = dims[2], S = dims[3], Z = dims[4], L = dims[5];
   const int K = dims[6];
   const int T = R * S;
-  if (S > 64 || K > 512 || D % H != 0) {return -1;}
+  if (S > 64 || K > 512 || H <= 0 || D % H != 0 || K % H != 0 || R < 1) {return -1;}
   float * x = scratch;  /* [T, D] residual stream */
   float * h = x + (size_t)T * D;  /* [T, D] normed */
   float * qkv = h + (size_t)T * D;  /* [T, 3D] */

@@ -149,29 +149,46 @@ class Engine:
         lib, reason = load_kernel()
         if lib is None:
             return None, reason
-        heads = int(self.meta['config']['heads'])
-        return NativeRefiner(lib, dict(self.module.state_dict()), heads, prefix='model.'), ''
+        try:
+            heads = int(self.meta['config']['heads'])
+            state = dict(self.module.state_dict())
+            return NativeRefiner(lib, state, heads, prefix='model.'), ''
+        except (KeyError, TypeError, ValueError, IndexError) as err:
+            return None, f'the model file does not have what the native iterations read: {err!r}'
 
     def check_native(self) -> str:
-        """Return '' when the native path gives the file's outputs on a random window."""
+        """
+        Return '' when the native path gives the file's outputs on a random window, else why not.
+
+        ``infer`` and ``infer_adaptive`` (two draws, the same noise): the selected iterations
+        equal, the pose, covariance, weights and scores within :data:`NATIVE_TOLERANCE`.
+        """
         assert self.native is not None
         steps = int(self.meta['window_frames']) - 1
         gen = torch.Generator().manual_seed(0)
         vis = torch.randn(1, steps, int(self.meta['feature_width']), generator=gen)
         imu = torch.randn(1, steps, int(self.meta['imu_samples_per_step']), 6, generator=gen)
         iterations = int(self.meta['iterations_trained'])
+        pairs = [
+            (self.module.infer, self.native.infer, (vis, imu, iterations, 2)),
+            (self.module.infer_adaptive, self.native.infer_adaptive,
+             (vis, imu, iterations, 2, 0.0, 2)),
+        ]  # fmt: skip
         worst = 0.0
-        with torch.no_grad(), torch.random.fork_rng():
-            torch.manual_seed(0)
-            ref = self.module.infer(vis, imu, iterations, 2)
-            torch.manual_seed(0)
-            try:
-                out = self.native.infer(vis, imu, iterations, 2)
-            except RuntimeError as err:  # sizes the kernel does not take
-                return str(err)
-        for a, b in zip(ref[:4], out[:4], strict=True):  # pose, covariance, weights, scores
-            size = max(1.0, float(a.abs().max()))
-            worst = max(worst, float((a - b).abs().max()) / size)
+        for file_run, native_run, args in pairs:
+            with torch.no_grad(), torch.random.fork_rng():
+                torch.manual_seed(0)
+                ref = file_run(*args)
+                torch.manual_seed(0)
+                try:
+                    out = native_run(*args)
+                except RuntimeError as err:  # sizes the kernel does not take
+                    return str(err)
+            if ref[3].shape != out[3].shape or not torch.equal(ref[4], out[4]):
+                return 'the native iterations select other iterations than the file'
+            for a, b in zip(ref[:4], out[:4], strict=True):  # pose, covariance, weights, scores
+                size = max(1.0, float(a.abs().max()))
+                worst = max(worst, float((a - b).abs().max()) / size)
         if not worst <= NATIVE_TOLERANCE:  # also NaN
             return f"the native iterations differ from the file's by {worst:.2g} (relative)"
         return ''
