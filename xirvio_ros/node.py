@@ -207,8 +207,10 @@ class VioNode(Node):
             f'{self._runtime.cfg.model_path}; listening on {self.resolve_topic_name("image")} '
             f'and {self.resolve_topic_name("imu")}'
         )
-        if engine.native is None and engine.native_reason and engine.device.type == 'cpu':
-            self.get_logger().info(f'iterations run in TorchScript: {engine.native_reason}')
+        if engine.native is not None:
+            self.get_logger().info("G_T's iterations run by the native kernel")
+        else:
+            self.get_logger().info(f"G_T's iterations run in TorchScript: {engine.native_reason}")
 
     # Set-up --------------------------------------------------------------------------
 
