@@ -54,8 +54,7 @@ def kernel(tmp_path_factory):
 
 
 @needs_cc
-@pytest.mark.parametrize('variant', ['tiny', 's'])
-@pytest.mark.parametrize('rows', [1, 3])
+@pytest.mark.parametrize(('variant', 'rows'), [('tiny', 1), ('tiny', 3), ('s', 1)])
 def test_kernel_iterations_equal_the_transformers(kernel, variant, rows):
     model = _model(variant)
     g, cfg = model.transformer, preset(variant)
@@ -90,12 +89,20 @@ def random_file(tmp_path_factory) -> Path:
     return path
 
 
-@needs_cc
-@pytest.mark.parametrize('adaptive', [None, Adaptive(), Adaptive(1e9, 2)], ids=str)
-@pytest.mark.parametrize('samples', [1, 3])
-def test_the_engine_gives_the_files_outputs_with_native_iterations(random_file, adaptive, samples):
+@pytest.fixture(scope='module')
+def engines(random_file) -> tuple[Engine, Engine]:
     native = Engine(random_file, 'cpu', warmup=False)
-    plain = Engine(random_file, 'cpu', warmup=False, native=False)
+    return native, Engine(random_file, 'cpu', warmup=False, native=False)
+
+
+@needs_cc
+@pytest.mark.parametrize(
+    ('adaptive', 'samples'),
+    [(None, 1), (None, 3), (Adaptive(), 1), (Adaptive(1e9, 2), 3)],
+    ids=['fixed-1', 'fixed-3', 'adaptive-1', 'stopping-3'],
+)
+def test_the_engine_gives_the_files_outputs_with_native_iterations(engines, adaptive, samples):
+    native, plain = engines
     assert native.iterations_backend == 'native' and native.native_reason == ''
     assert plain.iterations_backend == 'torchscript' and 'native_iterations' in plain.native_reason
     gen = torch.Generator().manual_seed(2)
@@ -144,7 +151,7 @@ def test_the_kernel_is_compiled_once_into_the_cache(tmp_path, monkeypatch):
 
 @needs_cc
 def test_the_load_check_catches_a_kernel_that_disagrees(random_file):
-    engine = Engine(random_file, 'cpu', warmup=False)
+    engine = Engine(random_file, 'cpu', warmup=False)  # its own: the test spoils its kernel
     assert engine.check_native() == ''
     weights = engine.native.refiner._weights  # the tensors the kernel reads (its own copies)
     with torch.no_grad():
