@@ -255,7 +255,8 @@ def play(bag: str | Path, options: PlayOptions = PlayOptions(),
     summary = PlaySummary(path, dict.fromkeys(classes, 0), skipped)
     stop = stop or threading.Event()
     context = rclpy.context.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    # args=[]: a library call must not read the process's command line as ROS arguments.
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('xirvio_play', context=context, start_parameter_services=False)
     try:
         pubs = {n: node.create_publisher(c, n, qos_profile(topics[n])) for n, c in classes.items()}
@@ -359,7 +360,9 @@ class Recorder:
         from rclpy.signals import SignalHandlerOptions
 
         self._context = rclpy.context.Context()
-        rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(  # args=[]: not the process's command line (as in play)
+            args=[], context=self._context, signal_handler_options=SignalHandlerOptions.NO
+        )
         self._node = rclpy.create_node(
             'xirvio_recorder', context=self._context, start_parameter_services=False
         )
