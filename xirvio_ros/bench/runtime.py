@@ -81,7 +81,7 @@ class Bound:
     @property
     def ratio(self) -> float:
         """Return the iteration's time over the bound (1: as fast as the weights stream)."""
-        return self.iteration_ms / max(self.stream_ms, 1e-9)
+        return self.times(self.iteration_ms)
 
     def times(self, ms: float) -> float:
         """Return ``ms`` over the bound."""

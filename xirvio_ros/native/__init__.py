@@ -232,38 +232,20 @@ class NativeRefiner:
         ``z`` ``[R, S, Z]``, ``scale`` ``[6]``, ``gains`` ``[n, 6]`` and ``ctx`` (seven
         tensors a layer) as the file's ``iteration_inputs`` and ``iteration_gains`` give them.
         """
-        rows, n = int(start.shape[0]), int(gains.shape[0])
-        keys = int(ctx[0].shape[1])
-        self._check(start, z, gains, ctx, rows, keys)
-        dims = (ctypes.c_int * 7)(
-            self.width, self.hidden, self.heads, self.steps, self.noise_width, self.layers, keys
-        )
-        inputs = [c.to(torch.float32).contiguous() for c in ctx]
-        table = (_P * len(inputs))(*[_address(c) for c in inputs])
-        p = start.to(torch.float32).contiguous().clone()
-        zc, sc, gc = (x.to(torch.float32).contiguous() for x in (z, scale, gains))
-        out = torch.empty(rows, n, self.steps, 6, dtype=torch.float32)
-        scratch = torch.empty(int(self.lib.xirvio_scratch(dims, rows)), dtype=torch.float32)
-        rc = self.lib.xirvio_iterate(
-            dims, self._table, table, rows, _address(p), _address(zc), _address(sc),
-            _address(gc), n, _address(out), _address(scratch),
-        )  # fmt: skip
-        if rc != 0:
-            raise RuntimeError(f'native iterations refused sizes {list(dims)}')
-        return out
+        return self.bind(z, scale, ctx).run(start, gains)
 
-    def _check(
-        self, start: Tensor, z: Tensor, gains: Tensor, ctx: list[Tensor], rows: int, keys: int
-    ) -> None:
-        """Raise ``RuntimeError`` for inputs of other shapes than the kernel reads."""
+    def bind(self, z: Tensor, scale: Tensor, ctx: list[Tensor]) -> BoundCall:
+        """Return a call's fixed inputs, checked and laid out once, to run chunks of it."""
+        return BoundCall(self, z, scale, ctx)
+
+    def check(self, z: Tensor, ctx: list[Tensor]) -> None:
+        """Raise ``RuntimeError`` for a call's inputs of other shapes than the kernel reads."""
         s, d = self.steps, self.width
         if len(ctx) != 7 * self.layers:
             raise RuntimeError(f'native iterations: {len(ctx)} context tensors, expected '
                                f'{7 * self.layers}')  # fmt: skip
-        want = {
-            'start': (start, (rows, s, 6)), 'z': (z, (rows, s, self.noise_width)),
-            'gains': (gains, (gains.shape[0], 6)),
-        }  # fmt: skip
+        rows, keys = int(ctx[0].shape[0]), int(ctx[0].shape[1])  # the folded keys' [R, K, D]
+        want = {'z': (z, (rows, s, self.noise_width))}
         for i in range(self.layers):
             for j, shape in enumerate(
                 [(rows, keys, d), (rows, keys, d), (rows, 1, keys)] + [(rows, s, d)] * 4
@@ -273,6 +255,46 @@ class NativeRefiner:
             if tuple(t.shape) != shape:
                 raise RuntimeError(f'native iterations: {name} is {tuple(t.shape)}, expected '
                                    f'{shape}')  # fmt: skip
+
+
+class BoundCall:
+    """One call's noise, pose scale and context for the kernel: chunks of iterations run on it."""
+
+    def __init__(
+        self, refiner: NativeRefiner, z: Tensor, scale: Tensor, ctx: list[Tensor]
+    ) -> None:
+        """Check ``z`` and ``ctx`` (:meth:`NativeRefiner.check`) and lay them out for C."""
+        refiner.check(z, ctx)
+        self.refiner = refiner
+        self.rows, r = int(ctx[0].shape[0]), refiner
+        keys = int(ctx[0].shape[1])
+        self.dims = (ctypes.c_int * 7)(
+            r.width, r.hidden, r.heads, r.steps, r.noise_width, r.layers, keys
+        )
+        # Kept alive with the tables that hold their addresses.
+        self._inputs = [c.to(torch.float32).contiguous() for c in ctx]
+        self._table = (_P * len(self._inputs))(*[_address(c) for c in self._inputs])
+        self._z, self._scale = (x.to(torch.float32).contiguous() for x in (z, scale))
+        size = int(r.lib.xirvio_scratch(self.dims, self.rows))
+        self._scratch = torch.empty(size, dtype=torch.float32)
+
+    def run(self, start: Tensor, gains: Tensor) -> Tensor:
+        """Run ``len(gains)`` iterations from ``start`` ``[R, S, 6]``: ``[R, n, S, 6]``."""
+        r, n = self.refiner, int(gains.shape[0])
+        if tuple(start.shape) != (self.rows, r.steps, 6) or tuple(gains.shape) != (n, 6):
+            raise RuntimeError(f'native iterations: start {tuple(start.shape)} and gains '
+                               f'{tuple(gains.shape)}, expected ({self.rows}, {r.steps}, 6) '
+                               'and (n, 6)')  # fmt: skip
+        p = start.to(torch.float32).contiguous().clone()
+        gc = gains.to(torch.float32).contiguous()
+        out = torch.empty(self.rows, n, r.steps, 6, dtype=torch.float32)
+        rc = r.lib.xirvio_iterate(
+            self.dims, r._table, self._table, self.rows, _address(p), _address(self._z),
+            _address(self._scale), _address(gc), n, _address(out), _address(self._scratch),
+        )  # fmt: skip
+        if rc != 0:
+            raise RuntimeError(f'native iterations refused sizes {list(self.dims)}')
+        return out
 
 
 class NativeInfer:
@@ -309,6 +331,7 @@ class NativeInfer:
         start, z, weights, encodings, cond, scale, ctx = mod.iteration_inputs(visual, imu, samples)
         gains = mod.iteration_gains(iterations, scale)
         critic = mod.critic_context(encodings, cond)  # once a call, as the file's
+        call = self.refiner.bind(z, scale, ctx)  # likewise
         rows = int(start.shape[0])
         reference = torch.zeros(rows)
         since = torch.zeros(rows, dtype=torch.long)
@@ -317,8 +340,7 @@ class NativeInfer:
         p, done = start, False
         while len(poses) < iterations and not done:
             size = adaptive_chunk_size(len(poses), iterations, patience, ADAPTIVE_CHUNK)
-            done_count = len(poses)
-            block = self.refiner.run(p, z, scale, gains[done_count:][:size], ctx)
+            block = call.run(p, gains.narrow(0, len(poses), size))
             p = block[:, -1]
             chunk = mod.critic_scores_in(block, critic)  # [M B, n]
             kept, reference, since, done = adaptive_scan(

@@ -91,6 +91,10 @@ class Engine:
         self.adaptive_available = has_adaptive(self.module)
         methods = ['infer', 'encode_flow', 'encode_pair']
         methods += [ADAPTIVE_METHOD] if self.adaptive_available else []
+        self.steps = int(self.meta['window_frames']) - 1
+        self.k = int(self.meta['imu_samples_per_step'])
+        self.width = int(self.meta['feature_width'])
+        self.iterations_trained = int(self.meta['iterations_trained'])
         refiner, reason = None, 'native_iterations is false'
         if native:
             refiner, reason = self._refiner()
@@ -106,10 +110,6 @@ class Engine:
                 self.native = None
         #: Why G_T's iterations run in TorchScript ('' when they run natively).
         self.native_reason = reason
-        self.steps = int(self.meta['window_frames']) - 1
-        self.k = int(self.meta['imu_samples_per_step'])
-        self.width = int(self.meta['feature_width'])
-        self.iterations_trained = int(self.meta['iterations_trained'])
         backend = self.meta['flow_backend']
         self.backend = backend['name']
         self.image_hw = tuple(self.meta['image_size'])
@@ -164,11 +164,10 @@ class Engine:
         equal, the pose, covariance, weights and scores within :data:`NATIVE_TOLERANCE`.
         """
         assert self.native is not None
-        steps = int(self.meta['window_frames']) - 1
         gen = torch.Generator().manual_seed(0)
-        vis = torch.randn(1, steps, int(self.meta['feature_width']), generator=gen)
-        imu = torch.randn(1, steps, int(self.meta['imu_samples_per_step']), 6, generator=gen)
-        iterations = int(self.meta['iterations_trained'])
+        vis = torch.randn(1, self.steps, self.width, generator=gen)
+        imu = torch.randn(1, self.steps, self.k, 6, generator=gen)
+        iterations = self.iterations_trained
         pairs = [
             (self.module.infer, self.native.infer, (vis, imu, iterations, 2)),
             (self.module.infer_adaptive, self.native.infer_adaptive,
