@@ -45,8 +45,8 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
-    # The C source of the native iterations, compiled where it runs (xirvio_ros/native).
-    package_data={f'{PACKAGE}.native': ['iterate.c']},
+    # The C source of the native iterations, compiled where it runs (xirvio_ros/modelfile/native).
+    package_data={f'{PACKAGE}.modelfile.native': ['iterate.c']},
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
@@ -65,8 +65,8 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'vio_node = xirvio_ros.vio_node:entry_point',
-            'xirvio = xirvio_ros.cli:main',
+            'vio_node = xirvio_ros.ros.vio_node:entry_point',
+            'xirvio = xirvio_ros.app.cli:main',
         ],
     },
 )

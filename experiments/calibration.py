@@ -31,7 +31,7 @@ from pathlib import Path
 import sys
 
 import numpy as np
-from xirvio_ros.evaluation import (
+from xirvio_ros.learning.evaluate import (
     calibrate,
     evaluate_sequence,
     load_eval_items,

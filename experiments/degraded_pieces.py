@@ -30,7 +30,7 @@ from concurrent.futures import ProcessPoolExecutor
 import os
 from pathlib import Path
 
-from xirvio_ros.bench import learn
+from xirvio_ros.app.bench import learn
 from xirvio_ros.synth.degrade import CAMERA_KINDS
 
 

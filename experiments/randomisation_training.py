@@ -44,7 +44,7 @@ from pathlib import Path
 from camera_test import camera_rows, DRIVES, spread_pct
 import numpy as np
 from real_drive import drive_figures
-from xirvio_ros.bench.learn import plan_learning_data
+from xirvio_ros.app.bench.learn import plan_learning_data
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
 from xirvio_ros.synth.world import WorldStyle
 

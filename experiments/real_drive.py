@@ -32,7 +32,7 @@ import tempfile
 import numpy as np
 from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.bag.replay import replay
-from xirvio_ros.names import ODOM_TOPIC
+from xirvio_ros.core.names import ODOM_TOPIC
 
 
 TRUTH = '/kitti/ground_truth/odom'

@@ -28,11 +28,11 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from xirvio_ros.checkpoint import model_from_checkpoint
-from xirvio_ros.evaluation import encode_visual, run_windows, window_pose_loss
-from xirvio_ros.train.flowcache import FlowSettings
-from xirvio_ros.train.splits import EVAL_SEQUENCES as TEST_SEQUENCES
-from xirvio_ros.train.windows import load_sequence, WindowSet
+from xirvio_ros.learning.checkpoint import model_from_checkpoint
+from xirvio_ros.learning.evaluate import encode_visual, run_windows, window_pose_loss
+from xirvio_ros.learning.flowcache import FlowSettings
+from xirvio_ros.learning.train.splits import EVAL_SEQUENCES as TEST_SEQUENCES
+from xirvio_ros.learning.windows import load_sequence, WindowSet
 
 
 STANDING_M = 0.1

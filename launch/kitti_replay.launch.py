@@ -32,7 +32,7 @@ from launch.conditions import IfCondition
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
-from xirvio_ros.names import kitti_camera_topics, KITTI_IMU_TOPIC
+from xirvio_ros.core.names import kitti_camera_topics, KITTI_IMU_TOPIC
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -26,7 +26,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
-from xirvio_ros.names import NODE_NAME
+from xirvio_ros.core.names import NODE_NAME
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -113,9 +113,9 @@ def _bag(root: Path, out: Path) -> Path:
 
 def _tiny_model(root: Path, base: Path) -> Path:
     """Train a tiny dis model 2 steps on ``root`` under ``base``; return its exported .ts."""
-    from xirvio_ros.export import export_checkpoint
-    from xirvio_ros.train.config import TrainConfig
-    from xirvio_ros.train.loop import train
+    from xirvio_ros.learning.export import export_checkpoint
+    from xirvio_ros.learning.train.config import TrainConfig
+    from xirvio_ros.learning.train.loop import train
 
     cfg = TrainConfig(
         data=[root], out=base / 'run', batch=4, iterations=4, max_steps=2,
@@ -167,8 +167,8 @@ def calibrated_model(tiny_model, tmp_path_factory) -> Path:
 
     Fitted on the whole of a 40-frame synthetic drive (64x128) the tiny model never saw.
     """
-    from xirvio_ros.evaluation import calibrate, load_eval_items, load_model
-    from xirvio_ros.export import calibrate_model_file
+    from xirvio_ros.learning.evaluate import calibrate, load_eval_items, load_model
+    from xirvio_ros.learning.export import calibrate_model_file
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     base = tmp_path_factory.mktemp('calibrated')

@@ -19,7 +19,7 @@ from dataclasses import replace
 import cv2
 import numpy as np
 import pytest
-from xirvio_ros.camera import (
+from xirvio_ros.core.camera import (
     CameraWarp,
     canonical_camera,
     Intrinsics,
@@ -27,7 +27,7 @@ from xirvio_ros.camera import (
     parse_camera,
     pinhole,
 )
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 
 
 def _texture(h: int, w: int, seed: int = 0) -> np.ndarray:
@@ -156,10 +156,10 @@ def test_kitti_spec_scales_the_sequence_camera_per_axis():
 
 def test_synth_renders_through_its_camera_and_training_warps_by_its_calib(tmp_path):
     """The K written to calib.txt is the render's; the flow cache warps with it, keyed by it."""
-    from xirvio_ros.dis_flow import DisFlow
+    from xirvio_ros.core.dis_flow import DisFlow
     from xirvio_ros.kitti.odometry import read_odometry_sequence
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
-    from xirvio_ros.train.flowcache import cached_flows, FlowSettings
+    from xirvio_ros.learning.flowcache import cached_flows, FlowSettings
 
     synthesize(
         SynthConfig(frames=6, height=48, width=64, camera='hfov:65', seed=2), tmp_path / 's',

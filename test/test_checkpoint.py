@@ -16,13 +16,13 @@
 
 import pytest
 import torch
-from xirvio_ros.checkpoint import (
+from xirvio_ros.learning.checkpoint import (
     CKPT_FORMAT,
     model_from_checkpoint,
     read_checkpoint,
     write_checkpoint,
 )
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
 

@@ -145,7 +145,7 @@ import json, sys
 from importlib import metadata
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 import xirvio_ros
-from xirvio_ros.shipped import default_model_path
+from xirvio_ros.core.shipped import default_model_path
 dist = metadata.distribution('xirvio_ros')
 points = [ep for ep in dist.entry_points if ep.group == 'console_scripts']
 json.dump({

@@ -17,7 +17,7 @@
 from pathlib import Path
 import re
 
-from xirvio_ros.cli import main
+from xirvio_ros.app.cli import main
 
 
 ROOT = Path(__file__).resolve().parents[1]

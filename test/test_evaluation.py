@@ -21,9 +21,9 @@ import shutil
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.cli import main
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.evaluation import (
+from xirvio_ros.app.cli import main
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.learning.evaluate import (
     EvalModel,
     gyro_follow,
     gyro_in_camera,
@@ -31,10 +31,10 @@ from xirvio_ros.evaluation import (
     load_eval_items,
     step_owner,
 )
-from xirvio_ros.imu import integrated_gyro
+from xirvio_ros.core.imu import integrated_gyro
 from xirvio_ros.kitti.poses import read_poses
-from xirvio_ros.train.config import TrainConfig
-from xirvio_ros.train.loop import train
+from xirvio_ros.learning.train.config import TrainConfig
+from xirvio_ros.learning.train.loop import train
 
 
 def test_step_owner_is_the_runtime_order():
@@ -143,7 +143,7 @@ def _report(out):
 
 
 def test_eval_cli_takes_an_exported_model(synth_odometry, tmp_path, capsys, monkeypatch):
-    from xirvio_ros.export import export_checkpoint
+    from xirvio_ros.learning.export import export_checkpoint
 
     run = tmp_path / 'run'
     cfg = TrainConfig(data=[synth_odometry], out=run, batch=4, iterations=2, max_steps=1,
@@ -177,9 +177,9 @@ def test_gyro_follow_measures_correlation_and_slope():
 
 
 def test_integrated_gyro_of_the_synthetic_drive_matches_its_rotation(synth_odometry):
-    from xirvio_ros.geometry import pose6_from_matrix, relative_poses
-    from xirvio_ros.train.flowcache import FlowSettings
-    from xirvio_ros.train.windows import load_sequence
+    from xirvio_ros.core.geometry import pose6_from_matrix, relative_poses
+    from xirvio_ros.learning.flowcache import FlowSettings
+    from xirvio_ros.learning.windows import load_sequence
 
     seq = load_sequence(synth_odometry, '00', FlowSettings(out_hw=(16, 32)), progress=False)
     gyro = gyro_in_camera(synth_odometry, '00', seq)
@@ -193,7 +193,7 @@ def test_integrated_gyro_of_the_synthetic_drive_matches_its_rotation(synth_odome
 def test_eval_of_several_roots_writes_one_file_per_labelled_sequence(
     synth_odometry, tiny_model, tmp_path
 ):
-    from xirvio_ros.evaluation import load_model, run_eval
+    from xirvio_ros.learning.evaluate import load_model, run_eval
 
     other = tmp_path / 'odo'  # a second root of the same folder name: labels odo/00 twice
     shutil.copytree(synth_odometry, other)

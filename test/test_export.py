@@ -23,12 +23,12 @@ import sys
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.cli import main
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.export import export_model, metadata
+from xirvio_ros.app.cli import main
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.learning.export import export_model, metadata
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
-from xirvio_ros.modelfile import (
+from xirvio_ros.modelfile.load import (
     check_metadata,
     FORMAT_VERSION,
     IMU_CONVENTION,
@@ -195,8 +195,8 @@ def test_dis_model_refuses_encode_pair(tmp_path):
 
 
 def test_export_cli(synth_odometry, tmp_path, capsys):
-    from xirvio_ros.train.config import TrainConfig
-    from xirvio_ros.train.loop import train
+    from xirvio_ros.learning.train.config import TrainConfig
+    from xirvio_ros.learning.train.loop import train
 
     run = tmp_path / 'run'
     cfg = TrainConfig(data=[synth_odometry], out=run, batch=4, iterations=3, max_steps=1,
@@ -219,11 +219,11 @@ def test_calibrated_file_keeps_the_network_and_carries_the_calibration(
     tiny_model, calibrated_model, tmp_path
 ):
     import torch
-    from xirvio_ros.errors import XirvioError
-    from xirvio_ros.export import calibrate_model_file
-    from xirvio_ros.modelfile import read_metadata
+    from xirvio_ros.core.errors import XirvioError
+    from xirvio_ros.learning.export import calibrate_model_file
+    from xirvio_ros.modelfile.load import read_metadata
     from xirvio_ros.runtime.engine import Engine
-    from xirvio_ros.uncertainty import Calibration
+    from xirvio_ros.core.uncertainty import Calibration
 
     _, meta = read_metadata(calibrated_model)
     cal = Calibration.from_meta(meta['uncertainty'])
@@ -249,7 +249,7 @@ class _BeforeAdaptive(torch.nn.Module):
 
     def __init__(self, model):
         super().__init__()
-        from xirvio_ros.export import _NoFlowBackend
+        from xirvio_ros.learning.export import _NoFlowBackend
 
         self.model = model
         self.raft = _NoFlowBackend()
@@ -285,7 +285,7 @@ def _window(cfg):
 
 
 def test_exported_file_has_adaptive_iterations(tmp_path):
-    from xirvio_ros.options import Adaptive
+    from xirvio_ros.core.options import Adaptive
     from xirvio_ros.runtime.engine import Engine
 
     model, cfg, path = _export('tiny', tmp_path)
@@ -304,7 +304,7 @@ def test_exported_file_has_adaptive_iterations(tmp_path):
 
 
 def test_a_file_from_before_adaptive_iterations_runs_fixed_and_exports_again(tmp_path, capsys):
-    from xirvio_ros.options import Adaptive
+    from xirvio_ros.core.options import Adaptive
     from xirvio_ros.runtime.engine import Engine
     from xirvio_ros.runtime.estimator import Estimator
 

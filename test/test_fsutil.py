@@ -18,8 +18,8 @@ import os
 import signal
 
 import pytest
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import (
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.files.fsutil import (
     atomic_dir,
     check_not_input,
     read_text,

@@ -16,8 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
-from xirvio_ros import geometry as g
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core import geometry as g
+from xirvio_ros.core.errors import XirvioError
 
 
 unit = st.tuples(*[st.floats(-1, 1) for _ in range(3)]).filter(lambda v: np.linalg.norm(v) > 1e-3)

@@ -16,8 +16,8 @@
 """The shared IMU maths: gyro integrals and strapdown integration under gravity."""
 
 import numpy as np
-from xirvio_ros.geometry import make_pose, so3_exp
-from xirvio_ros.imu import GRAVITY_MPS2, GRAVITY_W, gyro_rotation, integrated_gyro, strapdown
+from xirvio_ros.core.geometry import make_pose, so3_exp
+from xirvio_ros.core.imu import GRAVITY_MPS2, GRAVITY_W, gyro_rotation, integrated_gyro, strapdown
 
 
 #: IMU axes in the KITTI world (camera) axes: x forward = z, y left = -x, z up = -y.

@@ -18,12 +18,12 @@
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import so3_exp, so3_log
-from xirvio_ros.inference import Draws, encode_flows, infer_draws, infer_windows, mean_covariance
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import so3_exp, so3_log
+from xirvio_ros.modelfile.infer import Draws, encode_flows, infer_draws, infer_windows, mean_covariance
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
-from xirvio_ros.options import Adaptive
+from xirvio_ros.core.options import Adaptive
 
 
 @pytest.fixture(scope='module')

@@ -139,7 +139,7 @@ def _mypy():
 
 def test_node_passes_the_static_rclpy_check():
     proc = subprocess.run(
-        [_mypy(), 'xirvio_ros/node.py'], cwd=ROOT, capture_output=True, text=True
+        [_mypy(), 'xirvio_ros/ros/node.py'], cwd=ROOT, capture_output=True, text=True
     )
     assert proc.returncode == 0, proc.stdout
 
@@ -155,6 +155,6 @@ def test_static_check_catches_a_wrong_rclpy_call(tmp_path):
     (pkg / 'node.py').write_text(bad)
     shutil.copy(ROOT / 'mypy.ini', tmp_path / 'mypy.ini')
     proc = subprocess.run(
-        [mypy, 'xirvio_ros/node.py'], cwd=tmp_path, capture_output=True, text=True
+        [mypy, 'xirvio_ros/ros/node.py'], cwd=tmp_path, capture_output=True, text=True
     )
     assert proc.returncode == 1 and 'create_subscription' in proc.stdout

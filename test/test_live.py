@@ -23,8 +23,8 @@ import pytest
 pytest.importorskip('rclpy', reason='rclpy not installed (requirements-ros.txt)')
 
 from xirvio_ros.bag.reader import read_topics  # noqa: E402
-from xirvio_ros.errors import XirvioError  # noqa: E402
-from xirvio_ros.live import ODOM, run_node_on_bag  # noqa: E402
+from xirvio_ros.core.errors import XirvioError  # noqa: E402
+from xirvio_ros.ros.live import ODOM, run_node_on_bag  # noqa: E402
 
 
 # Timing-sensitive (a node at 1x): one xdist worker runs all of these, one after another.

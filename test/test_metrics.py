@@ -18,10 +18,10 @@ import math
 
 import numpy as np
 import pytest
-from xirvio_ros.geometry import make_pose, matrix_from_euler_zyx, so3_exp
+from xirvio_ros.core.geometry import make_pose, matrix_from_euler_zyx, so3_exp
 from xirvio_ros.kitti.poses import read_poses, write_poses
 from xirvio_ros.kitti.scoring import score_files
-from xirvio_ros.metrics import (
+from xirvio_ros.core.metrics import (
     evaluate,
     LENGTHS_M,
     relative_rmse,

@@ -47,11 +47,11 @@ WORK = Path(tempfile.mkdtemp(prefix='xirvio_launch_'))
 def _prepare() -> tuple[Path, Path]:
     """Return a 30-frame synthetic sequence as a bag, and a tiny model trained briefly on it."""
     from xirvio_ros.bag.kitti2bag import convert
-    from xirvio_ros.export import export_checkpoint
+    from xirvio_ros.learning.export import export_checkpoint
     from xirvio_ros.kitti.sources import open_source, select_frames
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
-    from xirvio_ros.train.config import TrainConfig
-    from xirvio_ros.train.loop import train
+    from xirvio_ros.learning.train.config import TrainConfig
+    from xirvio_ros.learning.train.loop import train
 
     data = WORK / 'data'
     synthesize(SynthConfig(frames=30, height=64, width=128, seed=8), data, progress=False)

@@ -36,9 +36,9 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy not installed (requirements-r
 
 import live_ros  # noqa: E402, I100
 from xirvio_ros.bag.reader import bag_custom_data, read_topics  # noqa: E402
-from xirvio_ros.geometry import matrix_from_quat_xyzw  # noqa: E402
-from xirvio_ros.live import wait_until_settled  # noqa: E402
-from xirvio_ros.play import Recorder  # noqa: E402
+from xirvio_ros.core.geometry import matrix_from_quat_xyzw  # noqa: E402
+from xirvio_ros.ros.live import wait_until_settled  # noqa: E402
+from xirvio_ros.ros.play import Recorder  # noqa: E402
 
 
 # Timing-sensitive (a node in real time): one xdist worker runs all of these, one after another.

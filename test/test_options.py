@@ -18,8 +18,8 @@ import argparse
 
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.options import (
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.options import (
     ITERATIONS,
     NODE_ITERATIONS,
     Number,

@@ -76,7 +76,7 @@ def test_one_version_everywhere():
     assert xirvio_ros.__version__ == version
     assert _installed('xirvio_ros').version == version
     proc = subprocess.run(
-        [sys.executable, '-m', 'xirvio_ros.cli', '--version'],
+        [sys.executable, '-m', 'xirvio_ros.app.cli', '--version'],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -129,7 +129,7 @@ def test_ament_resource_marker_exists():
 
 #: vio_node's entry point in a Python where ``import rclpy`` fails (as without ROS).
 NO_RCLPY = (
-    "import sys; sys.modules['rclpy'] = None; from xirvio_ros.vio_node import main; "
+    "import sys; sys.modules['rclpy'] = None; from xirvio_ros.ros.vio_node import main; "
     'sys.exit(main())'
 )
 

@@ -35,7 +35,7 @@ from rosbags.interfaces import (  # noqa: E402  # noqa: E402
 from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
 from xirvio_ros.bag.reader import bag_topics, iter_raw  # noqa: E402
 from xirvio_ros.messages.typestore import TYPESTORE  # noqa: E402
-from xirvio_ros.play import PlayOptions, qos_profile, Recorder  # noqa: E402
+from xirvio_ros.ros.play import PlayOptions, qos_profile, Recorder  # noqa: E402
 
 
 STRING = 'std_msgs/msg/String'
@@ -175,7 +175,7 @@ def test_not_a_bag_is_one_line(tmp_path: Path) -> None:
 
 
 def test_options_are_checked() -> None:
-    from xirvio_ros.errors import XirvioError
+    from xirvio_ros.core.errors import XirvioError
 
     with pytest.raises(XirvioError, match='wait-for-subscribers'):
         PlayOptions(wait_for_subscribers=-1).check()
@@ -205,9 +205,9 @@ def test_loop_plays_again_until_stopped(tmp_path: Path) -> None:
     ],
 )
 def test_options_and_the_command_line_accept_the_same(flag, field, inside, outside) -> None:
-    from xirvio_ros.cli import build_parser
-    from xirvio_ros.cli.args import UsageError
-    from xirvio_ros.errors import XirvioError
+    from xirvio_ros.app.cli import build_parser
+    from xirvio_ros.app.cli.args import UsageError
+    from xirvio_ros.core.errors import XirvioError
 
     parser = build_parser()
     args = parser.parse_args(['play', 'bag', flag, str(inside)])

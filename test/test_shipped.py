@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.evaluation import evaluate_sequence, gyro_follow, gyro_in_camera, load_model
-from xirvio_ros.modelfile import load_exported
-from xirvio_ros.shipped import default_model_path, model_dirs
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.learning.evaluate import evaluate_sequence, gyro_follow, gyro_in_camera, load_model
+from xirvio_ros.modelfile.load import load_exported
+from xirvio_ros.core.shipped import default_model_path, model_dirs
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
-from xirvio_ros.train.flowcache import FlowSettings
-from xirvio_ros.train.windows import load_sequence, SequenceSteps
+from xirvio_ros.learning.flowcache import FlowSettings
+from xirvio_ros.learning.windows import load_sequence, SequenceSteps
 
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -18,9 +18,9 @@ import math
 
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import matrix_from_pose6, so3_exp
-from xirvio_ros.uncertainty import (
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import matrix_from_pose6, so3_exp
+from xirvio_ros.core.uncertainty import (
     Calibration,
     chi2_cdf,
     chi2_quantile,

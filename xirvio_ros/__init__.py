@@ -15,48 +15,45 @@
 """
 xirvio_ros: XIRVIO visual-inertial odometry as a ROS 2 Jazzy package.
 
-The package is built in layers (:data:`LAYERS`, lowest first). A module imports only modules of
-its own layer and of the layers its row names; ``test/test_layers.py`` derives the import graph
-of the whole package, function-local imports included, and fails on any other edge and on any
-circle.
+The package is built in layers, one folder each (:data:`LAYERS`, lowest first). A module imports
+only modules of its own folder and of the folders its row names; ``test/test_layers.py`` derives
+the import graph of the whole package, function-local imports included, and fails on any other
+edge, on any circle between modules and on any circle between the folders of one parent.
+``docs/architecture.md`` describes each layer.
 
-- ``core``: errors, files, geometry, names of frames and topics, option ranges, IMU maths,
-  metrics, DIS flow, plots. No torch model, no ROS.
-- ``data``: the KITTI readers. ``synth``: the synthetic world that writes KITTI-format data.
-- ``modelfile``: loading a ``.ts`` model file with ``torch.jit`` and its metadata contract, the
-  one inference path (Monte-Carlo draws, their mean and covariance) shared by runtime and
-  evaluation, and the native kernel that runs a loaded file's iterations.
-- ``model``: the eager PyTorch model. ``learning``: training, checkpoints, export, evaluation.
-- ``runtime``: the ROS-free core of the node (sync, engine, estimator, integrator, extrinsic).
-  It sees a model only through ``modelfile``; it never imports the eager model or training.
+- ``core``: errors, names, geometry, IMU maths, cameras, metrics, uncertainty, option ranges,
+  the adaptive stop rule, DIS flow, the compute device. No model, no file output, no ROS.
+- ``files``: atomic outputs, ownership marks, run locks, text and image files, plot files.
+- ``kitti``: the KITTI readers. ``synth``: the synthetic world that writes KITTI-format data.
+- ``model``: the eager PyTorch model.
+- ``modelfile``: the exported ``.ts`` file: loading and its metadata contract, the one inference
+  path, and the native runner of a loaded file's iterations.
+- ``learning``: training, checkpoints, export, calibration, evaluation.
+- ``runtime``: the ROS-free core of the node; it sees a model only through ``modelfile``.
 - ``messages``: ROS messages without rclpy (message <-> numpy, builders, diagnostics).
-- ``bag``: rosbag2 through ``rosbags``: kitti2bag, reading, replay.
-- ``node``: the node and its entry point, which wire ROS to the runtime (no bag code);
-  ``ros``: ``xirvio play`` and the live-run helpers. These two are the only ones that import
-  rclpy.
+- ``bag``: rosbag2 through ``rosbags``: reading, the one writer, kitti2bag, replay.
+- ``ros``: the node, its entry point, ``xirvio play``, the recorder and the live runs; the only
+  folder that imports rclpy.
 - ``app``: the ``xirvio`` command, the demo and the benchmarks.
 """
 
 __version__ = '0.1.0'
 
-#: (layer, its modules and subpackages, the layers it may import), lowest first.
+#: (layer folder, the layers it may import), lowest first.
 LAYERS = (
-    ('core', ('errors', 'fsutil', 'geometry', 'names', 'options', 'imu', 'metrics', 'device',
-              'shipped', 'dis_flow', 'plots', 'uncertainty', 'camera', 'adaptive'), ()),
-    ('data', ('kitti',), ('core',)),
-    ('synth', ('synth',), ('core', 'data')),
-    ('modelfile', ('modelfile', 'inference', 'native'), ('core',)),
-    ('model', ('model',), ('core',)),
-    ('learning', ('train', 'checkpoint', 'export', 'evaluation'),
-     ('core', 'data', 'synth', 'modelfile', 'model')),
-    ('runtime', ('runtime',), ('core', 'modelfile')),
-    ('messages', ('messages',), ('core', 'runtime')),
-    ('bag', ('bag',), ('core', 'data', 'runtime', 'messages')),
-    ('node', ('node', 'vio_node'), ('core', 'runtime', 'messages')),
-    ('ros', ('play', 'live'), ('core', 'runtime', 'messages', 'bag')),
-    ('app', ('cli', 'demo', 'bench'),
-     ('core', 'data', 'synth', 'modelfile', 'model', 'learning', 'runtime', 'messages', 'bag',
-      'node', 'ros')),
+    ('core', ()),
+    ('files', ('core',)),
+    ('kitti', ('core', 'files')),
+    ('synth', ('core', 'files', 'kitti')),
+    ('model', ('core',)),
+    ('modelfile', ('core', 'files')),
+    ('learning', ('core', 'files', 'kitti', 'synth', 'model', 'modelfile')),
+    ('runtime', ('core', 'modelfile')),
+    ('messages', ('core',)),
+    ('bag', ('core', 'files', 'kitti', 'runtime', 'messages')),
+    ('ros', ('core', 'files', 'runtime', 'messages', 'bag')),
+    ('app', ('core', 'files', 'kitti', 'synth', 'model', 'modelfile', 'learning', 'runtime',
+             'messages', 'bag', 'ros')),
 )  # fmt: skip
 #: The layers that may import rclpy and the ROS message packages.
-ROS_LAYERS = ('node', 'ros')
+ROS_LAYERS = ('ros',)

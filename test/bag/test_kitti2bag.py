@@ -21,7 +21,7 @@ from rosbags.interfaces import QosDurability
 from ruamel.yaml import YAML
 from xirvio_ros.bag.kitti2bag import BagOptions, camera_topics, convert, scaled_projection
 from xirvio_ros.bag.reader import bag_topics, read_topics
-from xirvio_ros.geometry import matrix_from_euler_zyx, matrix_from_quat_xyzw, se3_inverse
+from xirvio_ros.core.geometry import matrix_from_euler_zyx, matrix_from_quat_xyzw, se3_inverse
 from xirvio_ros.kitti.calib import read_cam_to_cam
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.oxts import read_oxts
@@ -208,7 +208,7 @@ def test_existing_bag_needs_overwrite(synth_odometry, tmp_path):
     source = select_frames(open_source(synth_odometry), 0, 3)
     out = tmp_path / 'bag'
     convert(source, out, progress=False)
-    from xirvio_ros.errors import XirvioError
+    from xirvio_ros.core.errors import XirvioError
 
     with pytest.raises(XirvioError, match='--overwrite'):
         convert(source, out, progress=False)
@@ -268,7 +268,7 @@ def test_odometry_through_raw_root(big_odometry, tmp_path):
 
 
 def test_bench_convert_reports_each_storage(synth_raw):
-    from xirvio_ros.bench.convert import bench_convert
+    from xirvio_ros.app.bench.convert import bench_convert
 
     result = bench_convert(synth_raw, repeats=1)
     assert result.frames == 12 and result.size_hw == (64, 128)

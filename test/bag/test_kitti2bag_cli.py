@@ -22,7 +22,7 @@ import sys
 import time
 
 import pytest
-from xirvio_ros.cli import main
+from xirvio_ros.app.cli import main
 
 
 @pytest.fixture
@@ -154,7 +154,7 @@ def test_ctrl_c_leaves_no_bag(big_odometry, tmp_path):
     big_odometry(src, 3000)
     out_dir = tmp_path / 'out'
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'xirvio_ros.cli', 'kitti2bag', str(src), '-o', str(out_dir / 'b')],
+        [sys.executable, '-m', 'xirvio_ros.app.cli', 'kitti2bag', str(src), '-o', str(out_dir / 'b')],
         stderr=subprocess.PIPE,
         text=True,
         # A shell that starts jobs in the background hands them SIGINT ignored; Ctrl-C is what

@@ -19,7 +19,7 @@ import json
 import numpy as np
 from xirvio_ros.bag.kitti2bag import convert, EXTRINSIC_KEY, extrinsic_parameter, IMU_EXTRINSIC_KEY
 from xirvio_ros.bag.reader import bag_custom_data, read_topics
-from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw
+from xirvio_ros.core.geometry import make_pose, matrix_from_quat_xyzw
 from xirvio_ros.kitti.sources import open_source, select_frames
 from xirvio_ros.messages.convert import matrix_from_transform
 

@@ -16,7 +16,7 @@
 
 import pytest
 from xirvio_ros.bag.reader import require_topics
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 
 
 def test_require_topics_names_what_is_missing_and_what_is_there():

@@ -16,8 +16,8 @@
 """``xirvio bench convert``'s measurement: the report, and a synthetic drive as the source."""
 
 import pytest
-from xirvio_ros.bench.convert import bench_convert, bench_convert_synthetic, ConvertBench
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.app.bench.convert import bench_convert, bench_convert_synthetic, ConvertBench
+from xirvio_ros.core.errors import XirvioError
 
 
 def test_convert_report_text_with_and_without_a_source():

@@ -17,7 +17,7 @@
 import math
 
 import torch
-from xirvio_ros.bench.runtime import (
+from xirvio_ros.app.bench.runtime import (
     BackendBench,
     bench_warp,
     Bound,
@@ -28,7 +28,7 @@ from xirvio_ros.bench.runtime import (
     WARP_CAMERAS,
     warp_lines,
 )
-from xirvio_ros.export import export_model
+from xirvio_ros.learning.export import export_model
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.runtime.engine import Engine

@@ -19,8 +19,8 @@ import os
 
 import cv2
 import pytest
-from xirvio_ros.bench.synth import bench_synth, SynthBench
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.app.bench.synth import bench_synth, SynthBench
+from xirvio_ros.core.errors import XirvioError
 
 
 def test_bench_synth_times_one_sequence_and_restores_cores_and_threads():

@@ -15,11 +15,11 @@
 """The learning benchmark's plan: which KITTI trajectories, which pieces, which seeds."""
 
 import numpy as np
-from xirvio_ros.bench.learn import plan_learning_data, RECIPE
+from xirvio_ros.app.bench.learn import plan_learning_data, RECIPE
 from xirvio_ros.kitti.poses import read_poses
 from xirvio_ros.synth.degrade import IMU_KINDS
-from xirvio_ros.train.recipes import RECIPES
-from xirvio_ros.train.splits import EVAL_SEQUENCES, TRAIN_SEQUENCES
+from xirvio_ros.learning.train.recipes import RECIPES
+from xirvio_ros.learning.train.splits import EVAL_SEQUENCES, TRAIN_SEQUENCES
 
 
 def test_plan_covers_the_paper_split(kitti_data, tmp_path):

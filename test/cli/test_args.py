@@ -18,8 +18,8 @@ import argparse
 import io
 
 import pytest
-from xirvio_ros.cli.args import run, TRACEBACK_ENV
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.app.cli.args import run, TRACEBACK_ENV
+from xirvio_ros.core.errors import XirvioError
 
 
 def _args(func):

@@ -17,8 +17,8 @@
 from pathlib import Path
 
 import pytest
-from xirvio_ros.cli import main
-from xirvio_ros.modelfile import read_metadata
+from xirvio_ros.app.cli import main
+from xirvio_ros.modelfile.load import read_metadata
 
 
 def test_calibrate_then_eval_reports_the_consistency(

@@ -16,9 +16,9 @@ import subprocess
 import sys
 
 import pytest
-from xirvio_ros.cli import main
-from xirvio_ros.cli.args import parse_size
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.app.cli import main
+from xirvio_ros.app.cli.args import parse_size
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti.raw import read_raw_drive
 
 
@@ -104,7 +104,7 @@ def test_parse_size():
 
 def test_module_help_runs():
     out = subprocess.run(
-        [sys.executable, '-m', 'xirvio_ros.cli', 'synth', '--help'],
+        [sys.executable, '-m', 'xirvio_ros.app.cli', 'synth', '--help'],
         capture_output=True,
         text=True,
         check=True,

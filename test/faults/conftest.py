@@ -23,7 +23,7 @@ from pathlib import Path
 import shutil
 
 import pytest
-from xirvio_ros.cli import main
+from xirvio_ros.app.cli import main
 
 
 @pytest.fixture(scope='session')
@@ -35,8 +35,8 @@ def flow_cache(tmp_path_factory) -> Path:
 @pytest.fixture(scope='session')
 def fault_ckpt(synth_odometry, flow_cache, tmp_path_factory) -> Path:
     """Return the ``ckpt.pt`` of one training step of XIRVIO-tiny on the synthetic sequence."""
-    from xirvio_ros.train.config import TrainConfig
-    from xirvio_ros.train.loop import train
+    from xirvio_ros.learning.train.config import TrainConfig
+    from xirvio_ros.learning.train.loop import train
 
     run = tmp_path_factory.mktemp('faults_run') / 'run'
     cfg = TrainConfig(data=[synth_odometry], out=run, batch=2, iterations=2, max_steps=1,
@@ -48,7 +48,7 @@ def fault_ckpt(synth_odometry, flow_cache, tmp_path_factory) -> Path:
 @pytest.fixture(scope='session')
 def fault_model(fault_ckpt, tmp_path_factory) -> Path:
     """Return ``fault_ckpt`` exported to TorchScript."""
-    from xirvio_ros.export import export_checkpoint
+    from xirvio_ros.learning.export import export_checkpoint
 
     path = tmp_path_factory.mktemp('faults_model') / 'tiny.ts'
     export_checkpoint(fault_ckpt, path)

@@ -18,7 +18,7 @@ import argparse
 import time
 
 import pytest
-from xirvio_ros.cli import build_parser
+from xirvio_ros.app.cli import build_parser
 
 
 TRAIN = ['train', '--data', 'nowhere', '--out', 'nowhere']

@@ -90,7 +90,7 @@ def test_unwritable_target_is_one_line(
 
 def test_no_traceback_reaches_the_terminal(tmp_path):
     (tmp_path / 'a-file').write_text('x')
-    cmd = [sys.executable, '-m', 'xirvio_ros.cli', 'synth', '--frames', '2', '--out',
+    cmd = [sys.executable, '-m', 'xirvio_ros.app.cli', 'synth', '--frames', '2', '--out',
            str(tmp_path / 'a-file' / 'out'), '--quiet']  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1 and proc.stderr.count('\n') == 1, proc.stderr
@@ -124,7 +124,7 @@ def test_full_disk_is_one_line_and_leaves_nothing(xirvio, synth_odometry, full_d
 
 def test_full_disk_export_is_one_line_and_leaves_nothing(fault_ckpt, full_disk):
     # In a child process: torch's own file writer aborts the process on a full disk.
-    cmd = [sys.executable, '-m', 'xirvio_ros.cli', 'export', str(fault_ckpt), '-o',
+    cmd = [sys.executable, '-m', 'xirvio_ros.app.cli', 'export', str(fault_ckpt), '-o',
            str(full_disk / 'm.ts')]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1 and proc.stderr.count('\n') == 1, proc.stderr[-2000:]

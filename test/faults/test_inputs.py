@@ -38,7 +38,7 @@ from xirvio_ros.bag.reader import bag_topics, iter_raw
 from xirvio_ros.kitti.poses import write_poses
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
-from xirvio_ros.modelfile import METADATA_NAME, read_metadata
+from xirvio_ros.modelfile.load import METADATA_NAME, read_metadata
 
 
 IMAGE = '/kitti/camera_color_left/image_raw'
@@ -279,7 +279,7 @@ def test_sequences_of_one_pose_each_are_refused(xirvio, pose_dirs):
 
 
 def test_pooled_metrics_without_consecutive_results_are_nan_not_a_crash():
-    from xirvio_ros.metrics import pooled
+    from xirvio_ros.core.metrics import pooled
 
     gt = np.tile(np.eye(4), (3, 1, 1))
     gaps = np.array([True, False, True])
@@ -354,8 +354,8 @@ def test_metadata_that_is_a_list_is_refused(xirvio, synth_odometry, tiny_model, 
 
 
 def test_a_backend_that_contradicts_the_file_is_refused(tiny_model, tmp_path):
-    from xirvio_ros.errors import XirvioError
-    from xirvio_ros.modelfile import load_exported
+    from xirvio_ros.core.errors import XirvioError
+    from xirvio_ros.modelfile.load import load_exported
 
     _, meta = read_metadata(tiny_model)
     changed = _with(meta, 'flow_backend.name', 'raft_small')
@@ -371,7 +371,7 @@ def test_a_backend_that_contradicts_the_file_is_refused(tiny_model, tmp_path):
 def test_zero_imu_std_gives_no_numpy_warning(tiny_model, tmp_path):
     import warnings
 
-    from xirvio_ros.errors import XirvioError
+    from xirvio_ros.core.errors import XirvioError
     from xirvio_ros.runtime.engine import Engine
 
     _, meta = read_metadata(tiny_model)

@@ -60,7 +60,7 @@ def test_mat_imu_non_finite_is_refused_with_its_row(
 
 def test_source_built_in_code_with_nan_is_not_written(synth_odometry, tmp_path):
     from xirvio_ros.bag.kitti2bag import convert
-    from xirvio_ros.errors import XirvioError
+    from xirvio_ros.core.errors import XirvioError
     from xirvio_ros.kitti.sources import open_source
 
     source = open_source(synth_odometry)

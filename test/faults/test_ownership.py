@@ -25,7 +25,7 @@ import shutil
 import signal
 
 import pytest
-from xirvio_ros.fsutil import MANIFEST, Terminated
+from xirvio_ros.files.fsutil import MANIFEST, Terminated
 
 
 SYNTH = ['synth', '--frames', 2, '--size', '32x64', '--quiet', '--out']
@@ -180,7 +180,7 @@ def test_replay_plots_never_go_into_its_output_bag(xirvio, fault_bag, fault_mode
 
 def test_replay_plots_folder_follows_the_ownership_rule(xirvio, fault_bag, fault_model, tmp_path):
     from xirvio_ros.bag.replay import replay, write_plots
-    from xirvio_ros.errors import XirvioError
+    from xirvio_ros.core.errors import XirvioError
 
     summary = replay(fault_bag, fault_model, progress=False)
     mine = tmp_path / 'mine'
@@ -214,7 +214,7 @@ def test_replay_plots_folder_follows_the_ownership_rule(xirvio, fault_bag, fault
 def test_train_stopped_before_its_first_step_leaves_nothing(
     xirvio, synth_odometry, flow_cache, tmp_path, monkeypatch
 ):
-    from xirvio_ros.train import trainer
+    from xirvio_ros.learning.train import trainer
 
     def stopped(*args, **kwargs):
         raise Terminated(signal.SIGTERM)
@@ -234,8 +234,8 @@ def test_train_stopped_before_its_first_step_leaves_nothing(
 
 
 def test_a_new_run_needs_a_folder_of_its_own(xirvio, synth_odometry, flow_cache, tmp_path):
-    from xirvio_ros.train.config import TrainConfig
-    from xirvio_ros.train.loop import train
+    from xirvio_ros.learning.train.config import TrainConfig
+    from xirvio_ros.learning.train.loop import train
 
     project = tmp_path / 'project'
     project.mkdir()
@@ -257,7 +257,7 @@ def test_a_new_run_needs_a_folder_of_its_own(xirvio, synth_odometry, flow_cache,
 def test_eval_stopped_after_a_sequence_leaves_nothing(
     xirvio, fault_model, synth_odometry, flow_cache, tmp_path, monkeypatch
 ):
-    from xirvio_ros import evaluation
+    from xirvio_ros.learning import evaluate
 
     def stopped(*args, **kwargs):
         raise Terminated(signal.SIGTERM)
@@ -270,7 +270,7 @@ def test_eval_stopped_after_a_sequence_leaves_nothing(
 
 
 def test_a_link_planted_at_the_temporary_name_is_never_followed(tmp_path):
-    from xirvio_ros.fsutil import write_bytes_atomic
+    from xirvio_ros.files.fsutil import write_bytes_atomic
 
     victim = tmp_path / 'victim.txt'
     victim.write_text('precious')

@@ -33,10 +33,10 @@ import numpy as np
 import pytest
 from test_inputs import _altered, _replay_fails, _rewrite, _with, IMAGE
 import torch
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti.poses import write_poses
 from xirvio_ros.messages import typestore as ts
-from xirvio_ros.modelfile import METADATA_NAME, read_metadata
+from xirvio_ros.modelfile.load import METADATA_NAME, read_metadata
 
 
 BIN = Path(sys.executable).parent
@@ -68,7 +68,7 @@ def test_names_that_are_not_utf8_are_written_and_read(tmp_path):
 
 _KILLED_WRITER = """
 import os, signal, sys
-from xirvio_ros.fsutil import atomic_dir
+from xirvio_ros.files.fsutil import atomic_dir
 with atomic_dir(sys.argv[1], tool=sys.argv[2]) as work:
     (work / 'half.mcap').write_bytes(b'half a bag')
     os.kill(os.getpid(), signal.SIGKILL)
@@ -98,7 +98,7 @@ def test_the_next_run_removes_what_a_killed_run_left(xirvio, synth_odometry, tmp
 def test_a_temporary_folder_in_use_or_of_another_tool_is_kept(tmp_path, caplog):
     import fcntl
 
-    from xirvio_ros.fsutil import PARTIAL_MARK, remove_stale_partials
+    from xirvio_ros.files.fsutil import PARTIAL_MARK, remove_stale_partials
 
     replay = _killed_run(tmp_path / 'bag', 'replay')
     running = _killed_run(tmp_path / 'bag', 'kitti2bag')  # a second one; held as if running
@@ -426,7 +426,7 @@ def test_a_zero_quaternion_option_is_named(xirvio, synth_bag, tiny_model, tmp_pa
 )
 def test_a_pose_parameter_names_the_bad_number(values, said):
     # N04: "extrinsic must be [0.0] (from TF) or [x, y, z, qx, qy, qz, qw]" for 7 numbers.
-    from xirvio_ros.options import pose_parameter, validate_parameter
+    from xirvio_ros.core.options import pose_parameter, validate_parameter
 
     with pytest.raises(XirvioError) as exc:
         pose_parameter('extrinsic', values)
@@ -444,7 +444,7 @@ def test_a_pose_parameter_names_the_bad_number(values, said):
     ],
 )
 def test_frame_parameters_are_frame_ids_that_differ(odom, base, said):
-    from xirvio_ros.options import frame_parameters
+    from xirvio_ros.core.options import frame_parameters
 
     with pytest.raises(XirvioError) as exc:
         frame_parameters(odom, base)

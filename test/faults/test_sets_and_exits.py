@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 import pytest
-from xirvio_ros.cli import build_parser
+from xirvio_ros.app.cli import build_parser
 
 
 def _poses(path: Path, frames: int, scale: float = 1.0) -> None:
@@ -117,7 +117,7 @@ def test_paths_are_the_same_when_they_resolve_to_the_same_folder(xirvio, tmp_pat
 def test_every_list_option_of_every_subcommand_is_a_set():
     # One rule for all: a list option (nargs + or *, or repeatable) takes each entry once.
     # Fixed-length vectors (replay --extrinsic: nargs=7) are numbers, not sets.
-    from xirvio_ros.options import UniqueList
+    from xirvio_ros.core.options import UniqueList
 
     parser = build_parser()
     subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
@@ -134,9 +134,9 @@ def test_every_list_option_of_every_subcommand_is_a_set():
 
 
 def test_check_unique_names_the_option_for_library_callers():
-    from xirvio_ros.errors import XirvioError
-    from xirvio_ros.options import check_unique
-    from xirvio_ros.play import PlayOptions
+    from xirvio_ros.core.errors import XirvioError
+    from xirvio_ros.core.options import check_unique
+    from xirvio_ros.ros.play import PlayOptions
 
     check_unique(['00', '01'], '--seqs')
     with pytest.raises(XirvioError, match='--seqs: 01 is given twice'):
@@ -186,9 +186,9 @@ def test_kitti2bag_resize_downscales(xirvio, synth_odometry, tmp_path):
 def test_play_wait_timeout_range_is_the_same_in_help_and_check(xirvio, capsys):
     # The issue saw --wait-timeout 5000 pass the parser (its help said <= 86400) and then be
     # refused as (0, 3600]: the parser, --help and PlayOptions now share options.WAIT_TIMEOUT_S.
-    from xirvio_ros.errors import XirvioError
-    from xirvio_ros.options import WAIT_TIMEOUT_S
-    from xirvio_ros.play import PlayOptions
+    from xirvio_ros.core.errors import XirvioError
+    from xirvio_ros.core.options import WAIT_TIMEOUT_S
+    from xirvio_ros.ros.play import PlayOptions
 
     line = xirvio.fails('play', 'bag', '--wait-timeout', '5000', match='--wait-timeout')
     assert WAIT_TIMEOUT_S.describe() in line
@@ -213,7 +213,7 @@ def test_play_stopped_by_a_signal_exits_as_documented(live_bag, signum):
     # docs/reliability.md: a stop signal is how `xirvio play --loop` ends (as `ros2 bag play`):
     # it prints what it published and exits 0, within 2 s, without a traceback.
     pytest.importorskip('rclpy', reason='rclpy not installed (requirements-ros.txt)')
-    from xirvio_ros.play import Recorder
+    from xirvio_ros.ros.play import Recorder
 
     imu = '/kitti/oxts/imu'
     cmd = [str(Path(sys.executable).parent / 'xirvio'), 'play', str(live_bag), '--quiet',

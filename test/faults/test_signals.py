@@ -26,7 +26,7 @@ import pytest
 def _stop_midway(args, partial_glob, folder, signum):
     """Start ``xirvio ARGS``, wait for its partial output, send ``signum``; return the process."""
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'xirvio_ros.cli', *map(str, args)],
+        [sys.executable, '-m', 'xirvio_ros.app.cli', *map(str, args)],
         stderr=subprocess.PIPE,
         text=True,
         # A background job may be started with signals ignored; give the child the defaults.

@@ -14,7 +14,7 @@
 
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti.calib import (
     OdometryCalib,
     read_cam_to_cam,

@@ -15,7 +15,7 @@
 import numpy as np
 import pytest
 import scipy.io
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti.drive_map import ODOMETRY_TO_RAW
 from xirvio_ros.kitti.imu_mat import expected_rows, read_vsvio_imu, write_vsvio_imu
 

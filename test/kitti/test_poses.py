@@ -14,8 +14,8 @@
 
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import matrix_from_pose6
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import matrix_from_pose6
 from xirvio_ros.kitti.drive_map import ODOMETRY_TO_RAW
 from xirvio_ros.kitti.poses import read_poses, write_poses
 

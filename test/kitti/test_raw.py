@@ -17,7 +17,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti.oxts import FIELD_NAMES, OXTS_FIELDS, read_oxts, write_oxts
 from xirvio_ros.kitti.raw import read_raw_drive
 from xirvio_ros.kitti.timestamps import parse_utc_stamp

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 import pytest
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti import timestamps as ts
 
 

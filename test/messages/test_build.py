@@ -19,8 +19,8 @@ import hashlib
 
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import (
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import (
     make_pose,
     matrix_from_quat_xyzw,
     quat_xyzw_from_matrix,

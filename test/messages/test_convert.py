@@ -19,8 +19,8 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import make_pose, matrix_from_quat_xyzw
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
 from xirvio_ros.messages.convert import (

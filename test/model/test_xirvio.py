@@ -16,7 +16,7 @@
 
 import pytest
 import torch
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.model.config import preset, xirvio_l, xirvio_m, xirvio_s, XirvioConfig
 from xirvio_ros.model.critic import Critic
 from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder, RaftBackend
@@ -211,7 +211,7 @@ def test_parameter_counts_grow_with_variant():
 
 
 def test_model_info_prints_the_counts_of_the_code(capsys):
-    from xirvio_ros.cli import main
+    from xirvio_ros.app.cli import main
 
     counts = {v: parameter_counts(Xirvio(preset(v))) for v in ('tiny', 's', 'm', 'l')}
     assert main(['model-info', '--markdown']) == 0

@@ -21,11 +21,11 @@ import shutil
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.export import export_model
+from xirvio_ros.learning.export import export_model
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
-from xirvio_ros.native import load_kernel, NativeRefiner
-from xirvio_ros.options import Adaptive
+from xirvio_ros.modelfile.native import load_kernel, NativeRefiner
+from xirvio_ros.core.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 
 

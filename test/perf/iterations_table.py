@@ -21,7 +21,7 @@ Fixed iteration counts against adaptive iterations: t_rel, r_rel and ms a frame.
 
 Accuracy: for each sequence (``xirvio bench learn``'s held-out 05, 07, 10, flows from the
 cache) and each repeat (noise seeds 0, 1, ...), one run of every window at the cap (16) keeps
-the poses and critic scores of every iteration (:func:`xirvio_ros.inference.infer_windows`).
+the poses and critic scores of every iteration (:func:`xirvio_ros.modelfile.infer.infer_windows`).
 The refinement is causal and its noise is drawn once a call, so the run at I = k and the
 adaptive run are prefixes of it: fixed I = k selects the critic's best of the first k
 iterations, adaptive the best of the iterations its rule runs (:class:`Adaptive`, the rule of
@@ -34,7 +34,7 @@ window, one draw), median over ``--timed`` windows of the first sequence for eac
 modes in turn on each window, so that a change of load touches them alike); and
 the flow and encoding of a frame (DIS and ``encode_flow``, median over the same frames), so
 that a frame costs their sum. A file exported before adaptive iterations is exported again
-first (the same weights: :func:`xirvio_ros.export.export_model_file`).
+first (the same weights: :func:`xirvio_ros.learning.export.export_model_file`).
 """
 
 from __future__ import annotations
@@ -49,17 +49,17 @@ from typing import Any
 from eval_args import add_eval_args
 import numpy as np
 import torch
-from xirvio_ros.evaluation import (
+from xirvio_ros.learning.evaluate import (
     load_eval_items,
     load_model,
     step_owner,
     trajectory,
 )
-from xirvio_ros.export import export_model_file
-from xirvio_ros.inference import has_adaptive, infer_windows
-from xirvio_ros.metrics import evaluate
-from xirvio_ros.modelfile import load_exported
-from xirvio_ros.options import Adaptive
+from xirvio_ros.learning.export import export_model_file
+from xirvio_ros.modelfile.infer import has_adaptive, infer_windows
+from xirvio_ros.core.metrics import evaluate
+from xirvio_ros.modelfile.load import load_exported
+from xirvio_ros.core.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 
 

@@ -21,7 +21,7 @@ The bag is the demo's (``xirvio demo`` stage 2: a 300-frame synthetic drive at 1
 10 Hz, converted by kitti2bag), written to a temporary folder when ``--bag`` is not given;
 the model XIRVIO-S with fresh weights (seed 0), exported (its speed does not depend on its
 weights). The node runs as in ``xirvio demo`` (its extrinsic from the bag's metadata, the DDS
-settings of ``xirvio_ros.live``), ``xirvio play`` publishes the bag at ``--rate``, and a
+settings of ``xirvio_ros.ros.live``), ``xirvio play`` publishes the bag at ``--rate``, and a
 recorder keeps ``/xirvio/odom`` and ``/diagnostics``. The report is the node's last
 ``/diagnostics`` status: dropped frames, skipped inferences, the processing time of a frame
 (mean and maximum of the last 50) and the load, processing over the frame interval.
@@ -40,9 +40,9 @@ import time
 
 
 def _demo_bag(out: Path) -> Path:
-    """Write the demo's test bag (``xirvio_ros.demo``: seed 99, 300 frames, 128 x 256)."""
+    """Write the demo's test bag (``xirvio_ros.app.demo``: seed 99, 300 frames, 128 x 256)."""
     from xirvio_ros.bag.kitti2bag import convert
-    from xirvio_ros.demo import _synth, DemoConfig
+    from xirvio_ros.app.demo import _synth, DemoConfig
     from xirvio_ros.kitti.sources import open_source, select_frames
 
     cfg = DemoConfig()
@@ -53,7 +53,7 @@ def _demo_bag(out: Path) -> Path:
 
 def _s_model(out: Path) -> Path:
     import torch
-    from xirvio_ros.export import export_model
+    from xirvio_ros.learning.export import export_model
     from xirvio_ros.model.config import preset
     from xirvio_ros.model.xirvio import Xirvio
 
@@ -73,9 +73,9 @@ def main() -> int:
     args = parser.parse_args()
     from xirvio_ros.bag.kitti2bag import EXTRINSIC_KEY
     from xirvio_ros.bag.reader import bag_custom_data
-    from xirvio_ros.live import _dds_environment, _image_topic, wait_until_settled
-    from xirvio_ros.names import KITTI_IMU_TOPIC
-    from xirvio_ros.play import Recorder
+    from xirvio_ros.ros.live import _dds_environment, _image_topic, wait_until_settled
+    from xirvio_ros.core.names import KITTI_IMU_TOPIC
+    from xirvio_ros.ros.play import Recorder
 
     with tempfile.TemporaryDirectory() as tmp:
         bag = args.bag or _demo_bag(Path(tmp))

@@ -48,12 +48,12 @@ from eval_args import add_eval_args
 import numpy as np
 import torch
 from torch import nn, Tensor
-from xirvio_ros.evaluation import load_eval_items, load_model, step_owner, trajectory
-from xirvio_ros.inference import infer_windows
-from xirvio_ros.metrics import evaluate
+from xirvio_ros.learning.evaluate import load_eval_items, load_model, step_owner, trajectory
+from xirvio_ros.modelfile.infer import infer_windows
+from xirvio_ros.core.metrics import evaluate
 from xirvio_ros.model.config import preset, XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
-from xirvio_ros.modelfile import load_exported
+from xirvio_ros.modelfile.load import load_exported
 
 
 class Bf16:

@@ -53,7 +53,7 @@ def _worker(tree: str) -> None:
     sys.path.insert(0, tree)
     import numpy as np
     import torch
-    from xirvio_ros.export import export_model
+    from xirvio_ros.learning.export import export_model
     from xirvio_ros.model.config import preset
     from xirvio_ros.model.xirvio import Xirvio
     from xirvio_ros.runtime.engine import Engine
@@ -83,7 +83,7 @@ def _worker(tree: str) -> None:
             frames = np.load(req['frames'])
             warp = None
             if req.get('view'):  # the runtime warps each frame into the view before its flow
-                from xirvio_ros.camera import CameraWarp, parse_camera
+                from xirvio_ros.core.camera import CameraWarp, parse_camera
 
                 warp = CameraWarp(parse_camera('kitti', frames.shape[1:3]), engine.view)
             torch.manual_seed(1)
@@ -146,7 +146,7 @@ class _Side:
 def _render(count: int, path: Path, size_hw: tuple[int, int]) -> None:
     """Render ``count`` frames at ``size_hw`` through KITTI's field of view (``kitti``)."""
     import numpy as np
-    from xirvio_ros.camera import parse_camera
+    from xirvio_ros.core.camera import parse_camera
     from xirvio_ros.synth.render import Camera, Renderer
     from xirvio_ros.synth.trajectory import procedural_trajectory
     from xirvio_ros.synth.world import build_world

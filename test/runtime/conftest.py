@@ -31,7 +31,7 @@ def steady_model(tiny_model, tmp_path_factory) -> Path:
     shows as half the distance. (Training that far takes minutes on a CPU.)
     """
     import torch
-    from xirvio_ros.export import export_checkpoint
+    from xirvio_ros.learning.export import export_checkpoint
 
     run = tiny_model.parent / 'run' / 'ckpt.pt'
     ckpt = torch.load(run, map_location='cpu', weights_only=False)

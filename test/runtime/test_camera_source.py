@@ -16,11 +16,11 @@
 
 import numpy as np
 import pytest
-from xirvio_ros.camera import kitti_camera, pinhole
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.camera import kitti_camera, pinhole
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages.convert import camera_info_intrinsics
-from xirvio_ros.messages.diagnostics import camera_notes
+from xirvio_ros.runtime.status import camera_notes
 from xirvio_ros.runtime.camera_source import camera_k_parameter, CameraSource, HOLD_MAX
 
 

@@ -20,8 +20,8 @@ import time
 from bag_events import bag_camera, bag_events, feed
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.messages.diagnostics import diagnostics_summary
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.runtime.status import diagnostics_summary
 from xirvio_ros.runtime import sync
 from xirvio_ros.runtime.sync import IMU_KEEP_NS, Synchronizer
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
@@ -205,7 +205,7 @@ def test_degraded_steps_inflate_the_covariance(steady_model, events, clean_stead
 
 
 def test_late_extrinsic_re_expresses_the_path(steady_model, events):
-    from xirvio_ros.geometry import make_pose
+    from xirvio_ros.core.geometry import make_pose
 
     t_base_cam = make_pose(np.array([[0.0, 0, 1], [-1, 0, 0], [0, -1, 0]]), [1.2, -0.3, 0.8])
     _, known = _run(steady_model, events, t_base_cam=tuple(map(tuple, t_base_cam)))

@@ -15,7 +15,7 @@
 """The extrinsic resolver: parameters, lookups, waiting, the warning, chains of transforms."""
 
 import numpy as np
-from xirvio_ros.geometry import make_pose, se3_inverse, so3_exp
+from xirvio_ros.core.geometry import make_pose, se3_inverse, so3_exp
 from xirvio_ros.runtime.extrinsic import chain, ExtrinsicResolver, static_lookup
 
 

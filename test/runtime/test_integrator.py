@@ -17,7 +17,7 @@
 
 import numpy as np
 import pytest
-from xirvio_ros.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_exp, so3_log
+from xirvio_ros.core.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_exp, so3_log
 from xirvio_ros.runtime.integrator import (
     DEGRADED_INFLATION,
     Integrator,

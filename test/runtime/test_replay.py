@@ -23,9 +23,9 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from xirvio_ros.bag import reader
 from xirvio_ros.bag.reader import bag_topics, iter_messages, read_topics
 from xirvio_ros.bag.replay import replay, static_transforms
-from xirvio_ros.cli import main
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import make_pose, quat_xyzw_from_matrix
+from xirvio_ros.app.cli import main
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import make_pose, quat_xyzw_from_matrix
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
 from xirvio_ros.messages.convert import imu_to_numpy, stamp_ns
@@ -204,7 +204,7 @@ def test_the_bag_is_opened_and_read_once(tiny_model, synth_bag, tmp_path, monkey
 
 
 def test_image_topic_without_messages_is_one_error(tiny_model, synth_bag, tmp_path):
-    from xirvio_ros.errors import XirvioError
+    from xirvio_ros.core.errors import XirvioError
 
     image = '/kitti/camera_color_left/image_raw'
     bag = tmp_path / 'no_images'
@@ -238,9 +238,9 @@ def test_calibrated_model_publishes_its_uncertainty(tiny_model, calibrated_model
 def test_calibrated_model_publishes_weights_relative_to_its_held_out_mean(
     tiny_model, calibrated_model, synth_bag, tmp_path
 ):
-    from xirvio_ros.modelfile import load_exported
-    from xirvio_ros.names import WEIGHTS_TOPIC
-    from xirvio_ros.uncertainty import Calibration
+    from xirvio_ros.modelfile.load import load_exported
+    from xirvio_ros.core.names import WEIGHTS_TOPIC
+    from xirvio_ros.core.uncertainty import Calibration
 
     plain = replay(synth_bag, tiny_model, seed=0, progress=False)
     cal = replay(synth_bag, calibrated_model, tmp_path / 'out', seed=0, progress=False)
@@ -307,7 +307,7 @@ def test_a_camera_info_that_is_no_pinhole_is_one_error(tiny_model, synth_bag, tm
 def test_a_model_before_the_canonical_camera_needs_no_intrinsics(synth_bag, tmp_path):
     """The shipped model of before the camera (no metadata camera) replays a bag without any."""
     from xirvio_ros.runtime.engine import Engine
-    from xirvio_ros.shipped import default_model_path
+    from xirvio_ros.core.shipped import default_model_path
 
     if Engine(default_model_path(), warmup=False).view is not None:
         pytest.skip('the shipped model has a canonical camera now')
@@ -319,7 +319,7 @@ def test_a_model_before_the_canonical_camera_needs_no_intrinsics(synth_bag, tmp_
 def test_adaptive_iterations_stop_sooner_and_the_summary_says_how_many(
     tiny_model, synth_bag, original, capsys, tmp_path
 ):
-    from xirvio_ros.options import Adaptive
+    from xirvio_ros.core.options import Adaptive
 
     # No rise beats a threshold of 1000: every window stops after 1 + patience iterations.
     quick = replay(synth_bag, tiny_model, progress=False, adaptive=Adaptive(1000.0, 1))

@@ -20,17 +20,17 @@ import pytest
 import torch
 from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.bag.replay import replay, static_transforms
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.evaluation import step_owner, trajectory
-from xirvio_ros.geometry import se3_inverse
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.learning.evaluate import step_owner, trajectory
+from xirvio_ros.core.geometry import se3_inverse
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages.convert import image_to_numpy
-from xirvio_ros.modelfile import load_exported
-from xirvio_ros.names import BASE_FRAME
+from xirvio_ros.modelfile.load import load_exported
+from xirvio_ros.core.names import BASE_FRAME
 from xirvio_ros.runtime.extrinsic import static_lookup
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
-from xirvio_ros.train.flowcache import FlowSettings
-from xirvio_ros.train.windows import load_sequence
+from xirvio_ros.learning.flowcache import FlowSettings
+from xirvio_ros.learning.windows import load_sequence
 
 
 IMAGE = '/kitti/camera_color_left/image_raw'
@@ -101,7 +101,7 @@ def test_replay_equals_offline_evaluation(tiny_model, synth_bag, synth_odometry,
 
 
 def test_engine_infers_through_the_one_inference_path(tiny_model):
-    from xirvio_ros.inference import infer_draws
+    from xirvio_ros.modelfile.infer import infer_draws
     from xirvio_ros.runtime.engine import Engine
 
     engine = Engine(tiny_model, 'cpu', warmup=False)

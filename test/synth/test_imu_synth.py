@@ -14,8 +14,8 @@
 
 import numpy as np
 import pytest
-from xirvio_ros.geometry import make_pose, so3_exp, so3_log
-from xirvio_ros.imu import GRAVITY_MPS2
+from xirvio_ros.core.geometry import make_pose, so3_exp, so3_log
+from xirvio_ros.core.imu import GRAVITY_MPS2
 from xirvio_ros.synth.imu import (
     imu_motion,
     ImuNoise,

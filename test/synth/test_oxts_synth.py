@@ -13,7 +13,7 @@
 # limitations under the License.
 
 import numpy as np
-from xirvio_ros.geometry import make_pose
+from xirvio_ros.core.geometry import make_pose
 from xirvio_ros.kitti.oxts import FIELD_INDEX, oxts_poses_enu
 from xirvio_ros.kitti.raw import read_raw_drive
 from xirvio_ros.synth.imu import imu_motion, NO_NOISE, simulate_imu, T_CAM_IMU

@@ -15,7 +15,7 @@
 import cv2
 import numpy as np
 import pytest
-from xirvio_ros.geometry import se3_inverse
+from xirvio_ros.core.geometry import se3_inverse
 from xirvio_ros.synth.render import kitti_like_camera, Renderer
 from xirvio_ros.synth.trajectory import procedural_trajectory
 from xirvio_ros.synth.world import build_world, CAMERA_HEIGHT_M, ROAD_CLEARANCE_M

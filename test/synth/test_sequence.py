@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 import pytest
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.odometry import read_odometry_sequence
 from xirvio_ros.kitti.poses import read_poses
@@ -125,7 +125,7 @@ def test_ctrl_c_leaves_nothing(tmp_path):
         [
             sys.executable,
             '-m',
-            'xirvio_ros.cli',
+            'xirvio_ros.app.cli',
             'synth',
             '--frames',
             '400',

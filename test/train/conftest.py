@@ -17,7 +17,7 @@
 
 import numpy as np
 import pytest
-from xirvio_ros.train.windows import SequenceSteps
+from xirvio_ros.learning.windows import SequenceSteps
 
 
 def _steps(gyro: np.ndarray, targets: np.ndarray) -> SequenceSteps:

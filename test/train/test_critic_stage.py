@@ -21,18 +21,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.checkpoint import read_checkpoint, write_checkpoint
-from xirvio_ros.train.config import TrainConfig
-from xirvio_ros.train.critic_stage import (
+from xirvio_ros.learning.checkpoint import read_checkpoint, write_checkpoint
+from xirvio_ros.learning.train.config import TrainConfig
+from xirvio_ros.learning.train.critic_stage import (
     SpeedBalancedBatches,
     stage_changes,
     stage_lr,
     stage_reserve_s,
     STAGE_SPEED_EDGES_M,
 )
-from xirvio_ros.train.logs import STAGE_FIELDS
-from xirvio_ros.train.loop import train
-from xirvio_ros.train.windows import WindowSet
+from xirvio_ros.learning.train.logs import STAGE_FIELDS
+from xirvio_ros.learning.train.loop import train
+from xirvio_ros.learning.windows import WindowSet
 
 
 def _stage_cfg(data: Path, out: Path, cache: Path, **kw) -> TrainConfig:

@@ -23,7 +23,7 @@ import torch
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.encoders import RaftBackend, resize_flow
 from xirvio_ros.model.xirvio import Xirvio
-from xirvio_ros.train.flowcache import cached_flows, FlowSettings, raft_flows
+from xirvio_ros.learning.flowcache import cached_flows, FlowSettings, raft_flows
 
 
 def test_flow_cache_reuses_and_keys(synth_odometry, tmp_path):

@@ -17,7 +17,7 @@
 
 import csv
 
-from xirvio_ros.train.logs import LOG_FIELDS, RunLog
+from xirvio_ros.learning.train.logs import LOG_FIELDS, RunLog
 
 
 def test_a_log_is_written_and_flushed_row_by_row(tmp_path):

@@ -23,12 +23,12 @@ import sys
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.checkpoint import model_from_checkpoint
-from xirvio_ros.cli import main
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.train.config import TrainConfig
-from xirvio_ros.train.logs import LOG_FIELDS
-from xirvio_ros.train.loop import train
+from xirvio_ros.learning.checkpoint import model_from_checkpoint
+from xirvio_ros.app.cli import main
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.learning.train.config import TrainConfig
+from xirvio_ros.learning.train.logs import LOG_FIELDS
+from xirvio_ros.learning.train.loop import train
 
 
 def _cfg(data: Path, out: Path, cache: Path, **kw) -> TrainConfig:
@@ -143,7 +143,7 @@ def test_existing_run_needs_resume(synth_odometry, tmp_path, capsys):
 
 def _gloo_run(data: Path, out: Path, cache: Path, nproc: int) -> tuple[list[float], list[float]]:
     cmd = [sys.executable, '-m', 'torch.distributed.run', '--nproc_per_node', str(nproc)]
-    cmd += ['--master_port', str(29500 + os.getpid() % 1000 + nproc), '-m', 'xirvio_ros.cli']
+    cmd += ['--master_port', str(29500 + os.getpid() % 1000 + nproc), '-m', 'xirvio_ros.app.cli']
     cmd += ['train', '--data', str(data), '--out', str(out), '--quiet', '--max-steps', '5']
     cmd += ['--batch', '4', '--iterations', '3', '--dropout', '0', '--cache', str(cache)]
     cmd += ['--norm', 'group']  # BatchNorm would normalise each rank's slice on its own

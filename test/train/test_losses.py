@@ -18,7 +18,7 @@ import math
 
 import pytest
 import torch
-from xirvio_ros.train.losses import (
+from xirvio_ros.learning.train.losses import (
     adversarial_loss,
     bias_losses,
     critic_loss,

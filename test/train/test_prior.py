@@ -18,8 +18,8 @@
 import numpy as np
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
-from xirvio_ros.train.prior import fit_prior
-from xirvio_ros.train.windows import WindowSet
+from xirvio_ros.learning.train.prior import fit_prior
+from xirvio_ros.learning.windows import WindowSet
 
 
 def test_prior_fit_recovers_the_gyro_to_camera_rotation(steps_of):

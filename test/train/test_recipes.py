@@ -20,11 +20,11 @@ import math
 from pathlib import Path
 
 import pytest
-from xirvio_ros.checkpoint import read_checkpoint
-from xirvio_ros.cli import main
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.train.config import TrainConfig
-from xirvio_ros.train.recipes import DEFAULT_RECIPE, RECIPES, train_config
+from xirvio_ros.learning.checkpoint import read_checkpoint
+from xirvio_ros.app.cli import main
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.learning.train.config import TrainConfig
+from xirvio_ros.learning.train.recipes import DEFAULT_RECIPE, RECIPES, train_config
 
 
 #: Every value the paper fixes (table I, section III-C), as TrainConfig fields.

@@ -16,10 +16,10 @@
 """The paper's KITTI split: which sequences a run trains on, and what it says about them."""
 
 import pytest
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.train.config import TrainConfig
-from xirvio_ros.train.loop import train
-from xirvio_ros.train.splits import EVAL_SEQUENCES, TRAIN_SEQUENCES, training_sequences
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.learning.train.config import TrainConfig
+from xirvio_ros.learning.train.loop import train
+from xirvio_ros.learning.train.splits import EVAL_SEQUENCES, TRAIN_SEQUENCES, training_sequences
 
 
 def test_the_split_is_the_papers():

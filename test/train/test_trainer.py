@@ -23,11 +23,11 @@ import time
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.train.config import TrainConfig
-from xirvio_ros.train.flowcache import FlowSettings
-from xirvio_ros.train.loop import train
-from xirvio_ros.train.trainer import model_config, Trainer
-from xirvio_ros.train.windows import load_sequence, WindowSet
+from xirvio_ros.learning.train.config import TrainConfig
+from xirvio_ros.learning.flowcache import FlowSettings
+from xirvio_ros.learning.train.loop import train
+from xirvio_ros.learning.train.trainer import model_config, Trainer
+from xirvio_ros.learning.windows import load_sequence, WindowSet
 
 
 def _lr_column(out: Path) -> list[float]:
@@ -100,8 +100,8 @@ def test_the_critic_stage_time_is_measured_on_the_joint_steps(synth_odometry, tm
 
 
 def test_named_sequences_that_are_not_there_are_named(synth_odometry, tmp_path):
-    from xirvio_ros.errors import XirvioError
-    from xirvio_ros.train.trainer import load_data
+    from xirvio_ros.core.errors import XirvioError
+    from xirvio_ros.learning.train.trainer import load_data
 
     cfg = TrainConfig(data=[synth_odometry], out=tmp_path / 'r', sequences=['07'], progress=False)
     with pytest.raises(XirvioError, match=r'none of the sequences 07 .* found under .*--seqs'):

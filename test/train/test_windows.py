@@ -18,11 +18,11 @@
 import numpy as np
 import pytest
 import torch
-from xirvio_ros.geometry import matrix_from_pose6, relative_poses
+from xirvio_ros.core.geometry import matrix_from_pose6, relative_poses
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.poses import read_poses
-from xirvio_ros.train.flowcache import FlowSettings
-from xirvio_ros.train.windows import load_sequence, split_validation, WindowSet
+from xirvio_ros.learning.flowcache import FlowSettings
+from xirvio_ros.learning.windows import load_sequence, split_validation, WindowSet
 
 
 def test_windows_match_poses_and_imu(synth_odometry, tmp_path):

@@ -47,14 +47,9 @@ import numpy as np
 from numpy.typing import NDArray
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from tqdm import tqdm
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import atomic_dir, not_owned, read_image_file
-from xirvio_ros.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
-from xirvio_ros.kitti.sources import CAMERA_NAMES, KittiSource
-from xirvio_ros.kitti.timestamps import format_utc_stamp, ROS_MAX_S
-from xirvio_ros.messages import build as m
-from xirvio_ros.messages import typestore as ts
-from xirvio_ros.names import (
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
+from xirvio_ros.core.names import (
     BASE_FRAME,
     IMU_FRAME,
     kitti_camera_frame,
@@ -62,8 +57,13 @@ from xirvio_ros.names import (
     ODOM_FRAME,
     TF_STATIC_TOPIC,
 )
-from xirvio_ros.names import KITTI_IMU_TOPIC as IMU_TOPIC
-from xirvio_ros.names import KITTI_TRUTH_TOPIC as TRUTH_TOPIC
+from xirvio_ros.core.names import KITTI_IMU_TOPIC as IMU_TOPIC
+from xirvio_ros.core.names import KITTI_TRUTH_TOPIC as TRUTH_TOPIC
+from xirvio_ros.files.fsutil import atomic_dir, not_owned, read_image_file
+from xirvio_ros.kitti.sources import CAMERA_NAMES, KittiSource
+from xirvio_ros.kitti.timestamps import format_utc_stamp, ROS_MAX_S
+from xirvio_ros.messages import build as m
+from xirvio_ros.messages import typestore as ts
 
 
 #: The bag metadata's custom_data key holding vio_node's ``extrinsic`` for the camera written.
@@ -408,7 +408,7 @@ def _utc(t_ns: int) -> str:
         return f'{t_ns} ns'
 
 
-#: The mark of kitti2bag's bags (:func:`xirvio_ros.fsutil.not_owned`).
+#: The mark of kitti2bag's bags (:func:`xirvio_ros.files.fsutil.not_owned`).
 TOOL = 'kitti2bag'
 
 

@@ -23,7 +23,7 @@ from typing import Any
 
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.messages.convert import check_tf_message
 from xirvio_ros.messages.typestore import TF_MESSAGE, TYPESTORE
 

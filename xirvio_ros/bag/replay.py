@@ -29,7 +29,7 @@ waiting for IMU are released, degraded). Frames of reference, resolved once by a
   model's convention (x forward, y left, z up).
 
 Camera: a model with a canonical camera warps every image from the bag's camera into it (see
-:mod:`xirvio_ros.camera`): the intrinsics come from ``intrinsics`` (``fx, fy, cx, cy``; the size
+:mod:`xirvio_ros.core.camera`): the intrinsics come from ``intrinsics`` (``fx, fy, cx, cy``; the size
 from the images) if given, else from the ``sensor_msgs/CameraInfo`` topic beside the image
 topic (``.../image_raw`` -> ``.../camera_info``, as image_transport pairs them) or
 ``camera_info_topic``; a change mid-bag rebuilds the warp between frames. Images wait for the
@@ -69,10 +69,22 @@ from numpy.typing import NDArray
 from rosbags.rosbag2 import StoragePlugin, Writer
 from tqdm import tqdm
 from xirvio_ros.bag.reader import BagReader, BagTopic
-from xirvio_ros.camera import Intrinsics, pinhole
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import atomic_dir, check_output, owned_by
-from xirvio_ros.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_log
+from xirvio_ros.core.camera import Intrinsics, pinhole
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_log
+from xirvio_ros.core.metrics import ate_m, evaluate, Metrics
+from xirvio_ros.core.names import (
+    BASE_FRAME,
+    ODOM_FRAME,
+    ODOM_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    WEIGHTS_TOPIC,
+)
+from xirvio_ros.core.names import KITTI_TRUTH_TOPIC as DEFAULT_TRUTH_TOPIC
+from xirvio_ros.core.options import Adaptive
+from xirvio_ros.core.uncertainty import Consistency, coverage, nees, step_errors
+from xirvio_ros.files.fsutil import atomic_dir, check_output, owned_by
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
 from xirvio_ros.messages.convert import (
@@ -83,22 +95,10 @@ from xirvio_ros.messages.convert import (
     matrix_from_transform,
     stamp_ns,
 )
-from xirvio_ros.metrics import ate_m, evaluate, Metrics
-from xirvio_ros.names import (
-    BASE_FRAME,
-    ODOM_FRAME,
-    ODOM_TOPIC,
-    TF_STATIC_TOPIC,
-    TF_TOPIC,
-    WEIGHTS_TOPIC,
-)
-from xirvio_ros.names import KITTI_TRUTH_TOPIC as DEFAULT_TRUTH_TOPIC
-from xirvio_ros.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.extrinsic import ExtrinsicResolver, static_lookup
 from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
-from xirvio_ros.uncertainty import Consistency, coverage, nees, step_errors
 
 
 MATCH_NS = 20_000_000
@@ -435,7 +435,7 @@ class _Pass:
         return self.runtime
 
 
-#: The mark of replay's output bag and of its plots folder (:func:`xirvio_ros.fsutil.not_owned`).
+#: The mark of replay's output bag and of its plots folder (:func:`xirvio_ros.files.fsutil.not_owned`).
 TOOL = 'replay'
 PLOTS_TOOL = 'replay --plots'
 
@@ -453,7 +453,7 @@ def check_plots(
     Raises
     ------
     XirvioError
-        As :func:`xirvio_ros.fsutil.check_output`.
+        As :func:`xirvio_ros.files.fsutil.check_output`.
 
     """
     overwrite = overwrite or _is_earlier_plots(Path(plots))
@@ -491,7 +491,7 @@ def write_plots(
     The folder is built under a temporary name and marked as replay's, so that a later run
     replaces it (and only it: :func:`check_plots`).
     """
-    from xirvio_ros.plots import plot_replay
+    from xirvio_ros.files.plots import plot_replay
 
     overwrite = overwrite or _is_earlier_plots(Path(plots))
     with atomic_dir(
@@ -530,7 +530,7 @@ def replay(
     image topic) give the images' camera (module doc). ``adaptive``: stop each window's
     iterations once the critic has converged (``iterations`` is the cap); the summary says how
     many ran. ``native_iterations``: G_T's iterations by the compiled kernel where it can
-    (:mod:`xirvio_ros.native`; the summary says which ran them).
+    (:mod:`xirvio_ros.modelfile.native`; the summary says which ran them).
     """
     bag = Path(bag)
     if out is not None:  # before the pass: a refused output fails at once

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 
 
 @dataclass(frozen=True)

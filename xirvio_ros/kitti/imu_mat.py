@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 import scipy.io
 from scipy.io.matlab import MatReadError
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 
 
 VARIABLE = 'imu_data_interp'

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti.calib import OdometryCalib, read_odometry_calib, read_rigid
 from xirvio_ros.kitti.poses import PoseFile, read_poses
 from xirvio_ros.kitti.timestamps import read_times_ns

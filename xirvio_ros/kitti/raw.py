@@ -30,7 +30,7 @@ import re
 
 import numpy as np
 from numpy.typing import NDArray
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti.calib import CameraCalib, read_cam_to_cam, read_rigid, t_rectcam_cam0unrect
 from xirvio_ros.kitti.odometry import list_images
 from xirvio_ros.kitti.oxts import OxtsData, read_oxts

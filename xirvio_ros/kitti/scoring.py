@@ -16,7 +16,7 @@
 Scoring KITTI pose files: a results folder against a ground-truth folder (``xirvio eval --gt``).
 
 The files are read by :mod:`xirvio_ros.kitti.poses` (both layouts: 12 numbers a line, or a frame
-index and 12 numbers); the figures are :mod:`xirvio_ros.metrics`'.
+index and 12 numbers); the figures are :mod:`xirvio_ros.core.metrics`'.
 """
 
 from __future__ import annotations
@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.metrics import evaluate, Metrics, pooled
+from xirvio_ros.core.options import check_sequence_names
 from xirvio_ros.kitti.poses import read_poses
-from xirvio_ros.metrics import evaluate, Metrics, pooled
-from xirvio_ros.options import check_sequence_names
 
 
 Array = NDArray[np.float64]

@@ -39,8 +39,8 @@ import re
 
 import numpy as np
 from numpy.typing import NDArray
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import matrix_from_euler_zyx, se3_inverse
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import matrix_from_euler_zyx, se3_inverse
 from xirvio_ros.kitti.calib import read_rigid
 from xirvio_ros.kitti.drive_map import raw_drive_for
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, row_times_ns

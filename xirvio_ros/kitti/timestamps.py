@@ -28,8 +28,8 @@ from pathlib import Path
 import re
 import time
 
-from xirvio_ros.errors import at_line, XirvioError
-from xirvio_ros.fsutil import read_text
+from xirvio_ros.core.errors import at_line, XirvioError
+from xirvio_ros.files.fsutil import read_text
 
 
 #: The last second a ROS 2 stamp can hold (``builtin_interfaces/Time.sec`` is an int32).

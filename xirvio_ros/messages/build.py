@@ -18,7 +18,7 @@ ROS 2 Jazzy messages built from numpy arrays and integer nanosecond stamps, by f
 Every builder takes a :class:`MessageTypes` first: the message classes to fill. The node passes
 rclpy's, bags pass the ``rosbags`` Jazzy type store's (:func:`rosbags_types`), so kitti2bag,
 ``xirvio replay`` and ``vio_node`` build their messages with the same functions; the node's
-outputs are built from a runtime :class:`~xirvio_ros.runtime.estimator.Estimate` by
+outputs are built from a runtime ``Estimate`` (the fields of :class:`Estimate`) by
 :func:`odometry_msg`, :func:`weights_msg` and :func:`transform_msg`, which use the builders.
 
 Conventions (REP-103, REP-105, REP-145):
@@ -32,12 +32,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import functools
-from typing import Any, TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
 from xirvio_ros.messages.typestore import (
     CAMERA_INFO,
     IMAGE,
@@ -49,8 +49,23 @@ from xirvio_ros.messages.typestore import (
 )
 
 
-if TYPE_CHECKING:  # only its fields are read; importing the runtime would load torch
-    from xirvio_ros.runtime.estimator import Estimate  # noqa: I300 (ruff wants two lines)
+class Estimate(Protocol):
+    """
+    What the builders read of one estimate: the runtime's ``Estimate`` has these fields.
+
+    Written as a protocol so that this layer depends on ``core`` only.
+    """
+
+    t_ns: int
+    pose: NDArray[np.float64]  # [4, 4] T_odom_base
+    pose_cov: NDArray[np.float64]  # [6, 6]
+    twist: NDArray[np.float64]  # [6] in base_link
+    twist_cov: NDArray[np.float64]  # [6, 6]
+    weights: NDArray[np.float64]  # [C]
+
+    @property
+    def quat_xyzw(self) -> NDArray[np.float64]:
+        """The orientation of :attr:`pose`."""
 
 
 @dataclass(frozen=True)

@@ -32,10 +32,9 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from xirvio_ros.camera import DISTORTION_MODELS, Intrinsics
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw
-from xirvio_ros.runtime.extrinsic import rigid_pose
+from xirvio_ros.core.camera import DISTORTION_MODELS, Intrinsics
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import make_pose, matrix_from_quat_xyzw, rigid_pose
 
 
 ENCODINGS = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1, 'mono16': 1}

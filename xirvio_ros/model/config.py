@@ -45,8 +45,8 @@ import json
 import math
 from typing import Any
 
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.names import MODALITIES
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.names import MODALITIES
 
 
 VARIANTS = ('tiny', 's', 'm', 'l')
@@ -75,7 +75,7 @@ class XirvioConfig:
         image_hw: Model image size (height, width); flow is in pixels at this size.
         flow_input_hw: Size the flow field is resized to before the 2-D ResNet.
         view_hw: Size of the canonical view the flow backend sees (KITTI 00's field of view,
-            :func:`xirvio_ros.camera.canonical_camera`): every image is warped into it from
+            :func:`xirvio_ros.core.camera.canonical_camera`): every image is warped into it from
             its own camera. ``(0, 0)``: none (a model from before the canonical camera, which
             takes images as they come).
         flow_scale_px: Flow is divided by this before the ResNet.

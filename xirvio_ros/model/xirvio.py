@@ -50,8 +50,8 @@ depends on the pose accumulator.
 
 import torch
 from torch import nn, Tensor
-from xirvio_ros.adaptive import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_scan
-from xirvio_ros.imu import gyro_step_mean
+from xirvio_ros.core.adaptive import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_scan
+from xirvio_ros.core.imu import gyro_step_mean
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.critic import Critic, CriticContext
 from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder
@@ -221,7 +221,7 @@ class Xirvio(nn.Module):
         """
         Return what G_T's iterations take of a window's draws, for a runner outside the network.
 
-        :meth:`infer` split for :mod:`xirvio_ros.native`: the draws as :meth:`infer` makes
+        :meth:`infer` split for :mod:`xirvio_ros.modelfile.native`: the draws as :meth:`infer` makes
         them (the same noise for the same seed), then the start ``[M B, S, 6]``, the noise
         ``[M B, S, Z]``, the policy weights, the encodings, the IMU condition, the pose scale
         ``[6]`` and every decoder layer's :meth:`DecoderLayer.context

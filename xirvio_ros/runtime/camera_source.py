@@ -31,7 +31,7 @@ from __future__ import annotations
 from collections import deque
 from typing import Any
 
-from xirvio_ros.camera import Intrinsics, pinhole, pinhole_k
+from xirvio_ros.core.camera import Intrinsics, pinhole, pinhole_k
 
 
 #: Images kept while waiting for the first CameraInfo (older ones are dropped, counted).

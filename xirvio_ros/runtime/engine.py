@@ -18,8 +18,8 @@ Engine: the exported model and its flow backend.
 :class:`Engine` loads a ``.ts`` file (refusing metadata the runtime cannot use), picks the device
 (``auto``: CUDA when available), warms up, and offers ``encode_pair`` (one flow and one encoding
 per new frame) and ``infer`` (one window's Monte-Carlo draws with the run-time iteration count,
-their mean and covariance: :func:`xirvio_ros.inference.infer_draws`, the path evaluation takes
-too; with :class:`~xirvio_ros.options.Adaptive` settings the iterations stop once the critic
+their mean and covariance: :func:`xirvio_ros.modelfile.infer.infer_draws`, the path evaluation takes
+too; with :class:`~xirvio_ros.core.options.Adaptive` settings the iterations stop once the critic
 has converged, where the file has ``infer_adaptive``: :attr:`Engine.adaptive_available`). It
 also reads what the runtime needs to know about the training data from the metadata: the frame
 interval, the IMU convention and normalisation. The estimator is in
@@ -36,19 +36,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 import torch
-from xirvio_ros.device import pick_device
-from xirvio_ros.dis_flow import DisFlow, to_gray
-from xirvio_ros.inference import ADAPTIVE_METHOD, Draws, has_adaptive, infer_draws
-from xirvio_ros.modelfile import load_exported, model_view
-from xirvio_ros.native import (
+from xirvio_ros.core.device import pick_device
+from xirvio_ros.core.dis_flow import DisFlow, to_gray
+from xirvio_ros.core.options import Adaptive
+from xirvio_ros.core.uncertainty import Calibration, flow_magnitude_px
+from xirvio_ros.modelfile.infer import ADAPTIVE_METHOD, Draws, has_adaptive, infer_draws
+from xirvio_ros.modelfile.load import load_exported, model_view
+from xirvio_ros.modelfile.native import (
     load_kernel,
     NATIVE_METHODS,
     native_methods_of,
     NativeInfer,
     NativeRefiner,
 )
-from xirvio_ros.options import Adaptive
-from xirvio_ros.uncertainty import Calibration, flow_magnitude_px
 
 
 #: Largest difference of the native path's outputs from the file's (poses, covariance,
@@ -80,7 +80,7 @@ class Engine:
         """
         Load and check ``model_path``; raise :class:`XirvioError` with the reason if bad.
 
-        ``native``: run G_T's iterations by :mod:`xirvio_ros.native`'s kernel where it can
+        ``native``: run G_T's iterations by :mod:`xirvio_ros.modelfile.native`'s kernel where it can
         (a CPU, a C compiler, a file with the split ``infer``); :attr:`native_reason` says why
         not, and the file's own iterations run.
         """
@@ -257,9 +257,9 @@ class Engine:
         """
         One window: visual ``[S, N_C]``, IMU ``[S, K, 6]`` -> its ``samples`` draws (one batch).
 
-        :class:`~xirvio_ros.inference.Draws` of one window (``B = 1``): each draw's pose,
+        :class:`~xirvio_ros.modelfile.infer.Draws` of one window (``B = 1``): each draw's pose,
         weights, critic scores and choice, and their mean and covariance. With ``adaptive``
-        at most ``iterations`` run (:attr:`Draws.iterations <xirvio_ros.inference.Draws>`
+        at most ``iterations`` run (:attr:`Draws.iterations <xirvio_ros.modelfile.infer.Draws>`
         says how many); a file without adaptive iterations raises :class:`XirvioError`.
         """
         t0 = time.perf_counter()

@@ -44,7 +44,7 @@ counted); until there are three, the model's training interval.
 
 Images are warped from their camera (:meth:`Estimator.set_camera`: from ``camera_info``, a
 parameter or a bag) into the model's canonical camera before the flow
-(:class:`~xirvio_ros.camera.CameraWarp`); a model from before the canonical camera takes them
+(:class:`~xirvio_ros.core.camera.CameraWarp`); a model from before the canonical camera takes them
 as they come. A new camera is applied between frames, as below.
 
 IMU samples are rotated into the model's IMU convention (x forward, y left, z up: KITTI OXTS)
@@ -55,11 +55,11 @@ against the training one; both problems are reported in :attr:`Estimator.warning
 
 Monte-Carlo: the ``samples`` draws run as one batch (:meth:`Engine.infer
 <xirvio_ros.runtime.engine.Engine.infer>`); the pose is their mean, the step covariance their
-spread (:func:`~xirvio_ros.inference.mean_covariance`), and ``selected`` the iteration that
+spread (:func:`~xirvio_ros.modelfile.infer.mean_covariance`), and ``selected`` the iteration that
 most draws' critic chose (ties: the lower index), with every draw's choice in
 ``selected_per_draw``. With one draw the spread is zero and the step covariance is the floor.
 
-Adaptive iterations (``adaptive``, :class:`~xirvio_ros.options.Adaptive`): each window stops
+Adaptive iterations (``adaptive``, :class:`~xirvio_ros.core.options.Adaptive`): each window stops
 refining once the critic has converged, at most ``iterations``; each estimate says how many ran
 (:attr:`Estimate.iterations`). A model file exported before them runs the fixed count and
 :attr:`Estimator.warnings` says so.
@@ -77,21 +77,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 import torch
-from xirvio_ros.camera import CameraWarp, COVERAGE_WARN, Intrinsics
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import quat_xyzw_from_matrix
-from xirvio_ros.imu import (
+from xirvio_ros.core.camera import CameraWarp, COVERAGE_WARN, Intrinsics
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import quat_xyzw_from_matrix
+from xirvio_ros.core.imu import (
     DEFAULT_MAX_IMU_GAP_NS,
     gyro_rotation,
     gyro_step_mean_np,
     resample_step,
 )
-from xirvio_ros.inference import Draws
-from xirvio_ros.options import Adaptive
+from xirvio_ros.core.options import Adaptive
+from xirvio_ros.core.uncertainty import step_features
+from xirvio_ros.modelfile.infer import Draws
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.integrator import bridge_step, Integrator
 from xirvio_ros.runtime.sync import FrameItem, IMU_KEEP_NS
-from xirvio_ros.uncertainty import step_features
 
 
 LOG = logging.getLogger('xirvio_ros.runtime')

@@ -30,13 +30,13 @@ Of the IMU only the rotation is used: the samples are turned by it into the mode
 from __future__ import annotations
 
 from collections.abc import Callable
-import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import make_pose, matrix_from_quat_xyzw, se3_inverse
-from xirvio_ros.options import POSE_PART
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import (
+    se3_inverse,
+)
 
 
 #: ``(parent, child) -> T_parent_child`` ``[4, 4]``, or None while it is unknown.
@@ -49,47 +49,8 @@ IMU_EXTRINSIC_HINT = 'imu_extrinsic:=[x, y, z, qx, qy, qz, qw]'
 #: The sources before anything is known, and when the IMU is used as received.
 WAITING = 'waiting for TF'
 IMU_AS_RECEIVED = 'as received (taken as x forward, y left, z up)'
-#: A transform's quaternion may be this far (relative) from unit norm; it is normalised.
-QUAT_NORM_TOLERANCE = 1e-3
-#: The largest translation part of a transform [m] (as the pose parameters' range).
-MAX_TRANSLATION_M = POSE_PART.hi
 #: A pose's 3x3 part may be this far (max abs of ``R R^T - I``) from a rotation.
 ROTATION_TOLERANCE = 1e-3
-
-
-def _numbers(values: NDArray[np.float64]) -> str:
-    return '(' + ', '.join(f'{v:.6g}' for v in values) + ')'
-
-
-def rigid_pose(
-    translation: ArrayLike, quat_xyzw: ArrayLike, where: str = 'transform'
-) -> NDArray[np.float64]:
-    """
-    Return ``[4, 4]`` from a translation and an ``x, y, z, w`` quaternion, both checked.
-
-    The translation must be finite, the quaternion finite and of unit norm within
-    :data:`QUAT_NORM_TOLERANCE` (it is then normalised).
-
-    Raises
-    ------
-    XirvioError
-        ``WHERE: ...`` naming the bad part and what was expected.
-
-    """
-    t = np.asarray(translation, dtype=np.float64).reshape(3)
-    q = np.asarray(quat_xyzw, dtype=np.float64).reshape(4)
-    if not np.all(np.abs(t) <= MAX_TRANSLATION_M):  # NaN fails too
-        raise XirvioError(
-            f'{where}: translation {_numbers(t)}: expected finite metres, at most '
-            f'{MAX_TRANSLATION_M:g} in size each'
-        )
-    norm = math.hypot(*(float(v) for v in q))  # no overflow; NaN or inf for such parts
-    if not abs(norm - 1.0) <= QUAT_NORM_TOLERANCE:
-        raise XirvioError(
-            f'{where}: rotation quaternion (x, y, z, w) {_numbers(q)} has norm {norm:.6g}; '
-            'expected a unit quaternion (norm 1, e.g. (0, 0, 0, 1) for no rotation)'
-        )
-    return make_pose(matrix_from_quat_xyzw(q / norm), t)
 
 
 def check_rigid(pose: ArrayLike, where: str) -> NDArray[np.float64]:

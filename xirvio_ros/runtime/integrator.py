@@ -30,13 +30,13 @@ perturbed pose is ``(exp(d_rot) R, p + d_p)``. A step's covariance is over the s
 perturbation of ``C`` in the camera frame of its first image:
 
 - step, for a calibrated model (its file carries an ``uncertainty`` calibration): the fitted
-  per-step covariance (:mod:`xirvio_ros.uncertainty`), plus the drive terms (a scale error and
+  per-step covariance (:mod:`xirvio_ros.core.uncertainty`), plus the drive terms (a scale error and
   a rotation bias, constant over a drive, carried as extra states); otherwise the Monte-Carlo
-  spread of the draws (:func:`xirvio_ros.inference.mean_covariance`) plus a floor
+  spread of the draws (:func:`xirvio_ros.modelfile.infer.mean_covariance`) plus a floor
   (``STEP_FLOOR_STD``: 0.01 m and 0.001 rad per step, our choice, so that one noise sample
   never claims certainty). Either is multiplied by ``DEGRADED_INFLATION`` for a degraded step;
 - path: first-order propagation ``S' = A S A^T + G S_step G^T`` (and the drive terms':
-  :func:`xirvio_ros.uncertainty.propagate`) with
+  :func:`xirvio_ros.core.uncertainty.propagate`) with
   ``A = [[I, -[R_P t_C]x], [0, I]]`` and ``G = diag(R_P, R_P)``, which carries the heading
   uncertainty into the position (the L-shaped-path test checks it against a Monte-Carlo run);
 - pose: the path covariance moved to the base frame with
@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from xirvio_ros.geometry import (
+from xirvio_ros.core.geometry import (
     make_pose,
     matrix_from_pose6,
     se3_inverse,
@@ -58,7 +58,7 @@ from xirvio_ros.geometry import (
     skew,
     so3_exp,
 )
-from xirvio_ros.uncertainty import propagate, step_bias_covariance
+from xirvio_ros.core.uncertainty import propagate, step_bias_covariance
 
 
 Array = NDArray[np.float64]
@@ -83,7 +83,7 @@ class Integrator:
         Start at identity; ``t_base_cam`` is the camera's pose in ``base_link``.
 
         ``bias_cov`` ``[4, 4]``: the drive terms of a calibrated model
-        (:attr:`xirvio_ros.uncertainty.Calibration.bias_covariance`), used by calibrated steps.
+        (:attr:`xirvio_ros.core.uncertainty.Calibration.bias_covariance`), used by calibrated steps.
         """
         self.bias_cov = bias_cov
         self.set_extrinsic(np.eye(4) if t_base_cam is None else t_base_cam)
@@ -150,7 +150,7 @@ class Integrator:
         dt_s
             Its duration.
         cov_cam
-            ``[6, 6]`` spread of the step (:attr:`xirvio_ros.inference.Draws.covariance`), or
+            ``[6, 6]`` spread of the step (:attr:`xirvio_ros.modelfile.infer.Draws.covariance`), or
             None; with ``calibrated`` the calibrated step covariance.
         degraded
             Inflate the step's covariance by ``DEGRADED_INFLATION``.

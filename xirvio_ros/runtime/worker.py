@@ -50,9 +50,9 @@ import time
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from xirvio_ros.camera import Intrinsics
-from xirvio_ros.imu import DEFAULT_MAX_IMU_GAP_NS
-from xirvio_ros.options import Adaptive
+from xirvio_ros.core.camera import Intrinsics
+from xirvio_ros.core.imu import DEFAULT_MAX_IMU_GAP_NS
+from xirvio_ros.core.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate, Estimator
 from xirvio_ros.runtime.sync import FrameItem, Synchronizer
@@ -86,7 +86,7 @@ class RuntimeConfig:
     camera: Intrinsics | None = None
     #: Adaptive iterations (``iterations`` is the cap); None: a fixed count.
     adaptive: Adaptive | None = None
-    #: Run G_T's iterations by the native kernel where it can (:mod:`xirvio_ros.native`).
+    #: Run G_T's iterations by the native kernel where it can (:mod:`xirvio_ros.modelfile.native`).
     native_iterations: bool = True
 
 

@@ -33,7 +33,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from xirvio_ros.errors import XirvioError
+from xirvio_ros.core.errors import XirvioError
 
 
 CAMERA_KINDS = ('dark', 'blur', 'blackout', 'frozen', 'occluder')

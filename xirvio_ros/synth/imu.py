@@ -17,7 +17,7 @@ IMU simulation along a synthetic trajectory, and the synthetic camera-IMU rig.
 
 Samples are ``[ax, ay, az, wx, wy, wz]`` at 100 Hz in the IMU frame (x forward, y left, z up):
 specific force (gravity included, so a level IMU at rest reads ``az = +9.81``; gravity is
-:data:`xirvio_ros.imu.GRAVITY_W`) and body angular rate, from a cubic spline of the IMU position
+:data:`xirvio_ros.core.imu.GRAVITY_W`) and body angular rate, from a cubic spline of the IMU position
 and a rotation spline of its orientation.
 
 Noise model (defaults in :class:`ImuNoise`, roughly a good automotive MEMS unit at 100 Hz): white
@@ -32,8 +32,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
-from xirvio_ros.geometry import make_pose
-from xirvio_ros.imu import GRAVITY_W
+from xirvio_ros.core.geometry import make_pose
+from xirvio_ros.core.imu import GRAVITY_W
 from xirvio_ros.synth.trajectory import Trajectory
 
 

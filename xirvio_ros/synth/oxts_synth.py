@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
-from xirvio_ros.geometry import euler_zyx_from_matrix
+from xirvio_ros.core.geometry import euler_zyx_from_matrix
 from xirvio_ros.kitti.oxts import (
     FIELD_INDEX,
     FIELD_NAMES,

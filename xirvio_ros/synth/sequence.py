@@ -17,7 +17,7 @@
 
 The result reads back through :mod:`xirvio_ros.kitti` like real KITTI. The same config and seed
 give the same bytes. Output goes to a temporary folder renamed when complete (see
-:func:`xirvio_ros.fsutil.atomic_dir`).
+:func:`xirvio_ros.files.fsutil.atomic_dir`).
 """
 
 from __future__ import annotations
@@ -31,9 +31,9 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
-from xirvio_ros.camera import parse_camera
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.fsutil import atomic_dir, check_output, not_owned
+from xirvio_ros.core.camera import parse_camera
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.files.fsutil import atomic_dir, check_output, not_owned
 from xirvio_ros.kitti.calib import write_cam_to_cam, write_odometry_calib, write_rigid
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, write_vsvio_imu
 from xirvio_ros.kitti.odometry import IMU_CALIB_NAME
@@ -94,7 +94,7 @@ class SynthConfig:
     ----------
         frames: Number of images (10 Hz).
         height, width: Image size in pixels.
-        camera: The camera that renders them (:func:`xirvio_ros.camera.parse_camera`; default
+        camera: The camera that renders them (:func:`xirvio_ros.core.camera.parse_camera`; default
             ``square``, the shipped model's): ``kitti`` (KITTI 00's camera scaled to the size
             per axis; at 256x512 the canonical view),
             ``kitti:NN``, ``square`` (square pixels, KITTI's horizontal field of view: the
@@ -173,7 +173,7 @@ class SynthSummary:
         ]
 
 
-#: The mark of synth's outputs (:func:`xirvio_ros.fsutil.not_owned`).
+#: The mark of synth's outputs (:func:`xirvio_ros.files.fsutil.not_owned`).
 TOOL = 'synth'
 
 

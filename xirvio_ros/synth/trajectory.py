@@ -33,8 +33,8 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation, RotationSpline
-from xirvio_ros.errors import XirvioError
-from xirvio_ros.geometry import make_pose
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.geometry import make_pose
 
 
 IMU_RATE_HZ = 100
