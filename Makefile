@@ -21,7 +21,7 @@ demo: setup
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(VENV)/bin/mypy xirvio_ros/ros/node.py xirvio_ros/ros/vio_node.py xirvio_ros/ros/play.py xirvio_ros/ros/live.py
+	$(VENV)/bin/mypy xirvio_ros/ros/node.py xirvio_ros/ros/vio_node.py xirvio_ros/ros/play.py xirvio_ros/ros/recorder.py xirvio_ros/ros/live.py
 
 test: lint
 	$(PY) -m pytest -n 2 --dist loadgroup -q

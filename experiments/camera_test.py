@@ -46,7 +46,7 @@ CAMERAS = (
 DRIVES = (('06', 0, 51), ('07', 100, 51))
 
 
-def _path_lengths(summary) -> tuple[float, float]:
+def path_lengths(summary) -> tuple[float, float]:
     """Estimated and true path length [m] over the same stamps (origin, then every estimate)."""
     pts = [(t, p) for e in summary.estimates for t, p in (e.extra or [(e.t_ns, e.pose)])]
     stamps = np.array(sorted(summary.truth))
@@ -88,7 +88,7 @@ def camera_rows(kitti: Path, model: Path, out: Path) -> list[dict]:
             if not bag.is_dir():
                 convert(select_frames(open_source(root), None, None), bag, progress=False)
             summary = replay(bag, model, seed=0, progress=False)
-            est, truth = _path_lengths(summary)
+            est, truth = path_lengths(summary)
             rows.append({
                 'seq': seq, 'drive': f'{seq} {first}-{first + frames - 1}', 'camera': name,
                 'coverage': summary.stats.view_coverage, 'path_m': est, 'truth_m': truth,

@@ -40,11 +40,11 @@ import torch
 from xirvio_ros.app.bench.learn import RECIPE, render_learning_data
 from xirvio_ros.learning.checkpoint import checkpoint_config, read_checkpoint
 from xirvio_ros.learning.evaluate import evaluate_sequence
-from xirvio_ros.modelfile.load import read_metadata
 from xirvio_ros.learning.flowcache import FlowSettings
 from xirvio_ros.learning.train.recipes import train_config
 from xirvio_ros.learning.train.trainer import load_data, Trainer
 from xirvio_ros.learning.windows import load_sequence, split_validation
+from xirvio_ros.modelfile.load import read_metadata
 
 
 def _read(path: Path) -> dict:

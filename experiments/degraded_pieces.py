@@ -32,6 +32,15 @@ from pathlib import Path
 
 from xirvio_ros.app.bench import learn
 from xirvio_ros.synth.degrade import CAMERA_KINDS
+from xirvio_ros.synth.sequence import SynthConfig, synthesize
+
+
+def _render(job: tuple[SynthConfig, Path]) -> Path:
+    """Render one planned piece (``learn.plan_learning_data``'s job), unless it is there."""
+    cfg, root = job
+    if not root.is_dir():
+        synthesize(cfg, root, progress=False)
+    return root
 
 
 def main() -> None:
@@ -50,7 +59,7 @@ def main() -> None:
     )
     todo = [j for j in jobs if j[1].parent.name == 'train' and not j[1].is_dir()]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        for root in pool.map(learn._job, todo):
+        for root in pool.map(_render, todo):
             print(f'rendered {root}', flush=True)
     for name in ('test', 'test_degraded'):
         link = args.out / name

@@ -29,7 +29,12 @@ import json
 from pathlib import Path
 
 import torch
-from xirvio_ros.learning.checkpoint import CKPT_FORMAT, load_weights, read_checkpoint, write_checkpoint
+from xirvio_ros.learning.checkpoint import (
+    CKPT_FORMAT,
+    load_weights,
+    read_checkpoint,
+    write_checkpoint,
+)
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.modelfile.load import METADATA_NAME

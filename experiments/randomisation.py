@@ -33,7 +33,7 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-from camera_test import _path_lengths
+from camera_test import path_lengths
 from xirvio_ros.bag.kitti2bag import convert
 from xirvio_ros.bag.replay import replay
 from xirvio_ros.kitti.sources import open_source, select_frames
@@ -92,7 +92,7 @@ def main() -> None:
         for model in args.model:
             for seq, first, frames in DRIVES:
                 bag = _bag(args.kitti, args.out, seq, first, frames, k)
-                est, truth = _path_lengths(replay(bag, model, seed=0, progress=False))
+                est, truth = path_lengths(replay(bag, model, seed=0, progress=False))
                 err = 100.0 * (est / truth - 1.0)
                 key = f'{model} {seq}'
                 base.setdefault(key, err)

@@ -28,11 +28,11 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from xirvio_ros.learning.evaluate import evaluate_sequence, load_model
 from xirvio_ros.core.names import MODALITIES
-from xirvio_ros.synth.degrade import read_sidecar, SIDECAR
+from xirvio_ros.learning.evaluate import evaluate_sequence, load_model
 from xirvio_ros.learning.flowcache import FlowSettings
 from xirvio_ros.learning.windows import load_sequence
+from xirvio_ros.synth.degrade import read_sidecar, SIDECAR
 
 
 def _weights(model, root: Path, cache: Path):

@@ -22,15 +22,29 @@ import pytest
 
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = sorted((ROOT / 'experiments').glob('*.py'))
+EXPERIMENTS = ROOT / 'experiments'
+
+
+def _scripts() -> list[Path]:
+    """Every script under experiments/, perf/ included (a module such as eval_args.py is none)."""
+    found = sorted(EXPERIMENTS.rglob('*.py'))
+    return [path for path in found if "if __name__ == '__main__':" in path.read_text()]
+
+
+SCRIPTS = _scripts()
 
 
 def test_the_experiments_are_found():
-    names = {path.name for path in SCRIPTS}
+    names = {str(path.relative_to(EXPERIMENTS)) for path in SCRIPTS}
     assert {'critic_selection.py', 'real_drive.py', 'standstill_picks.py'} <= names, names
+    perf = {'iterations_table.py', 'live_headroom.py', 'precision.py', 'side_by_side.py'}
+    assert {f'perf/{name}' for name in perf} <= names, names
+    assert (EXPERIMENTS / 'perf' / 'eval_args.py').is_file()  # what two of them import
 
 
-@pytest.mark.parametrize('script', SCRIPTS, ids=[path.name for path in SCRIPTS])
+@pytest.mark.parametrize(
+    'script', SCRIPTS, ids=[str(path.relative_to(EXPERIMENTS)) for path in SCRIPTS]
+)
 def test_experiment_answers_help(script):
     proc = subprocess.run(
         [sys.executable, str(script.relative_to(ROOT)), '--help'],

@@ -23,7 +23,7 @@ main = pytest.importorskip('ament_flake8.main', reason='ament_flake8 not availab
 
 ROOT = Path(__file__).resolve().parents[1]
 # The package's own sources, named so that a virtual environment inside the checkout is not linted.
-PATHS = ['xirvio_ros', 'test', 'launch', 'setup.py']
+PATHS = ['xirvio_ros', 'test', 'experiments/perf', 'launch', 'setup.py']
 
 
 @pytest.mark.flake8

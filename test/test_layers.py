@@ -97,8 +97,15 @@ def _folder_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
                 common += 1
             if common == len(a) and src in packages:
                 continue  # a face naming its own children
-            if common == len(b) and dst in packages and dst != 'xirvio_ros' and a[-1] != '__main__':
-                raise AssertionError(f'{src} imports its own package face {dst}: import the module')
+            if (
+                common == len(b)
+                and dst in packages
+                and dst != 'xirvio_ros'
+                and a[-1] != '__main__'
+            ):
+                raise AssertionError(
+                    f'{src} imports its own package face {dst}: import the module'
+                )
             if common >= min(len(a), len(b)):
                 continue
             out.setdefault('.'.join(a[: common + 1]), set()).add('.'.join(b[: common + 1]))

@@ -22,7 +22,7 @@ import pytest
 main = pytest.importorskip('ament_pep257.main', reason='ament_pep257 not available (no ROS 2)')
 
 ROOT = Path(__file__).resolve().parents[1]
-PATHS = ['xirvio_ros', 'test', 'launch', 'setup.py']
+PATHS = ['xirvio_ros', 'test', 'experiments/perf', 'launch', 'setup.py']
 
 
 @pytest.mark.linter

@@ -154,7 +154,15 @@ def test_ctrl_c_leaves_no_bag(big_odometry, tmp_path):
     big_odometry(src, 3000)
     out_dir = tmp_path / 'out'
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'xirvio_ros.app.cli', 'kitti2bag', str(src), '-o', str(out_dir / 'b')],
+        [
+            sys.executable,
+            '-m',
+            'xirvio_ros.app.cli',
+            'kitti2bag',
+            str(src),
+            '-o',
+            str(out_dir / 'b'),
+        ],
         stderr=subprocess.PIPE,
         text=True,
         # A shell that starts jobs in the background hands them SIGINT ignored; Ctrl-C is what

@@ -12,10 +12,12 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Reading bags: a missing topic is one error that names the topics the bag has."""
+"""Reading bags: a missing topic is one error that names the topics the bag has; counts."""
+
+from dataclasses import replace
 
 import pytest
-from xirvio_ros.bag.reader import require_topics
+from xirvio_ros.bag.reader import BAG_READS, bag_topics, iter_messages, require_topics
 from xirvio_ros.core.errors import XirvioError
 
 
@@ -24,3 +26,12 @@ def test_require_topics_names_what_is_missing_and_what_is_there():
     require_topics('b', [], set())
     with pytest.raises(XirvioError, match=r'^b: no topic /c, /d \(topics: /a, /b\)$'):
         require_topics('b', ['/c', '/a', '/d'], ['/b', '/a'])
+
+
+def test_the_counts_say_how_often_bags_are_opened_and_read(synth_bag):
+    before = replace(BAG_READS)
+    bag_topics(synth_bag)  # opened, its topics read from the index: no pass
+    assert (BAG_READS.opened - before.opened, BAG_READS.passes - before.passes) == (1, 0)
+    for _ in iter_messages(synth_bag, ['/kitti/oxts/imu']):
+        pass
+    assert (BAG_READS.opened - before.opened, BAG_READS.passes - before.passes) == (2, 1)

@@ -12,13 +12,19 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Fault class: unchecked arguments. Every number has a range, stated in --help; data caps."""
+"""
+Fault class: unchecked arguments. Every number has a range, stated in --help; data caps.
 
-import argparse
+The node's parameters too: a pose (extrinsic) names the bad number, the frames are frame ids
+that differ. A comment names the case of issue 20's table a test comes from (E07, N04, ...).
+"""
+
 import time
 
 import pytest
 from xirvio_ros.app.cli import build_parser
+from xirvio_ros.app.cli.args import subcommand_options
+from xirvio_ros.core.errors import XirvioError
 
 
 TRAIN = ['train', '--data', 'nowhere', '--out', 'nowhere']
@@ -55,23 +61,15 @@ def test_bad_arguments_are_one_line_and_exit_1(xirvio, args, match):
     assert time.perf_counter() - began < 5  # refused at the command line, before any work
 
 
-def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            return dict(action.choices)
-    return {}
-
-
 def test_every_numeric_option_has_a_range_in_its_help():
-    subs = _subcommands(build_parser())
-    assert {'synth', 'train', 'replay', 'play', 'bench'} <= set(subs)
-    for name, sub in subs.items():
-        for action in sub._actions:
-            unchecked = action.type in (int, float) and action.choices is None
-            assert not unchecked, f'xirvio {name} {action.option_strings}: no range'
-            describe = getattr(action.type, 'describe', None)
-            if describe is not None:
-                assert describe() in (action.help or ''), (name, action.dest)
+    options = list(subcommand_options(build_parser()))
+    assert {'synth', 'train', 'replay', 'play', 'bench'} <= {name for name, _, _ in options}
+    for name, strings, action in options:
+        unchecked = action.type in (int, float) and action.choices is None
+        assert not unchecked, f'xirvio {name} {list(strings)}: no range'
+        describe = getattr(action.type, 'describe', None)
+        if describe is not None:
+            assert describe() in (action.help or ''), (name, action.dest)
 
 
 def test_train_batch_is_capped_by_the_windows(xirvio, synth_odometry, flow_cache, tmp_path):
@@ -92,3 +90,57 @@ def test_start_stamps_fit_a_ros_stamp(xirvio, tmp_path):
         xirvio.fails('synth', '--frames', 3, '--size', '32x64', '--layout', 'raw', '--start',
                      start, '--out', tmp_path / 's', '--quiet', match='2038-01-19')  # fmt: skip
     assert list(tmp_path.iterdir()) == []
+
+
+def test_kitti2bag_start_keeps_every_stamp_in_ros_range(xirvio, synth_odometry, tmp_path):
+    # F12: "internal error error: 'i' format requires -2147483648 <= number <= 2147483647".
+    line = xirvio.fails('kitti2bag', synth_odometry, '-o', tmp_path / 'bag', '--quiet', '--start',
+                        '2038-01-19 03:14:07', match='the image stamped 2038-01-19')  # fmt: skip
+    assert 'the range of a ROS 2 stamp' in line and 'earlier --start' in line
+    assert list(tmp_path.iterdir()) == []
+
+
+# Options and the node's parameters (E07, N04, N11, N12; N05, N06 in test_inputs.py) --------
+
+
+def test_a_zero_quaternion_option_is_named(xirvio, synth_bag, tiny_model, tmp_path):
+    # E07: "a pose is x y z qx qy qz qw (a non-zero quaternion), got [...]": no option named.
+    for option in ('--imu-extrinsic', '--extrinsic'):
+        said = f'{option}: quaternion qx qy qz qw [0.0, 0.0, 0.0, 0.0] has norm 0'
+        xirvio.fails('replay', synth_bag, '--model', tiny_model, option, *[0] * 7, match=said)
+
+
+@pytest.mark.parametrize(
+    ('values', 'said'),
+    [
+        ([float('nan'), 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], 'extrinsic x is nan; expected a finite'),
+        ([0.0, 0.0, 1e300, 0.0, 0.0, 0.0, 1.0], 'extrinsic z is 1e+300; expected a finite'),
+        ([1.0, 2.0], 'or [x, y, z, qx, qy, qz, qw], got 2 numbers'),
+    ],
+)
+def test_a_pose_parameter_names_the_bad_number(values, said):
+    # N04: "extrinsic must be [0.0] (from TF) or [x, y, z, qx, qy, qz, qw]" for 7 numbers.
+    from xirvio_ros.core.options import pose_parameter, validate_parameter
+
+    with pytest.raises(XirvioError) as exc:
+        pose_parameter('extrinsic', values)
+    assert said in str(exc.value) and 'pass -p "extrinsic:=' in str(exc.value)
+    assert said in validate_parameter('extrinsic', values)  # the run-time check says the same
+
+
+@pytest.mark.parametrize(
+    ('odom', 'base', 'said'),
+    [
+        ('base_link', 'base_link', "odom_frame and base_frame are both 'base_link'"),  # N11
+        ('', 'base_link', "odom_frame must be a frame id such as odom or base_link, got ''"),
+        ('odom', ' ', 'base_frame must be a frame id'),  # N12
+        ('/odom', 'base_link', "odom_frame '/odom': a tf2 frame id has no leading slash"),
+    ],
+)
+def test_frame_parameters_are_frame_ids_that_differ(odom, base, said):
+    from xirvio_ros.core.options import frame_parameters
+
+    with pytest.raises(XirvioError) as exc:
+        frame_parameters(odom, base)
+    assert said in str(exc.value)
+    assert frame_parameters('odom', 'base_link') == ('odom', 'base_link')

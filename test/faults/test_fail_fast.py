@@ -56,7 +56,7 @@ def test_export_follows_the_overwrite_rule(xirvio, fault_ckpt, fault_model, tmp_
 
 
 def test_second_train_on_the_same_folder_fails_at_once(xirvio, synth_odometry, tmp_path):
-    from xirvio_ros.files.fsutil import run_lock
+    from xirvio_ros.files.lock import run_lock
 
     run = tmp_path / 'run'
     with run_lock(run):  # as a first `xirvio train --out run` holds it

@@ -12,11 +12,19 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Fault class: writes outside ``--out``. Names follow the KITTI patterns; nothing escapes."""
+"""
+Fault class: writes outside ``--out``. Names follow the KITTI patterns; nothing escapes.
+
+Nor is anything read outside the folders given: a sequence name is never made into a path
+(B08 of issue 20's table).
+"""
 
 import os
 
+import numpy as np
 import pytest
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.kitti.poses import write_poses
 
 
 @pytest.mark.parametrize(
@@ -45,3 +53,16 @@ def test_kitti2bag_sequence_is_a_kitti_name(xirvio, synth_odometry, tmp_path):
     xirvio.fails('kitti2bag', synth_odometry, '--sequence', '../../poses', '-o', tmp_path / 'b',
                  '--quiet', match='name of a folder')  # fmt: skip
     assert os.listdir(tmp_path) == []
+
+
+def test_scoring_never_builds_a_path_from_a_sequence_name(xirvio, tmp_path):
+    # B08: --seqs ../gt/00 read gt/../gt/00.txt: any file outside --gt could be read.
+    from xirvio_ros.kitti.scoring import score_files
+
+    gt = tmp_path / 'gt'
+    gt.mkdir()
+    write_poses(gt / '00.txt', np.tile(np.eye(4), (3, 1, 1)))
+    xirvio.fails('eval', '--gt', gt, '--results', gt, '--seqs', '../gt/00',
+                 match="argument --seqs: '../gt/00' is a path, not a sequence name")  # fmt: skip
+    with pytest.raises(XirvioError, match="--seqs: '../gt/00' is a path"):
+        score_files(gt, gt, ['../gt/00'])

@@ -25,7 +25,8 @@ import shutil
 import signal
 
 import pytest
-from xirvio_ros.files.fsutil import MANIFEST, Terminated
+from xirvio_ros.app.signals import Terminated
+from xirvio_ros.files.ownership import MANIFEST
 
 
 SYNTH = ['synth', '--frames', 2, '--size', '32x64', '--quiet', '--out']
@@ -179,7 +180,8 @@ def test_replay_plots_never_go_into_its_output_bag(xirvio, fault_bag, fault_mode
 
 
 def test_replay_plots_folder_follows_the_ownership_rule(xirvio, fault_bag, fault_model, tmp_path):
-    from xirvio_ros.bag.replay import replay, write_plots
+    from xirvio_ros.bag.plots import write_plots
+    from xirvio_ros.bag.replay import replay
     from xirvio_ros.core.errors import XirvioError
 
     summary = replay(fault_bag, fault_model, progress=False)
@@ -257,10 +259,11 @@ def test_a_new_run_needs_a_folder_of_its_own(xirvio, synth_odometry, flow_cache,
 def test_eval_stopped_after_a_sequence_leaves_nothing(
     xirvio, fault_model, synth_odometry, flow_cache, tmp_path, monkeypatch
 ):
-    from xirvio_ros.learning import evaluate
 
     def stopped(*args, **kwargs):
         raise Terminated(signal.SIGTERM)
+
+    from xirvio_ros.learning import evaluate as evaluation
 
     monkeypatch.setattr(evaluation, 'imu_only_baseline', stopped)  # after results/00.txt
     out = tmp_path / 'ev'
@@ -270,7 +273,7 @@ def test_eval_stopped_after_a_sequence_leaves_nothing(
 
 
 def test_a_link_planted_at_the_temporary_name_is_never_followed(tmp_path):
-    from xirvio_ros.files.fsutil import write_bytes_atomic
+    from xirvio_ros.files.atomic import write_bytes_atomic
 
     victim = tmp_path / 'victim.txt'
     victim.write_text('precious')

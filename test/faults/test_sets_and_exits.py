@@ -16,9 +16,10 @@
 Fault class: silent wrong results from the command line (issue 20).
 
 A list option that names a set (sequences, data roots, topics, degradations) refuses a repeated
-entry instead of counting it twice; an empty text option is refused instead of meaning its
-default; ``kitti2bag --resize`` only downscales; ``xirvio play`` ends on a stop signal with the
-documented exit status.
+entry instead of counting it twice; every sequence asked for is evaluated (or trained on) or
+refused, never dropped without a word (B03-B05 of issue 20's table); an empty text option is
+refused instead of meaning its default; ``kitti2bag --resize`` only downscales; ``xirvio play``
+ends on a stop signal with the documented exit status.
 """
 
 import argparse
@@ -29,9 +30,11 @@ import subprocess
 import sys
 import time
 
+from faultkit import eval_command
 import numpy as np
 import pytest
 from xirvio_ros.app.cli import build_parser
+from xirvio_ros.app.cli.args import subcommand_options
 
 
 def _poses(path: Path, frames: int, scale: float = 1.0) -> None:
@@ -73,6 +76,31 @@ def test_eval_of_distinct_sequences_still_pools_them(xirvio, pose_files):
     rows = {ln.split()[0]: ln.split() for ln in out.splitlines()[1:]}
     assert set(rows) == {'09', '10', 'all'}
     assert int(rows['all'][-1]) == int(rows['09'][-1]) + int(rows['10'][-1])
+
+
+@pytest.mark.parametrize(
+    ('seq', 'said'),
+    [
+        ('01', 'has no sequences/01 (it has 00)'),  # B05
+        ('0', 'has no sequences/0 (it has 00)'),  # B04
+        ('../00', "'../00' is a path, not a sequence name"),  # B03
+    ],
+)
+def test_every_sequence_asked_for_is_evaluated_or_refused(
+    xirvio, tiny_model, synth_odometry, flow_cache, tmp_path, seq, said
+):
+    # B03-B05: eval --seqs 00 01 evaluated 00 and dropped 01 without a word.
+    args = eval_command(tiny_model, synth_odometry, flow_cache, tmp_path / 'e', '00', seq)
+    xirvio.fails(*args, match=said)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_train_refuses_a_sequence_it_would_drop(xirvio, synth_odometry, flow_cache, tmp_path):
+    # As B05 for training: --seqs 00 01 trained on 00 alone without a word.
+    xirvio.fails('train', '--data', synth_odometry, '--out', tmp_path / 'run', '--cache',
+                 flow_cache, '--max-steps', 1, '--quiet', '--seqs', '00', '01',
+                 match='--seqs: sequence 01 is not complete under --data')  # fmt: skip
+    assert list(tmp_path.iterdir()) == []
 
 
 def _list_cases(tmp: Path) -> dict[str, list[object]]:
@@ -119,15 +147,13 @@ def test_every_list_option_of_every_subcommand_is_a_set():
     # Fixed-length vectors (replay --extrinsic: nargs=7) are numbers, not sets.
     from xirvio_ros.core.options import UniqueList
 
-    parser = build_parser()
-    subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    append = type(argparse.ArgumentParser().add_argument('--x', action='append'))  # its class
     lists = set()
-    for name, sub in subs.choices.items():
-        for action in sub._actions:
-            repeatable = isinstance(action, argparse._AppendAction | UniqueList)
-            if action.nargs in ('+', '*') or repeatable:
-                lists.add(f'{name} {action.option_strings[0]}')
-                assert isinstance(action, UniqueList), f'{name} {action.option_strings}'
+    for name, strings, action in subcommand_options(build_parser()):
+        repeatable = isinstance(action, append | UniqueList)
+        if action.nargs in ('+', '*') or repeatable:
+            lists.add(f'{name} {strings[0]}')
+            assert isinstance(action, UniqueList), f'{name} {list(strings)}'
     expected = {f'{c} {o}' for c in ('train', 'calibrate', 'eval') for o in ('--data', '--seqs')}
     assert lists == expected | {'play --topics', 'synth --degrade', 'bench --variant',
                                 'bench --backends'}  # fmt: skip
@@ -213,7 +239,7 @@ def test_play_stopped_by_a_signal_exits_as_documented(live_bag, signum):
     # docs/reliability.md: a stop signal is how `xirvio play --loop` ends (as `ros2 bag play`):
     # it prints what it published and exits 0, within 2 s, without a traceback.
     pytest.importorskip('rclpy', reason='rclpy not installed (requirements-ros.txt)')
-    from xirvio_ros.ros.play import Recorder
+    from xirvio_ros.ros.recorder import Recorder
 
     imu = '/kitti/oxts/imu'
     cmd = [str(Path(sys.executable).parent / 'xirvio'), 'play', str(live_bag), '--quiet',

@@ -12,9 +12,15 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Fault class: left behind. SIGTERM and SIGHUP (``timeout``, a closed shell) clean up too."""
+"""
+Fault class: left behind. SIGTERM and SIGHUP (``timeout``, a closed shell) clean up too.
+
+What a SIGKILL leaves (a temporary folder) the next run of the same tool removes, unless it is
+in use or another tool's (S03 of issue 20's table).
+"""
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
@@ -71,3 +77,56 @@ def test_export_onto_a_folder_leaves_no_temporary_file(xirvio, fault_ckpt, tmp_p
         xirvio.fails('export', fault_ckpt, '-o', tmp_path / name, '--overwrite', match=match)
         assert os.listdir(tmp_path / name) == []
     assert sorted(os.listdir(tmp_path)) == ['models', 'models.ts']
+
+
+# A killed run (S03) ------------------------------------------------------------------------
+
+
+_KILLED_WRITER = """
+import os, signal, sys
+from xirvio_ros.files.folders import atomic_dir
+with atomic_dir(sys.argv[1], tool=sys.argv[2]) as work:
+    (work / 'half.mcap').write_bytes(b'half a bag')
+    os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def _killed_run(out: Path, tool: str) -> Path:
+    """Leave what a SIGKILLed ``xirvio TOOL`` writing ``out`` leaves; return its folder."""
+    before = set(out.parent.glob(f'.{out.name}.partial-*'))
+    done = subprocess.run([sys.executable, '-c', _KILLED_WRITER, str(out), tool], timeout=60)
+    assert done.returncode == -9
+    (partial,) = set(out.parent.glob(f'.{out.name}.partial-*')) - before
+    return partial
+
+
+def test_the_next_run_removes_what_a_killed_run_left(xirvio, synth_odometry, tmp_path, caplog):
+    # S03: the temporary folder of a SIGKILLed kitti2bag stayed, and more piled up.
+    out = tmp_path / 'bag'
+    partial = _killed_run(out, 'kitti2bag')
+    other = _killed_run(tmp_path / 'other', 'kitti2bag')  # another output's: not this run's
+    rc, _, err = xirvio('kitti2bag', synth_odometry, '-o', out, '--quiet')
+    assert rc == 0, err
+    assert not partial.exists() and other.exists()
+    assert f'removed {partial}, left by an earlier run that was killed' in caplog.text
+
+
+def test_a_temporary_folder_in_use_or_of_another_tool_is_kept(tmp_path, caplog):
+    import fcntl
+
+    from xirvio_ros.files.folders import PARTIAL_MARK, remove_stale_partials
+
+    replay = _killed_run(tmp_path / 'bag', 'replay')
+    running = _killed_run(tmp_path / 'bag', 'kitti2bag')  # a second one; held as if running
+    fd = os.open(running / PARTIAL_MARK, os.O_RDWR)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    try:
+        assert remove_stale_partials(tmp_path / 'bag', 'kitti2bag') == []
+    finally:
+        os.close(fd)
+    assert replay.exists() and running.exists()
+    assert remove_stale_partials(tmp_path / 'bag', 'kitti2bag') == [running]
+    old = tmp_path / '.bag.partial-old12345'  # an earlier version's: no mark, only named
+    (old / 'bag').mkdir(parents=True)
+    assert remove_stale_partials(tmp_path / 'bag', 'kitti2bag') == [] and old.exists()
+    assert f'{old} looks like the temporary folder' in caplog.text

@@ -107,7 +107,7 @@ def test_eager_and_scripted_agree_for_every_norm(norm):
     model = _model(norm)
     with torch.no_grad():  # non-trivial running statistics and prior
         for mod in model.modules():
-            if isinstance(mod, nn.modules.batchnorm._BatchNorm):
+            if isinstance(mod, nn.BatchNorm1d | nn.BatchNorm2d):  # the two the encoders use
                 mod.running_mean.uniform_(-0.5, 0.5)
                 mod.running_var.uniform_(0.5, 2.0)
         model.prior_weight.normal_(0, 0.1)

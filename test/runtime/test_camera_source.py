@@ -20,8 +20,8 @@ from xirvio_ros.core.camera import kitti_camera, pinhole
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages.convert import camera_info_intrinsics
-from xirvio_ros.runtime.status import camera_notes
 from xirvio_ros.runtime.camera_source import camera_k_parameter, CameraSource, HOLD_MAX
+from xirvio_ros.runtime.status import camera_notes
 
 
 def _info(k=None, width=1241, height=376, d=None, model='plumb_bob'):

@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.runtime.status import diagnostics_summary
-from xirvio_ros.runtime import sync
 from xirvio_ros.runtime.sync import IMU_KEEP_NS, Synchronizer
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 
@@ -51,10 +50,12 @@ def _bag_camera(synth_bag):
     CAMERA['synth'] = bag_camera(synth_bag)
 
 
-def _run(model, events, timings=None, **cfg):
+def _run(model, events, timings=None, sync=None, **cfg):
     runtime = VioRuntime(
         RuntimeConfig(model, seed=0, threaded=False, camera=CAMERA['synth'], **cfg)
     )
+    if sync is not None:  # a synchroniser of other limits, before any input
+        runtime.sync = sync
     estimates = []
     for kind, t, value in events:
         feed(runtime, kind, t, value)
@@ -156,13 +157,15 @@ def test_processing_error_keeps_the_pose(steady_model, events, clean_steady):
 
 
 @pytest.mark.filterwarnings('ignore:overflow encountered in cast:RuntimeWarning')
-def test_non_finite_estimate_is_never_published(tiny_model, events, monkeypatch):
+def test_non_finite_estimate_is_never_published(tiny_model, events):
     t = _image_times(events)
     huge = np.array([1e39, 0, 9.8, 0, 0, 0])  # finite in float64, inf in the model's float32
-    # No physical sample: the synchroniser drops it (issue 20). Let it through to the guard.
-    monkeypatch.setattr(sync, 'physical_imu', lambda s: bool(np.all(np.isfinite(s))))
+    # No physical sample: the synchroniser drops it (issue 20). One without an acceleration
+    # limit (finite samples only) lets it through to the guard.
+    unlimited = Synchronizer(max_accel_mps2=np.inf)
     bad = [(k, ts, huge if k == 'imu' and t[5] < ts < t[7] else v) for k, ts, v in events]
-    runtime, got = _run(tiny_model, bad)
+    runtime, got = _run(tiny_model, bad, sync=unlimited)
+    assert runtime.sync.stats.invalid_imu == 0  # every sample reached the estimator
     st = runtime.stats()
     assert st.nonfinite_estimates >= 1 and st.errors == 0
     assert got and all(np.isfinite(e.pose).all() and np.isfinite(e.pose_cov).all() for e in got)

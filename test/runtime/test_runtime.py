@@ -21,16 +21,16 @@ import torch
 from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.bag.replay import replay, static_transforms
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.learning.evaluate import step_owner, trajectory
 from xirvio_ros.core.geometry import se3_inverse
+from xirvio_ros.core.names import BASE_FRAME
+from xirvio_ros.learning.evaluate import step_owner, trajectory
+from xirvio_ros.learning.flowcache import FlowSettings
+from xirvio_ros.learning.windows import load_sequence
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages.convert import image_to_numpy
 from xirvio_ros.modelfile.load import load_exported
-from xirvio_ros.core.names import BASE_FRAME
 from xirvio_ros.runtime.extrinsic import static_lookup
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
-from xirvio_ros.learning.flowcache import FlowSettings
-from xirvio_ros.learning.windows import load_sequence
 
 
 IMAGE = '/kitti/camera_color_left/image_raw'

@@ -61,8 +61,8 @@ def test_diagnostics_say_what_the_runtime_hides_nothing_of():
 
 def test_node_summary_warns_while_tf_is_awaited_and_names_the_sources():
     import numpy as np
-    from xirvio_ros.runtime.status import node_summary
     from xirvio_ros.runtime.extrinsic import ExtrinsicResolver
+    from xirvio_ros.runtime.status import node_summary
 
     ext = ExtrinsicResolver('base_link', t_base_imu=np.eye(4), warn_after_s=5.0)
     nothing = lambda parent, child: None  # noqa: E731 (TF that has not arrived)

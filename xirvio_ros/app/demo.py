@@ -54,10 +54,17 @@ class DemoConfig:
     progress: bool = True
 
 
-def _synth(args: tuple[Path, int, int, tuple[int, int], int]) -> Path:
+def synth_sequence(job: tuple[Path, int, int, tuple[int, int], int]) -> Path:
+    """
+    Render one of the demo's sequences, unless its folder exists; return the folder.
+
+    ``job`` is ``(root, frames, seed, size_hw, random degradations)``, one argument for
+    ``ProcessPoolExecutor.map``; the demo's test sequence is ``(root, DemoConfig.test_frames,
+    99, DemoConfig.size_hw, 0)``.
+    """
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
-    root, frames, seed, size, degradations = args
+    root, frames, seed, size, degradations = job
     if not root.is_dir():
         cfg = SynthConfig(
             frames=frames, height=size[0], width=size[1], seed=seed,
@@ -92,7 +99,7 @@ def run_demo(cfg: DemoConfig) -> list[str]:
     _say(f'[1/6] synthesising {len(jobs)} sequences at {cfg.size_hw[0]}x{cfg.size_hw[1]} ...')
     with ProcessPoolExecutor(max_workers=2) as pool:
         bar = tqdm(
-            pool.map(_synth, jobs),
+            pool.map(synth_sequence, jobs),
             total=len(jobs),
             desc='synth',
             unit='seq',

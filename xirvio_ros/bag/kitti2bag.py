@@ -45,8 +45,9 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.rosbag2 import Writer
 from tqdm import tqdm
+from xirvio_ros.bag.writer import add_topic, open_writer, STORAGES
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
 from xirvio_ros.core.names import (
@@ -59,7 +60,9 @@ from xirvio_ros.core.names import (
 )
 from xirvio_ros.core.names import KITTI_IMU_TOPIC as IMU_TOPIC
 from xirvio_ros.core.names import KITTI_TRUTH_TOPIC as TRUTH_TOPIC
-from xirvio_ros.files.fsutil import atomic_dir, not_owned, read_image_file
+from xirvio_ros.files.folders import atomic_dir
+from xirvio_ros.files.images import read_image_file
+from xirvio_ros.files.ownership import not_owned
 from xirvio_ros.kitti.sources import CAMERA_NAMES, KittiSource
 from xirvio_ros.kitti.timestamps import format_utc_stamp, ROS_MAX_S
 from xirvio_ros.messages import build as m
@@ -74,7 +77,6 @@ IMU_EXTRINSIC_KEY = 'xirvio.imu_extrinsic'
 DECODE_AHEAD = 4
 #: The rosbags classes every message of the bag is built from.
 _TYPES = m.rosbags_types()
-STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 
 def camera_topics(camera: int) -> tuple[str, str]:
@@ -208,16 +210,10 @@ class _Connections:
         if source.truth is not None:
             plan.append((TRUTH_TOPIC, ts.ODOMETRY))
         self.by_topic: dict[str, Any] = {
-            topic: writer.add_connection(
-                topic, msgtype, typestore=ts.TYPESTORE, offered_qos_profiles=[ts.QOS_DEFAULT]
-            )
-            for topic, msgtype in plan
+            topic: add_topic(writer, topic, msgtype) for topic, msgtype in plan
         }
-        self.by_topic[TF_STATIC_TOPIC] = writer.add_connection(
-            TF_STATIC_TOPIC,
-            ts.TF_MESSAGE,
-            typestore=ts.TYPESTORE,
-            offered_qos_profiles=[ts.QOS_TF_STATIC],
+        self.by_topic[TF_STATIC_TOPIC] = add_topic(
+            writer, TF_STATIC_TOPIC, ts.TF_MESSAGE, [ts.QOS_TF_STATIC]
         )
         self.image_topic, self.info_topic = image_topic, info_topic
 
@@ -408,7 +404,7 @@ def _utc(t_ns: int) -> str:
         return f'{t_ns} ns'
 
 
-#: The mark of kitti2bag's bags (:func:`xirvio_ros.files.fsutil.not_owned`).
+#: The mark of kitti2bag's bags (:func:`xirvio_ros.files.ownership.not_owned`).
 TOOL = 'kitti2bag'
 
 
@@ -448,9 +444,7 @@ def convert(
     with atomic_dir(
         final, overwrite, create=False, inputs=source.inputs, replaceable=earlier_bag, tool=TOOL
     ) as work:
-        writer = Writer(work, version=9, storage_plugin=STORAGES[options.storage])
-        if options.compress:
-            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        writer = open_writer(work, options.storage, options.compress)
         writer.set_custom_data('xirvio.source', source.description)
         writer.set_custom_data('xirvio.imu', f'{source.imu.origin}, {source.imu.rate_hz():.0f} Hz')
         writer.set_custom_data(EXTRINSIC_KEY, extrinsic_parameter(source.t_base_cam))

@@ -32,6 +32,19 @@ from xirvio_ros.messages.typestore import TF_MESSAGE, TYPESTORE
 LOG_TIME_SLACK_NS = 1_000_000_000
 
 
+@dataclass
+class BagReads:
+    """How many times this process opened a bag, and how many passes over messages it began."""
+
+    opened: int = 0
+    passes: int = 0
+
+
+#: The counts of every :class:`BagReader` (and so of every function here) since start: replay,
+#: for one, opens its bag and reads it once.
+BAG_READS = BagReads()
+
+
 @dataclass(frozen=True)
 class BagTopic:
     """One topic of a bag: type, message count and the QoS its publishers offered."""
@@ -47,6 +60,7 @@ def _open(path: Path) -> AnyReader:
         raise XirvioError(f'{path}: not a rosbag2 folder (no metadata.yaml)')
     try:
         reader = AnyReader([path], default_typestore=TYPESTORE)
+        BAG_READS.opened += 1
         reader.open()
     except (AnyReaderError, OSError, ValueError) as exc:
         raise XirvioError(f'{path}: unreadable bag ({exc})') from exc
@@ -120,6 +134,7 @@ class BagReader:
         wanted = sorted({c.topic for c in conns})
         seen = dict.fromkeys(wanted, 0)
         records = iter(self._reader.messages(connections=conns))
+        BAG_READS.passes += 1
         while True:
             try:
                 conn, t_ns, raw = next(records)

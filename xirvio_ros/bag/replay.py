@@ -12,7 +12,6 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-
 """
 ``xirvio replay``: a bag through the node's runtime, without ROS, scored against its truth.
 
@@ -29,8 +28,8 @@ waiting for IMU are released, degraded). Frames of reference, resolved once by a
   model's convention (x forward, y left, z up).
 
 Camera: a model with a canonical camera warps every image from the bag's camera into it (see
-:mod:`xirvio_ros.core.camera`): the intrinsics come from ``intrinsics`` (``fx, fy, cx, cy``; the size
-from the images) if given, else from the ``sensor_msgs/CameraInfo`` topic beside the image
+:mod:`xirvio_ros.core.camera`): the intrinsics come from ``intrinsics`` (``fx, fy, cx, cy``; the
+size from the images) if given, else from the ``sensor_msgs/CameraInfo`` topic beside the image
 topic (``.../image_raw`` -> ``.../camera_info``, as image_transport pairs them) or
 ``camera_info_topic``; a change mid-bag rebuilds the warp between frames. Images wait for the
 first CameraInfo, as for the frames below. A model from before the canonical camera needs none.
@@ -59,22 +58,23 @@ image stamps' span over the wall time of the pass (loading the model not include
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 import time
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from rosbags.rosbag2 import StoragePlugin, Writer
 from tqdm import tqdm
 from xirvio_ros.bag.reader import BagReader, BagTopic
+from xirvio_ros.bag.summary import consistency, ReplaySummary
+from xirvio_ros.bag.writer import add_topic, open_writer
 from xirvio_ros.core.camera import Intrinsics, pinhole
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.core.geometry import make_pose, pose6_from_matrix, se3_inverse, so3_log
-from xirvio_ros.core.metrics import ate_m, evaluate, Metrics
+from xirvio_ros.core.geometry import make_pose
+from xirvio_ros.core.metrics import score_trajectory
 from xirvio_ros.core.names import (
     BASE_FRAME,
+    camera_info_topic,
     ODOM_FRAME,
     ODOM_TOPIC,
     TF_STATIC_TOPIC,
@@ -83,8 +83,9 @@ from xirvio_ros.core.names import (
 )
 from xirvio_ros.core.names import KITTI_TRUTH_TOPIC as DEFAULT_TRUTH_TOPIC
 from xirvio_ros.core.options import Adaptive
-from xirvio_ros.core.uncertainty import Consistency, coverage, nees, step_errors
-from xirvio_ros.files.fsutil import atomic_dir, check_output, owned_by
+from xirvio_ros.files.checks import check_output
+from xirvio_ros.files.folders import atomic_dir
+from xirvio_ros.files.ownership import owned_by
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
 from xirvio_ros.messages.convert import (
@@ -98,17 +99,15 @@ from xirvio_ros.messages.convert import (
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.extrinsic import ExtrinsicResolver, static_lookup
-from xirvio_ros.runtime.worker import RuntimeConfig, RuntimeStats, VioRuntime
+from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 
 
-MATCH_NS = 20_000_000
-#: The shortest KITTI segment: t_rel and r_rel need a drive at least this long.
-MIN_SEGMENT_M = 100.0
 TRUTH_TYPES = {
     ts.ODOMETRY: lambda msg: msg.pose.pose,
     'geometry_msgs/msg/PoseWithCovarianceStamped': lambda msg: msg.pose.pose,
     'geometry_msgs/msg/PoseStamped': lambda msg: msg.pose,
 }
+
 #: A message read: (log time, topic, message).
 _Read = tuple[int, str, Any]
 
@@ -142,156 +141,6 @@ def static_transforms(bag: str | Path) -> dict[tuple[str, str], NDArray[np.float
             for _, _, msg in reader.messages([TF_STATIC_TOPIC]):
                 _add_transforms(out, msg)
     return out
-
-
-@dataclass
-class ReplaySummary:
-    """What a replay did and how well."""
-
-    estimates: list[Estimate]
-    truth: dict[int, np.ndarray]
-    metrics: Metrics | None
-    stats: RuntimeStats
-    seconds: float
-    bag_seconds: float  # the span of the image stamps
-    out: Path | None
-    matched: int = 0
-    ate_m: float = float('nan')
-    truth_length_m: float = 0.0
-    warnings: list[str] = field(default_factory=list)
-    #: NEES of the published covariances: step (twist), position and rotation (pose)
-    consistency: dict[str, Consistency] = field(default_factory=dict)
-
-    @property
-    def real_time_factor(self) -> float:
-        """Return the image span over the wall time (above 1: faster than real time)."""
-        return self.bag_seconds / max(self.seconds, 1e-9)
-
-    def iterations_line(self) -> str:
-        """Return the iterations the estimates ran, in words (adaptive: fewer than the cap)."""
-        runs = np.array([e.iterations for e in self.estimates])
-        s = self.stats
-        mode = f'adaptive ({s.adaptive})' if s.adaptive != 'off' else 'fixed'
-        return (
-            f'iterations: {mode}, cap {s.iterations}; {runs.mean():.2f} a window on average '
-            f'(min {runs.min()}, max {runs.max()}); {1e3 * self.seconds / runs.size:.1f} ms a '
-            f'window; run by {s.iterations_backend}'
-        )
-
-    def lines(self) -> list[str]:
-        """Return the human-readable report."""
-        s = self.stats
-        out = [
-            f'replayed {s.images} images and {s.imu} IMU messages in {self.seconds:.1f} s '
-            f'({self.real_time_factor:.2f}x real time over {self.bag_seconds:.1f} s of images): '
-            f'{len(self.estimates)} estimates, {s.dropped_frames} dropped, '
-            f'{s.degraded_steps} degraded steps ({s.bridged_steps} bridged), {s.resets} resets, '
-            f'{s.errors} errors',
-        ]
-        if self.estimates:
-            out.append(f'  {self.iterations_line()}')
-        if self.metrics is not None:
-            mt = self.metrics
-            rmse = f't_rmse {mt.t_rmse:.4f} m, r_rmse {mt.r_rmse:.4f} deg, ATE {self.ate_m:.3f} m'
-            head = (
-                f'  against the ground truth ({self.matched} frames, {self.truth_length_m:.1f} m)'
-            )
-            if mt.segments:
-                out.append(
-                    f'{head}: t_rel {mt.t_rel:.2f} %, r_rel {mt.r_rel:.2f} deg/100 m, {rmse}'
-                )
-            else:
-                out.append(
-                    f'{head}: {rmse}; no t_rel/r_rel: they need a drive of at least '
-                    f'{MIN_SEGMENT_M:.0f} m (KITTI segments are 100 to 800 m)'
-                )
-        if s.camera:
-            cover = f'{100 * s.view_coverage:.1f} %' if s.view_coverage >= 0 else 'unknown'
-            out.append(
-                f"  camera {s.camera}: warped into the model's camera ({cover} of its view "
-                f'covered, {s.warp_ms:.1f} ms a frame)'
-            )
-        if s.errors:
-            out.append(f'  {s.errors} frame(s) skipped on an error (the last: {s.last_error})')
-        if s.invalid_imu:
-            out.append(
-                f'  {s.invalid_imu} invalid IMU samples dropped (not finite or not physical)'
-            )
-        out += [f'  {c.line(what)}' for what, c in self.consistency.items() if c.n]
-        out += [f'  warning: {w}' for w in self.warnings]
-        if self.out is not None:
-            out.append(f'  wrote {self.out}')
-        return out
-
-
-def consistency(
-    estimates: list[Estimate], truth: dict[int, np.ndarray], origin_ns: int | None
-) -> dict[str, Consistency]:
-    """
-    Return the NEES of the published covariances against the ground truth (module doc).
-
-    Position and rotation: each estimate's pose against the truth relative to the truth at the
-    odometry's origin, with its pose covariance. Step: the base motion since the previous
-    estimate (one step apart only) against the truth's, with the twist covariance times
-    ``dt^2``. Errors are the truth's perturbation of the estimate, as the covariances mean.
-    """
-    truth_at = _TruthLookup(truth)
-    origin = None if origin_ns is None else truth_at(origin_ns)
-    if origin is None:
-        return {}
-    inv0 = se3_inverse(origin)
-    pos, rot, step = [], [], []
-    prev: tuple[Estimate, np.ndarray] | None = None
-    for e in estimates:
-        gt = truth_at(e.t_ns)
-        if gt is None:
-            prev = None
-            continue
-        rel_gt = inv0 @ gt
-        d_p = rel_gt[:3, 3] - e.pose[:3, 3]
-        d_r = so3_log(rel_gt[:3, :3] @ e.pose[:3, :3].T)
-        pos.append(float(nees(d_p[None], e.pose_cov[None, :3, :3])[0]))
-        rot.append(float(nees(d_r[None], e.pose_cov[None, 3:, 3:])[0]))
-        if prev is not None and e.steps == 1:
-            p_est, p_gt = prev
-            dt = (e.t_ns - p_est.t_ns) * 1e-9
-            est_step = pose6_from_matrix(se3_inverse(p_est.pose) @ e.pose)
-            gt_step = pose6_from_matrix(se3_inverse(p_gt) @ gt)
-            err = step_errors(est_step[None], gt_step[None])
-            step.append(float(nees(err, (e.twist_cov * dt**2)[None])[0]))
-        prev = (e, gt)
-    return {'step': coverage(step, 6), 'position': coverage(pos, 3), 'rotation': coverage(rot, 3)}
-
-
-class _TruthLookup:
-    """The ground-truth pose nearest a stamp, within ``MATCH_NS`` (None: no truth there)."""
-
-    def __init__(self, truth: dict[int, np.ndarray]) -> None:
-        self.truth = truth
-        self.stamps = np.array(sorted(truth))
-
-    def __call__(self, t_ns: int) -> np.ndarray | None:
-        if self.stamps.size == 0:
-            return None
-        j = int(np.argmin(np.abs(self.stamps - t_ns)))
-        near = int(self.stamps[j])
-        return self.truth[near] if abs(near - t_ns) <= MATCH_NS else None
-
-
-def _trajectory_pairs(
-    estimates: list[Estimate], truth: dict[int, np.ndarray], origin: tuple[int, np.ndarray] | None
-) -> tuple[np.ndarray, np.ndarray, list[int]]:
-    truth_at = _TruthLookup(truth)
-    est_poses, gt_poses, used = [], [], []
-    points = [origin] if origin is not None else []
-    points += [(t, p) for e in estimates for t, p in (e.extra or [(e.t_ns, e.pose)])]
-    for t, pose in points:
-        gt = truth_at(t)
-        if gt is not None:
-            est_poses.append(pose)
-            gt_poses.append(gt)
-            used.append(t)
-    return np.array(gt_poses), np.array(est_poses), used
 
 
 class _Pass:
@@ -435,71 +284,9 @@ class _Pass:
         return self.runtime
 
 
-#: The mark of replay's output bag and of its plots folder (:func:`xirvio_ros.files.fsutil.not_owned`).
+#: The mark of replay's output bag and of its plots folder
+#: (:func:`xirvio_ros.files.ownership.not_owned`).
 TOOL = 'replay'
-PLOTS_TOOL = 'replay --plots'
-
-
-def check_plots(
-    plots: str | Path, overwrite: bool = False, inputs: tuple[str | Path, ...] | list = ()
-) -> None:
-    """
-    Check the ``--plots`` folder before any work: the ownership rule of every output folder.
-
-    An empty or missing folder is fine, and so is an earlier replay's plots folder (the plots
-    are regenerated every run: it is replaced without ``overwrite``, as before); any other
-    folder is refused, with ``overwrite`` too.
-
-    Raises
-    ------
-    XirvioError
-        As :func:`xirvio_ros.files.fsutil.check_output`.
-
-    """
-    overwrite = overwrite or _is_earlier_plots(Path(plots))
-    check_output(plots, overwrite, inputs, replaceable=_earlier_plots, empty_ok=True)
-
-
-def _is_earlier_plots(path: Path) -> bool:
-    return path.is_dir() and _earlier_plots(path) is None
-
-
-#: What replay writes into its plots folder (a folder of only these, unmarked, is an older
-#: replay's: its names are the mark).
-PLOT_NAMES = frozenset({'replay_trajectory.png', 'replay_policy.png'})
-
-
-def _earlier_plots(path: Path) -> str | None:
-    """Return why ``--overwrite`` may not replace the plots folder ``path`` (None: it may)."""
-    reason = owned_by(PLOTS_TOOL, 'a plots folder')(path)
-    if reason is not None and path.is_dir():
-        names = {p.name for p in path.iterdir()}
-        if names <= PLOT_NAMES and all((path / n).is_file() for n in names):
-            return None
-    return reason
-
-
-def write_plots(
-    plots: str | Path,
-    summary: ReplaySummary,
-    overwrite: bool = False,
-    inputs: tuple[str | Path, ...] | list = (),
-) -> Path:
-    """
-    Write the plots of ``summary`` into the folder ``plots``, whole or not at all; return it.
-
-    The folder is built under a temporary name and marked as replay's, so that a later run
-    replaces it (and only it: :func:`check_plots`).
-    """
-    from xirvio_ros.files.plots import plot_replay
-
-    overwrite = overwrite or _is_earlier_plots(Path(plots))
-    with atomic_dir(
-        plots, overwrite, inputs=inputs, replaceable=_earlier_plots, tool=PLOTS_TOOL,
-        empty_ok=True,
-    ) as work:  # fmt: skip
-        plot_replay(work, summary)
-    return Path(plots)
 
 
 def replay(
@@ -618,22 +405,19 @@ def replay(
     stats = runtime.stats()
     runtime.close()
     warnings += list(stats.warnings)
-    origin = (min(image_stamps), np.eye(4)) if image_stamps else None
-    gt, est, used = _trajectory_pairs(estimates, truth, origin)
-    metrics, ate, length = None, float('nan'), 0.0
-    if len(used) > 1:
-        metrics = evaluate(gt, est)
-        ate = ate_m(gt, est)
-        length = float(np.sum(np.linalg.norm(np.diff(gt[:, :3, 3], axis=0), axis=1)))
-    cons = consistency(estimates, truth, origin[0] if origin else None)
+    origin_ns = min(image_stamps) if image_stamps else None
+    points = [(t, p) for e in estimates for t, p in (e.extra or [(e.t_ns, e.pose)])]
+    score = score_trajectory(points, truth, origin_ns)
+    cons = consistency(estimates, truth, origin_ns)
     path = None
     if out is not None:
         path = Path(out)
         _write(path, estimates, topics, copy, copied, overwrite, (bag, Path(model)))
     span = (max(image_stamps) - min(image_stamps)) * 1e-9 if image_stamps else 0.0
     return ReplaySummary(
-        estimates, truth, metrics, stats, seconds, span, path, matched=len(used), ate_m=ate,
-        truth_length_m=length, warnings=warnings, consistency=cons,
+        estimates, truth, score.metrics, stats, seconds, span, path, matched=score.matched,
+        ate_m=score.ate_m, truth_length_m=score.truth_length_m, warnings=warnings,
+        consistency=cons,
     )  # fmt: skip
 
 
@@ -648,7 +432,7 @@ def _camera_info_topic(
     """Return the CameraInfo topic replay reads (None: none needed or ``intrinsics`` given)."""
     if not needs_camera or intrinsics is not None:
         return None
-    topic = given or image_topic.rsplit('/', 1)[0] + '/camera_info'
+    topic = given or camera_info_topic(image_topic)
     if topic not in topics:
         infos = [t for t, i in topics.items() if i.msgtype == ts.CAMERA_INFO]
         raise XirvioError(
@@ -673,27 +457,12 @@ def _write(
     """Write the estimates, then ``copied`` (the input's ``copy`` topics, in log order)."""
     mark = owned_by(TOOL, 'a rosbag2 folder')
     with atomic_dir(out, overwrite, False, inputs, mark, tool=TOOL) as work:
-        writer = Writer(work, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer = open_writer(work)
         with writer:
-            qos = [ts.QOS_DEFAULT]
-            c_odom = writer.add_connection(
-                ODOM_TOPIC, ts.ODOMETRY, typestore=ts.TYPESTORE, offered_qos_profiles=qos
-            )
-            c_w = writer.add_connection(
-                WEIGHTS_TOPIC, ts.VECTOR3_STAMPED, typestore=ts.TYPESTORE, offered_qos_profiles=qos
-            )
-            c_tf = writer.add_connection(
-                TF_TOPIC, ts.TF_MESSAGE, typestore=ts.TYPESTORE, offered_qos_profiles=qos
-            )
-            copies = {
-                t: writer.add_connection(
-                    t,
-                    topics[t].msgtype,
-                    typestore=ts.TYPESTORE,
-                    offered_qos_profiles=topics[t].qos,
-                )
-                for t in copy
-            }
+            c_odom = add_topic(writer, ODOM_TOPIC, ts.ODOMETRY)
+            c_w = add_topic(writer, WEIGHTS_TOPIC, ts.VECTOR3_STAMPED)
+            c_tf = add_topic(writer, TF_TOPIC, ts.TF_MESSAGE)
+            copies = {t: add_topic(writer, t, topics[t].msgtype, topics[t].qos) for t in copy}
             types = m.rosbags_types()
             for e in estimates:
                 odom = m.odometry_msg(types, e, ODOM_FRAME, BASE_FRAME)

@@ -171,9 +171,7 @@ def _numbers(values: Array) -> str:
     return '(' + ', '.join(f'{v:.6g}' for v in values) + ')'
 
 
-def rigid_pose(
-    translation: ArrayLike, quat_xyzw: ArrayLike, where: str = 'transform'
-) -> Array:
+def rigid_pose(translation: ArrayLike, quat_xyzw: ArrayLike, where: str = 'transform') -> Array:
     """
     Return ``[4, 4]`` from a translation and an ``x, y, z, w`` quaternion, both checked.
 

@@ -183,3 +183,71 @@ def ate_m(gt: Array, est: Array) -> float:
     g = se3_inverse(gt[0]) @ gt
     e = se3_inverse(est[0]) @ est
     return float(np.sqrt(np.mean(np.sum((g[:, :3, 3] - e[:, :3, 3]) ** 2, axis=1))))
+
+
+#: An estimate and a ground-truth pose are matched when their stamps are at most this far apart.
+MATCH_NS = 20_000_000
+
+
+def path_length_m(poses: Array) -> float:
+    """Return the length [m] of the path through the positions of ``poses`` ``[N, 4, 4]``."""
+    if len(poses) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(np.asarray(poses)[:, :3, 3], axis=0), axis=1)))
+
+
+class TruthLookup:
+    """The ground-truth pose nearest a stamp, within :data:`MATCH_NS` (None: no truth there)."""
+
+    def __init__(self, truth: dict[int, Array], tolerance_ns: int = MATCH_NS) -> None:
+        """Look up ``truth`` (``t_ns -> [4, 4]``)."""
+        self.truth = truth
+        self.stamps = np.array(sorted(truth), dtype=np.int64)
+        self.tolerance_ns = tolerance_ns
+
+    def __call__(self, t_ns: int) -> Array | None:
+        """Return the pose nearest ``t_ns`` when one is within the tolerance."""
+        if self.stamps.size == 0:
+            return None
+        j = int(np.argmin(np.abs(self.stamps - t_ns)))
+        near = int(self.stamps[j])
+        return self.truth[near] if abs(near - t_ns) <= self.tolerance_ns else None
+
+
+@dataclass(frozen=True)
+class TrajectoryScore:
+    """An estimated trajectory scored against its ground truth (:func:`score_trajectory`)."""
+
+    metrics: Metrics | None  # None: fewer than two matched frames
+    ate_m: float
+    matched: int  # frames with a ground-truth pose
+    truth_length_m: float
+    stamps_ns: list[int]  # the matched frames
+
+
+def score_trajectory(
+    points: list[tuple[int, Array]], truth: dict[int, Array], origin_ns: int | None
+) -> TrajectoryScore:
+    """
+    Score ``points`` (``(t_ns, T_odom_base)``) against ``truth`` (``t_ns -> [4, 4]``).
+
+    The one matching rule of replay and of the live runs: the odometry's origin (the identity
+    at ``origin_ns``, when given) and every point is paired with the ground truth nearest its
+    stamp within :data:`MATCH_NS`; t_rel/r_rel (:func:`evaluate`, both paths from the first
+    matched frame), the ATE and the truth's path length are of those pairs.
+    """
+    truth_at = TruthLookup(truth)
+    every = ([(origin_ns, np.eye(4))] if origin_ns is not None else []) + list(points)
+    gt, est, used = [], [], []
+    for t_ns, pose in every:
+        found = truth_at(t_ns)
+        if found is not None:
+            gt.append(found)
+            est.append(pose)
+            used.append(int(t_ns))
+    if len(used) < 2:
+        return TrajectoryScore(None, float('nan'), len(used), 0.0, used)
+    gt_a, est_a = np.array(gt), np.array(est)
+    return TrajectoryScore(
+        evaluate(gt_a, est_a), ate_m(gt_a, est_a), len(used), path_length_m(gt_a), used
+    )

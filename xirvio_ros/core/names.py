@@ -42,9 +42,19 @@ KITTI_IMU_TOPIC = '/kitti/oxts/imu'
 KITTI_TRUTH_TOPIC = '/kitti/ground_truth/odom'
 
 
+def camera_info_topic(image_topic: str) -> str:
+    """
+    Return the ``sensor_msgs/CameraInfo`` topic beside ``image_topic``.
+
+    As image_transport pairs them: ``/cam/image_raw`` -> ``/cam/camera_info``.
+    """
+    return image_topic.rsplit('/', 1)[0] + '/camera_info'
+
+
 def kitti_camera_topics(camera_name: str) -> tuple[str, str]:
     """Return the image and camera-info topics kitti2bag writes for ``camera_name``."""
-    return f'/kitti/{camera_name}/image_raw', f'/kitti/{camera_name}/camera_info'
+    image = f'/kitti/{camera_name}/image_raw'
+    return image, camera_info_topic(image)
 
 
 def kitti_camera_frame(camera_name: str) -> str:

@@ -44,7 +44,7 @@ def model_dirs() -> list[Path]:
             pass  # not installed with colcon, or no AMENT_PREFIX_PATH (pip wheels only)
     except ImportError:
         pass
-    dirs.append(Path(__file__).resolve().parents[1] / 'models')  # a source checkout (pip -e)
+    dirs.append(Path(__file__).resolve().parents[2] / 'models')  # a source checkout (pip -e)
     return dirs
 
 

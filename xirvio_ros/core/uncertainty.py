@@ -357,6 +357,24 @@ def nees(errors: NDArray[np.floating], covariances: NDArray[np.floating]) -> Arr
     return np.einsum('nd,nd->n', e, sol)
 
 
+def pose_nees(
+    truth: NDArray[np.floating], estimate: NDArray[np.floating], covariance: NDArray[np.floating]
+) -> tuple[Array, Array]:
+    """
+    Return the position and rotation NEES ``[N]`` of poses ``[N, 4, 4]`` against the truth.
+
+    ``covariance`` ``[N, 6, 6]`` is over (x, y, z, rot x, rot y, rot z) of the estimate, its
+    errors the truth's perturbation of it: ``truth_p - est_p`` and ``log(R_truth R_est^T)``.
+    The one NEES rule of replay and of the offline evaluation.
+    """
+    gt = np.asarray(truth, np.float64)
+    est = np.asarray(estimate, np.float64)
+    cov = np.asarray(covariance, np.float64)
+    d_p = gt[:, :3, 3] - est[:, :3, 3]
+    d_r = so3_log(gt[:, :3, :3] @ np.swapaxes(est[:, :3, :3], -1, -2))
+    return nees(d_p, cov[:, :3, :3]), nees(d_r, cov[:, 3:, 3:])
+
+
 def chi2_cdf(x: float, dof: int) -> float:
     """Return the chi-square CDF at ``x`` for ``dof`` degrees of freedom (1 or more)."""
     if x <= 0:

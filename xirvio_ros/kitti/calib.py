@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.core.errors import at_line, XirvioError
 from xirvio_ros.core.geometry import make_pose
-from xirvio_ros.files.fsutil import read_text
+from xirvio_ros.files.text import read_text
 
 
 Array = NDArray[np.float64]

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.core.errors import at_line, XirvioError
 from xirvio_ros.core.geometry import make_pose, matrix_from_euler_zyx
-from xirvio_ros.files.fsutil import read_text
+from xirvio_ros.files.text import read_text
 from xirvio_ros.kitti.timestamps import read_utc_stamps, write_utc_stamps
 
 

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.core.errors import at_line, XirvioError
 from xirvio_ros.core.geometry import kitti_row_from_matrix, matrix_from_kitti_row
-from xirvio_ros.files.fsutil import read_text
+from xirvio_ros.files.text import read_text
 
 
 @dataclass(frozen=True)

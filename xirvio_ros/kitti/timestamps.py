@@ -29,7 +29,7 @@ import re
 import time
 
 from xirvio_ros.core.errors import at_line, XirvioError
-from xirvio_ros.files.fsutil import read_text
+from xirvio_ros.files.text import read_text
 
 
 #: The last second a ROS 2 stamp can hold (``builtin_interfaces/Time.sec`` is an int32).

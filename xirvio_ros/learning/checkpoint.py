@@ -32,7 +32,7 @@ import warnings
 
 import torch
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.files.fsutil import write_bytes_atomic
+from xirvio_ros.files.atomic import write_bytes_atomic
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.modelfile.load import is_torchscript

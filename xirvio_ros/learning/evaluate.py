@@ -22,13 +22,14 @@ one (oracle: the lowest pose loss against the ground truth, ``L_t + beta L_r``).
 
 Baselines on the same frames:
 
-- IMU only: strapdown integration (:func:`xirvio_ros.core.imu.strapdown`) of the 100 Hz IMU from the
+- IMU only: strapdown integration (:func:`xirvio_ros.core.imu.strapdown`) of the 100 Hz IMU from
+the
   true initial pose and velocity (gravity 9.81 m/s^2 along the first camera frame's +y, i.e.
   down), through the camera-IMU extrinsic of the sequence.
 - Mean motion: every step repeats the mean relative pose of the training data.
 
-The model runs through the one inference path, :func:`xirvio_ros.modelfile.infer.infer_windows` (the
-runtime's too), with the poses of every iteration kept. A model is loaded once
+The model runs through the one inference path, :func:`xirvio_ros.modelfile.infer.infer_windows`
+(the runtime's too), with the poses of every iteration kept. A model is loaded once
 (:func:`load_model`): a checkpoint, or the network inside an exported ``.ts`` file; its
 sequences are read with the flow settings it was trained with (:func:`load_eval_items`).
 """
@@ -44,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 import torch
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.core.geometry import accumulate_relative, matrix_from_pose6, se3_inverse, so3_log
+from xirvio_ros.core.geometry import accumulate_relative, matrix_from_pose6, se3_inverse
 from xirvio_ros.core.imu import integrated_gyro, strapdown
 from xirvio_ros.core.metrics import evaluate, Metrics
 from xirvio_ros.core.uncertainty import (
@@ -54,6 +55,7 @@ from xirvio_ros.core.uncertainty import (
     fit_calibration,
     flow_magnitude_px,
     nees,
+    pose_nees,
     propagate,
     step_errors,
     step_features,
@@ -281,15 +283,13 @@ def sequence_consistency(
     gt0 = se3_inverse(seq.poses[first_step])
     gt = np.einsum('ij,njk->nik', gt0, seq.poses[first_step:][: n + 1])
     path, cross = np.zeros((6, 6)), np.zeros((6, 4))
-    pos_nees, rot_nees = np.zeros(n), np.zeros(n)
+    path_cov = np.zeros((n, 6, 6))
     for k in range(n):
         path, cross = propagate(
             path, cross, est[k][:3, :3], rel[k, :3], step_cov[k], cal.bias_covariance
         )
-        d_p = gt[k + 1][:3, 3] - est[k + 1][:3, 3]
-        d_r = so3_log(gt[k + 1][:3, :3] @ est[k + 1][:3, :3].T)
-        pos_nees[k] = d_p @ np.linalg.solve(path[:3, :3], d_p)
-        rot_nees[k] = d_r @ np.linalg.solve(path[3:, 3:], d_r)
+        path_cov[k] = path
+    pos_nees, rot_nees = pose_nees(gt[1 : n + 1], est[1 : n + 1], path_cov)
     return {
         'step': coverage(step_nees, 6),
         'position': coverage(pos_nees, 3),
@@ -514,7 +514,8 @@ def run_eval(
     empty, or with ``overwrite`` an earlier output of eval; nor be, contain or sit inside
     ``inputs`` (the data roots, the model, the flow cache).
     """
-    from xirvio_ros.files.fsutil import atomic_dir, owned_by
+    from xirvio_ros.files.folders import atomic_dir
+    from xirvio_ros.files.ownership import owned_by
 
     loaded = load_model(model) if isinstance(model, Path) else model
     mark = owned_by(EVAL_TOOL, 'an evaluation folder')
@@ -526,7 +527,7 @@ def run_eval(
         )
 
 
-#: The mark of eval's output folder (:func:`xirvio_ros.files.fsutil.not_owned`).
+#: The mark of eval's output folder (:func:`xirvio_ros.files.ownership.not_owned`).
 EVAL_TOOL = 'eval'
 
 

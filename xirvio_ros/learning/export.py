@@ -43,7 +43,8 @@ from torch import nn, Tensor
 from xirvio_ros import __version__
 from xirvio_ros.core.camera import canonical_camera, CANONICAL_SOURCE
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.files.fsutil import check_not_input, check_output, write_bytes_atomic
+from xirvio_ros.files.atomic import write_bytes_atomic
+from xirvio_ros.files.checks import check_not_input, check_output
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.critic import CriticContext
 from xirvio_ros.model.encoders import RaftBackend
@@ -63,6 +64,11 @@ class _NoFlowBackend(nn.Module):
     def forward(self, img0: Tensor, img1: Tensor) -> Tensor:
         """Refuse: a ``dis`` model has no image-to-flow path."""
         raise RuntimeError('this model uses the dis flow backend: compute flow outside')
+
+
+#: The stand-in's public name. The class keeps its own: an exported file records it as the
+#: submodule's ``original_name``, which :mod:`xirvio_ros.modelfile.load` checks.
+NoFlowBackend = _NoFlowBackend
 
 
 class ExportedXirvio(nn.Module):
@@ -227,7 +233,7 @@ def check_model_output(
     out: str | Path, overwrite: bool = False, inputs: tuple[str | Path, ...] = ()
 ) -> None:
     """
-    Check the output of an export before any work (see :func:`xirvio_ros.files.fsutil.check_output`).
+    Check the output of an export before any work (:func:`~xirvio_ros.files.checks.check_output`).
 
     Raises
     ------

@@ -18,8 +18,8 @@ Flow cache: the frozen flow backend runs once per (sequence, backend, settings, 
 A cache entry is ``KEY.npy``: float16 ``[N-1, 2, h, w]``, the flow between consecutive frames in
 pixels of the model's ``image_hw``, and ``KEY.json`` describing it. With a canonical view
 (``view_hw``), every image is first warped from its camera (the sequence's ``calib.txt``) into
-the canonical camera (:class:`xirvio_ros.core.camera.CameraWarp`), as the runtime does. ``KEY`` is a
-hash of the image folder, a fingerprint of its files (count, total size, newest mtime), the
+the canonical camera (:class:`xirvio_ros.core.camera.CameraWarp`), as the runtime does. ``KEY`` is
+a hash of the image folder, a fingerprint of its files (count, total size, newest mtime), the
 backend and its settings, the resolutions and the camera; a changed sequence gets a new entry.
 Entries are written to a temporary name and renamed, so an interrupted run leaves no half entry.
 """
@@ -42,7 +42,7 @@ from tqdm import tqdm
 from xirvio_ros.core.camera import CameraWarp, canonical_camera, pinhole
 from xirvio_ros.core.dis_flow import DisFlow
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.files.fsutil import read_image_file
+from xirvio_ros.files.images import read_image_file
 
 
 def default_cache_dir() -> Path:
@@ -123,7 +123,7 @@ def check_image(
     path
         The file ``img`` was decoded from (named in the error).
     img
-        What :func:`~xirvio_ros.files.fsutil.read_image_file` returned (None: not decoded).
+        What :func:`~xirvio_ros.files.images.read_image_file` returned (None: not decoded).
     like
         The sequence's first image and its ``(height, width)``, which every image must have.
 

@@ -221,8 +221,8 @@ class Xirvio(nn.Module):
         """
         Return what G_T's iterations take of a window's draws, for a runner outside the network.
 
-        :meth:`infer` split for :mod:`xirvio_ros.modelfile.native`: the draws as :meth:`infer` makes
-        them (the same noise for the same seed), then the start ``[M B, S, 6]``, the noise
+        :meth:`infer` split for :mod:`xirvio_ros.modelfile.native`: the draws as :meth:`infer`
+        makes them (the same noise for the same seed), then the start ``[M B, S, 6]``, the noise
         ``[M B, S, Z]``, the policy weights, the encodings, the IMU condition, the pose scale
         ``[6]`` and every decoder layer's :meth:`DecoderLayer.context
         <xirvio_ros.model.transformer.DecoderLayer.context>`, seven contiguous tensors a layer.

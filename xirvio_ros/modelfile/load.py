@@ -17,9 +17,9 @@ The model file: a TorchScript ``.ts`` with its ``xirvio.json`` metadata contract
 
 This is the runtime's only view of a model. It loads a file with ``torch.jit.load`` (no eager
 model code), checks the metadata against what the caller needs (:func:`check_metadata`), and
-refuses a corrupt file (:func:`smoke_test`). :mod:`xirvio_ros.learning.export` writes such files; the
-keys are listed in its :func:`~xirvio_ros.learning.export.metadata`. Only format :data:`FORMAT_VERSION`
-is read. Running a loaded model is :mod:`xirvio_ros.modelfile.infer`'s.
+refuses a corrupt file (:func:`smoke_test`). :mod:`xirvio_ros.learning.export` writes such files;
+the keys are listed in its :func:`~xirvio_ros.learning.export.metadata`. Only format
+:data:`FORMAT_VERSION` is read. Running a loaded model is :mod:`xirvio_ros.modelfile.infer`'s.
 """
 
 import json
@@ -46,8 +46,8 @@ warnings.filterwarnings(
 #: The only format this runtime reads (2 added ``frame_interval_s`` and ``imu_convention``; a
 #: version 1 file is refused: export it again from its checkpoint).
 FORMAT_VERSION = 2
-#: The frame interval :mod:`~xirvio_ros.learning.export` writes when a checkpoint does not say (KITTI
-#: 10 Hz).
+#: The frame interval :mod:`~xirvio_ros.learning.export` writes when a checkpoint does not say
+#: (KITTI 10 Hz).
 DEFAULT_FRAME_INTERVAL_S = 0.1
 #: The axes the model's IMU samples are in (training data: KITTI OXTS, the vehicle frame).
 IMU_CONVENTION = 'x forward, y left, z up (KITTI OXTS)'
@@ -307,8 +307,8 @@ def check_metadata(
     """
     Refuse metadata that the runtime cannot use, naming the first bad key and what it needs.
 
-    Every key :func:`xirvio_ros.learning.export.metadata` writes is checked for its type and range (a
-    list for the whole, NaN, a zero or negative interval or size, a missing key), and the
+    Every key :func:`xirvio_ros.learning.export.metadata` writes is checked for its type and range
+    (a list for the whole, NaN, a zero or negative interval or size, a missing key), and the
     model ``config`` against the keys that repeat it.
 
     Raises

@@ -16,7 +16,7 @@
 A bag through the real ``vio_node`` over DDS: what ``xirvio demo`` shows.
 
 ``vio_node`` runs as a subprocess with the bag's camera extrinsic (kitti2bag's custom_data),
-``xirvio play`` publishes the bag, and a :class:`xirvio_ros.ros.play.Recorder` keeps the node's
+``xirvio play`` publishes the bag, and a :class:`xirvio_ros.ros.recorder.Recorder` keeps the node's
 ``/xirvio/odom`` and ``/xirvio/policy_weights``, which are then scored against the bag's ground
 truth. Discovery stays on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) in a
 domain of its own unless ``ROS_DOMAIN_ID`` is set.
@@ -34,17 +34,18 @@ import sys
 import threading
 import time
 
-import numpy as np
 from xirvio_ros.bag.kitti2bag import EXTRINSIC_KEY, IMU_EXTRINSIC_KEY
 from xirvio_ros.bag.reader import bag_custom_data, bag_topics, read_topics
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.core.metrics import ate_m, evaluate, Metrics
+from xirvio_ros.core.metrics import Metrics, score_trajectory
+from xirvio_ros.core.names import camera_info_topic
 from xirvio_ros.core.names import KITTI_IMU_TOPIC as IMU_TOPIC
 from xirvio_ros.core.names import KITTI_TRUTH_TOPIC as TRUTH_TOPIC
 from xirvio_ros.core.names import ODOM_TOPIC as ODOM
 from xirvio_ros.core.names import WEIGHTS_TOPIC as WEIGHTS
 from xirvio_ros.messages.convert import matrix_from_pose, stamp_ns
-from xirvio_ros.ros.play import play, PlayOptions, Recorder, require_rclpy
+from xirvio_ros.ros.play import play, PlayOptions, require_rclpy
+from xirvio_ros.ros.recorder import Recorder
 
 
 @dataclass
@@ -77,7 +78,8 @@ class LiveRun:
         return out
 
 
-def _dds_environment() -> dict[str, str]:
+def dds_environment() -> dict[str, str]:
+    """Return the environment of a live run: DDS on this machine, a domain of its own."""
     env = dict(os.environ, PYTHONUNBUFFERED='1', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 100)))
     return env
@@ -85,12 +87,13 @@ def _dds_environment() -> dict[str, str]:
 
 def _played_topics(bag: Path) -> tuple[str, ...]:
     """Return the image topic, its sibling camera_info when the bag has it, and the IMU."""
-    image = _image_topic(bag)
-    info = image.rsplit('/', 1)[0] + '/camera_info'
+    image = image_topic(bag)
+    info = camera_info_topic(image)
     return (image, info, IMU_TOPIC) if info in bag_topics(bag) else (image, IMU_TOPIC)
 
 
-def _image_topic(bag: Path) -> str:
+def image_topic(bag: Path) -> str:
+    """Return the bag's one ``sensor_msgs/Image`` topic."""
     images = [t for t, info in bag_topics(bag).items() if info.msgtype == 'sensor_msgs/msg/Image']
     if len(images) != 1:
         raise XirvioError(f'{bag}: expected one sensor_msgs/Image topic, found {images}')
@@ -105,7 +108,7 @@ def _start_node(bag: Path, model: Path, env: dict[str, str], seed: int) -> subpr
     cmd = [
         str(Path(sys.executable).parent / 'vio_node'), '--ros-args',
         '-p', f'model_path:={model}', '-p', f'extrinsic:={extrinsic}', '-p', f'seed:={seed}',
-        '-r', f'image:={_image_topic(bag)}', '-r', f'imu:={IMU_TOPIC}',
+        '-r', f'image:={image_topic(bag)}', '-r', f'imu:={IMU_TOPIC}',
     ]  # fmt: skip
     if IMU_EXTRINSIC_KEY in custom:
         cmd[2:2] = ['-p', f'imu_extrinsic:={custom[IMU_EXTRINSIC_KEY]}']
@@ -155,16 +158,13 @@ def score(bag: Path, odometry: list[object]) -> tuple[Metrics | None, float]:
         stamp_ns(msg.header): matrix_from_pose(msg.pose.pose)
         for _, msg in read_topics(bag, [TRUTH_TOPIC])[TRUTH_TOPIC]
     }
-    first = min(truth)
-    poses = {first: np.eye(4)}  # the node's odom starts at the first image (kitti2bag stamps)
-    for msg in odometry:
-        poses[stamp_ns(msg.header)] = matrix_from_pose(msg.pose.pose)  # type: ignore[attr-defined]
-    stamps = [t for t in sorted(poses) if t in truth]
-    if len(stamps) < 2:
-        return None, float('nan')
-    gt = np.stack([truth[t] for t in stamps])
-    est = np.stack([poses[t] for t in stamps])
-    return evaluate(gt, est), ate_m(gt, est)
+    # The node's odom starts at the first image: kitti2bag's truth begins at its stamp.
+    points = [
+        (stamp_ns(msg.header), matrix_from_pose(msg.pose.pose))  # type: ignore[attr-defined]
+        for msg in odometry
+    ]
+    score = score_trajectory(points, truth, min(truth) if truth else None)
+    return score.metrics, score.ate_m
 
 
 def run_node_on_bag(
@@ -188,7 +188,7 @@ def run_node_on_bag(
 
     """
     require_rclpy('the live stage')
-    env = _dds_environment()
+    env = dds_environment()
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
 
     began = time.monotonic()
@@ -222,5 +222,5 @@ def run_node_on_bag(
         tail = ' | '.join(log[-3:])
         raise XirvioError(f'vio_node (exit {node.returncode}) published nothing: {tail}')
     metrics, ate = score(bag, odometry)
-    images = played.published.get(_image_topic(bag), 0)
+    images = played.published.get(image_topic(bag), 0)
     return LiveRun(len(odometry), images, metrics, ate, time.monotonic() - began, recorded, log)

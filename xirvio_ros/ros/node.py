@@ -87,7 +87,13 @@ from sensor_msgs.msg import CameraInfo, Image, Imu
 from std_msgs.msg import Header
 from xirvio_ros.core.camera import Intrinsics
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.core.names import BASE_FRAME, DIAGNOSTICS_TOPIC, NODE_NAME, ODOM_FRAME
+from xirvio_ros.core.names import (
+    BASE_FRAME,
+    camera_info_topic,
+    DIAGNOSTICS_TOPIC,
+    NODE_NAME,
+    ODOM_FRAME,
+)
 from xirvio_ros.core.options import (
     Adaptive,
     ADAPTIVE_PATIENCE,
@@ -307,8 +313,7 @@ class VioNode(Node):
         remapped = self.resolve_topic_name('camera_info')
         if remapped != self.resolve_topic_name('camera_info', only_expand=True):
             return remapped
-        image = self.resolve_topic_name('image')
-        return image.rsplit('/', 1)[0] + '/camera_info'
+        return camera_info_topic(self.resolve_topic_name('image'))
 
     def _make_diagnostics(self) -> Publisher:
         pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)

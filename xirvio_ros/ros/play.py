@@ -22,7 +22,7 @@ with ``clock``, ``/clock`` (``rosgraph_msgs/Clock``) carries the bag time before
 and at least every 10 ms, for nodes run with ``use_sim_time``. A topic whose message type has no
 Python module here (``tf2_msgs`` with only the pip wheels) is skipped, with one line naming it.
 
-Besides ``node.py``, this is the only module that imports rclpy; the planning below is ROS-free.
+The planning below is ROS-free; rclpy is imported when a bag is played.
 """
 
 from __future__ import annotations
@@ -46,8 +46,10 @@ from xirvio_ros.core.options import check_unique, PLAY_RATE, WAIT_FOR_SUBSCRIBER
 
 #: The longest the player sleeps between two /clock messages [s].
 CLOCK_PERIOD_S = 0.01
+
 #: Seconds the publishers live on after the last message (see :func:`play`).
 DRAIN_S = 0.5
+
 #: Topics that are transient-local even in a bag recorded without QoS profiles.
 LATCHED_TOPICS = (TF_STATIC_TOPIC,)
 
@@ -332,110 +334,3 @@ def run(bag: str | Path, options: PlayOptions) -> int:
     summary = play(bag, options, stop)
     print('\n'.join(summary.lines()))
     return 0
-
-
-class Recorder:
-    """
-    Subscribe to topics over rclpy and keep every message as CDR bytes (for tests and the demo).
-
-    Use as a context manager; it spins its own context on a thread. :meth:`write` stores what
-    it got as a rosbag2 (mcap) with ``rosbags``.
-    """
-
-    def __init__(self, topics: dict[str, str], reliable: bool = True) -> None:
-        """Record ``topics`` (name -> ``pkg/msg/Name``), with reliable or best-effort QoS."""
-        self.topics = dict(topics)
-        self.reliable = reliable
-        self.messages: list[tuple[str, int, bytes]] = []
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._context: Any = None
-        self._node: Any = None
-
-    def __enter__(self) -> Recorder:
-        """Start the subscriptions and the spin thread."""
-        import rclpy
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
-
-        self._context = rclpy.context.Context()
-        rclpy.init(  # args=[]: not the process's command line (as in play)
-            args=[], context=self._context, signal_handler_options=SignalHandlerOptions.NO
-        )
-        self._node = rclpy.create_node(
-            'xirvio_recorder', context=self._context, start_parameter_services=False
-        )
-        qos = QoSProfile(depth=1000)
-        if not self.reliable:
-            qos.reliability = ReliabilityPolicy.BEST_EFFORT
-        for name, msgtype in self.topics.items():
-            cls = message_class(msgtype)
-            if cls is None:
-                raise XirvioError(f'cannot record {name}: no Python module for {msgtype}')
-            self._node.create_subscription(cls, name, self._callback(name), qos, raw=True)
-        self._thread = threading.Thread(target=self._spin, name='xirvio-recorder', daemon=True)
-        self._thread.start()
-        return self
-
-    def _callback(self, name: str) -> Callable[[bytes], None]:
-        def store(raw: bytes) -> None:
-            with self._lock:
-                self.messages.append((name, time.time_ns(), bytes(raw)))
-
-        return store
-
-    def _spin(self) -> None:
-        from rclpy.executors import SingleThreadedExecutor
-
-        executor = SingleThreadedExecutor(context=self._context)
-        executor.add_node(self._node)
-        while not self._stop.is_set() and self._context.ok():
-            executor.spin_once(timeout_sec=0.05)
-        executor.shutdown(timeout_sec=0.1)
-
-    def count(self, topic: str) -> int:
-        """Return how many messages arrived on ``topic`` so far."""
-        with self._lock:
-            return sum(1 for name, _, _ in self.messages if name == topic)
-
-    def matched_publishers(self, topic: str) -> int:
-        """Return the number of publishers DDS has matched on ``topic``."""
-        return int(self._node.count_publishers(topic))
-
-    def __exit__(self, *exc: object) -> None:
-        """Stop spinning and shut the context down."""
-        import rclpy
-
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-        self._node.destroy_node()
-        rclpy.try_shutdown(context=self._context)
-
-    def decoded(self, topic: str) -> list[Any]:
-        """Return the messages of ``topic`` deserialised with the rosbags Jazzy type store."""
-        from xirvio_ros.messages.typestore import TYPESTORE
-
-        msgtype = self.topics[topic]
-        with self._lock:
-            raw = [r for name, _, r in self.messages if name == topic]
-        return [TYPESTORE.deserialize_cdr(r, msgtype) for r in raw]
-
-    def write(self, out: str | Path, overwrite: bool = False) -> Path:
-        """Write what was recorded as a rosbag2 at ``out`` (atomically); return its path."""
-        from rosbags.rosbag2 import StoragePlugin, Writer
-        from xirvio_ros.files.fsutil import atomic_dir
-        from xirvio_ros.messages.typestore import TYPESTORE
-
-        final = Path(out)
-        with atomic_dir(final, overwrite, create=False, tool='play') as work:
-            with Writer(work, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-                conns = {
-                    name: writer.add_connection(name, msgtype, typestore=TYPESTORE)
-                    for name, msgtype in self.topics.items()
-                }
-                with self._lock:
-                    for name, t_ns, raw in self.messages:
-                        writer.write(conns[name], t_ns, raw)
-        return final

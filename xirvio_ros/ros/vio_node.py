@@ -53,7 +53,7 @@ class StopRequest:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run ``vio_node``; 1 without rclpy, else see :func:`xirvio_ros.ros.node.run` for the status."""
+    """Run ``vio_node``; 1 without rclpy, else :func:`xirvio_ros.ros.node.run`'s status."""
     stop = StopRequest()
     stop.install()
     try:

@@ -18,9 +18,9 @@ Engine: the exported model and its flow backend.
 :class:`Engine` loads a ``.ts`` file (refusing metadata the runtime cannot use), picks the device
 (``auto``: CUDA when available), warms up, and offers ``encode_pair`` (one flow and one encoding
 per new frame) and ``infer`` (one window's Monte-Carlo draws with the run-time iteration count,
-their mean and covariance: :func:`xirvio_ros.modelfile.infer.infer_draws`, the path evaluation takes
-too; with :class:`~xirvio_ros.core.options.Adaptive` settings the iterations stop once the critic
-has converged, where the file has ``infer_adaptive``: :attr:`Engine.adaptive_available`). It
+their mean and covariance: :func:`xirvio_ros.modelfile.infer.infer_draws`, the path evaluation
+takes too; with :class:`~xirvio_ros.core.options.Adaptive` settings the iterations stop once the
+critic has converged, where the file has ``infer_adaptive``: :attr:`Engine.adaptive_available`). It
 also reads what the runtime needs to know about the training data from the metadata: the frame
 interval, the IMU convention and normalisation. The estimator is in
 :mod:`~xirvio_ros.runtime.estimator`.
@@ -80,8 +80,8 @@ class Engine:
         """
         Load and check ``model_path``; raise :class:`XirvioError` with the reason if bad.
 
-        ``native``: run G_T's iterations by :mod:`xirvio_ros.modelfile.native`'s kernel where it can
-        (a CPU, a C compiler, a file with the split ``infer``); :attr:`native_reason` says why
+        ``native``: run G_T's iterations by :mod:`xirvio_ros.modelfile.native`'s kernel where it
+        can (a CPU, a C compiler, a file with the split ``infer``); :attr:`native_reason` says why
         not, and the file's own iterations run.
         """
         self.module, self.meta = load_exported(model_path)

@@ -338,9 +338,9 @@ class Estimator:
             got = self.frame_interval_ns
             if abs(got - trained) > RATE_TOLERANCE * trained:
                 out.append(
-                    f'camera frame interval {_bounded(got * 1e-9, 3)} s is more than '
+                    f'camera frame interval {bounded_number(got * 1e-9, 3)} s is more than '
                     f"{RATE_TOLERANCE:.0%} off the model's training interval "
-                    f'{_bounded(trained * 1e-9, 3)} s: its steps will be biased'
+                    f'{bounded_number(trained * 1e-9, 3)} s: its steps will be biased'
                 )
         if self._imu_count >= IMU_CHECK_SAMPLES:
             mean = self._imu_sum / self._imu_count
@@ -349,10 +349,10 @@ class Estimator:
             if np.any((sigma > IMU_SIGMA_WARN) & (off > IMU_ABS_WARN_MPS2)):
                 out.append(
                     'mean specific force ['
-                    + ', '.join(_bounded(v, 1) for v in mean)
-                    + f"] m/s^2 is {_bounded(sigma.max(), 0)} sigma off the model's training "
-                    f'data: is the IMU rotated into {self.engine.imu_convention} (imu_extrinsic '
-                    'or TF)?'
+                    + ', '.join(bounded_number(v, 1) for v in mean)
+                    + f"] m/s^2 is {bounded_number(sigma.max(), 0)} sigma off the model's "
+                    f'training data: is the IMU rotated into {self.engine.imu_convention} '
+                    '(imu_extrinsic or TF)?'
                 )
         return out
 
@@ -574,8 +574,13 @@ class Estimator:
         return cal.step_covariance(features)
 
 
-def _bounded(value: float, decimals: int) -> str:
-    """Return ``value`` with ``decimals`` decimals, or in 3 significant digits when large."""
+def bounded_number(value: float, decimals: int) -> str:
+    """
+    Return ``value`` with ``decimals`` decimals, or in 3 significant digits when large.
+
+    The numbers of :meth:`Estimator.warnings` are so written: an IMU of 1e300 m/s^2 stays one
+    short word, not 300 digits.
+    """
     v = float(value)
     return f'{v:.{decimals}f}' if abs(v) < 1e6 else f'{v:.3g}'
 

@@ -49,6 +49,12 @@ IMU_EXTRINSIC_HINT = 'imu_extrinsic:=[x, y, z, qx, qy, qz, qw]'
 #: The sources before anything is known, and when the IMU is used as received.
 WAITING = 'waiting for TF'
 IMU_AS_RECEIVED = 'as received (taken as x forward, y left, z up)'
+
+
+def _numbers(values: NDArray[np.float64]) -> str:
+    return '(' + ', '.join(f'{v:.6g}' for v in values) + ')'
+
+
 #: A pose's 3x3 part may be this far (max abs of ``R R^T - I``) from a rotation.
 ROTATION_TOLERANCE = 1e-3
 

@@ -83,7 +83,8 @@ class Integrator:
         Start at identity; ``t_base_cam`` is the camera's pose in ``base_link``.
 
         ``bias_cov`` ``[4, 4]``: the drive terms of a calibrated model
-        (:attr:`xirvio_ros.core.uncertainty.Calibration.bias_covariance`), used by calibrated steps.
+        (:attr:`xirvio_ros.core.uncertainty.Calibration.bias_covariance`), used by calibrated
+        steps.
         """
         self.bias_cov = bias_cov
         self.set_extrinsic(np.eye(4) if t_base_cam is None else t_base_cam)

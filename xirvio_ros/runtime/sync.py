@@ -21,7 +21,8 @@ Synchronisation of images and IMU that arrive in any interleaving.
 
 - A duplicate stamp, or a stamp older than what was already released, is dropped and counted.
 - A non-physical IMU sample (not finite, or beyond :data:`MAX_ACCEL_MPS2` or
-  :data:`MAX_GYRO_RPS`) is dropped and counted as invalid (the gap it leaves is then measured).
+  :data:`MAX_GYRO_RPS`, the synchroniser's default limits) is dropped and counted as invalid
+  (the gap it leaves is then measured).
 - A backward jump of more than ``reset_jump_ns`` (1 s; a bag that loops) resets everything and is
   counted; the caller resets its estimator too.
 - When the IMU stops, a frame waits at most ``imu_wait_ns`` (1 s) behind the newest image, then is
@@ -49,18 +50,24 @@ MAX_ACCEL_MPS2 = 1e4
 MAX_GYRO_RPS = 1e3
 
 
-def physical_imu(sample: NDArray[np.float64]) -> bool:
+def physical_imu(
+    sample: NDArray[np.float64],
+    max_accel_mps2: float = MAX_ACCEL_MPS2,
+    max_gyro_rps: float = MAX_GYRO_RPS,
+) -> bool:
     """
     Return whether ``[ax, ay, az, wx, wy, wz]`` can be a real IMU sample.
 
-    Finite, acceleration within :data:`MAX_ACCEL_MPS2` and rates within :data:`MAX_GYRO_RPS`
-    on every axis (anything beyond is a damaged or mis-scaled message, not motion).
+    Finite, acceleration within ``max_accel_mps2`` (:data:`MAX_ACCEL_MPS2`) and rates within
+    ``max_gyro_rps`` (:data:`MAX_GYRO_RPS`) on every axis (anything beyond is a damaged or
+    mis-scaled message, not motion). Infinite limits leave the finite check alone.
     """
     s = np.asarray(sample, dtype=np.float64).reshape(-1)
     return (
         s.shape == (6,)
-        and bool(np.all(np.abs(s[:3]) <= MAX_ACCEL_MPS2))  # NaN compares False
-        and bool(np.all(np.abs(s[3:]) <= MAX_GYRO_RPS))
+        and bool(np.all(np.isfinite(s)))
+        and bool(np.all(np.abs(s[:3]) <= max_accel_mps2))
+        and bool(np.all(np.abs(s[3:]) <= max_gyro_rps))
     )
 
 
@@ -95,11 +102,18 @@ class SyncStats:
 
 @dataclass
 class Synchronizer:
-    """Image and IMU buffers (see the module doc)."""
+    """
+    Image and IMU buffers (see the module doc).
+
+    ``max_accel_mps2`` and ``max_gyro_rps``: the limits of a physical sample
+    (:func:`physical_imu`).
+    """
 
     reset_jump_ns: int = RESET_JUMP_NS
     imu_wait_ns: int = IMU_WAIT_NS
     stats: SyncStats = field(default_factory=SyncStats)
+    max_accel_mps2: float = MAX_ACCEL_MPS2
+    max_gyro_rps: float = MAX_GYRO_RPS
 
     def __post_init__(self) -> None:
         """Start empty."""
@@ -132,7 +146,7 @@ class Synchronizer:
     def add_imu(self, t_ns: int, sample: NDArray[np.float64]) -> None:
         """Buffer one IMU sample ``[ax, ay, az, wx, wy, wz]``."""
         self.stats.imu += 1
-        if not physical_imu(sample):
+        if not physical_imu(sample, self.max_accel_mps2, self.max_gyro_rps):
             self.stats.invalid_imu += 1
             return
         if self._jumped_back(t_ns, self._newest_imu):

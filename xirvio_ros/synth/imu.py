@@ -17,8 +17,8 @@ IMU simulation along a synthetic trajectory, and the synthetic camera-IMU rig.
 
 Samples are ``[ax, ay, az, wx, wy, wz]`` at 100 Hz in the IMU frame (x forward, y left, z up):
 specific force (gravity included, so a level IMU at rest reads ``az = +9.81``; gravity is
-:data:`xirvio_ros.core.imu.GRAVITY_W`) and body angular rate, from a cubic spline of the IMU position
-and a rotation spline of its orientation.
+:data:`xirvio_ros.core.imu.GRAVITY_W`) and body angular rate, from a cubic spline of the IMU
+position and a rotation spline of its orientation.
 
 Noise model (defaults in :class:`ImuNoise`, roughly a good automotive MEMS unit at 100 Hz): white
 noise per sample, plus a bias that starts at a random value and then random-walks.

@@ -17,7 +17,7 @@
 
 The result reads back through :mod:`xirvio_ros.kitti` like real KITTI. The same config and seed
 give the same bytes. Output goes to a temporary folder renamed when complete (see
-:func:`xirvio_ros.files.fsutil.atomic_dir`).
+:func:`xirvio_ros.files.folders.atomic_dir`).
 """
 
 from __future__ import annotations
@@ -33,7 +33,9 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 from xirvio_ros.core.camera import parse_camera
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.files.fsutil import atomic_dir, check_output, not_owned
+from xirvio_ros.files.checks import check_output
+from xirvio_ros.files.folders import atomic_dir
+from xirvio_ros.files.ownership import not_owned
 from xirvio_ros.kitti.calib import write_cam_to_cam, write_odometry_calib, write_rigid
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, write_vsvio_imu
 from xirvio_ros.kitti.odometry import IMU_CALIB_NAME
@@ -173,7 +175,7 @@ class SynthSummary:
         ]
 
 
-#: The mark of synth's outputs (:func:`xirvio_ros.files.fsutil.not_owned`).
+#: The mark of synth's outputs (:func:`xirvio_ros.files.ownership.not_owned`).
 TOOL = 'synth'
 
 

@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.geometry import se3_inverse
-from xirvio_ros.files.fsutil import read_image_file, write_image_file
+from xirvio_ros.files.images import read_image_file, write_image_file
 from xirvio_ros.kitti.calib import CameraCalib, OdometryCalib
 
 

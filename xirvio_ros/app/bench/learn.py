@@ -33,8 +33,8 @@ training sequence another camera of :data:`OTHER_CAMERAS` (4:3, 16:9 and the old
 so that the model sees fields of view narrower than its own (black borders) and other aspects.
 
 :func:`run_learning_benchmark` trains XIRVIO-tiny on it with the ``xirvio_ros`` recipe (the
-shipped model's, :mod:`xirvio_ros.learning.train.recipes`) inside a time limit, then evaluates with the
-trained iteration count and 3 Monte-Carlo repeats (the paper uses 10; 3 fit the benchmark's
+shipped model's, :mod:`xirvio_ros.learning.train.recipes`) inside a time limit, then evaluates with
+the trained iteration count and 3 Monte-Carlo repeats (the paper uses 10; 3 fit the benchmark's
 time): the KITTI table, the three iteration choices, the IMU-only and mean-motion baselines
 (t_rel and r_rel), the flow weight on degraded steps, and the check that the predicted rotation
 follows the integrated gyro on each camera axis (correlation and slope on every window of the

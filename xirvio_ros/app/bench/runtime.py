@@ -30,12 +30,13 @@ keys and values or the FiLM, which are computed once a call), the time this mach
 stream as many bytes through one matrix-vector product (``torch.mv``, best of the repeats), and
 the per-iteration time of the exported model's ``infer`` (I = 16 against I = 1, so the critic's
 share of an iteration is in it) over that bound: as the runtime runs it (the native iterations
-of :mod:`xirvio_ros.modelfile.native` where they build) and with the file's TorchScript iterations, and
-G_T's iteration alone in the native kernel.
+of :mod:`xirvio_ros.modelfile.native` where they build) and with the file's TorchScript iterations,
+and G_T's iteration alone in the native kernel.
 
 The camera warp (:func:`bench_warp`): the time to warp one image of a few real cameras (KITTI's
 two, a 4:3 and a 16:9 one) into the canonical view that a model trained through it flows on
-(:mod:`xirvio_ros.core.camera`; the training recipe's 128 x 256), which the runtime adds to every frame.
+(:mod:`xirvio_ros.core.camera`; the training recipe's 128 x 256), which the runtime adds to every
+frame.
 """
 
 from __future__ import annotations

@@ -16,8 +16,8 @@
 Argument checks and the one error path of the ``xirvio`` command.
 
 - Every numeric and size option declares its range at the option, as its argparse ``type``
-  (a :class:`~xirvio_ros.core.options.Number` or :class:`~xirvio_ros.core.options.Size`): a value outside
-  is refused before any work starts. :class:`Parser` appends each range to the option's
+  (a :class:`~xirvio_ros.core.options.Number` or :class:`~xirvio_ros.core.options.Size`): a value
+  outside is refused before any work starts. :class:`Parser` appends each range to the option's
   ``--help`` text.
 - :class:`Parser` reports a bad argument as one line and exit status 1, like every other error
   (``--help`` and ``--version`` still exit 0).
@@ -30,23 +30,17 @@ Argument checks and the one error path of the ``xirvio`` command.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 import os
 import sqlite3
 import sys
 from typing import Any, NoReturn
 
+from xirvio_ros.app.signals import signals_interrupt, Terminated
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.files.fsutil import (
-    check_apart,
-    check_folder,
-    check_not_input,
-    check_output,
-    describe_os_error,
-    owned_by,
-    signals_interrupt,
-    Terminated,
-)
+from xirvio_ros.files.checks import check_apart, check_folder, check_not_input, check_output
+from xirvio_ros.files.ownership import owned_by
+from xirvio_ros.files.text import describe_os_error
 
 
 #: Set to 1 to see the traceback of an unexpected error instead of its one-line summary.
@@ -71,6 +65,23 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         """Raise :class:`UsageError` with ``PROG: error: MESSAGE``."""
         raise UsageError(f'{self.prog}: error: {message} (see {self.prog} --help)')
+
+
+def subcommand_options(
+    parser: argparse.ArgumentParser,
+) -> Iterator[tuple[str, tuple[str, ...], argparse.Action]]:
+    """
+    Yield ``(command, option strings, action)`` for every option of every subcommand of ``parser``.
+
+    In the order ``--help`` lists them, ``-h`` included; a positional argument comes with no
+    option strings. argparse keeps the list in a private attribute: this is the one place that
+    reads it.
+    """
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for command, sub in action.choices.items():
+                for option in sub._actions:
+                    yield command, tuple(option.option_strings), option
 
 
 #: The input arguments of each tool that writes: its outputs may not be, contain or sit inside
@@ -99,7 +110,7 @@ WRITTEN = {
 OUTPUTS = {'replay': ('out', 'plots')}
 
 
-#: What the folder output of each tool under the ownership rule is (see fsutil.not_owned).
+#: What the folder output of each tool under the ownership rule is (see files.ownership.not_owned).
 OWNED = {
     'synth': 'a KITTI layout',
     'kitti2bag': 'a rosbag2 folder',
@@ -126,7 +137,7 @@ def check_outputs(args: argparse.Namespace) -> None:
     No output may be, contain or sit inside one of the tool's inputs (:data:`INPUTS`), nor
     another output of the same command (:data:`OUTPUTS`). The output of a tool with
     ``--overwrite`` may not exist without it and may replace only an earlier output of the
-    same tool, marked as such (:func:`~xirvio_ros.files.fsutil.not_owned`); every output needs a
+    same tool, marked as such (:func:`~xirvio_ros.files.ownership.not_owned`); every output needs a
     writable folder.
     """
     scoring = args.command == 'eval' and getattr(args, 'model', None) is None  # writes nothing
@@ -141,7 +152,7 @@ def check_outputs(args: argparse.Namespace) -> None:
     written = {f'--{n}': getattr(args, n, None) for n in OUTPUTS.get(args.command, ())}
     check_apart(written)
     if args.command == 'replay' and getattr(args, 'plots', None) is not None:
-        from xirvio_ros.bag.replay import check_plots
+        from xirvio_ros.bag.plots import check_plots
 
         check_plots(args.plots, args.overwrite, inputs)
     out = getattr(args, 'out', None)

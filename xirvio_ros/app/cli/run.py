@@ -128,7 +128,8 @@ def _intrinsics(text: str) -> tuple[float, float, float, float]:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
-    from xirvio_ros.bag.replay import replay, write_plots
+    from xirvio_ros.bag.plots import write_plots
+    from xirvio_ros.bag.replay import replay
 
     imu_pose = (
         None if args.imu_extrinsic is None else pose_option(args.imu_extrinsic, '--imu-extrinsic')

@@ -18,17 +18,18 @@ The training loop behind ``xirvio train``: the joint stage, then the critic stag
 
 The joint stage runs :meth:`~xirvio_ros.learning.train.trainer.Trainer.train_step` until the step,
 epoch or time limit; with ``critic_stage`` > 0 the critic stage follows
-(:mod:`xirvio_ros.learning.train.critic_stage`) and, under a time limit, the joint stage ends early by
-the stage's estimated time, so that both fit. A checkpoint is written every
+(:mod:`xirvio_ros.learning.train.critic_stage`) and, under a time limit, the joint stage ends early
+by the stage's estimated time, so that both fit. A checkpoint is written every
 ``checkpoint_every`` steps of either stage and at the end; a run resumed after the critic stage
 began continues the stage and never trains the generator again.
 
 Outputs in the run folder: ``ckpt.pt`` (latest, resumable), ``log.csv`` and
-``critic_stage.csv`` (:mod:`xirvio_ros.learning.train.logs`), TensorBoard events when ``tensorboard``
-is installed. One run at a time in a folder; under ``torchrun`` rank 0 writes. The folder is
-created, and marked as train's (:data:`RUN_FILES`, :func:`xirvio_ros.files.fsutil.write_manifest`),
-only when the first step completes: a run stopped before that leaves nothing. A new run needs
-a new or empty folder, or one of train's without ``ckpt.pt``; ``--resume`` continues one.
+``critic_stage.csv`` (:mod:`xirvio_ros.learning.train.logs`), TensorBoard events when
+``tensorboard`` is installed. One run at a time in a folder; under ``torchrun`` rank 0 writes. The
+folder is created, and marked as train's (:data:`RUN_FILES`,
+:func:`xirvio_ros.files.ownership.write_manifest`), only when the first step completes: a run
+stopped before that leaves nothing. A new run needs a new or empty folder, or one of train's
+without ``ckpt.pt``; ``--resume`` continues one.
 
 Last, the model's uncertainty is calibrated on the held-out validation windows
 (:func:`xirvio_ros.learning.evaluate.calibrate`) and stored in the checkpoint; ``xirvio export``
@@ -44,7 +45,8 @@ import time
 
 from tqdm import tqdm
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.files.fsutil import not_owned, read_manifest, run_lock, write_manifest
+from xirvio_ros.files.lock import run_lock
+from xirvio_ros.files.ownership import not_owned, read_manifest, write_manifest
 from xirvio_ros.learning.checkpoint import checkpoint_config, load_weights, read_checkpoint
 from xirvio_ros.learning.train.config import TrainConfig
 from xirvio_ros.learning.train.critic_stage import stage_changes, stage_reserve_s

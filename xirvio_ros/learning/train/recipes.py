@@ -14,7 +14,7 @@
 
 
 """
-Named training recipes: :class:`~xirvio_ros.learning.train.config.TrainConfig` presets that pass values.
+Named training recipes: :class:`~xirvio_ros.learning.train.config.TrainConfig` presets of values.
 
 - ``paper``: exactly the paper's configuration (section III-C, table I): XIRVIO-S with RAFT-S
   flow, p_0 = 0 (no gyro start pose), poses entering the networks unscaled, the plain

@@ -25,9 +25,9 @@ The Trainer: model, optimisers, schedulers and loop state of one run, and its ki
 - :meth:`Trainer.critic_stage_step`: one step of the critic stage
   (:mod:`xirvio_ros.learning.train.critic_stage`).
 - With ``imu_prior`` the start pose's map is fitted before the first step
-  (:func:`~xirvio_ros.learning.train.prior.fit_prior`) and fixed; with ``pose_norm`` every pose error is
-  divided by the training targets' spread of its component, and the critic sees poses in the
-  same units (``critic_pose_std``).
+  (:func:`~xirvio_ros.learning.train.prior.fit_prior`) and fixed; with ``pose_norm`` every pose
+  error is divided by the training targets' spread of its component, and the critic sees poses in
+  the same units (``critic_pose_std``).
 
 Noise z and the gradient-penalty factors come from a generator seeded by (seed, step) for the
 whole global batch; each rank takes its slice. Together with the data order (a permutation per
@@ -53,6 +53,7 @@ from xirvio_ros import __version__
 from xirvio_ros.core.device import pick_device
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.learning.checkpoint import CKPT_FORMAT, write_checkpoint
+from xirvio_ros.learning.flowcache import FlowSettings
 from xirvio_ros.learning.train.config import TrainConfig
 from xirvio_ros.learning.train.critic_stage import SpeedBalancedBatches, stage_lr
 from xirvio_ros.learning.train.distributed import (
@@ -62,7 +63,6 @@ from xirvio_ros.learning.train.distributed import (
     local_rank,
     world,
 )
-from xirvio_ros.learning.flowcache import FlowSettings
 from xirvio_ros.learning.train.losses import (
     adversarial_loss,
     bias_losses,

@@ -223,6 +223,11 @@ class NativeRefiner:
         self.layers = layers
         self.steps = int(table[2].shape[0])
 
+    @property
+    def weights(self) -> tuple[Tensor, ...]:
+        """The tensors the kernel reads, in its table's order: its own copies of the file's."""
+        return tuple(self._weights)
+
     def run(
         self, start: Tensor, z: Tensor, scale: Tensor, gains: Tensor, ctx: list[Tensor]
     ) -> Tensor:
