@@ -31,8 +31,8 @@ from pathlib import Path
 import sys
 
 import numpy as np
+from xirvio_ros.learning.calibrate import calibrate
 from xirvio_ros.learning.evaluate import (
-    calibrate,
     evaluate_sequence,
     load_eval_items,
     load_model,

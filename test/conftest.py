@@ -167,7 +167,8 @@ def calibrated_model(tiny_model, tmp_path_factory) -> Path:
 
     Fitted on the whole of a 40-frame synthetic drive (64x128) the tiny model never saw.
     """
-    from xirvio_ros.learning.evaluate import calibrate, load_eval_items, load_model
+    from xirvio_ros.learning.calibrate import calibrate
+    from xirvio_ros.learning.evaluate import load_eval_items, load_model
     from xirvio_ros.learning.export import calibrate_model_file
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 

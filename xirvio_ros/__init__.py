@@ -37,6 +37,12 @@ edge, on any circle between modules and on any circle between the folders of one
 - ``app``: the ``xirvio`` command, the demo and the benchmarks.
 """
 
+from collections.abc import Callable
+import importlib
+import sys
+from typing import Any
+
+
 __version__ = '0.1.0'
 
 #: (layer folder, the layers it may import), lowest first.
@@ -57,3 +63,31 @@ LAYERS = (
 )  # fmt: skip
 #: The layers that may import rclpy and the ROS message packages.
 ROS_LAYERS = ('ros',)
+
+
+def public_face(
+    package: str, api: dict[str, tuple[str, ...]]
+) -> tuple[list[str], Callable[[str], Any], Callable[[], list[str]]]:
+    """
+    Return ``__all__``, ``__getattr__`` and ``__dir__`` of a subpackage's public face.
+
+    ``api`` maps each module of ``package`` to the public names it holds. A name is imported
+    from its module when it is first used (PEP 562), so that ``import xirvio_ros.core`` stays
+    as cheap as the modules a caller uses: the ``xirvio`` command starts without torch.
+    """
+    where = {name: f'{package}.{module}' for module, names in api.items() for name in names}
+
+    def __getattr__(name: str) -> Any:  # noqa: N807 (the module hook's own name)
+        if name not in where:
+            raise AttributeError(f'module {package!r} has no attribute {name!r}')
+        value = getattr(importlib.import_module(where[name]), name)
+        setattr(sys.modules[package], name, value)
+        return value
+
+    def __dir__() -> list[str]:  # noqa: N807
+        return sorted(set(where) | set(vars(sys.modules[package])))
+
+    return sorted(where, key=str.lower), __getattr__, __dir__
+
+
+__all__ = ['LAYERS', 'ROS_LAYERS', '__version__', 'public_face']

@@ -24,7 +24,8 @@ pytest.importorskip('rclpy', reason='rclpy not installed (requirements-ros.txt)'
 
 from xirvio_ros.bag.reader import read_topics  # noqa: E402
 from xirvio_ros.core.errors import XirvioError  # noqa: E402
-from xirvio_ros.ros.live import ODOM, run_node_on_bag  # noqa: E402
+from xirvio_ros.core.names import ODOM_TOPIC as ODOM  # noqa: E402
+from xirvio_ros.ros.live import run_node_on_bag  # noqa: E402
 
 
 # Timing-sensitive (a node at 1x): one xdist worker runs all of these, one after another.

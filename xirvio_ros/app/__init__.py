@@ -12,4 +12,21 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""app."""
+"""The applications: the ``xirvio`` command (``cli/``), the demo, the benchmarks (``bench/``)."""
+
+from xirvio_ros import public_face
+
+
+#: The public API, by the module of this package that holds each name.
+_API = {
+    'demo': (
+        'DemoConfig',
+        'run_demo',
+        'synth_sequence',
+    ),
+    'signals': (
+        'signals_interrupt',
+        'Terminated',
+    ),
+}
+__all__, __getattr__, __dir__ = public_face(__name__, _API)

@@ -12,4 +12,54 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""files."""
+"""Files: outputs whole or not at all, ownership marks, run locks, text, images and plots."""
+
+from xirvio_ros import public_face
+
+
+#: The public API, by the module of this package that holds each name.
+_API = {
+    'atomic': (
+        'CLEANUP_SIGNALS',
+        'not_written',
+        'signals_held',
+        'write_bytes_atomic',
+    ),
+    'checks': (
+        'check_apart',
+        'check_folder',
+        'check_not_input',
+        'check_output',
+        'resolved_path',
+    ),
+    'folders': (
+        'atomic_dir',
+        'PARTIAL_MARK',
+        'remove_stale_partials',
+    ),
+    'images': (
+        'read_image_file',
+        'write_image_file',
+    ),
+    'lock': ('run_lock',),
+    'ownership': (
+        'MANIFEST',
+        'not_owned',
+        'owned_by',
+        'read_manifest',
+        'Replaceable',
+        'write_manifest',
+    ),
+    'plots': (
+        'plot_iterations',
+        'plot_per_iteration',
+        'plot_policy',
+        'plot_replay',
+        'plot_trajectories',
+    ),
+    'text': (
+        'describe_os_error',
+        'read_text',
+    ),
+}
+__all__, __getattr__, __dir__ = public_face(__name__, _API)

@@ -52,7 +52,6 @@ from xirvio_ros.core.uncertainty import (
     Calibration,
     Consistency,
     coverage,
-    fit_calibration,
     flow_magnitude_px,
     nees,
     pose_nees,
@@ -217,47 +216,6 @@ def sequence_features(
         flow_magnitude_px(seq.flows[a:][:256].astype(np.float32)) for a in range(0, n, 256)
     ])  # fmt: skip
     return step_features(relative, gyro, weights, flow[:n], score_spread)
-
-
-def calibrate(
-    model: EvalModel,
-    items: list[tuple[str, SequenceSteps, Path | None]],
-    fraction: float = 0.1,
-    iterations: int | None = None,
-    seed: int = 0,
-    fraction_of: dict[str, float] | None = None,
-) -> Calibration:
-    """
-    Fit the model's uncertainty to the last ``fraction`` of each sequence (one draw, seeded).
-
-    The held-out part is the steps of the windows that start in the last ``fraction`` of a
-    sequence's steps: the windows the training loop held out for validation
-    (:func:`xirvio_ros.learning.windows.split_validation`), so a training run's calibration sees
-    no step it trained on. Each sequence's part is one piece for the drive terms.
-    ``fraction_of`` gives some sequences (by label) a fraction of their own.
-    """
-    feats, errs, pieces, poses = [], [], [], []
-    iters = int(model.config['iterations']) if iterations is None else iterations
-    names = []
-    for i, (label, seq, _) in enumerate(items):
-        res = evaluate_sequence(model.network, seq, iters, seed=seed)
-        n = res.relative.shape[0]
-        owner, _ = step_owner(n - model.network.steps + 1, model.network.steps)
-        cut = int(round(n * (1.0 - (fraction_of or {}).get(label, fraction))))
-        keep = owner >= cut
-        feats.append(res.features[keep])
-        errs.append(step_errors(res.relative[keep], seq.targets[:n][keep]))
-        poses.append(res.relative[keep].astype(np.float64))
-        pieces.append(np.full(int(keep.sum()), i))
-        names.append(label)
-    where = f'the last {fraction:.0%} of {len(items)} sequences ({" ".join(names)})'
-    return fit_calibration(
-        np.concatenate(feats),
-        np.concatenate(errs),
-        np.concatenate(pieces),
-        np.concatenate(poses),
-        fitted_on=where,
-    )
 
 
 def sequence_consistency(

@@ -11,6 +11,7 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
+
 """
 ROS messages without rclpy.
 
@@ -19,3 +20,50 @@ ROS messages without rclpy.
 - ``typestore``: the ``rosbags`` Jazzy type store, type names, CDR and the recorded QoS;
 - ``diagnostics``: the node's ``/diagnostics`` summary.
 """
+
+from xirvio_ros import public_face
+
+
+#: The public API, by the module of this package that holds each name.
+_API = {
+    'build': (
+        'body_twist',
+        'camera_info',
+        'header',
+        'image',
+        'imu',
+        'ImuStd',
+        'MessageTypes',
+        'odometry',
+        'odometry_msg',
+        'rosbags_types',
+        'tf_message',
+        'transform',
+        'transform_msg',
+        'vector3_stamped',
+        'weights_msg',
+    ),
+    'convert': (
+        'camera_info_intrinsics',
+        'check_tf_message',
+        'image_to_numpy',
+        'imu_to_numpy',
+        'matrix_from_pose',
+        'matrix_from_transform',
+        'stamp_ns',
+    ),
+    'typestore': (
+        'CAMERA_INFO',
+        'deserialize',
+        'IMAGE',
+        'IMU',
+        'ODOMETRY',
+        'QOS_DEFAULT',
+        'QOS_TF_STATIC',
+        'serialize',
+        'TF_MESSAGE',
+        'TYPESTORE',
+        'VECTOR3_STAMPED',
+    ),
+}
+__all__, __getattr__, __dir__ = public_face(__name__, _API)

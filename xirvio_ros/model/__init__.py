@@ -13,3 +13,45 @@
 # limitations under the License.
 
 """The XIRVIO model: configuration, encoders, policy, pose transformer, critic."""
+
+from xirvio_ros import public_face
+
+
+#: The public API, by the module of this package that holds each name.
+_API = {
+    'config': (
+        'NORMS',
+        'preset',
+        'VARIANTS',
+        'xirvio_l',
+        'xirvio_m',
+        'xirvio_s',
+        'XirvioConfig',
+    ),
+    'critic': (
+        'Critic',
+        'CriticContext',
+    ),
+    'encoders': (
+        'FlowEncoder',
+        'ImuEncoder',
+        'RaftBackend',
+        'ResBlock1d',
+        'resize_flow',
+    ),
+    'policy': (
+        'apply_weights',
+        'PolicyEncoder',
+        'shifted_softplus',
+    ),
+    'transformer': (
+        'Film',
+        'PoseTransformer',
+        'TransformerEncoder',
+    ),
+    'xirvio': (
+        'parameter_counts',
+        'Xirvio',
+    ),
+}
+__all__, __getattr__, __dir__ = public_face(__name__, _API)

@@ -12,4 +12,39 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""modelfile."""
+"""
+The exported model file: loading it, running it, and the native runner of its iterations.
+
+``load`` reads a ``.ts`` file and checks its metadata contract, ``infer`` is the one inference
+path (Monte-Carlo draws, their mean and covariance), ``native/`` runs a loaded file's
+refinement iterations in a small C kernel.
+"""
+
+from xirvio_ros import public_face
+
+
+#: The public API, by the module of this package that holds each name.
+_API = {
+    'infer': (
+        'ADAPTIVE_METHOD',
+        'Draws',
+        'encode_flows',
+        'has_adaptive',
+        'infer_draws',
+        'infer_windows',
+        'mean_covariance',
+    ),
+    'load': (
+        'check_metadata',
+        'DEFAULT_FRAME_INTERVAL_S',
+        'FORMAT_VERSION',
+        'IMU_CONVENTION',
+        'is_torchscript',
+        'load_exported',
+        'METADATA_NAME',
+        'model_view',
+        'read_metadata',
+        'smoke_test',
+    ),
+}
+__all__, __getattr__, __dir__ = public_face(__name__, _API)

@@ -12,4 +12,33 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""ros."""
+"""
+The ROS layer, the only one that imports rclpy.
+
+The node and its entry point, ``xirvio play``, the recorder and the live runs over DDS. It
+wires ROS to the ROS-free runtime and decides nothing itself.
+"""
+
+from xirvio_ros import public_face
+
+
+#: The public API, by the module of this package that holds each name.
+_API = {
+    'live': (
+        'dds_environment',
+        'image_topic',
+        'run_node_on_bag',
+        'wait_until_settled',
+    ),
+    'node': ('run',),
+    'play': (
+        'message_class',
+        'play',
+        'PlayOptions',
+        'qos_profile',
+        'require_rclpy',
+        'run_play',
+    ),
+    'recorder': ('Recorder',),
+}
+__all__, __getattr__, __dir__ = public_face(__name__, _API)

@@ -323,7 +323,7 @@ def _play_loops(path: Path, options: PlayOptions, pubs: dict[str, Any],
     summary.stopped = stop.is_set()
 
 
-def run(bag: str | Path, options: PlayOptions) -> int:
+def run_play(bag: str | Path, options: PlayOptions) -> int:
     """Play from the command line: SIGINT, SIGTERM and SIGHUP stop it cleanly (exit 0)."""
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):

@@ -13,3 +13,50 @@
 # limitations under the License.
 
 """The ROS-free core of the node: IMU resampling, windows, flow provider, engine, integrator."""
+
+from xirvio_ros import public_face
+
+
+#: The public API, by the module of this package that holds each name.
+_API = {
+    'camera_source': (
+        'camera_k_parameter',
+        'CameraSource',
+        'HOLD_MAX',
+    ),
+    'engine': ('Engine',),
+    'estimator': (
+        'bounded_number',
+        'Estimate',
+        'Estimator',
+    ),
+    'extrinsic': (
+        'chain',
+        'EXTRINSIC_HINT',
+        'ExtrinsicResolver',
+        'static_lookup',
+    ),
+    'integrator': (
+        'bridge_step',
+        'DEGRADED_INFLATION',
+        'Integrator',
+        'STEP_FLOOR_STD',
+    ),
+    'status': (
+        'camera_notes',
+        'diagnostics_summary',
+        'node_summary',
+    ),
+    'sync': (
+        'FrameItem',
+        'IMU_KEEP_NS',
+        'physical_imu',
+        'Synchronizer',
+    ),
+    'worker': (
+        'RuntimeConfig',
+        'RuntimeStats',
+        'VioRuntime',
+    ),
+}
+__all__, __getattr__, __dir__ = public_face(__name__, _API)

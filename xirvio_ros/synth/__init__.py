@@ -18,3 +18,76 @@ The synthetic KITTI world.
 Trajectories, a ray-cast renderer, IMU simulation, degradations and writers for the KITTI
 odometry and raw layouts, so every later stage has data without the KITTI download.
 """
+
+from xirvio_ros import public_face
+
+
+#: The public API, by the module of this package that holds each name.
+_API = {
+    'degrade': (
+        'CAMERA_KINDS',
+        'Degradation',
+        'degrade_image',
+        'degrade_imu',
+        'degraded_frames',
+        'IMU_KINDS',
+        'parse_degradation',
+        'random_degradations',
+        'read_sidecar',
+        'SIDECAR',
+        'write_sidecar',
+    ),
+    'imu': (
+        'imu_motion',
+        'ImuMotion',
+        'ImuNoise',
+        'NO_NOISE',
+        'simulate_imu',
+        'T_CAM_IMU',
+        'T_VELO_IMU',
+    ),
+    'oxts_synth': (
+        'oxts_from_motion',
+        'r_enu_w',
+    ),
+    'render': (
+        'Camera',
+        'kitti_like_camera',
+        'Renderer',
+    ),
+    'sequence': (
+        'SynthConfig',
+        'synthesize',
+    ),
+    'textures': (
+        'facade_texture',
+        'ground_texture',
+        'sample',
+        'sky_texture',
+        'Texture',
+    ),
+    'trajectory': (
+        'FRAME_EVERY',
+        'procedural_trajectory',
+        'SAMPLE_NS',
+        'Trajectory',
+        'trajectory_from_poses',
+    ),
+    'world': (
+        'build_world',
+        'CAMERA_HEIGHT_M',
+        'GROUND_CELL_M',
+        'ROAD_CLEARANCE_M',
+        'World',
+        'WorldStyle',
+    ),
+    'writer': (
+        'cam_to_cam',
+        'gray',
+        'odometry_calib',
+        'read_depth_png',
+        'write_depth_png',
+        'write_png',
+    ),
+}
+__all__, __getattr__, __dir__ = public_face(__name__, _API)

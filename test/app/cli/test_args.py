@@ -18,7 +18,7 @@ import argparse
 import io
 
 import pytest
-from xirvio_ros.app.cli.args import run, subcommand_options, TRACEBACK_ENV
+from xirvio_ros.app.cli.args import run_command, subcommand_options, TRACEBACK_ENV
 from xirvio_ros.core.errors import XirvioError
 
 
@@ -45,12 +45,12 @@ def _raise(exc):
     ],
 )
 def test_every_error_is_one_line_and_exit_1(capsys, exc, message):
-    assert run(_args(_raise(exc))) == 1
+    assert run_command(_args(_raise(exc))) == 1
     assert capsys.readouterr().err == f'xirvio synth: error: {message}\n'
 
 
 def test_an_internal_error_is_one_line_that_says_how_to_see_more(capsys):
-    assert run(_args(_raise(KeyError('k')))) == 1
+    assert run_command(_args(_raise(KeyError('k')))) == 1
     err = capsys.readouterr().err
     assert err.startswith("xirvio synth: error: internal error KeyError: 'k' (please report it")
     assert f'{TRACEBACK_ENV}=1' in err and err.count('\n') == 1
@@ -59,12 +59,12 @@ def test_an_internal_error_is_one_line_that_says_how_to_see_more(capsys):
 def test_an_internal_error_shows_its_traceback_on_request(monkeypatch):
     monkeypatch.setenv(TRACEBACK_ENV, '1')
     with pytest.raises(KeyError):
-        run(_args(_raise(KeyError('k'))))
+        run_command(_args(_raise(KeyError('k'))))
 
 
 def test_a_closed_pipe_ends_quietly(capsys, monkeypatch):
     monkeypatch.setattr('sys.stdout', io.StringIO())  # no descriptor: the test's stdout stays
-    assert run(_args(_raise(BrokenPipeError(32, 'Broken pipe')))) == 141
+    assert run_command(_args(_raise(BrokenPipeError(32, 'Broken pipe')))) == 141
     assert capsys.readouterr().err == ''
 
 

@@ -28,6 +28,28 @@ from collections.abc import Sequence
 from xirvio_ros import __version__
 from xirvio_ros.app.cli import args as cliargs
 from xirvio_ros.app.cli import bench, data, learn, run
+from xirvio_ros.app.cli.args import (
+    parse_frame_range,
+    parse_size,
+    Parser,
+    run_command,
+    subcommand_options,
+    TRACEBACK_ENV,
+    UsageError,
+)
+
+
+__all__ = [
+    'build_parser',
+    'main',
+    'parse_frame_range',
+    'parse_size',
+    'Parser',
+    'run_command',
+    'subcommand_options',
+    'TRACEBACK_ENV',
+    'UsageError',
+]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,5 +72,5 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``xirvio``; returns the exit status (see :func:`xirvio_ros.app.cli.args.run`)."""
+    """Run ``xirvio``; returns the exit status (:func:`~xirvio_ros.app.cli.args.run_command`)."""
     return cliargs.main(build_parser(), argv)

@@ -191,10 +191,10 @@ def main(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) -> 
     except UsageError as exc:
         print(exc, file=sys.stderr)
         return 1
-    return run(args)
+    return run_command(args)
 
 
-def run(args: argparse.Namespace) -> int:
+def run_command(args: argparse.Namespace) -> int:
     """Run the chosen subcommand; return its exit status (see the module doc)."""
     where = f'xirvio {args.command}'
     try:

@@ -372,7 +372,8 @@ def add_calibrate(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_calibrate(args: argparse.Namespace) -> int:
-    from xirvio_ros.learning.evaluate import calibrate, load_eval_items, load_model
+    from xirvio_ros.learning.calibrate import calibrate
+    from xirvio_ros.learning.evaluate import load_eval_items, load_model
     from xirvio_ros.learning.export import calibrate_model_file
 
     model = load_model(args.model)

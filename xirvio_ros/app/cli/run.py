@@ -195,7 +195,7 @@ def add_play(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_play(args: argparse.Namespace) -> int:
-    from xirvio_ros.ros.play import PlayOptions, require_rclpy, run
+    from xirvio_ros.ros.play import PlayOptions, require_rclpy, run_play
 
     options = PlayOptions(
         rate=args.rate,
@@ -207,7 +207,7 @@ def _run_play(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     require_rclpy('xirvio play')
-    return run(args.bag, options)
+    return run_play(args.bag, options)
 
 
 def add_demo(sub: argparse._SubParsersAction) -> None:

@@ -24,3 +24,61 @@ XIRVIO training (``xirvio train``), one module per job.
   stage's batches, rate and time reserve; ``distributed``: several processes.
 - ``loop``: :func:`train`, the joint stage then the critic stage; ``logs``: its CSV files.
 """
+
+from xirvio_ros import public_face
+
+
+#: The public API, by the module of this package that holds each name.
+_API = {
+    'config': ('TrainConfig',),
+    'critic_stage': (
+        'SpeedBalancedBatches',
+        'stage_changes',
+        'stage_lr',
+        'stage_reserve_s',
+        'STAGE_SPEED_EDGES_M',
+    ),
+    'distributed': (
+        'average_grads',
+        'average_terms',
+        'broadcast_parameters',
+        'init_distributed',
+        'local_rank',
+        'world',
+    ),
+    'logs': (
+        'LOG_FIELDS',
+        'RunLog',
+        'STAGE_FIELDS',
+        'StageLog',
+    ),
+    'loop': ('train',),
+    'losses': (
+        'adversarial_loss',
+        'bias_losses',
+        'critic_loss',
+        'CriticTerms',
+        'iteration_weights',
+        'policy_loss',
+        'pose_losses',
+        'ranking_loss',
+        'rotation_weights',
+    ),
+    'prior': ('fit_prior',),
+    'recipes': (
+        'DEFAULT_RECIPE',
+        'RECIPES',
+        'train_config',
+    ),
+    'splits': (
+        'EVAL_SEQUENCES',
+        'TRAIN_SEQUENCES',
+        'training_sequences',
+    ),
+    'trainer': (
+        'load_data',
+        'model_config',
+        'Trainer',
+    ),
+}
+__all__, __getattr__, __dir__ = public_face(__name__, _API)

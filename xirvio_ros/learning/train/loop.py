@@ -32,7 +32,7 @@ stopped before that leaves nothing. A new run needs a new or empty folder, or on
 without ``ckpt.pt``; ``--resume`` continues one.
 
 Last, the model's uncertainty is calibrated on the held-out validation windows
-(:func:`xirvio_ros.learning.evaluate.calibrate`) and stored in the checkpoint; ``xirvio export``
+(:func:`xirvio_ros.learning.calibrate.calibrate`) and stored in the checkpoint; ``xirvio export``
 writes it into the model file, where the runtime reads it.
 """
 
@@ -158,7 +158,8 @@ def _start_output(out: Path, enabled: bool) -> None:
 
 def _calibrate(cfg: TrainConfig, trainer: Trainer, ckpt_path: Path) -> str:
     """Fit the uncertainty on the validation part of every sequence; return a report line."""
-    from xirvio_ros.learning.evaluate import calibrate, EvalModel
+    from xirvio_ros.learning.calibrate import calibrate
+    from xirvio_ros.learning.evaluate import EvalModel
 
     if trainer.rank != 0 or cfg.val_fraction <= 0:
         return 'uncertainty: not calibrated (no validation windows: --val-fraction 0)'

@@ -57,6 +57,17 @@ from xirvio_ros.core.adaptive import ADAPTIVE_CHUNK, adaptive_chunk_size, adapti
 
 
 #: The file's methods the native path calls (files exported before it lack them).
+__all__ = [
+    'BoundCall',
+    'cache_dir',
+    'load_kernel',
+    'NATIVE_METHODS',
+    'native_methods_of',
+    'NativeInfer',
+    'NativeRefiner',
+]
+
+
 NATIVE_METHODS = (
     'iteration_inputs', 'iteration_gains', 'critic_scores', 'critic_context', 'critic_scores_in',
     'summarise',
