@@ -25,7 +25,8 @@ import pytest
 import torch
 from xirvio_ros.app.cli import main
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.learning.export import export_model, metadata
+from xirvio_ros.core.names import EXPORTED_METHODS
+from xirvio_ros.learning.export import export_model, ExportedXirvio, metadata
 from xirvio_ros.model.config import preset
 from xirvio_ros.model.xirvio import Xirvio
 from xirvio_ros.modelfile.load import (
@@ -71,6 +72,14 @@ def test_loads_in_a_process_that_imports_only_torch(tmp_path):
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert out == {'pose': [1, 3, 6], 'scores': [1, 5], 'n': cfg.feature_width}
+
+
+def test_the_file_has_exactly_the_exported_methods(tmp_path):
+    _, _, path = _export('tiny', tmp_path)
+    loaded, _ = load_exported(path)
+    assert [m for m in EXPORTED_METHODS if not hasattr(loaded, m)] == []
+    defined = {n for n, v in vars(ExportedXirvio).items() if callable(v) and not n.startswith('_')}
+    assert defined - {'forward'} == set(EXPORTED_METHODS)
 
 
 @pytest.mark.parametrize('variant', ['tiny', 's'])

@@ -89,6 +89,10 @@ _API = {
         'resample_steps',
         'strapdown',
     ),
+    'iterations': (
+        'as_trained',
+        'at_least_one',
+    ),
     'metrics': (
         'evaluate',
         'LENGTHS_M',
@@ -101,11 +105,14 @@ _API = {
         'TruthLookup',
     ),
     'names': (
+        'ADAPTIVE_METHOD',
         'BASE_FRAME',
         'camera_info_topic',
         'CLOCK_TOPIC',
         'DIAGNOSTICS_TOPIC',
+        'EXPORTED_METHODS',
         'IMU_FRAME',
+        'INFER_METHODS',
         'kitti_camera_frame',
         'kitti_camera_topics',
         'KITTI_IMU_TOPIC',
@@ -114,6 +121,7 @@ _API = {
         'NODE_NAME',
         'ODOM_FRAME',
         'ODOM_TOPIC',
+        'SPLIT_METHODS',
         'TF_STATIC_TOPIC',
         'TF_TOPIC',
         'WEIGHTS_TOPIC',

@@ -60,3 +60,15 @@ def kitti_camera_topics(camera_name: str) -> tuple[str, str]:
 def kitti_camera_frame(camera_name: str) -> str:
     """Return the optical frame id kitti2bag writes for ``camera_name``."""
     return f'{camera_name}_optical_frame'
+
+
+#: The methods of an exported model file (``xirvio export``'s wrapper exports exactly these):
+#: the flow encoder and inference, the adaptive inference, and inference in parts, which a
+#: runner of the iterations of its own (the native kernel) calls around them.
+INFER_METHODS = ('infer', 'encode_flow', 'encode_pair')
+ADAPTIVE_METHOD = 'infer_adaptive'
+SPLIT_METHODS = (
+    'iteration_inputs', 'iteration_gains', 'critic_scores', 'critic_context', 'critic_scores_in',
+    'summarise',
+)  # fmt: skip
+EXPORTED_METHODS = INFER_METHODS + (ADAPTIVE_METHOD,) + SPLIT_METHODS

@@ -56,6 +56,7 @@ _API = {
         'export_checkpoint',
         'export_model',
         'export_model_file',
+        'ExportedXirvio',
         'metadata',
         'NoFlowBackend',
     ),

@@ -52,6 +52,7 @@ import torch
 from torch import nn, Tensor
 from xirvio_ros.core.adaptive import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_scan
 from xirvio_ros.core.imu import gyro_step_mean
+from xirvio_ros.core.iterations import at_least_one
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.critic import Critic, CriticContext
 from xirvio_ros.model.encoders import FlowEncoder, ImuEncoder
@@ -166,7 +167,7 @@ class Xirvio(nn.Module):
     ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
         """Critic-selected poses with Monte-Carlo mean and covariance (see the module doc)."""
         b, m = visual.shape[0], max(samples, 1)
-        iterations = max(iterations, 1)
+        iterations = at_least_one(iterations)
         vis, imus, z = self._draws(visual, imu, m)
         poses, weights, encodings, cond = self.generate(vis, imus, iterations, z)
         scores = self.critic.score_iterations(poses, encodings, cond)  # [M B, I]
@@ -184,7 +185,7 @@ class Xirvio(nn.Module):
     ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
         """:meth:`infer`, stopped once the critic has converged (module doc); ``I_run`` scores."""
         b, m = visual.shape[0], max(samples, 1)
-        iterations = max(iterations, 1)
+        iterations = at_least_one(iterations)
         vis, imus, z = self._draws(visual, imu, m)
         weighted, weights, encodings, cond, start = self.condition(vis, imus)
         g = self.transformer
@@ -241,7 +242,7 @@ class Xirvio(nn.Module):
     @torch.jit.export
     def iteration_gains(self, iterations: int, scale: Tensor) -> Tensor:
         """Return each iteration's factors from G_T's head to dp: ``[I, 6]`` (:meth:`infer`'s)."""
-        return torch.stack(self.transformer.step_gains(scale, max(iterations, 1)))
+        return torch.stack(self.transformer.step_gains(scale, at_least_one(iterations)))
 
     @torch.jit.export
     def critic_scores(self, poses: Tensor, encodings: Tensor, cond: Tensor) -> Tensor:

@@ -26,7 +26,6 @@ from xirvio_ros import public_face
 #: The public API, by the module of this package that holds each name.
 _API = {
     'infer': (
-        'ADAPTIVE_METHOD',
         'Draws',
         'encode_flows',
         'has_adaptive',

@@ -56,13 +56,14 @@ import torch
 from torch import Tensor
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.geometry import so3_exp, so3_log
+from xirvio_ros.core.iterations import at_least_one
+from xirvio_ros.core.names import ADAPTIVE_METHOD
 from xirvio_ros.core.options import Adaptive
 
 
 #: Windows (or flow fields) per batch when a whole sequence is run.
 BATCH = 256
 #: The exported method of adaptive iterations (absent from files exported before it).
-ADAPTIVE_METHOD = 'infer_adaptive'
 
 
 def has_adaptive(model: Any) -> bool:
@@ -209,7 +210,7 @@ def infer_draws(
 
     """
     m, b = max(int(samples), 1), int(visual.shape[0])
-    iterations = max(int(iterations), 1)
+    iterations = at_least_one(iterations)
     if adaptive is not None and every_iteration:
         raise XirvioError('adaptive iterations keep no poses of every iteration; choose one')
     if adaptive is not None and not has_adaptive(model):

@@ -87,6 +87,7 @@ from sensor_msgs.msg import CameraInfo, Image, Imu
 from std_msgs.msg import Header
 from xirvio_ros.core.camera import Intrinsics
 from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.iterations import as_trained
 from xirvio_ros.core.names import (
     BASE_FRAME,
     camera_info_topic,
@@ -418,7 +419,7 @@ class VioNode(Node):
         for param in params:
             if param.name == 'iterations':
                 trained = self._runtime.engine.iterations_trained
-                self._runtime.set_iterations(int(param.value) or trained)
+                self._runtime.set_iterations(as_trained(int(param.value), trained))
             elif param.name == 'mc_samples':
                 self._runtime.set_samples(int(param.value))
             elif param.name.startswith('adaptive_'):  # the parameters hold the new values here

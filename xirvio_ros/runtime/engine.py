@@ -38,9 +38,10 @@ from numpy.typing import NDArray
 import torch
 from xirvio_ros.core.device import pick_device
 from xirvio_ros.core.dis_flow import DisFlow, to_gray
+from xirvio_ros.core.names import ADAPTIVE_METHOD, INFER_METHODS
 from xirvio_ros.core.options import Adaptive
 from xirvio_ros.core.uncertainty import Calibration, flow_magnitude_px
-from xirvio_ros.modelfile.infer import ADAPTIVE_METHOD, Draws, has_adaptive, infer_draws
+from xirvio_ros.modelfile.infer import Draws, has_adaptive, infer_draws
 from xirvio_ros.modelfile.load import load_exported, model_view
 from xirvio_ros.modelfile.native import (
     load_kernel,
@@ -89,7 +90,7 @@ class Engine:
         self.module = self.module.to(self.device).eval()
         #: Whether the file has adaptive iterations (files exported before them do not).
         self.adaptive_available = has_adaptive(self.module)
-        methods = ['infer', 'encode_flow', 'encode_pair']
+        methods = list(INFER_METHODS)
         methods += [ADAPTIVE_METHOD] if self.adaptive_available else []
         self.steps = int(self.meta['window_frames']) - 1
         self.k = int(self.meta['imu_samples_per_step'])

@@ -86,6 +86,7 @@ from xirvio_ros.core.imu import (
     gyro_step_mean_np,
     resample_step,
 )
+from xirvio_ros.core.iterations import as_trained
 from xirvio_ros.core.options import Adaptive
 from xirvio_ros.core.uncertainty import step_features
 from xirvio_ros.modelfile.infer import Draws
@@ -196,7 +197,7 @@ class Estimator:
     ) -> None:
         """Set up the estimator around ``engine``."""
         self.engine = engine
-        self.iterations = iterations or engine.iterations_trained
+        self.iterations = as_trained(iterations, engine.iterations_trained)
         #: Adaptive iterations (``iterations`` is then the cap); None: fixed.
         self.adaptive = adaptive
         self.samples = samples

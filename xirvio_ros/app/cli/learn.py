@@ -426,6 +426,7 @@ def _run_eval(args: argparse.Namespace) -> int:
         return _score_files(args)
     if args.model is None or not args.data:
         raise XirvioError('give --gt and --results to score files, or --model and --data')
+    from xirvio_ros.core.iterations import as_trained
     from xirvio_ros.learning.evaluate import DEFAULT_REPEATS, load_eval_items, load_model, run_eval
 
     model = load_model(args.model)  # the only load: run_eval takes the loaded model
@@ -436,7 +437,7 @@ def _run_eval(args: argparse.Namespace) -> int:
         model,
         items,
         args.out,
-        iterations=args.iterations or model.config['iterations'],
+        iterations=as_trained(args.iterations, model.config['iterations']),
         repeats=args.repeats or DEFAULT_REPEATS,
         mean_motion=model.mean_motion,
         overwrite=args.overwrite,

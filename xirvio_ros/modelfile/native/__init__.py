@@ -54,6 +54,8 @@ from typing import Any
 import torch
 from torch import Tensor
 from xirvio_ros.core.adaptive import ADAPTIVE_CHUNK, adaptive_chunk_size, adaptive_scan
+from xirvio_ros.core.iterations import at_least_one
+from xirvio_ros.core.names import SPLIT_METHODS
 
 
 #: The file's methods the native path calls (files exported before it lack them).
@@ -68,10 +70,7 @@ __all__ = [
 ]
 
 
-NATIVE_METHODS = (
-    'iteration_inputs', 'iteration_gains', 'critic_scores', 'critic_context', 'critic_scores_in',
-    'summarise',
-)  # fmt: skip
+NATIVE_METHODS = SPLIT_METHODS
 #: Compiler flags: no -ffast-math, whose start file would change the process's float mode.
 FLAGS = (
     '-O3', '-fno-math-errno', '-fno-trapping-math', '-fno-signed-zeros', '-fassociative-math',
@@ -327,7 +326,7 @@ class NativeInfer:
         """Run the file's ``infer`` with the iterations run by the kernel."""
         mod = self.module
         start, z, weights, encodings, cond, scale, ctx = mod.iteration_inputs(visual, imu, samples)
-        gains = mod.iteration_gains(max(int(iterations), 1), scale)
+        gains = mod.iteration_gains(at_least_one(iterations), scale)
         poses = self.refiner.run(start, z, scale, gains, ctx)  # [M B, I, S, 6]
         scores = mod.critic_scores(poses, encodings, cond)  # [M B, I]
         return mod.summarise(poses, scores, weights, samples)
@@ -343,7 +342,7 @@ class NativeInfer:
     ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
         """Run the file's ``infer_adaptive`` (its chunks and stop rule), iterations native."""
         mod = self.module
-        iterations = max(int(iterations), 1)
+        iterations = at_least_one(iterations)
         start, z, weights, encodings, cond, scale, ctx = mod.iteration_inputs(visual, imu, samples)
         gains = mod.iteration_gains(iterations, scale)
         critic = mod.critic_context(encodings, cond)  # once a call, as the file's
