@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.geometry import skew, so3_exp, so3_log
+from xirvio_ros.core.imu import gyro_step_mean_np
 from xirvio_ros.core.names import MODALITIES
 
 
@@ -106,6 +107,23 @@ def step_features(
     spread = np.asarray(score_spread, np.float64).reshape(-1)
     cols = [np.ones_like(step), step, turn, gyro, np.abs(turn - gyro), *w.T, ratio, spread]
     return np.stack(cols, axis=1)  # [N, F]
+
+
+def gyro_turn_rad(gyro: NDArray[np.floating], dt_s: NDArray[np.floating]) -> Array:
+    """
+    Return the angle ``[N]`` the gyro turned over each step: a feature of :func:`step_features`.
+
+    ``gyro`` ``[N, K, 3]`` the steps' resampled rates, ``dt_s`` ``[N]`` their durations; the
+    trapezoid mean rate (:func:`~xirvio_ros.core.imu.gyro_step_mean`) times the duration.
+    """
+    dt = np.asarray(dt_s, np.float64).reshape(-1)
+    return np.linalg.norm(gyro_step_mean_np(gyro), axis=-1) * dt
+
+
+def score_spread(scores: NDArray[np.floating]) -> Array:
+    """Return max minus min of critic scores ``[..., I]`` over the iterations: ``[...]``."""
+    s = np.asarray(scores, np.float64)
+    return s.max(axis=-1) - s.min(axis=-1)
 
 
 @dataclass(frozen=True)

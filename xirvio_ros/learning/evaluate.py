@@ -53,9 +53,11 @@ from xirvio_ros.core.uncertainty import (
     Consistency,
     coverage,
     flow_magnitude_px,
+    gyro_turn_rad,
     nees,
     pose_nees,
     propagate,
+    score_spread,
     step_errors,
     step_features,
 )
@@ -181,7 +183,7 @@ def evaluate_sequence(
         metrics[name] = evaluate(gt, trajs[name])
     weights = out.weights[owner, :, index]  # [N-1, C]
     hist = np.bincount(choices['critic'], minlength=iterations)
-    spread = (out.scores.max(axis=1) - out.scores.min(axis=1))[owner]  # [N-1]
+    spread = score_spread(out.scores)[owner]  # [N-1]
     features = sequence_features(seq, rels['critic'], weights, spread)
     return SequenceResult(
         seq.name,
@@ -211,7 +213,7 @@ def sequence_features(
     score spread of each step's window ``[N-1]``, the gyro of the step and its cached flow.
     """
     n = relative.shape[0]
-    gyro = np.linalg.norm(integrated_gyro(seq.imu[:n], seq.t_ns[: n + 1]), axis=1)
+    gyro = gyro_turn_rad(seq.imu[:n, :, 3:], np.diff(seq.t_ns[: n + 1] * 1e-9))
     flow = np.concatenate([
         flow_magnitude_px(seq.flows[a:][:256].astype(np.float32)) for a in range(0, n, 256)
     ])  # fmt: skip

@@ -83,12 +83,11 @@ from xirvio_ros.core.geometry import quat_xyzw_from_matrix
 from xirvio_ros.core.imu import (
     DEFAULT_MAX_IMU_GAP_NS,
     gyro_rotation,
-    gyro_step_mean_np,
     resample_step,
 )
 from xirvio_ros.core.iterations import as_trained
 from xirvio_ros.core.options import Adaptive
-from xirvio_ros.core.uncertainty import step_features
+from xirvio_ros.core.uncertainty import gyro_turn_rad, score_spread, step_features
 from xirvio_ros.modelfile.infer import Draws
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.integrator import bridge_step, Integrator
@@ -559,15 +558,14 @@ class Estimator:
         cal = self.engine.calibration
         if cal is None:
             return None
-        scores = draws.scores[0].astype(np.float64)  # [M, I]
-        spread = float((scores.max(axis=1) - scores.min(axis=1)).mean())
+        spread = float(score_spread(draws.scores[0]).mean())  # over the draws' [M, I]
         todo_steps = [steps[s] for s in todo]
-        gyro = [
-            float(np.linalg.norm(gyro_step_mean_np(st.imu[:, 3:]))) * st.dt_s for st in todo_steps
-        ]
+        gyro = gyro_turn_rad(
+            np.stack([st.imu[:, 3:] for st in todo_steps]), [st.dt_s for st in todo_steps]
+        )
         features = step_features(
             np.stack([mean for mean, _ in moments]),  # [T, 6]
-            np.array(gyro),
+            gyro,
             draws.mean_weights[0][:, list(todo)].T,  # [T, C]
             np.array([st.flow_px for st in todo_steps]),
             np.full(len(todo_steps), spread),
