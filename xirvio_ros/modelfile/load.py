@@ -35,6 +35,7 @@ from xirvio_ros.core.dis_flow import PRESETS
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.options import ITERATIONS
 from xirvio_ros.core.uncertainty import Calibration
+from xirvio_ros.modelfile.operators import check_archive, check_operators
 
 
 # torch 2.14 marks TorchScript deprecated; it is the export contract here (DESIGN.md), so its
@@ -173,6 +174,7 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
         raise XirvioError(
             f'{p}: not a TorchScript model (not a zip archive); export one with xirvio export'
         )
+    check_archive(p)  # nothing of the file runs at load
     extra = {METADATA_NAME: ''}
     try:
         with p.open('rb') as file:  # torch's own open takes only UTF-8 names
@@ -185,6 +187,7 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
             ) from exc
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
         raise XirvioError(f'{p}: not a TorchScript model ({type(exc).__name__}: {first})') from exc
+    check_operators(module, p)  # before any of its methods runs
     if not extra[METADATA_NAME]:
         raise XirvioError(f'{p}: no {METADATA_NAME} inside; export it with xirvio export')
     try:

@@ -235,7 +235,7 @@ class NativeRefiner:
 
     @property
     def weights(self) -> tuple[Tensor, ...]:
-        """The tensors the kernel reads, in its table's order: its own copies of the file's."""
+        """Return the tensors the kernel reads, in its table's order (its copies of the file's)."""
         return tuple(self._weights)
 
     def run(
