@@ -106,7 +106,7 @@ def test_kitti2bag_start_keeps_every_stamp_in_ros_range(xirvio, synth_odometry, 
 def test_a_zero_quaternion_option_is_named(xirvio, synth_bag, tiny_model, tmp_path):
     # E07: "a pose is x y z qx qy qz qw (a non-zero quaternion), got [...]": no option named.
     for option in ('--imu-extrinsic', '--extrinsic'):
-        said = f'{option}: quaternion qx qy qz qw [0.0, 0.0, 0.0, 0.0] has norm 0'
+        said = f'{option}: rotation quaternion (x, y, z, w) (0, 0, 0, 0) has norm 0'
         xirvio.fails('replay', synth_bag, '--model', tiny_model, option, *[0] * 7, match=said)
 
 

@@ -259,7 +259,7 @@ class Adaptive:
     The refinement stops when, for ``patience`` iterations in a row, no critic score has risen
     above the best one before them by more than ``threshold`` (critic score units); the
     iteration count is the cap (:mod:`xirvio_ros.modelfile.infer`). The defaults were chosen on the
-    shipped model (``test/perf/iterations_table.py``: the fewest iterations, 8.5 of 16 on
+    shipped model (``experiments/perf/iterations_table.py``: the fewest iterations, 8.5 of 16 on
     average, whose mean t_rel and r_rel over 05, 07 and 10 stay within 3 % of I = 16); the
     threshold is in the units of a model's critic scores, so another model wants its own.
     """

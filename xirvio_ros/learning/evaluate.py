@@ -249,7 +249,7 @@ def sequence_consistency(
             path, cross, est[k][:3, :3], rel[k, :3], step_cov[k], cal.bias_covariance
         )
         path_cov[k] = path
-    pos_nees, rot_nees = pose_nees(gt[1 : n + 1], est[1 : n + 1], path_cov)
+    pos_nees, rot_nees = pose_nees(gt[1:][:n], est[1:][:n], path_cov)
     return {
         'step': coverage(step_nees, 6),
         'position': coverage(pos_nees, 3),

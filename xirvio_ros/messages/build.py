@@ -65,7 +65,7 @@ class Estimate(Protocol):
 
     @property
     def quat_xyzw(self) -> NDArray[np.float64]:
-        """The orientation of :attr:`pose`."""
+        """Return the orientation of :attr:`pose`."""
 
 
 @dataclass(frozen=True)
