@@ -23,13 +23,15 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
-import errno
 import os
 from pathlib import Path
 import secrets
 import signal
+import stat
+from typing import Any
 
 from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.files.text import write_failure
 
 
 #: The signals a command turns into KeyboardInterrupt (:mod:`xirvio_ros.app.signals`).
@@ -52,12 +54,47 @@ def signals_held() -> Iterator[None]:
             signal.pthread_sigmask(signal.SIG_UNBLOCK, held)  # a held signal arrives now
 
 
-def write_bytes_atomic(final: str | Path, data: bytes | memoryview) -> None:
+#: :func:`write_bytes_atomic` may replace whatever is at its path (its own marks and caches).
+ANY = ('any',)
+
+
+def path_identity(path: str | Path) -> tuple[int, ...] | None:
+    """
+    Return what tells ``path`` itself from a replacement (a link is not followed); None: absent.
+
+    A folder is its device and inode; a file its device, inode and modification time (a file
+    deleted and written again may get the inode back).
+    """
+    try:
+        st = Path(path).lstat()
+    except FileNotFoundError:
+        return None
+    if stat.S_ISDIR(st.st_mode):
+        return st.st_dev, st.st_ino
+    return st.st_dev, st.st_ino, st.st_mtime_ns
+
+
+def changed_error(target: Path, began: tuple[int, ...] | None) -> XirvioError:
+    """Return the error of an output that appeared, or was replaced, while a run wrote it."""
+    what = 'appeared' if began is None else 'was replaced'
+    return XirvioError(
+        f'{target} {what} while this run wrote (another run into the same output, or a user); '
+        "it was left as it is and this run's result is not kept: run again, or choose another "
+        'output'
+    )
+
+
+def write_bytes_atomic(
+    final: str | Path, data: bytes | memoryview, began: tuple[Any, ...] | None = ANY
+) -> None:
     """
     Write ``data`` to ``final`` through a hidden temporary file renamed over it.
 
     On any failure, a full disk, Ctrl-C and SIGTERM included, the temporary file is removed and
-    ``final`` keeps its previous content.
+    ``final`` keeps its previous content. ``began`` is what ``final`` was when the run began
+    (:func:`path_identity`; None: absent): a file that appeared or was replaced since is left
+    as it is and the write fails (two runs into one output: the first wins); :data:`ANY`
+    replaces whatever is there.
 
     Raises
     ------
@@ -79,7 +116,7 @@ def write_bytes_atomic(final: str | Path, data: bytes | memoryview) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        tmp.replace(path)
+        _put(tmp, path, began)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise not_written(path, exc) from exc
@@ -88,6 +125,25 @@ def write_bytes_atomic(final: str | Path, data: bytes | memoryview) -> None:
         raise
 
 
+def _put(tmp: Path, path: Path, began: tuple[Any, ...] | None) -> None:
+    if began is ANY:
+        tmp.replace(path)
+        return
+    if began is None:
+        try:
+            os.link(tmp, path)  # never replaces: EEXIST when something appeared
+        except FileExistsError:
+            tmp.unlink(missing_ok=True)
+            raise changed_error(path, None) from None
+        tmp.unlink()
+        return
+    if path_identity(path) != began:
+        tmp.unlink(missing_ok=True)
+        raise changed_error(path, began)  # type: ignore[arg-type]
+    tmp.replace(path)
+
+
 def not_written(path: Path, exc: OSError) -> XirvioError:
-    hint = '; free some space and run again' if exc.errno == errno.ENOSPC else ''
-    return XirvioError(f'{path}: not written ({exc.strerror or exc}){hint}')
+    cause = write_failure(path.parent, exc)
+    hint = '; free some space and run again' if cause.startswith('no space') else ''
+    return XirvioError(f'{path}: not written ({cause}){hint}')

@@ -29,6 +29,7 @@ import tempfile
 
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.files.ownership import Replaceable
+from xirvio_ros.files.text import not_writable, write_failure
 
 
 def resolved_path(path: str | Path) -> Path:
@@ -126,14 +127,13 @@ def check_parent(target: str | Path) -> None:
         parent = parent.parent
     if not parent.is_dir():
         raise XirvioError(f'{path}: cannot be created: {parent} is a file, not a folder')
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise XirvioError(f'{path}: cannot be created: no permission to write in {parent}')
+    reason = not_writable(parent)
+    if reason is not None:
+        raise XirvioError(f'{path}: cannot be created ({reason})')
     try:  # what stops root too (a read-only file system, /sys, /proc) shows only when trying
         os.rmdir(tempfile.mkdtemp(prefix='.xirvio-probe-', dir=parent))
     except OSError as exc:
-        raise XirvioError(
-            f'{path}: cannot be created in {parent} ({exc.strerror or exc})'
-        ) from exc
+        raise XirvioError(f'{path}: cannot be created ({write_failure(parent, exc)})') from exc
 
 
 def check_folder(path: str | Path) -> None:
@@ -151,8 +151,8 @@ def check_folder(path: str | Path) -> None:
         check_parent(folder)
     elif not folder.is_dir():
         raise XirvioError(f'{folder} is a file, not a folder')
-    elif not os.access(folder, os.W_OK | os.X_OK):
-        raise XirvioError(f'{folder}: no permission to write in it')
+    elif (reason := not_writable(folder)) is not None:
+        raise XirvioError(f'{folder}: cannot be written ({reason})')
 
 
 def check_output(

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
+import ctypes
 import errno
 import glob
 import json
@@ -37,13 +38,19 @@ import sqlite3
 import tempfile
 
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.files.atomic import signals_held
+from xirvio_ros.files.atomic import changed_error, path_identity, signals_held
 from xirvio_ros.files.checks import check_output
 from xirvio_ros.files.ownership import owned_by, Replaceable, write_manifest
-from xirvio_ros.files.text import describe_os_error
+from xirvio_ros.files.text import write_failure
 
 
-LOG = logging.getLogger('xirvio_ros.files.atomic')
+LOG = logging.getLogger('xirvio_ros.files.folders')
+#: The C library, for renameat2's RENAME_NOREPLACE (Linux); None where it cannot be loaded.
+try:
+    _LIBC: ctypes.CDLL | None = ctypes.CDLL(None, use_errno=True)
+except OSError:  # pragma: no cover (a platform without a C library to load)
+    _LIBC = None
+_AT_FDCWD = -100
 
 
 @contextmanager
@@ -93,14 +100,16 @@ def atomic_dir(
     if replaceable is None and tool is not None:
         replaceable = owned_by(tool)
     check_output(target, overwrite, inputs, replaceable=replaceable, empty_ok=empty_ok)
+    began = path_identity(target)  # what the final rename may replace: this and nothing else
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         if tool is not None:
             remove_stale_partials(target, tool)
         holder = Path(tempfile.mkdtemp(prefix=_partial_prefix(target), dir=target.parent))
     except OSError as exc:
-        cause = exc.strerror or describe_os_error(exc)
-        raise XirvioError(f'{target}: cannot be created ({cause})') from exc
+        raise XirvioError(
+            f'{target}: cannot be created ({write_failure(target.parent, exc)})'
+        ) from exc
     lock = _hold_partial(holder, tool)
     try:
         work = holder / target.name
@@ -110,13 +119,12 @@ def atomic_dir(
         if tool is not None and work.is_dir():
             write_manifest(work, tool)
         with signals_held():
-            _replace(work, target, holder)
+            _replace(work, target, holder, began, replaceable)
     except (OSError, sqlite3.Error) as exc:
-        full = isinstance(exc, sqlite3.Error) or getattr(exc, 'errno', None) == errno.ENOSPC
+        cause = write_failure(target.parent, exc)
+        full = isinstance(exc, sqlite3.Error) or cause.startswith('no space')
         hint = '; free some space and run again' if full else ''
-        raise XirvioError(
-            f'{target}: not written ({describe_os_error(exc)}); nothing was left{hint}'
-        ) from exc
+        raise XirvioError(f'{target}: not written ({cause}); nothing was left{hint}') from exc
     finally:
         with signals_held():
             shutil.rmtree(holder, ignore_errors=True)
@@ -194,14 +202,59 @@ def remove_stale_partials(target: str | Path, tool: str) -> list[Path]:
     return removed
 
 
-def _replace(work: Path, target: Path, holder: Path) -> None:
-    if not target.exists() and not target.is_symlink():
-        work.rename(target)
+def _rename_no_replace(src: Path, dst: Path) -> None:
+    """Rename ``src`` to ``dst``, failing with FileExistsError when ``dst`` exists."""
+    if _LIBC is not None and hasattr(_LIBC, 'renameat2'):
+        done = _LIBC.renameat2(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), 1)
+        if done == 0:
+            return
+        code = ctypes.get_errno()
+        if code == errno.EEXIST:
+            raise FileExistsError(code, os.strerror(code), str(dst))
+        if code not in (errno.ENOSYS, errno.EINVAL):  # a file system without the flag: below
+            raise OSError(code, os.strerror(code), str(src), None, str(dst))
+    if dst.exists() or dst.is_symlink():  # the check and the rename are not one step here
+        raise FileExistsError(errno.EEXIST, os.strerror(errno.EEXIST), str(dst))
+    src.rename(dst)
+
+
+def _replace(
+    work: Path,
+    target: Path,
+    holder: Path,
+    began: tuple[int, ...] | None,
+    replaceable: Replaceable | None,
+) -> None:
+    """
+    Put ``work`` at ``target``, replacing only what was there when the run began.
+
+    A ``target`` that appeared since (another run won), one replaced by another, or one that
+    gained a file its tool did not write (``replaceable`` says so) is left as it is, and the
+    run fails with one line naming it.
+    """
+    if began is None:
+        try:
+            _rename_no_replace(work, target)
+        except FileExistsError:
+            raise changed_error(target, None) from None
         return
+    if path_identity(target) != began:
+        raise changed_error(target, began)
     old = holder / f'{target.name}.old'
     target.rename(old)
+    reason = replaceable(old) if replaceable is not None and old.is_dir() else None
+    if path_identity(old) != began or reason is not None:
+        old.rename(target)
+        if reason is not None:
+            raise XirvioError(
+                f'{target} changed while this run wrote: it is now {reason}; it was left as it '
+                "is and this run's result is not kept"
+            )
+        raise changed_error(target, began)
     try:
-        work.rename(target)
+        _rename_no_replace(work, target)
+    except FileExistsError:
+        raise changed_error(target, None) from None  # the old one is removed with the holder
     except OSError:
         old.rename(target)
         raise

@@ -43,7 +43,7 @@ from torch import nn, Tensor
 from xirvio_ros import __version__
 from xirvio_ros.core.camera import canonical_camera, CANONICAL_SOURCE
 from xirvio_ros.core.errors import XirvioError
-from xirvio_ros.files.atomic import write_bytes_atomic
+from xirvio_ros.files.atomic import path_identity, write_bytes_atomic
 from xirvio_ros.files.checks import check_not_input, check_output
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.critic import CriticContext
@@ -264,6 +264,7 @@ def export_model(
     """
     path = Path(out)
     check_model_output(path, overwrite, inputs)
+    began = path_identity(path)  # the only file the final rename may replace
     raft = RaftBackend(cfg, raft_weights) if cfg.flow_backend == 'raft_small' else None
     wrapper = ExportedXirvio(model.eval(), raft).eval()
     scripted = torch.jit.script(wrapper)
@@ -272,7 +273,7 @@ def export_model(
     path.parent.mkdir(parents=True, exist_ok=True)
     buffer = io.BytesIO()  # in memory: torch's file writer aborts the process on a full disk
     torch.jit.save(scripted, buffer, _extra_files={METADATA_NAME: json.dumps(meta, indent=1)})
-    write_bytes_atomic(path, buffer.getbuffer())  # no .NAME.tmp is left on any failure
+    write_bytes_atomic(path, buffer.getbuffer(), began)  # no .NAME.tmp left on any failure
     return meta
 
 
@@ -311,6 +312,7 @@ def export_model_file(
     from xirvio_ros.modelfile.load import load_exported
 
     check_model_output(out, overwrite, (model_path,))
+    began = path_identity(out)
     module, meta = load_exported(model_path)
     cfg = XirvioConfig.from_dict(meta['config'])
     model = Xirvio(cfg)
@@ -325,7 +327,7 @@ def export_model_file(
     buffer = io.BytesIO()
     torch.jit.save(scripted, buffer, _extra_files={METADATA_NAME: json.dumps(meta, indent=1)})
     Path(out).parent.mkdir(parents=True, exist_ok=True)
-    write_bytes_atomic(Path(out), buffer.getbuffer())
+    write_bytes_atomic(Path(out), buffer.getbuffer(), began)
     return meta
 
 
@@ -344,11 +346,12 @@ def calibrate_model_file(
     from xirvio_ros.modelfile.load import check_metadata, load_exported
 
     check_model_output(out, overwrite, (model_path,))
+    began = path_identity(out)
     module, meta = load_exported(model_path)
     meta = {**meta, 'uncertainty': calibration}
     check_metadata(meta, out)  # a bad calibration is refused before anything is written
     buffer = io.BytesIO()
     torch.jit.save(module, buffer, _extra_files={METADATA_NAME: json.dumps(meta, indent=1)})
     Path(out).parent.mkdir(parents=True, exist_ok=True)
-    write_bytes_atomic(Path(out), buffer.getbuffer())
+    write_bytes_atomic(Path(out), buffer.getbuffer(), began)
     return meta

@@ -42,7 +42,9 @@ from tqdm import tqdm
 from xirvio_ros.core.camera import CameraWarp, canonical_camera, pinhole
 from xirvio_ros.core.dis_flow import DisFlow
 from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.files.atomic import write_bytes_atomic
 from xirvio_ros.files.images import read_image_file
+from xirvio_ros.files.text import write_failure
 
 
 def default_cache_dir() -> Path:
@@ -279,9 +281,17 @@ def cached_flows(
         flows = raft_flows(paths, settings, progress, camera_k=camera_k)
     else:
         raise XirvioError(f'flow backend {settings.backend!r}: expected dis or raft_small')
-    folder.mkdir(parents=True, exist_ok=True)
     tmp = folder / f'.{key}.{os.getpid()}.tmp.npy'
-    np.save(tmp, flows)
-    (folder / f'{key}.json').write_text(json.dumps(key_doc, indent=1, sort_keys=True))
-    tmp.replace(npy)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        np.save(tmp, flows)
+        doc = json.dumps(key_doc, indent=1, sort_keys=True) + '\n'
+        write_bytes_atomic(folder / f'{key}.json', doc.encode())
+        tmp.replace(npy)
+    except OSError as exc:  # a full disk, a read-only cache: one line, no partial entry left
+        tmp.unlink(missing_ok=True)
+        raise XirvioError(
+            f'flow cache {folder}: not written ({write_failure(folder, exc)}); nothing was left; '
+            'free some space or pass another --cache'
+        ) from exc
     return np.load(npy, mmap_mode='r')
