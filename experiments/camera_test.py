@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from xirvio_ros.bag.kitti2bag import convert
 from xirvio_ros.bag.replay import replay
+from xirvio_ros.core.metrics import path_length_m
 from xirvio_ros.kitti.sources import open_source, select_frames
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
@@ -57,11 +58,7 @@ def path_lengths(summary) -> tuple[float, float]:
         near = int(stamps[np.argmin(np.abs(stamps - t))])
         est.append(pose[:3, 3])
         gt.append(summary.truth[near][:3, 3])
-
-    def length(p: list) -> float:
-        return float(np.linalg.norm(np.diff(np.array(p), axis=0), axis=1).sum())
-
-    return length(est), length(gt)
+    return path_length_m(np.array(est)), path_length_m(np.array(gt))
 
 
 def spread_pct(rows: list[dict], seq: str) -> float:

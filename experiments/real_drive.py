@@ -32,6 +32,7 @@ import tempfile
 import numpy as np
 from xirvio_ros.bag.reader import read_topics
 from xirvio_ros.bag.replay import replay
+from xirvio_ros.core.metrics import path_length_m
 from xirvio_ros.core.names import ODOM_TOPIC
 
 
@@ -62,9 +63,6 @@ def drive_figures(bag: Path, model: Path, verbose: bool = False) -> dict[str, fl
     idx = np.abs(truth[0][None, :] - est[0][:, None]).argmin(axis=1)  # nearest truth stamp
     gt_p, gt_yaw = truth[1][idx], truth[2][idx]
 
-    def length(p: np.ndarray) -> float:
-        return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
-
     # End point in the first estimate's frame for both (rotated by their own first yaw).
     ends = []
     for p, yaw in ((est[1], est[2]), (gt_p, gt_yaw)):
@@ -76,8 +74,8 @@ def drive_figures(bag: Path, model: Path, verbose: bool = False) -> dict[str, fl
         'truth_stamps': float(len(truth[0])),
         'yaw_deg': float(np.degrees(est[2][-1] - est[2][0])),
         'truth_yaw_deg': float(np.degrees(gt_yaw[-1] - gt_yaw[0])),
-        'path_m': length(est[1]),
-        'truth_path_m': length(gt_p),
+        'path_m': path_length_m(est[1]),
+        'truth_path_m': path_length_m(gt_p),
         'end_error_m': float(np.linalg.norm(ends[0] - ends[1])),
     }
 

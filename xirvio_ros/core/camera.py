@@ -57,6 +57,10 @@ CANONICAL_SOURCE = '00'
 COVERAGE_WARN = 0.8
 #: Distortion models the warp undistorts (``sensor_msgs/CameraInfo`` names).
 DISTORTION_MODELS = ('plumb_bob', 'rational_polynomial')
+#: The focal lengths a real camera can have [px]: below 1 px a pixel sees more than 90 deg,
+#: above 1e6 px less than a millidegree (a CameraInfo of 1e-300 px or 1e300 px is no camera).
+MIN_FOCAL_PX = 1.0
+MAX_FOCAL_PX = 1e6
 
 
 @dataclass(frozen=True)
@@ -133,9 +137,10 @@ class Intrinsics:
         values = (self.fx, self.fy, self.cx, self.cy, *self.distortion)
         if not all(math.isfinite(v) for v in values):
             raise XirvioError(f'{where}: camera intrinsics must be finite, got {_short(values)}')
-        if self.fx <= 0 or self.fy <= 0:
+        if not (plausible_focal(self.fx) and plausible_focal(self.fy)):
             raise XirvioError(
-                f'{where}: focal lengths must be > 0 px, got fx {self.fx:.6g}, fy {self.fy:.6g}'
+                f'{where}: focal lengths must be > 0 px and plausible, {MIN_FOCAL_PX:g} to '
+                f'{MAX_FOCAL_PX:g} px, got fx {self.fx:.6g}, fy {self.fy:.6g}'
             )
         if not (0 < self.width <= 100_000 and 0 < self.height <= 100_000):
             raise XirvioError(
@@ -185,9 +190,14 @@ def canonical_camera(size_hw: tuple[int, int]) -> Intrinsics:
     return kitti_camera().resized(int(size_hw[0]), int(size_hw[1]))
 
 
+def plausible_focal(f_px: float) -> bool:
+    """Return whether ``f_px`` is a focal length a camera can have (:data:`MIN_FOCAL_PX`..)."""
+    return MIN_FOCAL_PX <= f_px <= MAX_FOCAL_PX  # NaN fails too
+
+
 def pinhole_k(values: Any, what: str, hint: str = '') -> tuple[float, float, float, float]:
     """
-    Return ``values`` as ``(fx, fy, cx, cy)``: four finite numbers with fx, fy > 0.
+    Return ``values`` as ``(fx, fy, cx, cy)``: four finite numbers, fx and fy of 1 to 1e6 px.
 
     Raises
     ------
@@ -199,11 +209,12 @@ def pinhole_k(values: Any, what: str, hint: str = '') -> tuple[float, float, flo
         vals = [float(v) for v in values]
     except (TypeError, ValueError):
         vals = []
-    if len(vals) != 4 or not all(math.isfinite(v) for v in vals) or min(vals[:2]) <= 0:
+    finite = len(vals) == 4 and all(math.isfinite(v) for v in vals)
+    if not finite or not (plausible_focal(vals[0]) and plausible_focal(vals[1])):
         shown = vals or list(values)
         raise XirvioError(
             f'{what} {shown}: expected [fx, fy, cx, cy] in pixels of the images (finite, fx '
-            f'and fy > 0){hint}'
+            f'and fy > 0, from {MIN_FOCAL_PX:g} to {MAX_FOCAL_PX:g} px){hint}'
         )
     return vals[0], vals[1], vals[2], vals[3]
 

@@ -189,11 +189,13 @@ def ate_m(gt: Array, est: Array) -> float:
 MATCH_NS = 20_000_000
 
 
-def path_length_m(poses: Array) -> float:
-    """Return the length [m] of the path through the positions of ``poses`` ``[N, 4, 4]``."""
-    if len(poses) < 2:
+def path_length_m(path: Array) -> float:
+    """Return the length [m] of a path: positions ``[N, 3]`` or poses ``[N, 4, 4]``."""
+    p = np.asarray(path, np.float64)
+    points = p[:, :3, 3] if p.ndim == 3 else p.reshape(-1, 3)
+    if len(points) < 2:
         return 0.0
-    return float(np.sum(np.linalg.norm(np.diff(np.asarray(poses)[:, :3, 3], axis=0), axis=1)))
+    return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
 
 
 class TruthLookup:

@@ -20,8 +20,10 @@ from xirvio_ros import public_face
 #: The public API, by the module of this package that holds each name.
 _API = {
     'atomic': (
+        'changed_error',
         'CLEANUP_SIGNALS',
         'not_written',
+        'path_identity',
         'signals_held',
         'write_bytes_atomic',
     ),
@@ -59,7 +61,9 @@ _API = {
     ),
     'text': (
         'describe_os_error',
+        'not_writable',
         'read_text',
+        'write_failure',
     ),
 }
 __all__, __getattr__, __dir__ = public_face(__name__, _API)

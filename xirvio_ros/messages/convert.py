@@ -23,6 +23,13 @@ Images: rgb8, bgr8, rgba8, bgra8, mono8 and mono16 (rows may be padded beyond
 ``width * channels``: ``step`` is honoured; mono16 may be big-endian). The result is RGB uint8
 ``[H, W, 3]`` or gray uint8 ``[H, W]`` (mono16 scaled by 1/256). Anything else raises
 :class:`XirvioError` naming the encoding.
+
+Every message is checked where it enters (:func:`check_image`, :func:`check_stamp`,
+:func:`truth_pose`, :func:`camera_info_intrinsics`) before anything is allocated for it: a
+message that cannot be used raises :class:`BadMessageError`, whose ``reason`` is the short words a
+caller counts it under (``image: step 7 < width*channels 384``) and whose text says all
+(sizes, what was expected). The node and ``xirvio replay`` drop such a message, count it and
+go on.
 """
 
 from __future__ import annotations
@@ -32,12 +39,35 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from xirvio_ros.core.camera import DISTORTION_MODELS, Intrinsics
+from xirvio_ros.core.camera import (
+    DISTORTION_MODELS,
+    Intrinsics,
+    MAX_FOCAL_PX,
+    MIN_FOCAL_PX,
+    plausible_focal,
+)
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.geometry import make_pose, matrix_from_quat_xyzw, rigid_pose
 
 
 ENCODINGS = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1, 'mono16': 1}
+#: The largest image width and height taken [px] (as :meth:`Intrinsics.check`), checked before
+#: anything is allocated for an image.
+MAX_IMAGE_SIDE = 100_000
+
+
+class BadMessageError(XirvioError):
+    """
+    A message that cannot be used; the text says why in full.
+
+    ``reason`` is the short form it is counted under (``image: data 768 bytes, expected
+    step*height 4294967295``): the same problem gives the same words.
+    """
+
+    def __init__(self, reason: str, text: str) -> None:
+        """Keep ``reason`` beside the message ``text``."""
+        super().__init__(text)
+        self.reason = reason
 
 
 def stamp_ns(header: Any) -> int:
@@ -45,29 +75,93 @@ def stamp_ns(header: Any) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def image_to_numpy(msg: Any) -> NDArray[np.uint8]:
-    """``sensor_msgs/Image`` -> RGB ``[H, W, 3]`` or gray ``[H, W]`` uint8."""
+def check_stamp(header: Any, what: str) -> int:
+    """
+    Return the nanoseconds of ``header.stamp``, a time a sensor can give.
+
+    Raises
+    ------
+    BadMessageError
+        ``WHAT: stamp negative`` (seconds before 1970) or ``WHAT: stamp nanosec beyond
+        999999999`` (no ROS time).
+
+    """
+    sec, nanosec = int(header.stamp.sec), int(header.stamp.nanosec)
+    if sec < 0:
+        raise BadMessageError(
+            f'{what}: stamp negative', f'stamp {sec} s {nanosec} ns is before 1970 (negative)'
+        )
+    if not 0 <= nanosec < 1_000_000_000:
+        raise BadMessageError(
+            f'{what}: stamp nanosec beyond 999999999',
+            f'stamp {sec} s {nanosec} ns: nanosec must be 0 to 999999999',
+        )
+    return sec * 1_000_000_000 + nanosec
+
+
+def _data_size(data: Any) -> int:
+    return int(data.size) if isinstance(data, np.ndarray) else len(data)
+
+
+def check_image(msg: Any) -> None:
+    """
+    Refuse a ``sensor_msgs/Image`` that is no image of a supported encoding, reading nothing.
+
+    The encoding is one of :data:`ENCODINGS`; width and height are 1 to
+    :data:`MAX_IMAGE_SIDE`; ``step >= width * bytes per pixel`` and ``len(data) == step *
+    height``. Only the fields are read: nothing is allocated, whatever they say.
+
+    Raises
+    ------
+    BadMessageError
+        ``image: ...`` as its reason, the sizes in its text.
+
+    """
     enc = str(msg.encoding).lower()
     if enc not in ENCODINGS:
-        raise XirvioError(
-            f'image encoding {msg.encoding!r} is not supported; use one of {", ".join(ENCODINGS)}'
+        shown = _short_text(str(msg.encoding))
+        raise BadMessageError(
+            f'image: encoding {shown!r} not supported',
+            f'image encoding {shown!r} is not supported; use one of {", ".join(ENCODINGS)}',
         )
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    bpp = ENCODINGS[enc] * (2 if enc == 'mono16' else 1)
+    size = _data_size(msg.data)
+    if not (0 < w <= MAX_IMAGE_SIDE and 0 < h <= MAX_IMAGE_SIDE):
+        reason = f'image: size {w}x{h} outside 1..{MAX_IMAGE_SIDE} px'
+    elif step < w * bpp:
+        reason = f'image: step {step} < width*channels {w * bpp}'
+    elif size != step * h:
+        reason = f'image: data {size} bytes, expected step*height {step * h}'
+    else:
+        return
+    raise BadMessageError(
+        reason,
+        f'{enc} image of width {w} and height {h} with step {step} needs {step * h} bytes, has '
+        f'{size} (step must be >= width * {bpp}, the data hold height rows of step bytes, and '
+        f'width and height are 1 to {MAX_IMAGE_SIDE} px)',
+    )
+
+
+def image_to_numpy(msg: Any) -> NDArray[np.uint8]:
+    """
+    ``sensor_msgs/Image`` -> RGB ``[H, W, 3]`` or gray ``[H, W]`` uint8.
+
+    Raises
+    ------
+    BadMessageError
+        As :func:`check_image`, before any allocation.
+
+    """
+    check_image(msg)
+    enc = str(msg.encoding).lower()
     h, w, ch = int(msg.height), int(msg.width), ENCODINGS[enc]
-    depth = 2 if enc == 'mono16' else 1
-    row = w * ch * depth
+    row = w * ch * (2 if enc == 'mono16' else 1)
     step = int(msg.step)
     raw = np.frombuffer(
         bytes(msg.data) if not isinstance(msg.data, np.ndarray) else msg.data, np.uint8
     )
-    if h == 0 or w == 0 or step < row or raw.size < step * (h - 1) + row:
-        raise XirvioError(
-            f'{enc} image of width {w} and height {h} with step {step} needs '
-            f'{step * (h - 1) + row} bytes, has {raw.size} (step must be >= width * '
-            f'{ch * depth} and the data hold height rows of step bytes)'
-        )
-    if raw.size < step * h:
-        raw = np.concatenate([raw, np.zeros(step * h - raw.size, np.uint8)])
-    rows = raw[: step * h].reshape(h, step)[:, :row]  # drop the row padding
+    rows = raw.reshape(h, step)[:, :row]  # drop the row padding
     if enc == 'mono16':
         dtype = '>u2' if int(msg.is_bigendian) else '<u2'
         return (np.ascontiguousarray(rows).view(dtype).reshape(h, w) >> 8).astype(np.uint8)
@@ -126,23 +220,55 @@ def matrix_from_pose(pose: Any) -> NDArray[np.float64]:
     return make_pose(matrix_from_quat_xyzw([q.x, q.y, q.z, q.w]), [p.x, p.y, p.z])
 
 
+def truth_pose(pose: Any, where: str = 'truth') -> NDArray[np.float64]:
+    """
+    ``[4, 4]`` from a ground-truth ``geometry_msgs/Pose``, checked as a rigid pose.
+
+    The position must be finite metres (at most 1e6 each) and the quaternion of unit norm
+    (a deviation up to 1e-3 is normalised away), so no NaN reaches a metric.
+
+    Raises
+    ------
+    BadMessageError
+        ``truth: pose not finite``, ``truth: position beyond 1e6 m`` or ``truth: quaternion
+        norm not 1`` as its reason; ``WHERE: ...`` naming the numbers as its text.
+
+    """
+    q, p = pose.orientation, pose.position
+    values = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w], dtype=np.float64)
+    try:
+        return rigid_pose(values[:3], values[3:], where)
+    except XirvioError as exc:
+        if not np.isfinite(values).all():
+            reason = 'truth: pose not finite'
+        elif not np.all(np.abs(values[:3]) <= 1e6):
+            reason = 'truth: position beyond 1e6 m'
+        else:
+            reason = 'truth: quaternion norm not 1'
+        raise BadMessageError(reason, str(exc)) from exc
+
+
 def camera_info_intrinsics(msg: Any, where: str = 'camera_info') -> Intrinsics:
     """
     Return the camera of a ``sensor_msgs/CameraInfo`` (``K``, ``D``, size), checked.
 
     The images are the ones ``K`` and ``D`` describe (``image_raw``, or rectified images with
     zero ``D``, as ``xirvio kitti2bag`` writes). ``K`` must be a pinhole matrix (no skew, last
-    row ``0 0 1``); binning and a region of interest are refused (not handled).
+    row ``0 0 1``) with focal lengths a camera can have (1 to 1e6 px); binning and a region of
+    interest are refused (not handled).
 
     Raises
     ------
-    XirvioError
-        ``WHERE: ...`` saying what is wrong.
+    BadMessageError
+        ``WHERE: ...`` saying what is wrong (its reason: ``camera_info: ...``).
 
     """
     k = np.asarray(msg.k, dtype=np.float64).reshape(-1)
     if k.size != 9 or not np.isfinite(k).all():
-        raise XirvioError(f'{where}: K must be 9 finite numbers, got {_numbers(k)}')
+        raise BadMessageError(
+            'camera_info: K not 9 finite numbers',
+            f'{where}: K must be 9 finite numbers, got {_numbers(k)}',
+        )
     k = k.reshape(3, 3)
     pinhole_ok = (
         abs(k[0, 1]) <= 1e-6 * max(abs(k[0, 0]), 1.0)
@@ -152,26 +278,40 @@ def camera_info_intrinsics(msg: Any, where: str = 'camera_info') -> Intrinsics:
         and k[2, 2] == 1.0
     )
     if not pinhole_ok or k[0, 0] <= 0 or k[1, 1] <= 0:
-        raise XirvioError(
+        raise BadMessageError(
+            'camera_info: K not a pinhole matrix',
             f'{where}: K {_numbers(k.reshape(-1))} is not a pinhole matrix [fx 0 cx; 0 fy cy; '
             '0 0 1] with fx, fy > 0 (an all-zero K means an uncalibrated camera: calibrate it, '
-            'or give the camera_k parameter)'
+            'or give the camera_k parameter)',
+        )
+    if not (plausible_focal(k[0, 0]) and plausible_focal(k[1, 1])):
+        raise BadMessageError(
+            f'camera_info: focal length outside {MIN_FOCAL_PX:g}..{MAX_FOCAL_PX:g} px',
+            f'{where}: focal lengths fx {k[0, 0]:.6g}, fy {k[1, 1]:.6g} px: expected '
+            f'{MIN_FOCAL_PX:g} to {MAX_FOCAL_PX:g} px (is K in pixels of the images?)',
         )
     model = str(msg.distortion_model)
     d = np.asarray(msg.d, dtype=np.float64).reshape(-1)
     if d.size and not np.isfinite(d).all():
-        raise XirvioError(f'{where}: distortion D must be finite, got {_numbers(d)}')
+        raise BadMessageError(
+            'camera_info: D not finite', f'{where}: distortion D must be finite, got {_numbers(d)}'
+        )
     if np.any(d != 0.0) and model not in DISTORTION_MODELS:
-        raise XirvioError(
-            f'{where}: distortion model {model!r} is not supported (expected '
-            f'{" or ".join(DISTORTION_MODELS)}, or a zero D)'
+        raise BadMessageError(
+            'camera_info: distortion model not supported',
+            f'{where}: distortion model {_short_text(model)!r} is not supported (expected '
+            f'{" or ".join(DISTORTION_MODELS)}, or a zero D)',
         )
     if max(int(msg.binning_x), 1) != 1 or max(int(msg.binning_y), 1) != 1:
-        raise XirvioError(f'{where}: binning {msg.binning_x}x{msg.binning_y} is not supported')
+        raise BadMessageError(
+            'camera_info: binning not supported',
+            f'{where}: binning {msg.binning_x}x{msg.binning_y} is not supported',
+        )
     roi = msg.roi
     if int(roi.width) not in (0, int(msg.width)) or int(roi.height) not in (0, int(msg.height)):
-        raise XirvioError(
-            f'{where}: a region of interest ({roi.width}x{roi.height}) is not supported'
+        raise BadMessageError(
+            'camera_info: region of interest not supported',
+            f'{where}: a region of interest ({roi.width}x{roi.height}) is not supported',
         )
     dist = tuple(float(v) for v in d) if np.any(d != 0.0) else ()
     if dist and len(dist) not in (4, 5, 8):
@@ -180,7 +320,15 @@ def camera_info_intrinsics(msg: Any, where: str = 'camera_info') -> Intrinsics:
         float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]),
         int(msg.width), int(msg.height), dist,
     )  # fmt: skip
-    return cam.check(where)
+    try:
+        return cam.check(where)
+    except XirvioError as exc:  # the size, or a principal point outside it
+        raise BadMessageError('camera_info: size or principal point implausible', str(exc)) from exc
+
+
+def _short_text(text: str, most: int = 40) -> str:
+    """Return ``text`` cut to ``most`` characters (a field of a message is any length)."""
+    return text if len(text) <= most else text[: most - 3] + '...'
 
 
 def _numbers(values: NDArray[np.float64]) -> str:

@@ -45,5 +45,11 @@ _API = {
         'read_metadata',
         'smoke_test',
     ),
+    'operators': (
+        'ALLOWED_OPERATORS',
+        'check_archive',
+        'check_operators',
+        'graph_operators',
+    ),
 }
 __all__, __getattr__, __dir__ = public_face(__name__, _API)
