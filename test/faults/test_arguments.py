@@ -144,3 +144,24 @@ def test_frame_parameters_are_frame_ids_that_differ(odom, base, said):
         frame_parameters(odom, base)
     assert said in str(exc.value)
     assert frame_parameters('odom', 'base_link') == ('odom', 'base_link')
+
+
+def test_resume_with_another_variant_is_refused(xirvio, fault_ckpt, synth_odometry, tmp_path):
+    # Round 2's open case: --resume --variant s continued the tiny run as tiny, without a word.
+    run = tmp_path / 'run'
+    run.mkdir()
+    (run / 'ckpt.pt').write_bytes(fault_ckpt.read_bytes())
+    xirvio.fails(
+        'train', '--data', synth_odometry, '--out', run, '--resume', '--variant', 's', '--quiet',
+        match='--variant s: ' + str(run / 'ckpt.pt') + ' is a run of XIRVIO-tiny',
+    )  # fmt: skip
+
+
+def test_a_flow_cache_inside_the_data_is_refused(xirvio, synth_odometry, tmp_path):
+    # Round 2's open case: train --cache DATA/cache wrote into the input.
+    xirvio.fails(
+        'train', '--data', synth_odometry, '--out', tmp_path / 'run', '--cache',
+        synth_odometry / 'cache', '--max-steps', '1', '--quiet',
+        match=f'sits inside the input {synth_odometry}',
+    )  # fmt: skip
+    assert not (synth_odometry / 'cache').exists()

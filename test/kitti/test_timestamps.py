@@ -58,3 +58,10 @@ def test_malformed_line_names_file_and_line(tmp_path):
     path.write_text('0.0\n0.1\nabc\n')
     with pytest.raises(XirvioError, match=r'times.txt:3: expected a number of seconds'):
         ts.read_times_ns(path)
+
+
+def test_a_day_the_month_lacks_is_refused_not_rolled_over():
+    # 2011-02-30 was taken as 2011-03-02 (calendar.timegm rolls over).
+    with pytest.raises(XirvioError, match='2011-02 has 28 days'):
+        ts.parse_utc_stamp('2011-02-30 10:00:00')
+    assert ts.parse_utc_stamp('2012-02-29 00:00:00') == 1330473600 * 10**9  # a leap day

@@ -41,6 +41,14 @@ TF; then the runtime starts and gets them in the order read. In kitti2bag's bags
 recorded live (``/tf_static`` is transient-local) that is the first few messages; a bag whose
 ``/tf_static`` comes late is held in memory up to it.
 
+Every message is checked where it enters, as ``vio_node`` checks it: an image whose sizes, step
+or encoding its data cannot hold, a stamp before 1970, an image stamp not after the previous
+one, a CameraInfo that is no camera (focal lengths outside 1 to 1e6 px among them) and a
+ground-truth pose that is not finite or whose quaternion is not of unit norm are dropped and
+counted by reason (the summary lists them); the pass goes on. A bag that gives fewer estimates
+than its images allow says why in its summary (:meth:`ReplaySummary.shortfall
+<xirvio_ros.bag.summary.ReplaySummary.shortfall>`).
+
 The output bag holds ``/xirvio/odom`` (``nav_msgs/Odometry``), ``/xirvio/policy_weights``
 (``geometry_msgs/Vector3Stamped``: x flow, y imu_rotation, z imu_translation), ``/tf``
 (``odom`` -> ``base_link``), built by the same functions as ``vio_node`` uses, and the input's
@@ -89,16 +97,20 @@ from xirvio_ros.files.ownership import owned_by
 from xirvio_ros.messages import build as m
 from xirvio_ros.messages import typestore as ts
 from xirvio_ros.messages.convert import (
+    BadMessageError,
     camera_info_intrinsics,
+    check_image,
+    check_stamp,
     image_to_numpy,
     imu_to_numpy,
-    matrix_from_pose,
     matrix_from_transform,
     stamp_ns,
+    truth_pose,
 )
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate
 from xirvio_ros.runtime.extrinsic import ExtrinsicResolver, static_lookup
+from xirvio_ros.runtime.sync import Drops
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 
 
@@ -151,19 +163,24 @@ class _Pass:
     before the frames (and, for a model that needs it, the camera) are resolved wait in
     ``held`` and reach it in the order read. ``fixed_k``: the images' ``(fx, fy, cx, cy)``
     given by the user (the size from the first image), instead of CameraInfo messages.
+    Messages that cannot be used are dropped where they enter, counted in ``drops`` (the
+    runtime counts into it too).
     """
 
     def __init__(
         self,
         resolver: ExtrinsicResolver,
         statics_expected: int,
-        start: Callable[[NDArray[np.float64] | None, NDArray[np.float64] | None], VioRuntime],
+        start: Callable[
+            [NDArray[np.float64] | None, NDArray[np.float64] | None, Drops], VioRuntime
+        ],
         bar: Any,
         needs_camera: bool = False,
         fixed_k: tuple[float, float, float, float] | None = None,
-        where: str = 'image',
+        bag: Path = Path('bag'),
+        topic: str = 'image',
     ) -> None:
-        self.where = where  # names the bag and the image topic in errors
+        self.bag, self.topic = bag, topic  # named where a message is dropped
         self.camera_known = not needs_camera
         self.fixed_k = fixed_k if needs_camera else None
         self.resolver = resolver
@@ -175,6 +192,10 @@ class _Pass:
         self.runtime: VioRuntime | None = None
         self.estimates: list[Estimate] = []
         self.warnings: list[str] = []
+        self.drops = Drops()
+        self.images_dropped = 0
+        #: The last CameraInfo refused, in words ('' : none).
+        self.info_refused = ''
         self._start = start
         self._bar = bar
         if resolver.done:  # both given: nothing to read first
@@ -185,7 +206,18 @@ class _Pass:
         self.statics_left -= 1
         self._begin_when_ready()
 
-    def image(self, t_ns: int, msg: Any) -> None:
+    def _drop(self, bad: BadMessageError, what: str, msg: Any) -> None:
+        self.drops.add(bad.reason, f'{self.bag}: {what}', stamp_ns(msg.header), str(bad))
+
+    def image(self, msg: Any) -> int | None:
+        """Take an image message; return its stamp, or None when it was dropped (counted)."""
+        try:
+            t_ns = check_stamp(msg.header, 'image')
+            check_image(msg)  # sizes against the data, before anything is allocated
+        except BadMessageError as bad:
+            self._drop(bad, f'{self.topic}: the image', msg)
+            self.images_dropped += 1
+            return None
         if self.camera_frame is None:
             self.camera_frame = msg.header.frame_id
         if self.fixed_k is not None:  # the user's intrinsics, at the images' size
@@ -193,11 +225,36 @@ class _Pass:
             self.fixed_k = None
             self.camera(cam.check('--intrinsics'))
         self._take('image', t_ns, msg)
+        return t_ns
 
-    def imu(self, msg: Any) -> None:
+    def imu(self, topic: str, msg: Any) -> None:
+        try:
+            check_stamp(msg.header, 'imu')
+        except BadMessageError as bad:
+            self._drop(bad, f'{topic}: the IMU message', msg)
+            return
         if self.imu_frame is None:
             self.imu_frame = msg.header.frame_id
         self._take('imu', None, msg)
+
+    def camera_info(self, topic: str, msg: Any) -> None:
+        """Take a CameraInfo message: its camera, or dropped and counted when it is none."""
+        where = f'{self.bag}: {topic} at stamp {stamp_ns(msg.header)} ns'
+        try:
+            cam = camera_info_intrinsics(msg, where)
+        except BadMessageError as bad:
+            self._drop(bad, f'{topic}: the CameraInfo', msg)
+            self.info_refused = str(bad)
+            return
+        self.camera(cam)
+
+    def truth(self, topic: str, msg: Any, pose: Any) -> NDArray[np.float64] | None:
+        """Return a ground-truth message's pose; None (dropped, counted) when it is no pose."""
+        try:
+            return truth_pose(pose, f'{self.bag}: {topic} at stamp {stamp_ns(msg.header)} ns')
+        except BadMessageError as bad:
+            self._drop(bad, f'{topic}: the ground truth', msg)
+            return None
 
     def camera(self, cam: Intrinsics) -> None:
         """Take the images' camera: from a CameraInfo message, or ``fixed_k``."""
@@ -215,13 +272,8 @@ class _Pass:
         assert self.runtime is not None
         if kind == 'image':
             assert image_t_ns is not None
-            try:
-                pixels = image_to_numpy(msg)
-            except XirvioError as exc:  # the conversion knows the message, not the bag
-                raise XirvioError(
-                    f'{self.where}: the image stamped {image_t_ns} ns: {exc}'
-                ) from exc
-            self.runtime.add_image(image_t_ns, pixels)
+            where = f'{self.bag}: {self.topic}: the image'  # its stamp not after the previous
+            self.runtime.add_image(image_t_ns, image_to_numpy(msg), where)  # checked on entry
             self._bar.update(1)
         elif kind == 'camera':
             self.runtime.set_camera(msg)
@@ -243,7 +295,7 @@ class _Pass:
         """Resolve the frames from what was read (warn for what stays unknown), then start."""
         r = self.resolver
         r.resolve(static_lookup(self.statics), self.camera_frame, self.imu_frame, 0.0)
-        if r.t_base_cam is None:
+        if r.t_base_cam is None and self.camera_frame is not None:
             self.warnings.append(
                 f'no {TF_STATIC_TOPIC} {BASE_FRAME} -> {self.camera_frame!r}: camera extrinsic '
                 'taken as the identity (pass --extrinsic)'
@@ -253,7 +305,7 @@ class _Pass:
                 f'no {TF_STATIC_TOPIC} {BASE_FRAME} -> {self.imu_frame!r}: IMU taken as already '
                 'x forward, y left, z up (pass --imu-extrinsic)'
             )
-        self.runtime = self._start(r.t_base_cam, r.r_base_imu)
+        self.runtime = self._start(r.t_base_cam, r.r_base_imu, self.drops)
         held, self.held = self.held, []
         for item in held:
             self._feed(*item)
@@ -263,8 +315,20 @@ class _Pass:
     ) -> VioRuntime:
         """Start the runtime if the bag ended first, release the last images, return it."""
         if self.runtime is None and self.camera_frame is None:
-            raise XirvioError(f'{bag}: no message on {image_topic}; nothing to replay')
+            if self.images_dropped:  # every image was dropped: the summary says why
+                self._begin()
+            else:
+                raise XirvioError(f'{bag}: no message on {image_topic}; nothing to replay')
         if self.runtime is None and not self.camera_known:
+            if self.info_refused:
+                refused = self.drops.total - sum(
+                    n for r, n in self.drops.counts.items() if not r.startswith('camera_info')
+                )
+                raise XirvioError(
+                    f'{bag}: no usable sensor_msgs/CameraInfo on {info_topic}: {refused} '
+                    f'refused (the last: {self.info_refused}); the model warps images into its '
+                    'camera and needs theirs (pass --intrinsics fx,fy,cx,cy)'
+                )
             raise XirvioError(
                 f'{bag}: no sensor_msgs/CameraInfo message on {info_topic}: the model warps '
                 'images into its camera and needs theirs (pass --intrinsics fx,fy,cx,cy)'
@@ -348,7 +412,7 @@ def replay(
         )
 
         def start(
-            cam: NDArray[np.float64] | None, imu_rot: NDArray[np.float64] | None
+            cam: NDArray[np.float64] | None, imu_rot: NDArray[np.float64] | None, drops: Drops
         ) -> VioRuntime:
             cfg = RuntimeConfig(
                 Path(model),
@@ -362,7 +426,7 @@ def replay(
                 adaptive=adaptive,
                 native_iterations=native_iterations,
             )
-            return VioRuntime(cfg, engine=engine)
+            return VioRuntime(cfg, engine=engine, drops=drops)
 
         t_base_imu = None if r_base_imu is None else make_pose(r_base_imu, np.zeros(3))
         resolver = ExtrinsicResolver(BASE_FRAME, t_base_cam, t_base_imu)
@@ -372,6 +436,7 @@ def replay(
         truth: dict[int, np.ndarray] = {}
         copied: list[_Read] = []
         image_stamps: list[int] = []
+        images_read = 0
         bar = tqdm(
             total=topics[img_topic].count, unit='frame', desc='replay', disable=not progress
         )
@@ -379,21 +444,23 @@ def replay(
         with bar:
             run = _Pass(
                 resolver, topics[TF_STATIC_TOPIC].count if has_statics else 0, start, bar,
-                needs_camera, intrinsics, f'{bag}: {img_topic}',
+                needs_camera, intrinsics, bag, img_topic,
             )  # fmt: skip
             wanted = [img_topic, imu_t] + [t for t in copy if t != img_topic]
             wanted += [info_t] if info_t is not None else []
             for topic, t_log, msg in reader.messages(wanted):
                 if topic == info_t:
-                    where = f'{bag}: {info_t} at stamp {stamp_ns(msg.header)} ns'
-                    run.camera(camera_info_intrinsics(msg, where))
+                    run.camera_info(topic, msg)
                 elif topic == imu_t:
-                    run.imu(msg)
+                    run.imu(topic, msg)
                 elif topic == img_topic:
-                    image_stamps.append(stamp_ns(msg.header))
-                    run.image(image_stamps[-1], msg)
+                    images_read += 1
+                    taken = run.image(msg)
+                    image_stamps += [taken] if taken is not None else []
                 if topic == truth_t and pose_of is not None:
-                    truth[stamp_ns(msg.header)] = matrix_from_pose(pose_of(msg))
+                    pose = run.truth(topic, msg, pose_of(msg))
+                    if pose is not None:
+                        truth[stamp_ns(msg.header)] = pose
                 if topic == TF_STATIC_TOPIC:
                     run.static(msg)
                 if out is not None and topic in copy:
@@ -417,7 +484,8 @@ def replay(
     return ReplaySummary(
         estimates, truth, score.metrics, stats, seconds, span, path, matched=score.matched,
         ate_m=score.ate_m, truth_length_m=score.truth_length_m, warnings=warnings,
-        consistency=cons,
+        consistency=cons, dropped=dict(run.drops.counts), last_dropped=run.drops.last,
+        images_read=images_read, window_steps=engine.steps,
     )  # fmt: skip
 
 

@@ -55,6 +55,65 @@ class ReplaySummary:
     warnings: list[str] = field(default_factory=list)
     #: NEES of the published covariances: step (twist), position and rotation (pose)
     consistency: dict[str, Consistency] = field(default_factory=dict)
+    #: Messages dropped where they entered, by reason, and the last of them in words.
+    dropped: dict[str, int] = field(default_factory=dict)
+    last_dropped: str = ''
+    #: The bag's image messages, and S, the steps of the model's window (its first estimate
+    #: needs S + 1 frames; then one estimate a frame).
+    images_read: int = 0
+    window_steps: int = 0
+
+    @property
+    def possible_estimates(self) -> int:
+        """Return the estimates the images allow: one a frame after the first S."""
+        return max(0, self.images_read - self.window_steps)
+
+    def shortfall(self) -> list[str]:
+        """
+        Return why the replay gave fewer estimates than its images allow, each reason counted.
+
+        Empty when it gave them all (and at least one). The reasons: too few frames, images
+        dropped where they entered (by reason: sizes, stamps before 1970, stamps repeated or
+        backwards, ...), restarts after stamps jumped back, gaps in the stamps (a rate far
+        from the model's), frames skipped on an error, non-finite estimates.
+        """
+        if self.estimates and len(self.estimates) >= self.possible_estimates:
+            return []
+        s, n, w = self.stats, self.images_read, self.window_steps
+        out = []
+        if n < w + 1:
+            out.append(f'too few frames: {n} image(s), the first estimate needs {w + 1}')
+        out += [
+            f'{count} image(s) dropped ({reason})'
+            for reason, count in sorted(self.dropped.items())
+            if reason.startswith('image')
+        ]
+        if s.resets:
+            out.append(
+                f'{s.resets} restart(s) at identity: the image stamps jumped back more than 1 s '
+                f'(each restart needs {w + 1} frames again)'
+            )
+        if s.gap_steps:
+            far = 2 * s.gap_steps >= max(n - 1, 1)
+            out.append(
+                ("a rate far from the model's: " if far else '')
+                + f'{s.gap_steps} gap(s) in the image stamps (median {s.gap_interval_s:.3f} s, '
+                f"more than 3 of the model's {s.trained_frame_interval_s:.3f} s frame "
+                f'intervals), each bridged without the model and followed by {w} frames of a '
+                'new window'
+            )
+        if s.errors:
+            out.append(f'{s.errors} frame(s) skipped on an error (the last: {s.last_error})')
+        if s.nonfinite_estimates:
+            out.append(f'{s.nonfinite_estimates} non-finite estimate(s), not published')
+        if s.dropped_frames:
+            out.append(f'{s.dropped_frames} frame(s) dropped behind the worker')
+        return out or ['no counted reason (a bug: please report it with the bag)']
+
+    def empty_line(self) -> str:
+        """Return why the replay gave no estimate, in one line (the counted reasons)."""
+        line = f'no estimates from {self.images_read} image(s): ' + '; '.join(self.shortfall())
+        return line + (f' (the last dropped: {self.last_dropped})' if self.last_dropped else '')
 
     @property
     def real_time_factor(self) -> float:
@@ -84,6 +143,18 @@ class ReplaySummary:
         ]
         if self.estimates:
             out.append(f'  {self.iterations_line()}')
+        if self.dropped:
+            counts = '; '.join(f'{n} {r}' for r, n in sorted(self.dropped.items()))
+            out.append(
+                f'  {sum(self.dropped.values())} message(s) dropped where they entered: '
+                f'{counts} (the last: {self.last_dropped})'
+            )
+        reasons = self.shortfall()
+        if reasons:
+            out.append(
+                f'  {len(self.estimates)} of the {self.possible_estimates} estimates the '
+                f'{self.images_read} images allow: ' + '; '.join(reasons)
+            )
         if self.metrics is not None:
             mt = self.metrics
             rmse = f't_rmse {mt.t_rmse:.4f} m, r_rmse {mt.r_rmse:.4f} deg, ATE {self.ate_m:.3f} m'

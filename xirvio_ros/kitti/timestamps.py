@@ -61,6 +61,11 @@ def parse_utc_stamp(text: str) -> int:
         raise XirvioError(f'stamp {text.strip()!r} is not a valid date: {exc}') from exc
     if not (1 <= month <= 12 and 1 <= day <= 31 and hour < 24 and minute < 60 and sec < 61):
         raise XirvioError(f'stamp {text.strip()!r} is not a valid date and time')
+    if day > calendar.monthrange(year, month)[1]:  # timegm would roll 02-30 over to 03-02
+        raise XirvioError(
+            f'stamp {text.strip()!r} is not a valid date: {year:04d}-{month:02d} has '
+            f'{calendar.monthrange(year, month)[1]} days'
+        )
     if not 0 <= seconds <= ROS_MAX_S:
         raise XirvioError(
             f'stamp {text.strip()!r} is outside 1970-01-01 00:00:00 .. 2038-01-19 03:14:07 UTC, '

@@ -26,8 +26,8 @@ Images: rgb8, bgr8, rgba8, bgra8, mono8 and mono16 (rows may be padded beyond
 
 Every message is checked where it enters (:func:`check_image`, :func:`check_stamp`,
 :func:`truth_pose`, :func:`camera_info_intrinsics`) before anything is allocated for it: a
-message that cannot be used raises :class:`BadMessageError`, whose ``reason`` is the short words a
-caller counts it under (``image: step 7 < width*channels 384``) and whose text says all
+message that cannot be used raises :class:`BadMessageError`, whose ``reason`` is the short
+words a caller counts it under (``image: step 7 < width*channels 384``) and whose text says all
 (sizes, what was expected). The node and ``xirvio replay`` drop such a message, count it and
 go on.
 """
@@ -323,7 +323,8 @@ def camera_info_intrinsics(msg: Any, where: str = 'camera_info') -> Intrinsics:
     try:
         return cam.check(where)
     except XirvioError as exc:  # the size, or a principal point outside it
-        raise BadMessageError('camera_info: size or principal point implausible', str(exc)) from exc
+        reason = 'camera_info: size or principal point implausible'
+        raise BadMessageError(reason, str(exc)) from exc
 
 
 def _short_text(text: str, most: int = 40) -> str:

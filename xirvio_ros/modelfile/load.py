@@ -301,18 +301,100 @@ def _contract_error(path: str | Path, key: str, value: Any, expected: str) -> Xi
     )
 
 
+_ARCHITECTURE_KEYS = (
+    'feature_width', 'encoder_layers', 'transformer_layers', 'critic_layers', 'hidden_width',
+    'heads',
+)  # fmt: skip
+#: Each variant's architecture, as :mod:`xirvio_ros.model.config`'s presets build it (training
+#: always starts from the preset): the config keys and their values (a test keeps the two equal).
+VARIANT_ARCHITECTURES: dict[str, dict[str, int]] = {
+    'tiny': dict(zip(_ARCHITECTURE_KEYS, (32, 2, 1, 1, 64, 4), strict=True)),
+    's': dict(zip(_ARCHITECTURE_KEYS, (256, 4, 4, 4, 512, 8), strict=True)),
+    'm': dict(zip(_ARCHITECTURE_KEYS, (384, 6, 4, 4, 768, 8), strict=True)),
+    'l': dict(zip(_ARCHITECTURE_KEYS, (512, 8, 4, 4, 1024, 8), strict=True)),
+}
+
+
+def _layers(names: list[str], prefix: str) -> int:
+    """Return how many numbered submodules ``PREFIX.N.`` the parameter ``names`` hold."""
+    found = {n[len(prefix) :].split('.')[0] for n in names if n.startswith(prefix)}  # noqa: E203
+    return len([f for f in found if f.isdigit()])
+
+
+def _network_shapes(module: Any) -> dict[str, Any]:
+    """Return what the network inside a file says of itself: widths, layers, sizes."""
+    shapes = {n: tuple(p.shape) for n, p in module.named_parameters()}
+    names = list(shapes)
+    flow = getattr(getattr(module, 'model', None), 'flow_encoder', None)
+    head = shapes.get('model.flow_encoder.head.weight', (0,))
+    ffn = shapes.get('model.transformer.layers.0.ffn.0.weight', (0,))
+    queries = shapes.get('model.transformer.query_pos', (0, 0))
+    return {
+        'config.feature_width': head[0],
+        'config.encoder_layers': _layers(names, 'model.flow_encoder.blocks.'),
+        'config.transformer_layers': _layers(names, 'model.transformer.layers.'),
+        'config.critic_layers': _layers(names, 'model.critic.encoder.layers.'),
+        'config.hidden_width': ffn[0],
+        'window_frames': queries[1] + 1 if len(queries) > 1 else 0,
+        'image_size': [getattr(flow, 'image_h', 0), getattr(flow, 'image_w', 0)],
+        'flow_backend.flow_size': [getattr(flow, 'input_h', 0), getattr(flow, 'input_w', 0)],
+    }
+
+
+def check_network(module: Any, meta: dict[str, Any], path: str | Path) -> None:
+    """
+    Refuse metadata whose variant or image size is not the network's inside the file.
+
+    The variant names its architecture (:data:`VARIANT_ARCHITECTURES`), which the config must
+    have, and the weights' shapes must be that architecture (feature width, layers, hidden
+    width, window); the image and flow sizes the flow encoder was built for must be the
+    metadata's. Metadata changed consistently (``variant`` and ``config.variant``, or
+    ``image_size`` and ``config.image_hw`` together) would otherwise load and give other
+    estimates.
+
+    Raises
+    ------
+    XirvioError
+        ``PATH: ...`` naming the key, what it says and what the network has.
+
+    """
+    variant = meta['variant']
+    if variant not in VARIANT_ARCHITECTURES:
+        raise _contract_error(
+            path, 'variant', variant, f'one of {", ".join(VARIANT_ARCHITECTURES)}'
+        )
+    for key, want in VARIANT_ARCHITECTURES[variant].items():
+        if _get(meta['config'], key) != want:
+            raise _contract_error(
+                path, f'config.{key}', _get(meta['config'], key), f'{want} (variant {variant!r})'
+            )
+    if 'model' not in dict(module.named_children()):
+        return  # no network at all: the smoke test says so
+    for key, found in _network_shapes(module).items():
+        said = _get(meta, key)
+        if said != found:
+            raise XirvioError(
+                f'{path}: {METADATA_NAME} says {key} {_shown(said)} (variant {variant!r}), but '
+                f'the network inside has {_shown(found)}; the metadata is not that of these '
+                'weights: export the model again from its checkpoint (xirvio export CKPT -o '
+                'NAME.ts)'
+            )
+
+
 def check_metadata(
     meta: Any,
     path: str | Path,
     backends: tuple[str, ...] = ('dis', 'raft_small'),
     required: dict[str, Any] | None = None,
+    module: Any = None,
 ) -> None:
     """
     Refuse metadata that the runtime cannot use, naming the first bad key and what it needs.
 
     Every key :func:`xirvio_ros.learning.export.metadata` writes is checked for its type and range
     (a list for the whole, NaN, a zero or negative interval or size, a missing key), and the
-    model ``config`` against the keys that repeat it.
+    model ``config`` against the keys that repeat it. With the loaded ``module``, the variant
+    and the image size are checked against its weights too (:func:`check_network`).
 
     Raises
     ------
@@ -377,6 +459,8 @@ def check_metadata(
             raise _contract_error(path, 'uncertainty', meta['uncertainty'], 'an object')
         Calibration.from_meta(meta['uncertainty'], f'{path}: uncertainty')
     model_view(meta, path)
+    if module is not None:
+        check_network(module, meta, path)
 
 
 def model_view(meta: dict[str, Any], path: str | Path) -> Intrinsics | None:
@@ -417,6 +501,6 @@ def load_exported(
 ) -> tuple[Any, dict[str, Any]]:
     """Return the scripted model and its checked metadata; refuse a corrupt model."""
     module, meta = read_metadata(path)
-    check_metadata(meta, path, backends, required)
+    check_metadata(meta, path, backends, required, module)
     smoke_test(module, meta, path)
     return module, meta

@@ -111,7 +111,10 @@ from xirvio_ros.core.options import (
 from xirvio_ros.core.shipped import default_model_path
 from xirvio_ros.messages.build import MessageTypes, odometry_msg, transform_msg, weights_msg
 from xirvio_ros.messages.convert import (
+    BadMessageError,
     camera_info_intrinsics,
+    check_image,
+    check_stamp,
     image_to_numpy,
     imu_to_numpy,
     matrix_from_transform,
@@ -196,6 +199,8 @@ class VioNode(Node):
                 'qx, qy, qz, qw]" if the IMU is mounted otherwise'
             )
         self._imu_frame = ''
+        #: The input topics as resolved (remapped), named in the warnings of dropped messages.
+        self._topics = {name: self.resolve_topic_name(name) for name in ('image', 'imu')}
         self._closing = False
         self._warned: set[str] = set()
         self._last_input = self._last_estimate = time.monotonic()
@@ -324,8 +329,22 @@ class VioNode(Node):
 
     # Callbacks -----------------------------------------------------------------------
 
+    def _drop(self, reason: str, topic: str, t_ns: int | None, detail: str = '') -> None:
+        """Count a message dropped where it entered; WARN at most once a second."""
+        warning = self._runtime.drop(reason, f'the message on {topic}', t_ns, detail)
+        if warning is not None:
+            self.get_logger().warn(warning)
+
     def _on_image(self, msg: Image) -> None:
+        """Check the image where it enters (a bad one is dropped and counted), then take it."""
         self._last_input = time.monotonic()
+        topic = self._topics['image']
+        try:
+            t_ns = check_stamp(msg.header, 'image')
+            check_image(msg)  # sizes against the data, before anything is allocated
+        except BadMessageError as bad:
+            self._drop(bad.reason, topic, stamp_ns(msg.header), str(bad))
+            return
         if not self._extrinsics.done and not self._resolve_extrinsics(msg.header.frame_id):
             return  # held back until TF has the extrinsics
         ok, camera = self._camera.for_image(int(msg.height), int(msg.width), time.monotonic(), msg)
@@ -335,20 +354,19 @@ class VioNode(Node):
             warning = self._camera.wait_warning(time.monotonic())
             if warning is not None:
                 self.get_logger().warn(warning)
-            if self._camera.error:
-                self.get_logger().error(self._camera.error, throttle_duration_sec=5.0)
+            if self._camera.refusal:  # its size is not the camera's: dropped, counted
+                self._drop(self._camera.refusal, topic, t_ns, self._camera.error)
             return  # held back until camera_info, or refused (its size)
-        try:
-            self._runtime.add_image(stamp_ns(msg.header), image_to_numpy(msg))
-        except XirvioError as exc:
-            self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+        warning = self._runtime.add_image(t_ns, image_to_numpy(msg), f'the image on {topic}')
+        if warning is not None:  # its stamp was not after the previous
+            self.get_logger().warn(warning)
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         try:
             camera = camera_info_intrinsics(msg, self._camera.topic)
-        except XirvioError as exc:
-            self._camera.on_info(None, str(exc))
-            self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+        except BadMessageError as bad:
+            self._camera.on_info(None, str(bad))
+            self._drop(bad.reason, self._camera.topic, stamp_ns(msg.header), str(bad))
             return
         new = self._camera.on_info(camera)
         if new is not None:
@@ -372,8 +390,13 @@ class VioNode(Node):
 
     def _on_imu(self, msg: Imu) -> None:
         self._last_input = time.monotonic()
+        try:
+            t_ns = check_stamp(msg.header, 'imu')
+        except BadMessageError as bad:
+            self._drop(bad.reason, self._topics['imu'], stamp_ns(msg.header), str(bad))
+            return
         self._imu_frame = self._imu_frame or msg.header.frame_id
-        self._runtime.add_imu(stamp_ns(msg.header), imu_to_numpy(msg))
+        self._runtime.add_imu(t_ns, imu_to_numpy(msg))
 
     def _lookup(self, parent: str, child: str) -> NDArray[np.float64] | None:
         """Return TF ``parent -> child`` as ``[4, 4]``, or None while it does not resolve."""

@@ -24,6 +24,12 @@ first image before its first CameraInfo loses nothing; a warning after ``warn_af
 TF), and an image whose size is not the CameraInfo's is refused
 with the reason (never warped with the wrong intrinsics). A CameraInfo that differs from the
 last one is handed on, so the runtime rebuilds its warp between frames.
+
+With ``camera_k`` the camera takes the size of the first image that fits it (its principal
+point inside); ``camera_k`` is in pixels of those images, so a later image of another size is
+refused with the reason (only a CameraInfo of the new size could say its camera). A refused
+image is the caller's to drop and count (:attr:`CameraSource.refusal`: the reason); nothing
+here raises for an image.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from collections import deque
 from typing import Any
 
 from xirvio_ros.core.camera import Intrinsics, pinhole, pinhole_k
+from xirvio_ros.core.errors import XirvioError
 
 
 #: Images kept while waiting for the first CameraInfo (older ones are dropped, counted).
@@ -66,6 +73,9 @@ class CameraSource:
         self.refused = 0
         #: The last problem with a CameraInfo or an image's size ('' : none).
         self.error = ''
+        #: Why :meth:`for_image` refused the last image, the reason it is counted under
+        #: ('': it was not refused; held back for CameraInfo is no refusal).
+        self.refusal = ''
         self._wait_since: float | None = None
         self._warned = False
         self._held: deque[Any] = deque(maxlen=HOLD_MAX)
@@ -109,16 +119,15 @@ class CameraSource:
         """
         Return whether an image of ``height`` x ``width`` may go on, and a camera to set first.
 
-        With ``camera_k``, the camera is built at the images' size (again when it changes).
+        With ``camera_k``, the camera is built at the first fitting image's size (module doc).
         While no CameraInfo has come, ``item`` (the image) is kept for :meth:`release_held`.
+        A refused image says why in :attr:`refusal` and :attr:`error`.
         """
+        self.refusal = ''
         if not self.needed:
             return True, None
         if self.fixed_k is not None:
-            if self.camera is None or self.camera.size_hw != (height, width):
-                self.camera = pinhole(self.fixed_k, (height, width)).check('camera_k')
-                return True, self.camera
-            return True, None
+            return self._accepted(*self._fixed_camera(height, width))
         if self.camera is None:
             self.held_back += 1
             self._held.append(item)
@@ -126,14 +135,46 @@ class CameraSource:
                 self._wait_since = now_s
             return False, None
         if self.camera.size_hw != (height, width):
-            self.refused += 1
-            self.error = (
-                f'images are {width}x{height} but {self.topic} says {self.camera.width}x'
-                f'{self.camera.height} (width x height): frames are dropped until they agree '
-                "(is camera_info the image topic's sibling? remap camera_info)"
+            cam = self.camera
+            return self._refuse(
+                f'image: size {width}x{height} differs from camera_info {cam.width}x{cam.height}',
+                f'images are {width}x{height} but {self.topic} says {cam.width}x{cam.height} '
+                '(width x height): frames are dropped until they agree (is camera_info the '
+                "image topic's sibling? remap camera_info)",
             )
-            return False, None
+        return self._accepted(True, None)
+
+    def _accepted(self, ok: bool, camera: Intrinsics | None) -> tuple[bool, Intrinsics | None]:
+        """Return ``(ok, camera)``; an image taken ends the last problem's note."""
+        if ok:
+            self.error = ''
+        return ok, camera
+
+    def _fixed_camera(self, height: int, width: int) -> tuple[bool, Intrinsics | None]:
+        assert self.fixed_k is not None
+        if self.camera is None:
+            try:
+                self.camera = pinhole(self.fixed_k, (height, width)).check('camera_k')
+            except XirvioError as exc:  # e.g. the principal point outside this size
+                return self._refuse(
+                    f'image: size {width}x{height} does not fit camera_k', str(exc)
+                )
+            return True, self.camera
+        if self.camera.size_hw != (height, width):
+            cam = self.camera
+            return self._refuse(
+                f'image: size {width}x{height} differs from the camera {cam.width}x{cam.height} '
+                '(only camera_k known)',
+                f'camera_k is for images of {cam.width}x{cam.height} (the first ones); an image '
+                f'of {width}x{height} has other intrinsics: publish camera_info (and give '
+                'camera_k [0.0]) for a camera whose size changes',
+            )
         return True, None
+
+    def _refuse(self, reason: str, error: str) -> tuple[bool, Intrinsics | None]:
+        self.refused += 1
+        self.refusal, self.error = reason, error
+        return False, None
 
     def waited_s(self, now_s: float) -> float:
         """Return how long images have waited for the first CameraInfo [s] (0: not waiting)."""

@@ -216,6 +216,10 @@ class Estimator:
         self.warp_ms = 0.0
         self.degraded_steps = self.bridged_steps = self.window_restarts = 0
         self.skipped_inferences = self.nonfinite_estimates = self.inferences = 0
+        #: Frames that came more than ``GAP_INTERVALS`` frame intervals after the one before
+        #: (each starts a new window), and the last of those intervals [ns].
+        self.gap_steps = 0
+        self._gap_dt: deque[int] = deque(maxlen=20)
         self._imu_sum = np.zeros(3)
         self._imu_count = 0
         self._intervals: deque[int] = deque(maxlen=20)
@@ -322,6 +326,24 @@ class Estimator:
         return int(np.median(intervals))
 
     @property
+    def gap_interval_s(self) -> float:
+        """Return the median of the last gaps' intervals [s] (0: no gap)."""
+        gaps = list(self._gap_dt)  # a copy: stats() reads it from another thread
+        return float(np.median(gaps)) * 1e-9 if gaps else 0.0
+
+    def _rate_gap_warning(self) -> str | None:
+        """Return the warning when most steps are gaps of one length (a camera far too slow)."""
+        if len(self._gap_dt) < 3 or self.gap_steps <= len(self._intervals):
+            return None
+        trained = self.engine.frame_interval_ns * 1e-9
+        return (
+            f'images come every {bounded_number(self.gap_interval_s, 3)} s, more than '
+            f"{GAP_INTERVALS:g} times the model's training interval {bounded_number(trained, 3)}"
+            ' s: every such step is a gap, bridged without the model (no estimate); a camera '
+            "at the model's rate, or a model trained at this one"
+        )
+
+    @property
     def warnings(self) -> list[str]:
         """Return the problems with the input, in words (empty when none)."""
         out = []
@@ -333,6 +355,9 @@ class Estimator:
                 f"(KITTI's field of view); below {COVERAGE_WARN:.0%} the estimates lose "
                 'accuracy: a wider camera, or a model trained for this one'
             )
+        gap_warning = self._rate_gap_warning()
+        if gap_warning is not None:
+            out.append(gap_warning)
         trained = self.engine.frame_interval_ns
         if len(self._intervals) >= 5:
             got = self.frame_interval_ns
@@ -431,6 +456,9 @@ class Estimator:
             if self._last is not None and item.dropped_before > 0:
                 dt_ns = (item.t_ns - self._last[0]) // (item.dropped_before + 1)
                 self._intervals.append(dt_ns)
+            elif self._last is not None and not self._broken:  # a jump in the stamps
+                self.gap_steps += 1
+                self._gap_dt.append(item.t_ns - self._last[0])
             self._bridge(item.t_ns)
             self._last = (item.t_ns, prepared)
             return None

@@ -15,7 +15,9 @@
 """
 The node's ``/diagnostics`` summary: a pure function of the runtime's statistics.
 
-Level ``OK`` or ``WARN``, one message naming every problem, and the values shown beside it.
+Level ``OK`` or ``WARN``, one message naming every problem, and the values shown beside it
+(messages dropped where they entered: their count in all and one value per reason,
+``dropped: REASON``; a WARN while the last is less than :data:`DROPPED_WARN_S` old).
 :func:`node_summary` adds where the extrinsics came from and the TF wait to
 :func:`diagnostics_summary`; the node only turns the result into a ``DiagnosticStatus``.
 """
@@ -38,6 +40,8 @@ if TYPE_CHECKING:  # the statistics are only read; importing the worker would lo
 WEIGHT_FLOOR = 0.05
 #: No estimate for this long while images arrive, or no input at all: WARN.
 STALE_S = 2.0
+#: A message dropped within this many seconds: WARN (the counts stay in the values).
+DROPPED_WARN_S = 10.0
 
 
 def processing_load(stats: RuntimeStats) -> tuple[float, float] | None:
@@ -72,6 +76,9 @@ def diagnostics_summary(
         )
     if stats.nonfinite_estimates:
         problems.append(f'{stats.nonfinite_estimates} non-finite estimates (not published)')
+    dropped = sum(stats.dropped_messages.values())
+    if dropped and stats.since_dropped_s <= DROPPED_WARN_S:
+        problems.append(f'{dropped} messages dropped (the last: {stats.last_dropped})')
     problems += list(stats.warnings)
     load = processing_load(stats)
     if load is not None and load[0] > 1.0:
@@ -98,6 +105,8 @@ def diagnostics_summary(
             stats.late_images + stats.duplicate_images + stats.late_imu + stats.duplicate_imu
         ),
         'invalid IMU samples': str(stats.invalid_imu),
+        'dropped messages': str(dropped),
+        'gaps (steps over 3 frame intervals)': str(stats.gap_steps),
         'iterations': str(stats.iterations),
         'adaptive iterations': stats.adaptive,
         'iterations used': f'{stats.iterations_used:.1f}',
@@ -116,6 +125,7 @@ def diagnostics_summary(
     values.update(
         {f'weight {m}': f'{w:.3f}' for m, w in zip(MODALITIES, stats.weights, strict=True)}
     )
+    values.update({f'dropped: {r}': str(n) for r, n in sorted(stats.dropped_messages.items())})
     if problems:
         return 'WARN', '; '.join(problems), values
     return 'OK', f'{stats.estimate_rate_hz:.1f} Hz, {stats.latency_ms:.0f} ms', values
@@ -140,6 +150,8 @@ def camera_notes(camera: CameraSource, now_s: float, values: dict[str, str]) -> 
         values['images refused (size differs from camera_info)'] = str(camera.refused)
         if camera.waited_s(now_s) > camera.warn_after_s:
             out.append(camera.wait_note())
+    elif camera.needed:
+        values["images refused (size differs from camera_k's images)"] = str(camera.refused)
     if camera.error:
         out.append(camera.error)
     return out

@@ -29,12 +29,18 @@ Synchronisation of images and IMU that arrive in any interleaving.
   released flagged ``imu_missing``.
 - The IMU history never reaches further back than ``IMU_KEEP_NS`` (5 s) behind the newest
   sample, also when images stop after a release, so memory stays bounded.
+
+:class:`Drops` counts the messages dropped where they entered, by reason (a bad image, a stamp
+not after the previous, a bad CameraInfo, ...), and gives a warning at most once a second
+(:data:`DROP_WARN_PERIOD_S`), naming the topic, the stamp and the reason.
 """
 
 from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass, field
+import math
+import time
 
 import numpy as np
 from numpy.typing import NDArray
@@ -69,6 +75,80 @@ def physical_imu(
         and bool(np.all(np.abs(s[:3]) <= max_accel_mps2))
         and bool(np.all(np.abs(s[3:]) <= max_gyro_rps))
     )
+
+
+#: At most one warning for dropped messages in this many seconds.
+DROP_WARN_PERIOD_S = 1.0
+#: Reasons counted apart; any further one is counted under :data:`OTHER_REASONS` (a stream of
+#: messages, each bad in its own way, cannot grow the counters without bound).
+MAX_DROP_REASONS = 32
+OTHER_REASONS = 'other reasons'
+#: The reason an image is counted under when its stamp repeats or precedes one already taken.
+STAMP_NOT_AFTER = 'image: stamp not after the previous'
+
+
+class Drops:
+    """
+    Messages dropped where they entered, counted by reason (see the module doc).
+
+    :meth:`add` returns the warning to log, at most one each ``period_s`` (the drops in
+    between are counted, and the next warning says how many); :attr:`counts` holds every
+    reason's count, :attr:`last` the last drop in words.
+    """
+
+    def __init__(self, period_s: float = DROP_WARN_PERIOD_S) -> None:
+        """Start with nothing dropped."""
+        self.period_s = period_s
+        self.counts: dict[str, int] = {}
+        self.last = ''
+        #: ``time.monotonic()`` of the last drop (None: none yet).
+        self.last_at: float | None = None
+        self._warned_at: float | None = None
+        self._unwarned = 0
+
+    @property
+    def total(self) -> int:
+        """Return the number of messages dropped."""
+        return sum(self.counts.values())
+
+    def add(
+        self, reason: str, source: str, t_ns: int | None, detail: str = '',
+        now_s: float | None = None,
+    ) -> str | None:  # fmt: skip
+        """
+        Count one message stamped ``t_ns`` dropped for ``reason``.
+
+        ``source`` names where it came from (its topic, or ``BAG: TOPIC: the image``),
+        ``detail`` says more (sizes, what was expected). Returns the warning to log now, or
+        None while one was given less than ``period_s`` ago.
+        """
+        now = time.monotonic() if now_s is None else now_s
+        key = reason
+        if key not in self.counts and len(self.counts) >= MAX_DROP_REASONS:
+            key = OTHER_REASONS
+        self.counts[key] = self.counts.get(key, 0) + 1
+        stamp = 'unknown' if t_ns is None else f'{t_ns} ns'
+        self.last = f'{source} stamped {stamp}: {reason}' + (f' ({detail})' if detail else '')
+        self.last_at = now
+        if self._warned_at is not None and now - self._warned_at < self.period_s:
+            self._unwarned += 1
+            return None
+        more = f'; {self._unwarned} more dropped since the last warning' if self._unwarned else ''
+        self._warned_at, self._unwarned = now, 0
+        return f'dropped {self.last}{more} ({self.total} dropped in all)'
+
+    def since_s(self, now_s: float | None = None) -> float:
+        """Return the seconds since the last drop (infinite: none yet)."""
+        if self.last_at is None:
+            return math.inf
+        return (time.monotonic() if now_s is None else now_s) - self.last_at
+
+    def merged(self, other: dict[str, int]) -> dict[str, int]:
+        """Return :attr:`counts` with ``other``'s counts added."""
+        out = dict(self.counts)
+        for reason, count in other.items():
+            out[reason] = out.get(reason, 0) + count
+        return out
 
 
 @dataclass
@@ -165,21 +245,22 @@ class Synchronizer:
         # may have stopped after a release); a frame after a longer pause is a gap anyway.
         self._prune(self._newest_imu - IMU_KEEP_NS)
 
-    def add_image(self, t_ns: int, image: NDArray[np.uint8]) -> None:
-        """Buffer one image."""
+    def add_image(self, t_ns: int, image: NDArray[np.uint8]) -> str | None:
+        """Buffer one image; return why it was dropped (:data:`STAMP_NOT_AFTER`), else None."""
         self.stats.images += 1
         if self._jumped_back(t_ns, self._newest_img):
             self.reset()
         i = bisect.bisect_left(self._img_t, t_ns)
         if (i < len(self._img_t) and self._img_t[i] == t_ns) or t_ns == self._released_t:
             self.stats.duplicate_images += 1
-            return
+            return STAMP_NOT_AFTER
         if self._released_t is not None and t_ns < self._released_t:
             self.stats.late_images += 1
-            return
+            return STAMP_NOT_AFTER
         self._img_t.insert(i, t_ns)
         self._img.insert(i, image)
         self._newest_img = max(self._newest_img or t_ns, t_ns)
+        return None
 
     def _imu_between(self, lo: int, hi: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         t = self._imu_t

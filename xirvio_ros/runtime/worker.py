@@ -28,6 +28,11 @@ after the drop are consecutive again and make windows (dropping one frame at a t
 a gap before every frame under a sustained overload). Estimates go to the
 callback; a non-finite one never does.
 
+A message is checked where it enters: the caller drops one that cannot be used and counts it
+(:meth:`VioRuntime.drop`, by reason, a warning at most once a second:
+:class:`~xirvio_ros.runtime.sync.Drops`), and :meth:`VioRuntime.add_image` drops and counts an
+image whose stamp is not after the previous ones. A message never stops the runtime.
+
 A processing error does not reset the odometry: the pose is kept, the frame skipped, the error
 counted, and the motion to the next frame bridged (degraded). Only a backward stamp jump of
 more than a second (a bag that loops) restarts at identity.
@@ -44,6 +49,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+import math
 from pathlib import Path
 import threading
 import time
@@ -55,7 +61,7 @@ from xirvio_ros.core.imu import DEFAULT_MAX_IMU_GAP_NS
 from xirvio_ros.core.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate, Estimator
-from xirvio_ros.runtime.sync import FrameItem, Synchronizer
+from xirvio_ros.runtime.sync import Drops, FrameItem, Synchronizer
 
 
 #: Released frames waiting for the worker before the oldest is dropped.
@@ -139,6 +145,15 @@ class RuntimeStats:
     processing_max_ms: float = 0.0
     #: What runs G_T's iterations: 'native', or 'torchscript (why not native)'.
     iterations_backend: str = ''
+    #: Messages dropped where they entered, by reason (:class:`~xirvio_ros.runtime.sync.Drops`).
+    dropped_messages: dict[str, int] = field(default_factory=dict)
+    #: The last of them, in words (topic, stamp, reason), and how long ago [s] (inf: none).
+    last_dropped: str = ''
+    since_dropped_s: float = math.inf
+    #: Frames more than 3 frame intervals after the one before (each starts a new window),
+    #: and the median of those intervals [s].
+    gap_steps: int = 0
+    gap_interval_s: float = 0.0
 
     def as_dict(self) -> dict[str, object]:
         """Return the snapshot as plain values."""
@@ -166,12 +181,15 @@ class VioRuntime:
         cfg: RuntimeConfig,
         on_estimate: Callable[[Estimate], None] | None = None,
         engine: Engine | None = None,
+        drops: Drops | None = None,
     ) -> None:
         """
         Load the model (a bad one raises :class:`XirvioError`) and start the worker.
 
         ``engine``: the model of ``cfg`` already loaded (replay loads it before it reads the bag,
-        so that a bad model is refused before any work); None loads it here.
+        so that a bad model is refused before any work); None loads it here. ``drops``: where
+        dropped messages are counted (replay's, which counts from the bag's first message on);
+        None: a new one.
         """
         self.cfg = cfg
         if engine is None:
@@ -191,6 +209,7 @@ class VioRuntime:
             self.estimator.set_camera(cfg.camera)
         self.on_estimate = on_estimate
         self.sync = Synchronizer()
+        self.drops = Drops() if drops is None else drops
         self._lock = threading.Lock()
         self._queue: deque[FrameItem] = deque()
         self._wake = threading.Condition(self._lock)
@@ -216,12 +235,38 @@ class VioRuntime:
             self.sync.add_imu(t_ns, sample)
             self._release()
 
-    def add_image(self, t_ns: int, image: NDArray[np.uint8]) -> None:
-        """Take one image (RGB ``[H, W, 3]`` or gray ``[H, W]``) at ``t_ns``."""
+    def add_image(
+        self, t_ns: int, image: NDArray[np.uint8], source: str = 'image',
+        now_s: float | None = None,
+    ) -> str | None:  # fmt: skip
+        """
+        Take one image (RGB ``[H, W, 3]`` or gray ``[H, W]``) at ``t_ns`` (from ``source``).
+
+        An image whose stamp repeats or precedes one already taken is dropped and counted (by
+        less than a second: a jump further back restarts, see the synchroniser); the return is
+        then the warning to log (at most one a second: :meth:`drop`), else None.
+        """
         with self._lock:
             self._img_times.append(time.monotonic())
-            self.sync.add_image(t_ns, image)
+            reason = self.sync.add_image(t_ns, image)
             self._release()
+            if reason is None:
+                return None
+            return self.drops.add(reason, source, t_ns, now_s=now_s)
+
+    def drop(
+        self, reason: str, source: str, t_ns: int | None, detail: str = '',
+        now_s: float | None = None,
+    ) -> str | None:  # fmt: skip
+        """
+        Count one message dropped where it entered (any thread); the warning to log, or None.
+
+        ``reason`` is what it is counted under (``image: step 7 < width*channels 384``),
+        ``source`` where it came from (``the message on /cam/image_raw``), ``detail`` the
+        rest; a warning comes at most once a second (:class:`Drops`).
+        """
+        with self._lock:
+            return self.drops.add(reason, source, t_ns, detail, now_s)
 
     def set_extrinsic(self, t_base_cam: NDArray[np.float64]) -> None:
         """
@@ -374,6 +419,8 @@ class VioRuntime:
         t = self.engine.timing
         e = self.estimator
         runs, processing = list(self._iterations_run), list(self._processing)  # copies
+        with self._lock:  # the inputs' threads count drops
+            dropped, last_dropped = dict(self.drops.counts), self.drops.last
         return RuntimeStats(
             images=s.images,
             imu=s.imu,
@@ -413,6 +460,11 @@ class VioRuntime:
             processing_ms=float(np.mean(processing)) if processing else 0.0,
             processing_max_ms=max(processing, default=0.0),
             iterations_backend=self._backend_words(),
+            dropped_messages=dropped,
+            last_dropped=last_dropped,
+            since_dropped_s=self.drops.since_s(),
+            gap_steps=e.gap_steps,
+            gap_interval_s=e.gap_interval_s,
         )
 
     def _backend_words(self) -> str:

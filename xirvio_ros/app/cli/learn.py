@@ -36,6 +36,7 @@ from xirvio_ros.core.options import (
     Size,
     UniqueList,
 )
+from xirvio_ros.files.checks import check_not_input
 from xirvio_ros.model.config import NORMS, VARIANTS
 
 
@@ -307,10 +308,30 @@ def _run_train(args: argparse.Namespace) -> int:
     )
     if args.init is not None and args.resume:
         raise XirvioError('--init starts a new run and --resume continues one: give one of them')
+    if args.cache is not None:  # the cache is written: never into the data it is made of
+        check_not_input(args.cache, args.data)
+    if args.resume and 'variant' in given:
+        _check_resumed_variant(args.out, given['variant'])
     summary = train(cfg, resume=args.resume)
     if int(os.environ.get('RANK', '0')) == 0:
         print('\n'.join(summary.lines()))
     return 0
+
+
+def _check_resumed_variant(out: Path, variant: str) -> None:
+    """Refuse ``--resume --variant V`` when the run's checkpoint is of another variant."""
+    from xirvio_ros.learning.checkpoint import checkpoint_config, read_checkpoint
+
+    ckpt_path = Path(out) / 'ckpt.pt'
+    if not ckpt_path.is_file():
+        return  # train says that there is nothing to resume
+    trained = checkpoint_config(read_checkpoint(ckpt_path), ckpt_path).variant
+    if trained != variant:
+        raise XirvioError(
+            f'--variant {variant}: {ckpt_path} is a run of XIRVIO-{trained}, and --resume '
+            f'continues it as it is; drop --variant (or pass {trained}), or start a new run '
+            'with another --out'
+        )
 
 
 def add_export(sub: argparse._SubParsersAction) -> None:

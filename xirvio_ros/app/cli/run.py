@@ -112,6 +112,10 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
         default=0,
         help='noise seed, as vio_node -p seed:=N (default 0; -1: random), so both agree',
     )
+    p.add_argument(
+        '--allow-empty', action='store_true',
+        help='exit 0 when the bag gives no estimate (without it: exit 1, with the reasons)',
+    )  # fmt: skip
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=_run_replay)
 
@@ -157,6 +161,12 @@ def _run_replay(args: argparse.Namespace) -> int:
         ),
     )
     print('\n'.join(summary.lines()))
+    if not summary.estimates and not args.allow_empty:
+        from xirvio_ros.core.errors import XirvioError
+
+        raise XirvioError(
+            f'{args.bag}: {summary.empty_line()}; pass --allow-empty to accept an empty result'
+        )
     if args.plots is not None and summary.estimates and summary.truth:
         write_plots(args.plots, summary, args.overwrite, (args.bag, args.model))
         print(f'  plots in {args.plots}')
