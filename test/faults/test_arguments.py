@@ -165,3 +165,10 @@ def test_a_flow_cache_inside_the_data_is_refused(xirvio, synth_odometry, tmp_pat
         match=f'sits inside the input {synth_odometry}',
     )  # fmt: skip
     assert not (synth_odometry / 'cache').exists()
+
+
+def test_twenty_thousand_topics_make_one_short_line(xirvio, synth_bag):
+    # 20,000 --topics names printed one line of 169,085 characters.
+    names = [f'/t{i}' for i in range(20_000)]
+    line = xirvio.fails('play', synth_bag, '--topics', *names, match='and 19992 more')
+    assert len(line) < 1000

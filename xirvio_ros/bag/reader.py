@@ -23,7 +23,7 @@ from typing import Any
 
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Qos
-from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.errors import listed, XirvioError
 from xirvio_ros.messages.convert import check_tf_message
 from xirvio_ros.messages.typestore import TF_MESSAGE, TYPESTORE
 
@@ -295,6 +295,4 @@ def require_topics(bag: str | Path, wanted: Sequence[str], have: Iterable[str]) 
     have = set(have)
     missing = [t for t in wanted if t not in have]
     if missing:
-        raise XirvioError(
-            f'{bag}: no topic {", ".join(missing)} (topics: {", ".join(sorted(have))})'
-        )
+        raise XirvioError(f'{bag}: no topic {listed(missing)} (topics: {listed(sorted(have))})')

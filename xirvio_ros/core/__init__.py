@@ -52,6 +52,7 @@ _API = {
     ),
     'errors': (
         'at_line',
+        'listed',
         'XirvioError',
     ),
     'geometry': (

@@ -21,6 +21,7 @@ Every message says what was wrong and how to fix the input; command-line tools c
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 
 
@@ -47,3 +48,15 @@ def at_line(path: str | Path, line_no: int, problem: str) -> XirvioError:
 
     """
     return XirvioError(f'{path}:{line_no}: {problem}')
+
+
+#: How many names a message lists before it says how many more there are.
+LISTED = 8
+
+
+def listed(names: Iterable[object], limit: int = LISTED) -> str:
+    """Return ``a, b, c and 17 more``: names for a one-line message, at most ``limit`` of them."""
+    items = [str(n) for n in names]
+    if len(items) <= limit:
+        return ', '.join(items)
+    return f'{", ".join(items[:limit])} and {len(items) - limit} more'

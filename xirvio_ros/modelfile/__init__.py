@@ -35,7 +35,6 @@ _API = {
     ),
     'load': (
         'check_metadata',
-        'check_network',
         'DEFAULT_FRAME_INTERVAL_S',
         'FORMAT_VERSION',
         'IMU_CONVENTION',
@@ -45,7 +44,6 @@ _API = {
         'model_view',
         'read_metadata',
         'smoke_test',
-        'VARIANT_ARCHITECTURES',
     ),
     'operators': (
         'ALLOWED_OPERATORS',

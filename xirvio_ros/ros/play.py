@@ -39,7 +39,7 @@ from typing import Any
 
 from tqdm import tqdm
 from xirvio_ros.bag.reader import bag_topics, BagTopic, iter_raw, require_topics
-from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.errors import listed, XirvioError
 from xirvio_ros.core.names import CLOCK_TOPIC, TF_STATIC_TOPIC
 from xirvio_ros.core.options import check_unique, PLAY_RATE, WAIT_FOR_SUBSCRIBERS, WAIT_TIMEOUT_S
 
@@ -191,7 +191,8 @@ def playable_topics(
         else:
             classes[name] = cls
     if not classes:
-        raise XirvioError(f'{bag}: none of the topics can be published here ({skipped})')
+        why = listed(f'{name} ({reason})' for name, reason in skipped.items())
+        raise XirvioError(f'{bag}: none of the topics can be published here: {why}')
     return classes, skipped
 
 

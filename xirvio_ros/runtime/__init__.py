@@ -45,18 +45,13 @@ _API = {
     'status': (
         'camera_notes',
         'diagnostics_summary',
-        'DROPPED_WARN_S',
         'node_summary',
     ),
     'sync': (
-        'DROP_WARN_PERIOD_S',
         'Drops',
         'FrameItem',
         'IMU_KEEP_NS',
-        'MAX_DROP_REASONS',
-        'OTHER_REASONS',
         'physical_imu',
-        'STAMP_NOT_AFTER',
         'Synchronizer',
     ),
     'worker': (
