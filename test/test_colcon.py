@@ -41,7 +41,7 @@ VERSION = ET.parse(ROOT / 'package.xml').getroot().findtext('version')
 BIN = Path(sys.executable).parent
 COLCON = BIN / 'colcon'
 #: A fast test file and one that skips where ament is absent: colcon test must match pytest.
-SUBSET = ['test/test_options.py', 'test/test_copyright.py']
+SUBSET = ['test/core/test_options.py', 'test/test_copyright.py']
 
 pytestmark = [
     pytest.mark.slow,
@@ -198,7 +198,7 @@ def _junit(path: Path) -> dict[tuple[str, str], tuple[str, str]]:
     """Return ``{(class, name): (outcome, skip reason)}`` of a pytest junit xml file."""
     results = {}
     for case in ET.parse(path).iter('testcase'):
-        # colcon passes --junit-prefix=xirvio_ros: 'xirvio_ros.test.test_options', 'xirvio_ros'.
+        # colcon passes --junit-prefix=xirvio_ros: 'xirvio_ros.test.core.test_options', 'xirvio_ros'.
         cls = re.sub(rf'^{PACKAGE}\.?', '', case.get('classname', ''))
         outcome, reason = 'passed', ''
         for child in case:

@@ -122,7 +122,7 @@ def test_package_xml_lists_every_ros_import_of_the_node_and_launch_files():
     execs = {e.text for e in PACKAGE_XML.findall('exec_depend')}
     python = set(sys.stdlib_module_names) | {'__future__', 'numpy', 'tqdm', 'xirvio_ros'}
     python |= {'rosbags', 'torch'}  # from pip (requirements.txt), as package.xml notes
-    files = [ROOT / 'xirvio_ros' / n for n in ('node.py', 'vio_node.py', 'play.py')]
+    files = sorted((ROOT / 'xirvio_ros' / 'ros').glob('*.py'))  # the layer that imports ROS
     files += sorted((ROOT / 'launch').glob('*.py'))
     ros_names = {'tf2_ros': 'tf2_ros_py', 'numpy': 'python3-numpy'}
     for path in files:
@@ -146,12 +146,12 @@ def test_node_passes_the_static_rclpy_check():
 
 def test_static_check_catches_a_wrong_rclpy_call(tmp_path):
     mypy = _mypy()
-    bad = (ROOT / 'xirvio_ros' / 'node.py').read_text()
+    bad = (ROOT / 'xirvio_ros' / 'ros' / 'node.py').read_text()
     bad = bad.replace("self.create_subscription(Imu, 'imu', self._on_imu, imu_qos)",
                       "self.create_subscription(Imu, 'imu', self._on_imu)")  # fmt: skip
     assert 'self._on_imu)' in bad
-    pkg = tmp_path / 'xirvio_ros'
-    pkg.mkdir()
+    pkg = tmp_path / 'xirvio_ros' / 'ros'
+    pkg.mkdir(parents=True)
     (pkg / 'node.py').write_text(bad)
     shutil.copy(ROOT / 'mypy.ini', tmp_path / 'mypy.ini')
     proc = subprocess.run(

@@ -128,5 +128,5 @@ def test_full_disk_export_is_one_line_and_leaves_nothing(fault_ckpt, full_disk):
            str(full_disk / 'm.ts')]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1 and proc.stderr.count('\n') == 1, proc.stderr[-2000:]
-    assert 'No space left on device' in proc.stderr
+    assert 'no space left on the device of' in proc.stderr
     assert os.listdir(full_disk) == []
