@@ -150,6 +150,16 @@ def test_the_kernel_is_compiled_once_into_the_cache(tmp_path, monkeypatch):
 
 
 @needs_cc
+def test_an_empty_cached_kernel_is_built_again(tmp_path):
+    # An empty .so in the cache was never rebuilt: every later run fell back to TorchScript.
+    lib, _ = load_kernel(tmp_path)
+    built = next(tmp_path.glob('*.so'))
+    built.write_bytes(b'')
+    lib, reason = load_kernel(tmp_path)
+    assert lib is not None and reason == '' and built.stat().st_size > 0
+
+
+@needs_cc
 def test_the_load_check_catches_a_kernel_that_disagrees(random_file):
     engine = Engine(random_file, 'cpu', warmup=False)  # its own: the test spoils its kernel
     assert engine.check_native() == ''

@@ -142,7 +142,16 @@ def _load_kernel(cache: Path | None) -> tuple[Any | None, str]:
             reason = _compile(command, flags, source, folder, lib_path)
             if reason:
                 continue
-        return _open(lib_path)
+        lib, reason = _open(lib_path)
+        if lib is None and reason.startswith('cannot load'):  # a damaged cache: build it again
+            lib_path.unlink(missing_ok=True)
+            reason = _compile(command, flags, source, folder, lib_path)
+            if reason:
+                continue
+            lib, reason = _open(lib_path)
+            if lib is None:
+                reason += f' (remove {folder} to build the kernel again)'
+        return lib, reason
     return None, reason
 
 
