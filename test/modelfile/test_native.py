@@ -152,11 +152,13 @@ def test_the_kernel_is_compiled_once_into_the_cache(tmp_path, monkeypatch):
 @needs_cc
 def test_an_empty_cached_kernel_is_built_again(tmp_path):
     # An empty .so in the cache was never rebuilt: every later run fell back to TorchScript.
-    lib, _ = load_kernel(tmp_path)
-    built = next(tmp_path.glob('*.so'))
-    built.write_bytes(b'')
-    lib, reason = load_kernel(tmp_path)
-    assert lib is not None and reason == '' and built.stat().st_size > 0
+    first, second = tmp_path / 'a', tmp_path / 'b'
+    load_kernel(first)  # to learn the cache's name of this build
+    name = next(first.glob('*.so')).name
+    second.mkdir()
+    (second / name).write_bytes(b'')  # (never truncate a loaded library: that crashes)
+    lib, reason = load_kernel(second)
+    assert lib is not None and reason == '' and (second / name).stat().st_size > 0
 
 
 @needs_cc
