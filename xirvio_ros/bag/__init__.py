@@ -12,22 +12,60 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""rosbag2 via rosbags: the KITTI converter, bag reading, and ``xirvio replay``."""
+"""rosbag2 via rosbags: the KITTI and EuRoC converters, bag reading, and ``xirvio replay``."""
 
 from xirvio_ros import public_face
 
 
 #: The public API, by the module of this package that holds each name.
 _API = {
-    'kitti2bag': (
+    'conversion': (
         'BagOptions',
-        'camera_topics',
-        'convert',
+        'BagPlan',
+        'BagSummary',
         'EXTRINSIC_KEY',
         'extrinsic_parameter',
         'IMU_EXTRINSIC_KEY',
-        'read_image',
         'scaled_projection',
+        'truth_twists',
+        'write_bag',
+    ),
+    'euroc': (
+        'EurocCamera',
+        'EurocImu',
+        'EurocSource',
+        'open_euroc',
+        'select_euroc_frames',
+    ),
+    'euroc_csv': (
+        'EurocTruth',
+        'read_camera_csv',
+        'read_imu_csv',
+        'read_truth',
+        'read_truth_csv',
+        'read_tum',
+    ),
+    'euroc_yaml': (
+        'read_camera_yaml',
+        'read_imu_yaml',
+        'SensorYaml',
+    ),
+    'euroc2bag': (
+        'convert_euroc',
+        'euroc_camera_frame',
+        'euroc_camera_topics',
+        'EUROC_IMU_FRAME',
+        'EUROC_IMU_TOPIC',
+        'EUROC_TRUTH_TOPIC',
+        'EUROC_WORLD_FRAME',
+        'imu_std',
+        'R_BASE_BODY',
+        'T_BASE_BODY',
+    ),
+    'kitti2bag': (
+        'camera_topics',
+        'convert',
+        'read_image',
     ),
     'plots': (
         'check_plots',

@@ -59,6 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True)
     data.add_synth(sub)
     data.add_kitti2bag(sub)
+    data.add_euroc2bag(sub)
     learn.add_model_info(sub)
     learn.add_train(sub)
     learn.add_export(sub)

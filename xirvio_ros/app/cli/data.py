@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Data commands: ``xirvio synth`` (a synthetic KITTI-format sequence) and ``xirvio kitti2bag``."""
+"""Data commands: ``xirvio synth`` (synthetic KITTI-format data), ``kitti2bag``, ``euroc2bag``."""
 
 from __future__ import annotations
 
@@ -202,5 +202,63 @@ def _run_kitti2bag(args: argparse.Namespace) -> int:
     )
     source = select_frames(source, first, stop)
     summary = convert(source, args.out, options, args.overwrite, progress=not args.quiet)
+    print('\n'.join(summary.lines()))
+    return 0
+
+
+def add_euroc2bag(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        'euroc2bag',
+        help='convert EuRoC MAV (ASL layout) to a ROS 2 Jazzy bag',
+        description='Convert an EuRoC MAV sequence in the ASL layout (mav0/) to a rosbag2 '
+        '(Jazzy) with one camera, its camera info, the IMU, ground truth and static TF.',
+    )
+    p.add_argument('source', type=Path, help='the mav0 folder, or the sequence folder holding it')
+    p.add_argument('-o', '--out', type=Path, required=True, help='bag folder to create')
+    p.add_argument('--camera', choices=('cam0', 'cam1'), default='cam0', help='default cam0')
+    p.add_argument(
+        '--gt',
+        type=Path,
+        metavar='FILE',
+        help='ground truth: an EuRoC state_groundtruth_estimate0/data.csv or a TUM file '
+        "(t x y z qx qy qz qw, t in seconds); default: the folder's own data.csv, if any",
+    )
+    p.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='default mcap')
+    p.add_argument('--compress', action='store_true', help='zstd chunk compression (mcap)')
+    p.add_argument(
+        '--resize',
+        type=Size(8, 4096),
+        metavar='HxW',
+        help="downscale images, e.g. 240x376 (each side at most the source image's)",
+    )
+    p.add_argument(
+        '--frames',
+        type=non_empty,
+        metavar='START:STOP',
+        help='frame range, Python slice (e.g. 0:100)',
+    )
+    p.add_argument('--overwrite', action='store_true', help='replace an earlier euroc2bag bag')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=_run_euroc2bag)
+
+
+def _run_euroc2bag(args: argparse.Namespace) -> int:
+    from xirvio_ros.bag.conversion import BAG_OUTPUT, BagOptions
+    from xirvio_ros.bag.euroc import open_euroc, select_euroc_frames
+    from xirvio_ros.bag.euroc2bag import convert_euroc, TOOL
+    from xirvio_ros.files.checks import check_output
+    from xirvio_ros.files.ownership import owned_by
+
+    options = BagOptions(
+        storage=args.storage,
+        compress=args.compress,
+        resize_hw=parse_size(args.resize) if args.resize else None,
+    )
+    options.check()
+    inputs = [p for p in (args.source, args.gt) if p is not None]
+    check_output(args.out, args.overwrite, inputs, replaceable=owned_by(TOOL, BAG_OUTPUT))
+    first, stop = parse_frame_range(args.frames) if args.frames else (None, None)
+    source = select_euroc_frames(open_euroc(args.source, args.camera, args.gt), first, stop)
+    summary = convert_euroc(source, args.out, options, args.overwrite, progress=not args.quiet)
     print('\n'.join(summary.lines()))
     return 0
