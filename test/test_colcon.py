@@ -198,7 +198,7 @@ def _junit(path: Path) -> dict[tuple[str, str], tuple[str, str]]:
     """Return ``{(class, name): (outcome, skip reason)}`` of a pytest junit xml file."""
     results = {}
     for case in ET.parse(path).iter('testcase'):
-        # colcon passes --junit-prefix=xirvio_ros: 'xirvio_ros.test.core.test_options', 'xirvio_ros'.
+        # colcon passes --junit-prefix=xirvio_ros: 'xirvio_ros.test.core.test_options'.
         cls = re.sub(rf'^{PACKAGE}\.?', '', case.get('classname', ''))
         outcome, reason = 'passed', ''
         for child in case:

@@ -92,7 +92,7 @@ def test_the_real_euroc_excerpt_at_rest_is_found_at_rest_and_gives_its_bias():
         EUROC_IMU.parents[1] / 'cam0' / 'data.csv', delimiter=',', comments='#', usecols=0
     )
     imu = imu[(data[:, 0] >= cam[0]) & (data[:, 0] <= cam[-1])]  # the camera's 4.7 s
-    steps = [imu[i : i + 20 : 2] for i in range(0, len(imu) - 20, 20)]  # 0.1 s steps, K = 10
+    steps = [imu[i:][:20:2] for i in range(0, len(imu) - 20, 20)]  # 0.1 s steps, K = 10
     states = [det.update(s, flow_px=0.05) for s in steps]
     assert all(states[3:]), 'a MAV on the ground with its rotors running is at rest'
     # The ADIS16448's bias about its z: 0.08 rad/s (24 deg over the 4.7 s).
