@@ -321,8 +321,8 @@ class _Pass:
                 raise XirvioError(f'{bag}: no message on {image_topic}; nothing to replay')
         if self.runtime is None and not self.camera_known:
             if self.info_refused:
-                refused = self.drops.total - sum(
-                    n for r, n in self.drops.counts.items() if not r.startswith('camera_info')
+                refused = sum(
+                    n for r, n in self.drops.counts.items() if r.startswith('camera_info')
                 )
                 raise XirvioError(
                     f'{bag}: no usable sensor_msgs/CameraInfo on {info_topic}: {refused} '

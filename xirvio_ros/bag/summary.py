@@ -134,10 +134,12 @@ class ReplaySummary:
     def lines(self) -> list[str]:
         """Return the human-readable report."""
         s = self.stats
+        images_dropped = sum(n for r, n in self.dropped.items() if r.startswith('image'))
         out = [
-            f'replayed {s.images} images and {s.imu} IMU messages in {self.seconds:.1f} s '
+            f'replayed {max(self.images_read, s.images)} images and {s.imu} IMU messages in '
+            f'{self.seconds:.1f} s '
             f'({self.real_time_factor:.2f}x real time over {self.bag_seconds:.1f} s of images): '
-            f'{len(self.estimates)} estimates, {s.dropped_frames} dropped, '
+            f'{len(self.estimates)} estimates, {s.dropped_frames + images_dropped} dropped, '
             f'{s.degraded_steps} degraded steps ({s.bridged_steps} bridged), {s.resets} resets, '
             f'{s.errors} errors',
         ]

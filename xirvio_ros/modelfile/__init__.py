@@ -44,6 +44,7 @@ _API = {
         'model_view',
         'read_metadata',
         'smoke_test',
+        'VARIANT_ARCHITECTURES',
     ),
     'operators': (
         'ALLOWED_OPERATORS',

@@ -42,6 +42,11 @@ _API = {
         'Integrator',
         'STEP_FLOOR_STD',
     ),
+    'rest': (
+        'GyroBias',
+        'RestDetector',
+        'RestSettings',
+    ),
     'status': (
         'camera_notes',
         'diagnostics_summary',
@@ -51,7 +56,10 @@ _API = {
         'Drops',
         'FrameItem',
         'IMU_KEEP_NS',
+        'MAX_DROP_REASONS',
+        'OTHER_REASONS',
         'physical_imu',
+        'STAMP_NOT_AFTER',
         'Synchronizer',
     ),
     'worker': (

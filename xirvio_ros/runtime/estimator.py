@@ -217,7 +217,7 @@ class Estimator:
         self.degraded_steps = self.bridged_steps = self.window_restarts = 0
         self.skipped_inferences = self.nonfinite_estimates = self.inferences = 0
         #: Frames that came more than ``GAP_INTERVALS`` frame intervals after the one before
-        #: (each starts a new window), and the last of those intervals [ns].
+        #: (each starts a new window), and the last 20 of those intervals [ns].
         self.gap_steps = 0
         self._gap_dt: deque[int] = deque(maxlen=20)
         self._imu_sum = np.zeros(3)
