@@ -6,6 +6,7 @@ xirvio:
     model_path: ""          # exported .ts (xirvio export); "": the shipped models/xirvio_synth.ts
     device: auto            # auto (CUDA when available), cpu or cuda
     native_iterations: true # on a CPU, G_T's iterations by the compiled kernel (needs cc)
+    rest_detection: true    # hold the pose at rest, learn the gyro bias there (false: model only)
     iterations: 0           # refinement iterations per frame, 0..64; 0: as trained
     mc_samples: 1           # Monte-Carlo noise samples per frame, 1..64 (covariance: their spread)
     adaptive_iterations: false  # stop once the critic has converged (iterations: the cap)

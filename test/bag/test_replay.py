@@ -121,7 +121,12 @@ def test_bag_without_truth_or_tf_replays_and_writes(tiny_model, synth_bag, tmp_p
 
 def test_renamed_truth_topic(tiny_model, synth_bag, tmp_path):
     bag = _rewrite(synth_bag, tmp_path / 'renamed', {GT: '/gt/odom'})
-    missing = replay(bag, tiny_model, progress=False)
+    picked = replay(bag, tiny_model, progress=False)  # the bag's one pose topic, said so
+    assert picked.metrics is not None and picked.matched == 12
+    assert any(
+        "ground truth from /gt/odom, the bag's one pose topic" in w for w in picked.warnings
+    )
+    missing = replay(bag, tiny_model, truth_topic='/gt/none', progress=False)
     assert missing.metrics is None
     assert any('pose topics: /gt/odom; pass --gt-topic' in w for w in missing.warnings)
     found = replay(bag, tiny_model, truth_topic='/gt/odom', progress=False)

@@ -373,6 +373,7 @@ def replay(
     intrinsics: tuple[float, float, float, float] | None = None,
     adaptive: Adaptive | None = None,
     native_iterations: bool = True,
+    rest_detection: bool = True,
 ) -> ReplaySummary:
     """
     Replay ``bag`` through the runtime with ``model``; write ``out`` when given.
@@ -381,7 +382,10 @@ def replay(
     image topic) give the images' camera (module doc). ``adaptive``: stop each window's
     iterations once the critic has converged (``iterations`` is the cap); the summary says how
     many ran. ``native_iterations``: G_T's iterations by the compiled kernel where it can
-    (:mod:`xirvio_ros.modelfile.native`; the summary says which ran them).
+    (:mod:`xirvio_ros.modelfile.native`; the summary says which ran them). ``rest_detection``:
+    hold the pose at rest and learn the gyro's bias there (:mod:`xirvio_ros.runtime.rest`).
+    With the default ``truth_topic`` absent, the bag's one pose topic is the truth, if it has
+    exactly one (``xirvio euroc2bag``'s).
     """
     bag = Path(bag)
     if out is not None:  # before the pass: a refused output fails at once
@@ -392,8 +396,14 @@ def replay(
         imu_t = _only(topics, ts.IMU, imu_topic, 'IMU', bag)
         warnings = []
         truth_t = truth_topic if truth_topic in topics else None
+        odoms = [t for t, i in topics.items() if i.msgtype in TRUTH_TYPES and t != ODOM_TOPIC]
+        if truth_t is None and truth_topic == DEFAULT_TRUTH_TOPIC and len(odoms) == 1:
+            truth_t = odoms[0]  # the bag's one pose topic (another converter's ground truth)
+            warnings.append(
+                f"ground truth from {truth_t}, the bag's one pose topic (no {truth_topic}; "
+                '--gt-topic names another)'
+            )
         if truth_topic is not None and truth_t is None:
-            odoms = [t for t, i in topics.items() if i.msgtype in TRUTH_TYPES]
             warnings.append(
                 f'no ground truth: the bag has no {truth_topic} (pose topics: '
                 f'{", ".join(odoms) or "none"}; pass --gt-topic)'
@@ -425,6 +435,7 @@ def replay(
                 threaded=False,
                 adaptive=adaptive,
                 native_iterations=native_iterations,
+                rest_detection=rest_detection,
             )
             return VioRuntime(cfg, engine=engine, drops=drops)
 

@@ -143,6 +143,12 @@ class ReplaySummary:
             f'{s.degraded_steps} degraded steps ({s.bridged_steps} bridged), {s.resets} resets, '
             f'{s.errors} errors',
         ]
+        if s.stops:
+            bias = ' '.join(f'{v:+.4f}' for v in s.gyro_bias_rps or ())
+            out.append(
+                f'  at rest: {s.rest_steps} steps held (zero twist) in {s.stops} stop(s); gyro '
+                f'bias learnt there {bias} rad/s, removed before the model'
+            )
         if self.estimates:
             out.append(f'  {self.iterations_line()}')
         if self.dropped:

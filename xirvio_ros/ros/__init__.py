@@ -30,7 +30,10 @@ _API = {
         'run_node_on_bag',
         'wait_until_settled',
     ),
-    'node': ('run',),
+    'node': (
+        'run',
+        'VioNode',
+    ),
     'play': (
         'message_class',
         'play',

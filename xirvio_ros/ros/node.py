@@ -203,6 +203,7 @@ class VioNode(Node):
         self._topics = {name: self.resolve_topic_name(name) for name in ('image', 'imu')}
         self._closing = False
         self._warned: set[str] = set()
+        self._same_name_warned = False
         self._last_input = self._last_estimate = time.monotonic()
         self._subscribe()
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -233,6 +234,8 @@ class VioNode(Node):
         p('device', 'auto', _descriptor('auto, cpu or cuda', read_only=True))
         native_doc = "run G_T's iterations by the compiled kernel on a CPU (false: TorchScript's)"
         p('native_iterations', True, _descriptor(native_doc, read_only=True))
+        rest_doc = 'hold the pose at rest and learn the gyro bias there (false: the model alone)'
+        p('rest_detection', True, _descriptor(rest_doc, read_only=True))
         p('iterations', 0, _descriptor('refinement iterations (0: as trained)', NODE_ITERATIONS))
         p('mc_samples', 1, _descriptor('Monte-Carlo noise samples per frame', MC_SAMPLES))
         adaptive_doc = 'stop the iterations once the critic has converged (iterations: the cap)'
@@ -289,6 +292,7 @@ class VioNode(Node):
             r_base_imu=self._extrinsics.r_base_imu,
             adaptive=self._adaptive(),
             native_iterations=bool(self.get_parameter('native_iterations').value),
+            rest_detection=bool(self.get_parameter('rest_detection').value),
         )
         return VioRuntime(cfg, on_estimate=self._publish)
 
@@ -465,7 +469,22 @@ class VioNode(Node):
             if self.context.ok() and not self._closing:
                 self.get_logger().error(f'publish failed: {exc}', throttle_duration_sec=5.0)
 
+    def _warn_same_name(self) -> None:
+        """WARN once when another node of the graph has this node's name (ROS allows it)."""
+        if self._same_name_warned:
+            return
+        me = (self.get_name(), self.get_namespace())
+        count = sum(1 for named in self.get_node_names_and_namespaces() if tuple(named) == me)
+        if count > 1:
+            self._same_name_warned = True
+            self.get_logger().warn(
+                f'{count} nodes are named {self.get_fully_qualified_name()}: their outputs, '
+                'parameters and services share one name, so a client cannot tell them apart; '
+                'start each with its own name (--ros-args -r __node:=NAME)'
+            )
+
     def _publish_diagnostics(self) -> None:
+        self._warn_same_name()
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [self.diagnostic_status()]

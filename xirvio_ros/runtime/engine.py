@@ -131,7 +131,7 @@ class Engine:
             else None
         )
         #: Mean flow magnitude of the last encoded pair [px] (an uncertainty feature).
-        self.last_flow_px = 0.0
+        self.last_flow_px = float('nan')  # none yet: never taken for a still camera
         self.timing = Timing()
         if warmup:
             self.warm_up()
@@ -233,15 +233,14 @@ class Engine:
             if self.dis is not None:
                 flow = self.dis(a, b, self.flow_hw, self.image_hw)
                 t1 = time.perf_counter()
-                if self.calibration is not None:  # a feature of the calibrated uncertainty only
-                    self.last_flow_px = float(flow_magnitude_px(flow))
+                # the rest detector's evidence, and a feature of the calibrated uncertainty
+                self.last_flow_px = float(flow_magnitude_px(flow))
                 x = torch.from_numpy(flow).unsqueeze(0).to(self.device)
                 enc = self.module.encode_flow(x)[0]
             else:
                 t1 = time.perf_counter()
                 flow_t, enc = self.module.encode_pair(a, b)
-                if self.calibration is not None:
-                    self.last_flow_px = float(flow_magnitude_px(flow_t[0].float().cpu().numpy()))
+                self.last_flow_px = float(flow_magnitude_px(flow_t[0].float().cpu().numpy()))
                 enc = enc[0]
         t2 = time.perf_counter()
         self.timing.flow_ms, self.timing.encode_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1)

@@ -91,6 +91,7 @@ from xirvio_ros.core.uncertainty import gyro_turn_rad, score_spread, step_featur
 from xirvio_ros.modelfile.infer import Draws
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.integrator import bridge_step, Integrator
+from xirvio_ros.runtime.rest import for_image_width, RestDetector, RestSettings
 from xirvio_ros.runtime.sync import FrameItem, IMU_KEEP_NS
 
 
@@ -166,6 +167,20 @@ class _Step:
     degraded: bool
     t_end_ns: int
     flow_px: float = 0.0
+    still: bool = False  # the rest detector found the step still (runtime/rest.py)
+
+
+#: The covariance of one step at rest ``[6, 6]`` (camera step; 2 mm and 0.5 mrad a step): the
+#: pose is held, with room for what a robot at rest still moves (a MAV on the ground, a car's
+#: engine).
+REST_STEP_COV = np.diag([2e-3**2] * 3 + [5e-4**2] * 3)
+
+
+def _same_image(a: Any, b: Any) -> bool:
+    """Return whether two prepared frames are identical (a frozen camera repeats its image)."""
+    if isinstance(a, torch.Tensor) and isinstance(b, torch.Tensor):
+        return a.shape == b.shape and bool(torch.equal(a, b))
+    return bool(np.array_equal(a, b))
 
 
 def _rotation(r: Any) -> NDArray[np.float64]:
@@ -193,9 +208,14 @@ class Estimator:
         seed: int | None = None,
         r_base_imu: NDArray[np.float64] | None = None,
         adaptive: Adaptive | None = None,
+        rest: RestSettings | None = RestSettings(),
     ) -> None:
-        """Set up the estimator around ``engine``."""
+        """Set up the estimator around ``engine`` (``rest``: None turns the rest detector off)."""
         self.engine = engine
+        #: The rest detector and the gyro bias it learns (module doc); None: off.
+        self.rest = (
+            RestDetector(for_image_width(rest, engine.image_hw[1])) if rest is not None else None
+        )
         self.iterations = as_trained(iterations, engine.iterations_trained)
         #: Adaptive iterations (``iterations`` is then the cap); None: fixed.
         self.adaptive = adaptive
@@ -219,6 +239,7 @@ class Estimator:
         #: Frames that came more than ``GAP_INTERVALS`` frame intervals after the one before
         #: (each starts a new window), and the last 20 of those intervals [ns].
         self.gap_steps = 0
+        self.rest_steps = 0  # steps integrated at rest (held, zero twist)
         self._gap_dt: deque[int] = deque(maxlen=20)
         self._imu_sum = np.zeros(3)
         self._imu_count = 0
@@ -302,6 +323,8 @@ class Estimator:
         self._since: list[tuple[int, NDArray[np.float64]]] = []
         self._since_degraded = self._since_bridged = self._since_extrinsic = False
         self.integrator.reset()
+        if self.rest is not None:  # the gyro's bias is the sensor's: kept over a reset
+            self.rest.run, self.rest.at_rest = 0, False
 
     def _restart_window(self) -> None:
         self._win.clear()
@@ -468,7 +491,14 @@ class Estimator:
         bad = bad or dt_ns > LONG_STEP_INTERVALS * self.frame_interval_ns
         self._intervals.append(dt_ns)
         enc = self.engine.encode_prepared(img_prev, prepared)
-        step = _Step(enc, imu, dt_ns * 1e-9, bad, item.t_ns, self.engine.last_flow_px)
+        still = False
+        if self.rest is not None:  # the raw IMU decides; the model sees it without the bias
+            repeated = _same_image(img_prev, prepared)
+            self.rest.update(imu, self.engine.last_flow_px, repeated)
+            still = self.rest.run > 0  # this step was still
+            still = still and not bad
+            imu = self.rest.bias.removed(imu)
+        step = _Step(enc, imu, dt_ns * 1e-9, bad, item.t_ns, self.engine.last_flow_px, still)
         self._win.append(step)
         self._unintegrated += 1
         self._last = (item.t_ns, prepared)
@@ -529,10 +559,15 @@ class Estimator:
         moments = [draws.moments(0, s) for s in todo]  # the steps not integrated yet
         calibrated = self._calibrated_covariances(draws, steps, todo, moments)
         outs = []
+        resting = self.rest is not None and self.rest.at_rest
         for k, s in enumerate(todo):  # the last step is always among them
             mean, cov = moments[k]  # [6], [6, 6]
             if calibrated is not None:
                 cov = calibrated[k]
+            if resting and steps[s].still:  # a zero-velocity update: the pose is held
+                self.rest_steps += 1
+                outs.append(integ.step(np.zeros(6), steps[s].dt_s, REST_STEP_COV, False, True))
+                continue
             outs.append(
                 integ.step(mean, steps[s].dt_s, cov, steps[s].degraded, calibrated is not None)
             )

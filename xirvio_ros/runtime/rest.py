@@ -25,8 +25,11 @@ runtime tells rest apart itself, as filters do (the zero-velocity update of Open
   shows no sustained motion (the mean specific force within :attr:`RestSettings.accel_mps2`
   of gravity, the mean rate within :attr:`RestSettings.gyro_rps` of the gyro's bias).
 - After :attr:`RestSettings.still_steps` still steps in a row the robot is **at rest**, and it
-  stays so until a step is not still. At rest the runtime holds the pose and publishes zero
-  twist; every step at rest adds its gyro samples to the bias estimate.
+  stays so until a step is not still; at rest, a step may show up to
+  :attr:`RestSettings.stay_factor` times the flow and stay still (a shaking MAV, an exposure
+  change: one flicker would otherwise cost the steps until rest is found again). At rest the
+  runtime holds the pose and publishes zero twist; every step at rest adds its gyro samples to
+  the bias estimate.
 - :class:`GyroBias` is the running mean of the gyro over the samples of steps at rest (at
   start-up and at every later stop), clipped to :attr:`RestSettings.max_bias_rps`; the runtime
   removes it from the gyro before the model sees it.
@@ -37,7 +40,7 @@ IMU convention), the bias ``[3]`` rad/s.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,12 +51,22 @@ from xirvio_ros.core.imu import GRAVITY_MPS2
 class RestSettings:
     """The thresholds of the rest detector (defaults: a car at a light, a MAV on the ground)."""
 
-    flow_px: float = 0.5  # mean flow magnitude of a still step, at most [px of the model's image]
+    flow_px: float = 0.5  # mean flow of a still step, at most [px of a 512 px wide model image]
     accel_mps2: float = 0.6  # | |mean specific force| - g | of a still step, at most
     gyro_rps: float = 0.05  # |mean rate - bias| of a still step, at most (once a bias is known)
     first_gyro_rps: float = 0.2  # the same before any rest has given a bias
     still_steps: int = 3  # still steps in a row before the robot is taken to be at rest
+    stay_factor: float = 2.0  # at rest, a step stays still with up to this times the flow
     max_bias_rps: float = 0.2  # the largest bias believed (a larger one is a turn, not a bias)
+
+
+#: The model image width that :attr:`RestSettings.flow_px` is given for [px].
+FLOW_REFERENCE_WIDTH = 512
+
+
+def for_image_width(settings: RestSettings, width_px: int) -> RestSettings:
+    """Return ``settings`` with the flow threshold scaled to a model image ``width_px`` wide."""
+    return replace(settings, flow_px=settings.flow_px * width_px / FLOW_REFERENCE_WIDTH)
 
 
 class GyroBias:
@@ -107,7 +120,8 @@ class RestDetector:
         """Return whether one step ``imu`` ``[K, 6]`` with mean flow ``flow_px`` is still."""
         s = self.settings
         samples = np.asarray(imu, np.float64).reshape(-1, 6)
-        if repeated or not np.isfinite(flow_px) or flow_px > s.flow_px:
+        flow_limit = s.flow_px * (s.stay_factor if self.at_rest else 1.0)  # a hysteresis
+        if repeated or not np.isfinite(flow_px) or flow_px > flow_limit:
             return False
         if not np.isfinite(samples).all():
             return False

@@ -44,6 +44,19 @@ STALE_S = 2.0
 DROPPED_WARN_S = 10.0
 
 
+def _rest_words(stats: RuntimeStats) -> str:
+    if not stats.rest_detection:
+        return 'off (rest_detection is false)'
+    state = 'yes' if stats.at_rest else 'no'
+    return f'{state} ({stats.rest_steps} steps held in {stats.stops} stops)'
+
+
+def _bias_words(stats: RuntimeStats) -> str:
+    if stats.gyro_bias_rps is None:
+        return 'not yet (none until the first rest)'
+    return ' '.join(f'{v:+.4f}' for v in stats.gyro_bias_rps)
+
+
 def processing_load(stats: RuntimeStats) -> tuple[float, float] | None:
     """
     Return the mean and the largest processing time of a frame over the frame interval.
@@ -107,6 +120,8 @@ def diagnostics_summary(
         'invalid IMU samples': str(stats.invalid_imu),
         'dropped messages': str(dropped),
         'gaps (steps over 3 frame intervals)': str(stats.gap_steps),
+        'at rest': _rest_words(stats),
+        'gyro bias [rad/s] (learnt at rest)': _bias_words(stats),
         'iterations': str(stats.iterations),
         'adaptive iterations': stats.adaptive,
         'iterations used': f'{stats.iterations_used:.1f}',

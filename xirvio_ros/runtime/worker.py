@@ -53,6 +53,7 @@ import math
 from pathlib import Path
 import threading
 import time
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -61,6 +62,7 @@ from xirvio_ros.core.imu import DEFAULT_MAX_IMU_GAP_NS
 from xirvio_ros.core.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
 from xirvio_ros.runtime.estimator import Estimate, Estimator
+from xirvio_ros.runtime.rest import RestSettings
 from xirvio_ros.runtime.sync import Drops, FrameItem, Synchronizer
 
 
@@ -94,6 +96,8 @@ class RuntimeConfig:
     adaptive: Adaptive | None = None
     #: Run G_T's iterations by the native kernel where it can (:mod:`xirvio_ros.modelfile.native`).
     native_iterations: bool = True
+    #: Hold the pose at rest and learn the gyro's bias there (:mod:`xirvio_ros.runtime.rest`).
+    rest_detection: bool = True
 
 
 @dataclass
@@ -154,6 +158,13 @@ class RuntimeStats:
     #: and the median of those intervals [s].
     gap_steps: int = 0
     gap_interval_s: float = 0.0
+    #: The rest detector (:mod:`xirvio_ros.runtime.rest`): on, at rest now, steps held at rest,
+    #: the stops seen, and the gyro's bias learnt at rest [rad/s] (None: no rest yet).
+    rest_detection: bool = False
+    at_rest: bool = False
+    rest_steps: int = 0
+    stops: int = 0
+    gyro_bias_rps: tuple[float, float, float] | None = None
 
     def as_dict(self) -> dict[str, object]:
         """Return the snapshot as plain values."""
@@ -204,6 +215,7 @@ class VioRuntime:
             cfg.seed,
             _matrix(cfg.r_base_imu),
             adaptive=cfg.adaptive,
+            rest=RestSettings() if cfg.rest_detection else None,
         )
         if cfg.camera is not None:
             self.estimator.set_camera(cfg.camera)
@@ -465,7 +477,21 @@ class VioRuntime:
             since_dropped_s=self.drops.since_s(),
             gap_steps=e.gap_steps,
             gap_interval_s=e.gap_interval_s,
+            **self._rest_stats(),
         )
+
+    def _rest_stats(self) -> dict[str, Any]:
+        rest = self.estimator.rest
+        if rest is None:
+            return {}
+        bias = tuple(float(v) for v in rest.bias.value) if rest.bias.known else None
+        return {
+            'rest_detection': True,
+            'at_rest': rest.at_rest,
+            'rest_steps': self.estimator.rest_steps,
+            'stops': rest.stops,
+            'gyro_bias_rps': bias,
+        }
 
     def _backend_words(self) -> str:
         if self.engine.native is not None:

@@ -71,6 +71,10 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
         '--torchscript-iterations', action='store_true',
         help="run G_T's iterations in the model file's TorchScript instead of the compiled kernel",
     )  # fmt: skip
+    p.add_argument(
+        '--no-rest-detection', action='store_true',
+        help='do not hold the pose at rest nor learn the gyro bias there (the model alone)',
+    )  # fmt: skip
     p.add_argument('--image-topic', help='default: the one sensor_msgs/Image topic')
     p.add_argument('--imu-topic', help='default: the one sensor_msgs/Imu topic')
     p.add_argument(
@@ -146,6 +150,7 @@ def _run_replay(args: argparse.Namespace) -> int:
         samples=args.samples,
         device=args.device,
         native_iterations=not args.torchscript_iterations,
+        rest_detection=not args.no_rest_detection,
         image_topic=args.image_topic,
         imu_topic=args.imu_topic,
         truth_topic=args.gt_topic,
