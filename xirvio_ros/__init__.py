@@ -31,7 +31,7 @@ edge, on any circle between modules and on any circle between the folders of one
 - ``learning``: training, checkpoints, export, calibration, evaluation.
 - ``runtime``: the ROS-free core of the node; it sees a model only through ``modelfile``.
 - ``messages``: ROS messages without rclpy (message <-> numpy, builders, diagnostics).
-- ``bag``: rosbag2 through ``rosbags``: reading, the one writer, kitti2bag, replay.
+- ``bag``: rosbag2 through ``rosbags``: reading, the one writer, kitti2bag, euroc2bag, replay.
 - ``ros``: the node, its entry point, ``xirvio play``, the recorder and the live runs; the only
   folder that imports rclpy.
 - ``app``: the ``xirvio`` command, the demo and the benchmarks.
