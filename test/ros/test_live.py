@@ -47,3 +47,16 @@ def test_node_run_is_recorded_and_scored(live_bag: Path, live_model: Path, tmp_p
 def test_a_node_that_cannot_start_is_one_error(live_bag: Path, tmp_path: Path) -> None:
     with pytest.raises(XirvioError, match='model file not found'):
         run_node_on_bag(live_bag, tmp_path / 'none.ts', progress=False)
+
+
+def test_a_compressed_bag_through_the_node(live_drive, live_model, tmp_path):
+    # image_transport's compressed transport: vio_node -p image_transport:=compressed takes
+    # sensor_msgs/CompressedImage on IMAGE/compressed, camera_info beside the raw topic.
+    from xirvio_ros.app.cli import main
+
+    bag = tmp_path / 'png'
+    src = str(live_drive / 'sequences' / '00')
+    assert main(['kitti2bag', src, '-o', str(bag), '--compressed', 'png', '--quiet']) == 0
+    run = run_node_on_bag(bag, live_model, tmp_path / 'rec', rate=0.5, progress=False)
+    assert run.images == 60 and run.estimates in (56, 57)
+    assert run.metrics is not None and np.isfinite(run.metrics.t_rmse)

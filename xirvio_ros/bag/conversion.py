@@ -84,6 +84,10 @@ class BagOptions:
     storage: str = 'mcap'
     compress: bool = False
     resize_hw: tuple[int, int] | None = None
+    #: ``jpeg`` or ``png``: images as ``sensor_msgs/CompressedImage`` on ``IMAGE/compressed``
+    #: (image_transport's compressed transport); None: raw ``sensor_msgs/Image``.
+    image_format: str | None = None
+    jpeg_quality: int = 95
 
     def check(self) -> None:
         """Raise :class:`XirvioError` on a combination the writer cannot do."""
@@ -93,10 +97,19 @@ class BagOptions:
             raise XirvioError('zstd compression needs --storage mcap (sqlite3 bags have none)')
         if self.resize_hw is not None and min(self.resize_hw) < 8:
             raise XirvioError(f'resize to {self.resize_hw}: images must be at least 8x8')
+        if self.image_format not in (None, 'jpeg', 'png'):
+            raise XirvioError(f'compressed {self.image_format!r}: expected jpeg or png')
+        if not 1 <= self.jpeg_quality <= 100:
+            raise XirvioError(f'JPEG quality {self.jpeg_quality}: expected 1 to 100')
 
     def describe(self) -> str:
-        """Return the storage in words: ``mcap``, ``mcap + zstd``, ``sqlite3``."""
-        return self.storage + (' + zstd' if self.compress else '')
+        """Return the storage in words: ``mcap``, ``mcap + zstd``, ``sqlite3, png images``."""
+        images = ''
+        if self.image_format == 'png':
+            images = ', png images'
+        elif self.image_format == 'jpeg':
+            images = f', jpeg images (quality {self.jpeg_quality})'
+        return self.storage + (' + zstd' if self.compress else '') + images
 
 
 @dataclass(frozen=True)

@@ -147,11 +147,17 @@ def _load(
 
 
 def _frame_events(
-    source: KittiSource, resize_hw: tuple[int, int] | None, shape: list[tuple[int, int]]
+    source: KittiSource,
+    resize_hw: tuple[int, int] | None,
+    shape: list[tuple[int, int]],
+    options: BagOptions | None = None,
 ) -> Iterator[Event]:
     f = source.frames
     frame_id = camera_frame(f.camera)
     image_topic, info_topic = camera_topics(f.camera)
+    fmt = options.image_format if options is not None else None
+    if fmt is not None:
+        image_topic += '/compressed'  # image_transport's name; camera_info stays the raw's
     frames = decoded(f.paths, _load(f.channels, resize_hw))
     for t, (path, pixels, hw) in zip(f.t_ns.tolist(), frames, strict=True):
         if not shape:
@@ -163,7 +169,11 @@ def _frame_events(
         if resize_hw is not None and resize_hw != hw:
             projection = scaled_projection(projection, hw, resize_hw)
         out_hw = (pixels.shape[0], pixels.shape[1])
-        yield t, 0, image_topic, m.image(_TYPES, t, frame_id, pixels)
+        if fmt is None:
+            yield t, 0, image_topic, m.image(_TYPES, t, frame_id, pixels)
+        else:
+            quality = options.jpeg_quality if options is not None else m.JPEG_QUALITY
+            yield t, 0, image_topic, m.compressed_image(_TYPES, t, frame_id, pixels, fmt, quality)
         yield t, 0, info_topic, m.camera_info(_TYPES, t, frame_id, out_hw, projection)
 
 
@@ -275,9 +285,9 @@ def convert(
     check_stamps(source)
     began = time.perf_counter()
     shape: list[tuple[int, int]] = []
-    plan = _plan(source)
+    plan = _plan(source, options.image_format is not None)
     streams = [
-        _frame_events(source, options.resize_hw, shape),
+        _frame_events(source, options.resize_hw, shape, options),
         _imu_events(source),
         _truth_events(source),
     ]
@@ -298,12 +308,29 @@ def convert(
         time.perf_counter() - began,
         plan.custom_data[EXTRINSIC_KEY],
         plan.custom_data[IMU_EXTRINSIC_KEY],
+        notes=_compression_note(options, plan.frames, options.resize_hw or shape[0], source, size),
     )
 
 
-def _plan(source: KittiSource) -> BagPlan:
+def _compression_note(
+    options: BagOptions, frames: int, size_hw: tuple[int, int], source: KittiSource, size: int
+) -> tuple[str, ...]:
+    """Return the size saving of compressed images, in one line (none for raw images)."""
+    if options.image_format is None:
+        return ()
+    raw = frames * size_hw[0] * size_hw[1] * source.frames.channels
+    return (
+        f'images: {options.image_format}; the bag is {size / 1e6:.1f} MB for {raw / 1e6:.1f} MB '
+        f'of raw pixels ({100 * size / max(raw, 1):.0f} %)',
+    )
+
+
+def _plan(source: KittiSource, compressed: bool = False) -> BagPlan:
     image_topic, info_topic = camera_topics(source.frames.camera)
-    topics = {image_topic: ts.IMAGE, info_topic: ts.CAMERA_INFO, IMU_TOPIC: ts.IMU}
+    image_type = ts.IMAGE
+    if compressed:
+        image_topic, image_type = image_topic + '/compressed', ts.COMPRESSED_IMAGE
+    topics = {image_topic: image_type, info_topic: ts.CAMERA_INFO, IMU_TOPIC: ts.IMU}
     if source.truth is not None:
         topics[TRUTH_TOPIC] = ts.ODOMETRY
     return BagPlan(

@@ -101,8 +101,10 @@ from xirvio_ros.messages.convert import (
     camera_info_intrinsics,
     check_image,
     check_stamp,
+    compressed_to_numpy,
     image_to_numpy,
     imu_to_numpy,
+    is_compressed,
     matrix_from_transform,
     stamp_ns,
     truth_pose,
@@ -124,17 +126,21 @@ TRUTH_TYPES = {
 _Read = tuple[int, str, Any]
 
 
-def _only(topics: dict[str, Any], msgtype: str, given: str | None, what: str, bag: Path) -> str:
+def _only(
+    topics: dict[str, Any], msgtype: str | tuple[str, ...], given: str | None, what: str, bag: Path
+) -> str:
+    types = (msgtype,) if isinstance(msgtype, str) else msgtype
+    named = ' or '.join(types)
     if given is not None:
         if given not in topics:
             raise XirvioError(f'{bag}: no topic {given}')
-        if topics[given].msgtype != msgtype:
-            raise XirvioError(f'{bag}: {given} is {topics[given].msgtype}, not {msgtype}')
+        if topics[given].msgtype not in types:
+            raise XirvioError(f'{bag}: {given} is {topics[given].msgtype}, not {named}')
         return given
-    found = [t for t, info in topics.items() if info.msgtype == msgtype]
+    found = [t for t, info in topics.items() if info.msgtype in types]
     if len(found) != 1:
         raise XirvioError(
-            f'{bag}: {len(found)} {msgtype} topics ({", ".join(found) or "none"}); '
+            f'{bag}: {len(found)} {named} topics ({", ".join(found) or "none"}); '
             f'choose the {what} topic'
         )
     return found[0]
@@ -213,15 +219,23 @@ class _Pass:
         """Take an image message; return its stamp, or None when it was dropped (counted)."""
         try:
             t_ns = check_stamp(msg.header, 'image')
-            check_image(msg)  # sizes against the data, before anything is allocated
+            if is_compressed(msg):  # decoded now: its size is in its data only
+                msg = compressed_to_numpy(msg), msg.header.frame_id
+            else:
+                check_image(msg)  # sizes against the data, before anything is allocated
         except BadMessageError as bad:
             self._drop(bad, f'{self.topic}: the image', msg)
             self.images_dropped += 1
             return None
+        frame_id, size_hw = (
+            (msg[1], msg[0].shape[:2])
+            if isinstance(msg, tuple)
+            else (msg.header.frame_id, (int(msg.height), int(msg.width)))
+        )
         if self.camera_frame is None:
-            self.camera_frame = msg.header.frame_id
+            self.camera_frame = frame_id
         if self.fixed_k is not None:  # the user's intrinsics, at the images' size
-            cam = pinhole(self.fixed_k, (int(msg.height), int(msg.width)))
+            cam = pinhole(self.fixed_k, size_hw)
             self.fixed_k = None
             self.camera(cam.check('--intrinsics'))
         self._take('image', t_ns, msg)
@@ -273,7 +287,8 @@ class _Pass:
         if kind == 'image':
             assert image_t_ns is not None
             where = f'{self.bag}: {self.topic}: the image'  # its stamp not after the previous
-            self.runtime.add_image(image_t_ns, image_to_numpy(msg), where)  # checked on entry
+            px = msg[0] if isinstance(msg, tuple) else image_to_numpy(msg)  # checked on entry
+            self.runtime.add_image(image_t_ns, px, where)
             self._bar.update(1)
         elif kind == 'camera':
             self.runtime.set_camera(msg)
@@ -392,7 +407,7 @@ def replay(
         check_output(out, overwrite, (bag, model), replaceable=owned_by(TOOL, 'a rosbag2 folder'))
     with BagReader(bag) as reader:
         topics = reader.topics
-        img_topic = _only(topics, ts.IMAGE, image_topic, 'image', bag)
+        img_topic = _only(topics, ts.IMAGE_TYPES, image_topic, 'image', bag)
         imu_t = _only(topics, ts.IMU, imu_topic, 'IMU', bag)
         warnings = []
         truth_t = truth_topic if truth_topic in topics else None

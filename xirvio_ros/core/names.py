@@ -46,9 +46,11 @@ def camera_info_topic(image_topic: str) -> str:
     """
     Return the ``sensor_msgs/CameraInfo`` topic beside ``image_topic``.
 
-    As image_transport pairs them: ``/cam/image_raw`` -> ``/cam/camera_info``.
+    As image_transport pairs them: ``/cam/image_raw`` -> ``/cam/camera_info``, and so does
+    the compressed transport of that topic, ``/cam/image_raw/compressed``.
     """
-    return image_topic.rsplit('/', 1)[0] + '/camera_info'
+    raw = image_topic.removesuffix('/compressed')
+    return raw.rsplit('/', 1)[0] + '/camera_info'
 
 
 def kitti_camera_topics(camera_name: str) -> tuple[str, str]:

@@ -311,6 +311,8 @@ def validate_parameter(name: str, value: Any) -> str | None:
         return RUNTIME_PARAMETERS[name].reason(value, name)
     if name == 'device':
         return None if value in ('auto', 'cpu', 'cuda') else 'device must be auto, cpu or cuda'
+    if name == 'image_transport':
+        return None if value in ('raw', 'compressed') else 'image_transport: raw or compressed'
     if name == 'max_imu_gap':
         return MAX_IMU_GAP_S.reason(value, 'max_imu_gap (s)')
     if name in ('extrinsic', 'imu_extrinsic'):

@@ -34,12 +34,14 @@ from dataclasses import dataclass
 import functools
 from typing import Any, Protocol
 
+import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.geometry import quat_xyzw_from_matrix, se3_inverse, se3_log
 from xirvio_ros.messages.typestore import (
     CAMERA_INFO,
+    COMPRESSED_IMAGE,
     IMAGE,
     IMU,
     ODOMETRY,
@@ -95,6 +97,7 @@ class MessageTypes:
     RegionOfInterest: Any = None
     Imu: Any = None
     TFMessage: Any = None
+    CompressedImage: Any = None
 
 
 @functools.cache
@@ -108,7 +111,7 @@ def rosbags_types() -> MessageTypes:
         t[g + 'TwistWithCovariance'], t[g + 'Twist'], t[g + 'Vector3'], t[VECTOR3_STAMPED],
         t[g + 'TransformStamped'], t[g + 'Transform'], Image=t[IMAGE], CameraInfo=t[CAMERA_INFO],
         RegionOfInterest=t['sensor_msgs/msg/RegionOfInterest'], Imu=t[IMU],
-        TFMessage=t[TF_MESSAGE],
+        TFMessage=t[TF_MESSAGE], CompressedImage=t[COMPRESSED_IMAGE],
     )  # fmt: skip
 
 
@@ -141,6 +144,52 @@ def image(types: MessageTypes, t_ns: int, frame_id: str, pixels: NDArray[np.uint
         is_bigendian=0,
         step=width * channels,
         data=np.ascontiguousarray(pixels).reshape(-1),
+    )
+
+
+#: JPEG quality of the compressed images this package writes (image_transport's default: 95).
+JPEG_QUALITY = 95
+
+
+def compressed_image(
+    types: MessageTypes,
+    t_ns: int,
+    frame_id: str,
+    pixels: NDArray[np.uint8],
+    fmt: str,
+    quality: int = JPEG_QUALITY,
+) -> Any:
+    """
+    Return a ``sensor_msgs/CompressedImage`` of ``pixels`` (as :func:`image`) in ``fmt``.
+
+    ``fmt`` is ``jpeg`` or ``png``; ``format`` reads as image_transport's (``rgb8; jpeg
+    compressed bgr8``), ``quality`` is the JPEG quality (1 to 100).
+    """
+    channels = 1 if pixels.ndim == 2 else pixels.shape[2]
+    if (
+        pixels.dtype != np.uint8
+        or channels not in ENCODING_FOR_CHANNELS
+        or fmt
+        not in (
+            'jpeg',
+            'png',
+        )
+    ):
+        raise XirvioError(
+            f'compressed image of shape {pixels.shape}, type {pixels.dtype}, format {fmt!r}: '
+            'expected uint8 [H, W] or [H, W, 3] as jpeg or png'
+        )
+    bgr = pixels if channels == 1 else cv2.cvtColor(pixels, cv2.COLOR_RGB2BGR)
+    params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)] if fmt == 'jpeg' else []
+    done, data = cv2.imencode('.jpg' if fmt == 'jpeg' else '.png', bgr, params)
+    if not done:
+        raise XirvioError(f'compressed image of shape {pixels.shape}: {fmt} encoding failed')
+    enc = ENCODING_FOR_CHANNELS[channels]
+    wire = 'mono8' if channels == 1 else 'bgr8'
+    return types.CompressedImage(
+        header=header(types, t_ns, frame_id),
+        format=f'{enc}; {fmt} compressed {wire}',
+        data=data.reshape(-1),
     )
 
 

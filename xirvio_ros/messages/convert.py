@@ -175,6 +175,64 @@ def image_to_numpy(msg: Any) -> NDArray[np.uint8]:
     return np.ascontiguousarray(px)
 
 
+#: The compressed formats decoded (image_transport's ``compressed``: ``format`` names one).
+COMPRESSED_FORMATS = ('jpeg', 'png')
+#: The largest compressed image taken [bytes] (a 100000 x 100000 image stays under it).
+MAX_COMPRESSED_BYTES = 256 * 1024 * 1024
+
+
+def is_compressed(msg: Any) -> bool:
+    """Return whether ``msg`` is a ``sensor_msgs/CompressedImage`` (it has a ``format``)."""
+    return hasattr(msg, 'format') and not hasattr(msg, 'encoding')
+
+
+def compressed_to_numpy(msg: Any) -> NDArray[np.uint8]:
+    """
+    ``sensor_msgs/CompressedImage`` (jpeg or png) -> RGB ``[H, W, 3]`` or gray ``[H, W]`` uint8.
+
+    ``format`` is image_transport's (``"bgr8; jpeg compressed bgr8"``, ``"png"``, ...): it must
+    name jpeg or png. 16-bit PNGs keep their high byte, as mono16 images do.
+
+    Raises
+    ------
+    BadMessageError
+        ``compressed image: ...`` for another format, too many bytes, or data that do not decode.
+
+    """
+    fmt = str(msg.format).lower()
+    if not any(name in fmt for name in COMPRESSED_FORMATS) and 'jpg' not in fmt:
+        shown = _short_text(str(msg.format))
+        raise BadMessageError(
+            f'compressed image: format {shown!r} not supported',
+            f'compressed image format {shown!r} is not supported; expected jpeg or png '
+            "(image_transport's compressed)",
+        )
+    size = _data_size(msg.data)
+    if not 0 < size <= MAX_COMPRESSED_BYTES:
+        raise BadMessageError(
+            f'compressed image: {size} bytes outside 1..{MAX_COMPRESSED_BYTES}',
+            f'compressed image of {size} bytes: expected 1 to {MAX_COMPRESSED_BYTES} bytes',
+        )
+    data = msg.data if isinstance(msg.data, np.ndarray) else bytes(msg.data)
+    px = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if px is None or px.ndim not in (2, 3) or min(px.shape[:2]) < 1:
+        raise BadMessageError(
+            'compressed image: does not decode',
+            f'compressed image ({_short_text(str(msg.format))}) does not decode as jpeg or png',
+        )
+    if px.dtype == np.uint16:
+        px = (px >> 8).astype(np.uint8)
+    if px.ndim == 2 or px.shape[2] == 1:
+        return np.ascontiguousarray(px.reshape(px.shape[:2]))
+    code = cv2.COLOR_BGRA2RGB if px.shape[2] == 4 else cv2.COLOR_BGR2RGB
+    return cv2.cvtColor(px, code)
+
+
+def any_image_to_numpy(msg: Any) -> NDArray[np.uint8]:
+    """:func:`image_to_numpy` of a raw image, :func:`compressed_to_numpy` of a compressed one."""
+    return compressed_to_numpy(msg) if is_compressed(msg) else image_to_numpy(msg)
+
+
 def imu_to_numpy(msg: Any) -> NDArray[np.float64]:
     """``sensor_msgs/Imu`` -> ``[ax, ay, az, wx, wy, wz]`` (m/s^2, rad/s)."""
     a, g = msg.linear_acceleration, msg.angular_velocity

@@ -30,6 +30,9 @@ from rosbags.typesys import get_typestore, Stores
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 IMAGE = 'sensor_msgs/msg/Image'
+COMPRESSED_IMAGE = 'sensor_msgs/msg/CompressedImage'
+#: The image types the node, replay and play take (image_transport's raw and compressed).
+IMAGE_TYPES = (IMAGE, COMPRESSED_IMAGE)
 CAMERA_INFO = 'sensor_msgs/msg/CameraInfo'
 IMU = 'sensor_msgs/msg/Imu'
 ODOMETRY = 'nav_msgs/msg/Odometry'

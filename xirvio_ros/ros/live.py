@@ -44,6 +44,7 @@ from xirvio_ros.core.names import KITTI_TRUTH_TOPIC as TRUTH_TOPIC
 from xirvio_ros.core.names import ODOM_TOPIC as ODOM
 from xirvio_ros.core.names import WEIGHTS_TOPIC as WEIGHTS
 from xirvio_ros.messages.convert import matrix_from_pose, stamp_ns
+from xirvio_ros.messages.typestore import IMAGE_TYPES
 from xirvio_ros.ros.play import play, PlayOptions, require_rclpy
 from xirvio_ros.ros.recorder import Recorder
 
@@ -93,10 +94,11 @@ def _played_topics(bag: Path) -> tuple[str, ...]:
 
 
 def image_topic(bag: Path) -> str:
-    """Return the bag's one ``sensor_msgs/Image`` topic."""
-    images = [t for t, info in bag_topics(bag).items() if info.msgtype == 'sensor_msgs/msg/Image']
+    """Return the bag's one image topic (``sensor_msgs/Image`` or ``CompressedImage``)."""
+    images = [t for t, info in bag_topics(bag).items() if info.msgtype in IMAGE_TYPES]
     if len(images) != 1:
-        raise XirvioError(f'{bag}: expected one sensor_msgs/Image topic, found {images}')
+        raise XirvioError(f'{bag}: expected one image topic ({" or ".join(IMAGE_TYPES)}), '
+                          f'found {images}')  # fmt: skip
     return images[0]
 
 
@@ -108,8 +110,10 @@ def _start_node(bag: Path, model: Path, env: dict[str, str], seed: int) -> subpr
     cmd = [
         str(Path(sys.executable).parent / 'vio_node'), '--ros-args',
         '-p', f'model_path:={model}', '-p', f'extrinsic:={extrinsic}', '-p', f'seed:={seed}',
-        '-r', f'image:={image_topic(bag)}', '-r', f'imu:={IMU_TOPIC}',
+        '-r', f'image:={image_topic(bag).removesuffix("/compressed")}', '-r', f'imu:={IMU_TOPIC}',
     ]  # fmt: skip
+    if image_topic(bag).endswith('/compressed'):  # image_transport's compressed transport
+        cmd += ['-p', 'image_transport:=compressed']
     if IMU_EXTRINSIC_KEY in custom:
         cmd[2:2] = ['-p', f'imu_extrinsic:={custom[IMU_EXTRINSIC_KEY]}']
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,

@@ -83,7 +83,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
-from sensor_msgs.msg import CameraInfo, Image, Imu
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu
 from std_msgs.msg import Header
 from xirvio_ros.core.camera import Intrinsics
 from xirvio_ros.core.errors import XirvioError
@@ -115,8 +115,10 @@ from xirvio_ros.messages.convert import (
     camera_info_intrinsics,
     check_image,
     check_stamp,
+    compressed_to_numpy,
     image_to_numpy,
     imu_to_numpy,
+    is_compressed,
     matrix_from_transform,
     stamp_ns,
 )
@@ -258,6 +260,11 @@ class VioNode(Node):
         p('imu_extrinsic', [0.0], _descriptor(imu_doc, read_only=True))
         k_doc = 'camera intrinsics [fx, fy, cx, cy] in pixels of the images; [0.0]: camera_info'
         p('camera_k', [0.0], _descriptor(k_doc, read_only=True))
+        transport_doc = (
+            'raw: sensor_msgs/Image on image; compressed: sensor_msgs/CompressedImage (jpeg, png) '
+            "on image/compressed, as image_transport names it (camera_info: the raw's sibling)"
+        )
+        p('image_transport', 'raw', _descriptor(transport_doc, read_only=True))
 
     def _str(self, name: str) -> str:
         return str(self.get_parameter(name).value)
@@ -311,7 +318,17 @@ class VioNode(Node):
             depth=IMU_QUEUE_DEPTH,
             reliability=ReliabilityPolicy.BEST_EFFORT,
         )
-        self.create_subscription(Image, 'image', self._on_image, qos_profile_sensor_data)
+        reason = validate_parameter('image_transport', self._str('image_transport'))
+        if reason is not None:
+            raise XirvioError(f'{reason}, got {self._str("image_transport")!r}')
+        if self._str('image_transport') == 'compressed':  # image_transport's topic name
+            compressed = self.resolve_topic_name('image') + '/compressed'
+            self._topics['image'] = compressed
+            self.create_subscription(
+                CompressedImage, compressed, self._on_image, qos_profile_sensor_data
+            )
+        else:
+            self.create_subscription(Image, 'image', self._on_image, qos_profile_sensor_data)
         self.create_subscription(Imu, 'imu', self._on_imu, imu_qos)
         if self._camera.uses_topic:
             self.create_subscription(
@@ -339,19 +356,24 @@ class VioNode(Node):
         if warning is not None:
             self.get_logger().warn(warning)
 
-    def _on_image(self, msg: Image) -> None:
+    def _on_image(self, msg: Image | CompressedImage) -> None:
         """Check the image where it enters (a bad one is dropped and counted), then take it."""
         self._last_input = time.monotonic()
         topic = self._topics['image']
+        pixels = None
         try:
             t_ns = check_stamp(msg.header, 'image')
-            check_image(msg)  # sizes against the data, before anything is allocated
+            if is_compressed(msg):  # decoded at once: its size is in its data only
+                pixels = compressed_to_numpy(msg)
+            else:
+                check_image(msg)  # sizes against the data, before anything is allocated
         except BadMessageError as bad:
             self._drop(bad.reason, topic, stamp_ns(msg.header), str(bad))
             return
         if not self._extrinsics.done and not self._resolve_extrinsics(msg.header.frame_id):
             return  # held back until TF has the extrinsics
-        ok, camera = self._camera.for_image(int(msg.height), int(msg.width), time.monotonic(), msg)
+        height, width = pixels.shape[:2] if pixels is not None else (msg.height, msg.width)
+        ok, camera = self._camera.for_image(int(height), int(width), time.monotonic(), msg)
         if camera is not None:
             self._set_camera(camera)
         if not ok:
@@ -361,7 +383,8 @@ class VioNode(Node):
             if self._camera.refusal:  # its size is not the camera's: dropped, counted
                 self._drop(self._camera.refusal, topic, t_ns, self._camera.error)
             return  # held back until camera_info, or refused (its size)
-        warning = self._runtime.add_image(t_ns, image_to_numpy(msg), f'the image on {topic}')
+        px = pixels if pixels is not None else image_to_numpy(msg)  # type: ignore[arg-type]
+        warning = self._runtime.add_image(t_ns, px, f'the image on {topic}')
         if warning is not None:  # its stamp was not after the previous
             self.get_logger().warn(warning)
 

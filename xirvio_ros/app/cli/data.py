@@ -147,6 +147,13 @@ def add_kitti2bag(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap', help='default mcap')
     p.add_argument('--compress', action='store_true', help='zstd chunk compression (mcap)')
     p.add_argument(
+        '--compressed', choices=('jpeg', 'png'),
+        help='images as sensor_msgs/CompressedImage on IMAGE/compressed (image_transport)',
+    )  # fmt: skip
+    p.add_argument(
+        '--jpeg-quality', type=integers(1, 100), default=95, help='with --compressed jpeg'
+    )
+    p.add_argument(
         '--camera',
         type=int,
         choices=range(4),
@@ -189,6 +196,8 @@ def _run_kitti2bag(args: argparse.Namespace) -> int:
         storage=args.storage,
         compress=args.compress,
         resize_hw=parse_size(args.resize) if args.resize else None,
+        image_format=args.compressed,
+        jpeg_quality=args.jpeg_quality,
     )
     options.check()
     first, stop = parse_frame_range(args.frames) if args.frames else (None, None)
