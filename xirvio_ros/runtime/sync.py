@@ -25,8 +25,9 @@ Synchronisation of images and IMU that arrive in any interleaving.
   (the gap it leaves is then measured).
 - A backward jump of more than ``reset_jump_ns`` (1 s; a bag that loops) resets everything and is
   counted; the caller resets its estimator too.
-- When the IMU stops, a frame waits at most ``imu_wait_ns`` (1 s) behind the newest image, then is
-  released flagged ``imu_missing``.
+- When the IMU stops, a frame waits at most ``imu_wait_ns`` (1 s) behind the newest image, and
+  at most :data:`MAX_BUFFERED_IMAGES` images wait (stamps packed closer than a camera's cannot
+  fill memory within that second), then the oldest is released flagged ``imu_missing``.
 - The IMU history never reaches further back than ``IMU_KEEP_NS`` (5 s) behind the newest
   sample, also when images stop after a release, so memory stays bounded.
 
@@ -50,6 +51,9 @@ RESET_JUMP_NS = 1_000_000_000
 IMU_WAIT_NS = 1_000_000_000
 #: IMU history kept behind the newest sample (memory stays bounded whatever the images do).
 IMU_KEEP_NS = 5_000_000_000
+#: Images waiting for IMU at most (about a second of a 120 Hz camera); beyond, the oldest is
+#: released without waiting longer.
+MAX_BUFFERED_IMAGES = 120
 #: The largest acceleration [m/s^2] and angular rate [rad/s] on one axis taken as real (about
 #: 1000 g and 160 turns a second: beyond any vehicle's IMU range).
 MAX_ACCEL_MPS2 = 1e4
@@ -277,6 +281,7 @@ class Synchronizer:
             t = self._img_t[0]
             covered = self._newest_imu is not None and self._newest_imu >= t
             waited = self._newest_img is not None and self._newest_img - t > self.imu_wait_ns
+            waited = waited or len(self._img_t) > MAX_BUFFERED_IMAGES
             if not covered and not waited and not flush:
                 break
             image = self._img.pop(0)
