@@ -20,9 +20,12 @@ stopped by a signal leaves nothing it did not finish (issue 20).
 """
 
 import json
+import os
 from pathlib import Path
 import shutil
 import signal
+import threading
+import time
 
 import pytest
 from xirvio_ros.app.signals import Terminated
@@ -257,17 +260,26 @@ def test_a_new_run_needs_a_folder_of_its_own(xirvio, synth_odometry, flow_cache,
 
 
 def test_eval_stopped_after_a_sequence_leaves_nothing(
-    xirvio, fault_model, synth_odometry, flow_cache, tmp_path, monkeypatch
+    xirvio, fault_model, synth_odometry, flow_cache, tmp_path
 ):
-
-    def stopped(*args, **kwargs):
-        raise Terminated(signal.SIGTERM)
-
-    from xirvio_ros.learning import evaluate as evaluation
-
-    monkeypatch.setattr(evaluation, 'imu_only_baseline', stopped)  # after results/00.txt
+    # A real SIGTERM, sent once the run has written results/00.txt into its temporary folder.
     out = tmp_path / 'ev'
+    written = threading.Event()
+
+    def stop_after_the_first_sequence() -> None:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            if any(tmp_path.glob('.ev.partial-*/ev/results/00.txt')):
+                written.set()
+                os.kill(os.getpid(), signal.SIGTERM)
+                return
+            time.sleep(0.002)
+
+    watcher = threading.Thread(target=stop_after_the_first_sequence, daemon=True)
+    watcher.start()
     rc, _, err = xirvio(*_eval(fault_model, synth_odometry, flow_cache), '--out', out)
+    watcher.join(timeout=5)
+    assert written.is_set(), 'the eval never wrote results/00.txt'
     assert rc == 128 + signal.SIGTERM, err
     assert list(tmp_path.iterdir()) == []
 
