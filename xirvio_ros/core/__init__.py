@@ -138,6 +138,7 @@ _API = {
         'check_sequence_names',
         'check_unique',
         'frame_parameters',
+        'frame_reason',
         'HELD_OUT',
         'IMAGE_SIZE',
         'integers',
