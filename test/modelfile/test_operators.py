@@ -162,3 +162,20 @@ def test_the_cli_says_so_in_one_line(tmp_path, capsys):
     assert main(['export', str(path), '-o', str(tmp_path / 'again.ts')]) == 1
     err = capsys.readouterr().err.strip()
     assert 'refused: encode_flow uses aten::from_file' in err and len(err.splitlines()) == 1
+
+
+def test_a_checked_file_is_remembered_by_its_bytes_and_only_a_mark_of_ours_counts(
+    tmp_path, monkeypatch
+):
+    from xirvio_ros.modelfile.operators import checked_before
+
+    monkeypatch.setenv('XIRVIO_CACHE', str(tmp_path / 'cache'))
+    path = _fresh(tmp_path)
+    data = path.read_bytes()
+    assert not checked_before(data)
+    load_exported(path)
+    assert checked_before(data)
+    assert not checked_before(data + b'\0')  # other bytes: checked again
+    (mark,) = (tmp_path / 'cache' / 'checked').iterdir()
+    mark.chmod(0o666)  # a mark others could have written is not believed
+    assert not checked_before(data)

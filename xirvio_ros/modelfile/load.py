@@ -22,6 +22,7 @@ the keys are listed in its :func:`~xirvio_ros.learning.export.metadata`. Only fo
 :data:`FORMAT_VERSION` is read. Running a loaded model is :mod:`xirvio_ros.modelfile.infer`'s.
 """
 
+import io
 import json
 import math
 from pathlib import Path
@@ -35,7 +36,12 @@ from xirvio_ros.core.dis_flow import PRESETS
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.options import ITERATIONS
 from xirvio_ros.core.uncertainty import Calibration
-from xirvio_ros.modelfile.operators import check_archive, check_operators
+from xirvio_ros.modelfile.operators import (
+    check_archive,
+    check_operators,
+    checked_before,
+    remember_checked,
+)
 
 
 # torch 2.14 marks TorchScript deprecated; it is the export contract here (DESIGN.md), so its
@@ -174,11 +180,14 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
         raise XirvioError(
             f'{p}: not a TorchScript model (not a zip archive); export one with xirvio export'
         )
-    check_archive(p)  # nothing of the file runs at load
+    try:  # the bytes checked are the bytes loaded (Python's open takes any file name)
+        data = p.read_bytes()
+    except OSError as exc:
+        raise XirvioError(f'{p}: cannot be read ({exc.strerror or exc})') from exc
+    check_archive(p, data)  # nothing of the file runs at load
     extra = {METADATA_NAME: ''}
     try:
-        with p.open('rb') as file:  # torch's own open takes only UTF-8 names
-            module = torch.jit.load(file, map_location='cpu', _extra_files=extra)
+        module = torch.jit.load(io.BytesIO(data), map_location='cpu', _extra_files=extra)
     except Exception as exc:  # torch raises RuntimeError, ValueError, zipfile errors...
         if _is_checkpoint(p):
             raise XirvioError(
@@ -187,7 +196,9 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
             ) from exc
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
         raise XirvioError(f'{p}: not a TorchScript model ({type(exc).__name__}: {first})') from exc
-    check_operators(module, p)  # before any of its methods runs
+    if not checked_before(data):  # before any of its methods runs
+        check_operators(module, p)
+        remember_checked(data)
     if not extra[METADATA_NAME]:
         raise XirvioError(f'{p}: no {METADATA_NAME} inside; export it with xirvio export')
     try:

@@ -31,6 +31,9 @@ checks (:func:`xirvio_ros.modelfile.load.read_metadata`):
    a fresh export needs exactly these). None of them reads or writes a file, prints, or reaches
    the network.
 
+A file that passed is remembered by the SHA-256 of its bytes in the user's cache (a load of the
+same bytes skips the graph walk, about 0.5 s); the bytes checked are the bytes loaded.
+
 A user may trust a model file that passes these checks as far as this: it computes tensors from
 the inputs the runtime gives it and its own weights; how good those are is the model's metadata
 and its evaluation, not this check. Checkpoints (``.pt``) are read with
@@ -40,13 +43,18 @@ and its evaluation, not this check. Checkpoints (``.pt``) are read with
 from __future__ import annotations
 
 from collections.abc import Iterator
+import hashlib
+import io
+import os
 from pathlib import Path
 import re
 from typing import Any
 import zipfile
 
+import torch
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.names import EXPORTED_METHODS
+from xirvio_ros.modelfile.native import cache_dir
 
 
 #: Every operator an exported XIRVIO uses (tiny, S, M, L; dis and raft_small; fixed and adaptive).
@@ -178,9 +186,11 @@ _LOAD_HOOK = re.compile(rb'\bdef\s+__setstate__\s*\(')
 MAX_CODE_BYTES = 64 * 1024 * 1024
 
 
-def check_archive(path: str | Path) -> None:
+def check_archive(path: str | Path, data: bytes | None = None) -> None:
     """
     Refuse a ``.ts`` archive whose code would run while it is loaded (``__setstate__``).
+
+    ``data``: the file's bytes, when the caller has read them (the bytes it will load).
 
     Raises
     ------
@@ -190,7 +200,7 @@ def check_archive(path: str | Path) -> None:
     """
     p = Path(path)
     try:
-        with zipfile.ZipFile(p) as archive:
+        with zipfile.ZipFile(io.BytesIO(data) if data is not None else p) as archive:
             code = [i for i in archive.infolist() if i.filename.endswith('.py')]
             if sum(i.file_size for i in code) > MAX_CODE_BYTES:
                 raise XirvioError(
@@ -222,6 +232,47 @@ def graph_operators(module: Any) -> dict[str, set[str]]:
         for name in CHECKED_METHODS
         if hasattr(module, name)
     }
+
+
+def _mark(data: bytes) -> Path | None:
+    """Return the cache mark of a file of these bytes that passed (None: no cache folder)."""
+    key = hashlib.sha256(data)
+    key.update(f'{torch.__version__}\n{sorted(ALLOWED_OPERATORS)}'.encode())
+    try:
+        return cache_dir() / 'checked' / key.hexdigest()
+    except (KeyError, RuntimeError, OSError):  # no home folder to keep a cache in
+        return None
+
+
+def checked_before(data: bytes) -> bool:
+    """
+    Return whether a file of exactly these bytes passed :func:`check_operators` before.
+
+    The mark is a file named by the SHA-256 of the bytes (and of torch's version and the
+    allowlist) in the user's cache (:func:`~xirvio_ros.modelfile.native.cache_dir`), believed only
+    when this user alone can write it, as the compiled kernels there.
+    """
+    mark = _mark(data)
+    try:
+        info = mark.stat() if mark is not None else None
+    except OSError:
+        return False
+    return info is not None and info.st_uid == os.getuid() and not info.st_mode & 0o022
+
+
+def remember_checked(data: bytes) -> None:
+    """Mark a file of these bytes as checked (nothing when the cache cannot be written)."""
+    mark = _mark(data)
+    if mark is None:
+        return
+    try:
+        mark.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+        tmp = mark.with_name(f'.{mark.name}.{os.getpid()}')
+        tmp.write_bytes(b'operators allowed\n')
+        os.chmod(tmp, 0o600)
+        os.replace(tmp, mark)
+    except OSError:
+        pass  # a read-only cache: the next load checks again
 
 
 def check_operators(module: Any, path: str | Path) -> None:
