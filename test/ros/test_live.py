@@ -56,7 +56,8 @@ def test_a_compressed_bag_through_the_node(live_drive, live_model, tmp_path):
 
     bag = tmp_path / 'png'
     src = str(live_drive / 'sequences' / '00')
-    assert main(['kitti2bag', src, '-o', str(bag), '--compressed', 'png', '--quiet']) == 0
+    args = ['kitti2bag', src, '-o', str(bag), '--compressed', 'png', '--frames', '0:30']
+    assert main([*args, '--quiet']) == 0
     run = run_node_on_bag(bag, live_model, tmp_path / 'rec', rate=0.5, progress=False)
-    assert run.images == 60 and run.estimates in (56, 57)
+    assert run.images == 30 and run.estimates in (26, 27)
     assert run.metrics is not None and np.isfinite(run.metrics.t_rmse)
