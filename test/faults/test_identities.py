@@ -59,4 +59,6 @@ def test_two_nodes_with_one_name_both_work_and_each_says_so(live_bag, live_model
         assert status == 0 and 'Traceback' not in out, out
         warns = [line for line in out.splitlines() if '2 nodes are named /xirvio' in line]
         assert len(warns) == 1, out
-    assert len(rec.decoded('/xirvio/odom')) > 60  # both estimated (57 frames each at most)
+    stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in rec.decoded('/xirvio/odom')]
+    # Both estimated: the stamps they share come twice (under load either may skip frames).
+    assert len(stamps) - len(set(stamps)) >= 5, len(stamps)

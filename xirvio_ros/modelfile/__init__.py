@@ -50,7 +50,9 @@ _API = {
         'ALLOWED_OPERATORS',
         'check_archive',
         'check_operators',
+        'checked_before',
         'graph_operators',
+        'remember_checked',
     ),
 }
 __all__, __getattr__, __dir__ = public_face(__name__, _API)

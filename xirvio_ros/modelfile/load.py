@@ -187,7 +187,9 @@ def read_metadata(path: str | Path) -> tuple[Any, dict[str, Any]]:
     check_archive(p, data)  # nothing of the file runs at load
     extra = {METADATA_NAME: ''}
     try:
-        module = torch.jit.load(io.BytesIO(data), map_location='cpu', _extra_files=extra)
+        buffer = io.BytesIO(data)
+        buffer.name = str(p)  # type: ignore[attr-defined]  # (what a file object would say)
+        module = torch.jit.load(buffer, map_location='cpu', _extra_files=extra)
     except Exception as exc:  # torch raises RuntimeError, ValueError, zipfile errors...
         if _is_checkpoint(p):
             raise XirvioError(
