@@ -147,15 +147,12 @@ def _load(
 
 
 def _frame_events(
-    source: KittiSource,
-    resize_hw: tuple[int, int] | None,
-    shape: list[tuple[int, int]],
-    options: BagOptions | None = None,
+    source: KittiSource, options: BagOptions, shape: list[tuple[int, int]]
 ) -> Iterator[Event]:
     f = source.frames
     frame_id = camera_frame(f.camera)
     image_topic, info_topic = camera_topics(f.camera)
-    fmt = options.image_format if options is not None else None
+    resize_hw, fmt = options.resize_hw, options.image_format
     if fmt is not None:
         image_topic += '/compressed'  # image_transport's name; camera_info stays the raw's
     frames = decoded(f.paths, _load(f.channels, resize_hw))
@@ -172,8 +169,8 @@ def _frame_events(
         if fmt is None:
             yield t, 0, image_topic, m.image(_TYPES, t, frame_id, pixels)
         else:
-            quality = options.jpeg_quality if options is not None else m.JPEG_QUALITY
-            yield t, 0, image_topic, m.compressed_image(_TYPES, t, frame_id, pixels, fmt, quality)
+            msg = m.compressed_image(_TYPES, t, frame_id, pixels, fmt, options.jpeg_quality)
+            yield t, 0, image_topic, msg
         yield t, 0, info_topic, m.camera_info(_TYPES, t, frame_id, out_hw, projection)
 
 
@@ -287,7 +284,7 @@ def convert(
     shape: list[tuple[int, int]] = []
     plan = _plan(source, options.image_format is not None)
     streams = [
-        _frame_events(source, options.resize_hw, shape, options),
+        _frame_events(source, options, shape),
         _imu_events(source),
         _truth_events(source),
     ]

@@ -107,12 +107,13 @@ def _start_node(bag: Path, model: Path, env: dict[str, str], seed: int) -> subpr
     extrinsic = custom.get(EXTRINSIC_KEY)
     if extrinsic is None:
         raise XirvioError(f'{bag}: no {EXTRINSIC_KEY} in its metadata (write it with kitti2bag)')
+    image = image_topic(bag)
     cmd = [
         str(Path(sys.executable).parent / 'vio_node'), '--ros-args',
         '-p', f'model_path:={model}', '-p', f'extrinsic:={extrinsic}', '-p', f'seed:={seed}',
-        '-r', f'image:={image_topic(bag).removesuffix("/compressed")}', '-r', f'imu:={IMU_TOPIC}',
+        '-r', f'image:={image.removesuffix("/compressed")}', '-r', f'imu:={IMU_TOPIC}',
     ]  # fmt: skip
-    if image_topic(bag).endswith('/compressed'):  # image_transport's compressed transport
+    if image.endswith('/compressed'):  # image_transport's compressed transport
         cmd += ['-p', 'image_transport:=compressed']
     if IMU_EXTRINSIC_KEY in custom:
         cmd[2:2] = ['-p', f'imu_extrinsic:={custom[IMU_EXTRINSIC_KEY]}']
