@@ -15,8 +15,8 @@
 """
 The lowest layer, which imports nothing of the project.
 
-Errors, names, geometry, IMU maths, cameras, metrics, uncertainty, option ranges, the adaptive
-stop rule, DIS flow and the compute device. No model, no file output, no ROS.
+Errors, names, geometry, IMU maths, frame selection, cameras, metrics, uncertainty, option
+ranges, the adaptive stop rule, DIS flow and the compute device. No model, no file output, no ROS.
 """
 
 from xirvio_ros import public_face
@@ -49,6 +49,11 @@ _API = {
         'DisFlow',
         'PRESETS',
         'to_gray',
+    ),
+    'frames': (
+        'CAMERA_INTERVALS',
+        'FrameSelector',
+        'select_stamps',
     ),
     'errors': (
         'at_line',
