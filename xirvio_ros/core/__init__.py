@@ -79,6 +79,7 @@ _API = {
         'rigid_pose',
         'se3_compose',
         'se3_exp',
+        'se3_interpolate',
         'se3_inverse',
         'se3_log',
         'skew',

@@ -255,6 +255,18 @@ def se3_log(pose: ArrayLike) -> Array:
     return np.concatenate([rho, phi], axis=-1)
 
 
+def se3_interpolate(a: ArrayLike, b: ArrayLike, fraction: ArrayLike) -> Array:
+    """
+    Poses ``fraction`` of the way from ``a`` to ``b`` on SE(3): ``a exp(s log(a^-1 b))``.
+
+    The constant body twist that takes ``a`` to ``b`` (a screw motion), run for the fraction
+    ``s`` (``[...]``, 0 gives ``a`` exactly, 1 gives ``b``) of its time.
+    """
+    s = np.asarray(fraction, dtype=np.float64)[..., None]
+    a = np.asarray(a, dtype=np.float64)
+    return a @ se3_exp(s * se3_log(se3_inverse(a) @ np.asarray(b, dtype=np.float64)))
+
+
 def pose6_from_matrix(pose: ArrayLike) -> Array:
     """``[tx, ty, tz, rx, ry, rz]`` (metres, rotation vector) from poses ``[..., 4, 4]``."""
     p = np.asarray(pose, dtype=np.float64)
