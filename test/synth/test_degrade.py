@@ -65,6 +65,15 @@ def test_imu_spikes_and_dropouts():
     assert np.array_equal(np.nonzero(~keep)[0], np.arange(60, 71))
 
 
+def test_imu_degradations_at_30_hz_take_the_samples_nearest_the_frames():
+    imu = np.zeros((101, 6))
+    degs = [Degradation('imu_spike', 2, 4), Degradation('imu_dropout', 6, 9)]
+    out, keep = degrade_imu(degs, imu, 0, samples_per_frame=10 / 3)
+    # Frames 2..4 at 66.7, 100 and 133.3 ms: samples 7, 10 and 13, one spike each.
+    assert np.nonzero(np.abs(out).max(axis=1) > 1.0)[0].tolist() == [7, 10, 13]
+    assert np.array_equal(np.nonzero(~keep)[0], np.arange(20, 31))  # frames 6..9: 200..300 ms
+
+
 def test_sidecar_round_trip(tmp_path):
     degs = random_degradations(np.random.default_rng(1), 100, 6)
     assert len(degs) == 6 and all(0 < d.start_frame <= d.end_frame < 100 for d in degs)

@@ -34,12 +34,14 @@ def circle(speed, radius, seconds=6.0):
     rot = so3_exp(np.outer(-heading, [0, 1, 0]))  # yaw about up (-y)
     # Left of forward z is -x; the centre sits `radius` to the left of the start.
     pos = np.stack([-radius * (1 - np.cos(heading)), np.zeros(n), radius * np.sin(heading)], -1)
-    return Trajectory(np.arange(n, dtype=np.int64) * SAMPLE_NS, make_pose(rot, pos))
+    t_ns = np.arange(n, dtype=np.int64) * SAMPLE_NS
+    return Trajectory(t_ns, make_pose(rot, pos), t_ns[::10])
 
 
 def test_at_rest_reads_gravity_up():
     n = 301
-    traj = Trajectory(np.arange(n, dtype=np.int64) * SAMPLE_NS, np.repeat(np.eye(4)[None], n, 0))
+    t_ns = np.arange(n, dtype=np.int64) * SAMPLE_NS
+    traj = Trajectory(t_ns, np.repeat(np.eye(4)[None], n, 0), t_ns[::10])
     imu = simulate_imu(imu_motion(traj), NO_NOISE)
     assert np.allclose(imu, [0, 0, GRAVITY_MPS2, 0, 0, 0], atol=1e-9)
 
@@ -90,3 +92,25 @@ def test_procedural_paths_are_car_like():
         assert accel.max() < 4.0
         # The camera stays level in roll: its x axis stays horizontal.
         assert np.abs(traj.poses_w_cam[:, 1, 0]).max() < 1e-9
+
+
+def test_motion_between_samples_at_a_camera_stamp():
+    speed, radius = 10.0, 40.0
+    traj = circle(speed, radius)
+    at = np.array([0, 33_333_333, 3_016_666_667], dtype=np.int64)
+    mount = make_pose(T_CAM_IMU[:3, :3], [0, 0, 0])  # at the camera: the camera's circle
+    motion = imu_motion(traj, mount, at_t_ns=at)
+    on_samples = imu_motion(traj, mount)
+    assert np.array_equal(motion.poses_w_imu[0], on_samples.poses_w_imu[0])
+    assert np.allclose(np.linalg.norm(motion.vel_w_mps, axis=1), speed, atol=1e-4)
+    assert np.allclose(
+        np.linalg.norm(motion.accel_w_mps2[1:], axis=1), speed**2 / radius, atol=1e-2
+    )
+    expected = traj.poses_w_cam[301] @ mount  # 3.01 s; the stamp is 6.7 ms later
+    heading = speed / radius * 0.006_666_667
+    assert np.linalg.norm(motion.poses_w_imu[2, :3, 3] - expected[:3, 3]) == pytest.approx(
+        speed * 0.006_666_667, rel=1e-3
+    )
+    assert np.linalg.norm(so3_log(expected[:3, :3].T @ motion.poses_w_imu[2, :3, :3])) == (
+        pytest.approx(heading, rel=1e-4)
+    )

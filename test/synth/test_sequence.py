@@ -24,7 +24,10 @@ import pytest
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu
 from xirvio_ros.kitti.odometry import read_odometry_sequence
+from xirvio_ros.kitti.oxts import oxts_poses_enu
 from xirvio_ros.kitti.poses import read_poses
+from xirvio_ros.kitti.raw import read_raw_drive
+from xirvio_ros.kitti.timestamps import DEFAULT_START_NS
 from xirvio_ros.synth.degrade import Degradation, read_sidecar
 from xirvio_ros.synth.sequence import SynthConfig, synthesize
 from xirvio_ros.synth.writer import read_depth_png
@@ -117,6 +120,72 @@ def test_bad_config_and_existing_output(tmp_path):
             tmp_path / 'y',
         )
     assert sorted(p.name for p in tmp_path.iterdir()) == ['x']
+
+
+def _raw(tmp_path, name, **kw):
+    synthesize(SynthConfig(layout='raw', seed=6, **SMALL, **kw), tmp_path / name, progress=False)
+    return read_raw_drive(tmp_path / name / '2011_09_26' / '2011_09_26_drive_0001_sync')
+
+
+def test_one_drive_at_10_and_30_hz(tmp_path):
+    ten, thirty = (
+        _raw(tmp_path, 'ten', seconds=1.0),
+        _raw(tmp_path, 'thirty', seconds=1.0, camera_hz=30),
+    )
+    frame_t = [thirty.cameras[2].t_ns - DEFAULT_START_NS, ten.cameras[2].t_ns - DEFAULT_START_NS]
+    assert frame_t[0].tolist() == [round(k * 1e9 / 30) for k in range(31)]
+    assert frame_t[1].tolist() == [k * 100_000_000 for k in range(11)]
+    assert len(thirty.cameras[2].paths) == 31 and thirty.oxts.t_ns.size == 31
+    # The IMU (and its 100 Hz OXTS) is the same drive's, packet for packet.
+    assert np.array_equal(thirty.oxts_100hz.t_ns, ten.oxts_100hz.t_ns)
+    assert np.array_equal(thirty.oxts_100hz.values, ten.oxts_100hz.values)
+    # The ground truth at the images: the same poses at the shared stamps, ...
+    assert np.array_equal(thirty.oxts.t_ns, thirty.cameras[2].t_ns)
+    truth30, truth10 = oxts_poses_enu(thirty.oxts), oxts_poses_enu(ten.oxts)
+    np.testing.assert_array_equal(truth30[::3], truth10)
+    # ... and at the others a pose on the path, between the IMU packets around it.
+    dense = oxts_poses_enu(ten.oxts_100hz)[:, :3, 3]
+    for k in (1, 2, 16):
+        i = int(frame_t[0][k] // 10_000_000)
+        w = (frame_t[0][k] - i * 10_000_000) / 10_000_000
+        between = (1 - w) * dense[i] + w * dense[i + 1]
+        assert np.linalg.norm(truth30[k, :3, 3] - between) < 2e-3  # metres (OXTS text precision)
+    with pytest.raises(XirvioError, match='use --layout raw for other camera rates'):
+        synthesize(SynthConfig(frames=3, camera_hz=30, **SMALL), tmp_path / 'odo')
+    assert not (tmp_path / 'odo').exists()
+
+
+def test_30_hz_raw_through_kitti2bag_is_a_30_hz_image_topic(tmp_path, capsys):
+    from xirvio_ros.app.cli import main
+    from xirvio_ros.bag.kitti2bag import camera_topics
+    from xirvio_ros.bag.reader import read_topics
+
+    src = tmp_path / 'raw'
+    synth = ['synth', '--fps', '30', '--layout', 'raw', '--seconds', '0.5', '--size', '64x128']
+    assert main([*synth, '--seed', '2', '--out', str(src), '--quiet']) == 0
+    assert '16 at 64x128, 0.5 s at 30 Hz' in capsys.readouterr().out
+    bag = tmp_path / 'bag'
+    assert main(['kitti2bag', str(src / '2011_09_26'), '-o', str(bag), '--quiet']) == 0
+    image, _ = camera_topics(2)
+    msgs = read_topics(bag, [image, '/kitti/oxts/imu'])
+    stamps = np.array([t for t, _ in msgs[image]])
+    assert stamps.size == 16 and np.isin(np.diff(stamps), [33_333_333, 33_333_334]).all()
+    assert len(msgs['/kitti/oxts/imu']) == 51  # 100 Hz over 0.5 s
+
+
+def test_bad_rates_and_lengths_are_one_line(tmp_path, capsys):
+    from xirvio_ros.app.cli import main
+
+    for args, said in [
+        (['--fps', '61'], '--fps: must be >= 1 and <= 60, got 61'),
+        (['--fps', '20'], '--fps 20: the odometry layout holds 10 Hz images only'),
+        (['--frames', '5', '--seconds', '2'], "--frames and --seconds both give the drive's"),
+        (['--seconds', '0.05', '--layout', 'raw'], '--seconds 0.05 at 10 Hz holds fewer than 2'),
+    ]:
+        assert main(['synth', '--out', str(tmp_path / 's'), '--quiet', *args]) == 1
+        err = capsys.readouterr().err
+        assert said in err and err.count('\n') == 1, err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_ctrl_c_leaves_nothing(tmp_path):

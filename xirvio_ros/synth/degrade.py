@@ -18,7 +18,8 @@ Degradations by frame range, and the sidecar file that records them.
 Camera kinds: ``dark`` (under-exposure plus sensor noise), ``blur`` (linear motion blur),
 ``blackout`` (a black frame), ``frozen`` (the last good frame repeats), ``occluder`` (a dark blob
 stuck on the lens). IMU kinds: ``imu_spike`` (outliers on every 10th sample), ``imu_dropout``
-(samples missing). Ranges are frame indices, inclusive; IMU sample ``10 * i`` is frame i.
+(samples missing). Ranges are frame indices, inclusive; frame i is the IMU sample
+nearest its stamp (sample ``10 * i`` at 10 Hz).
 
 The sidecar ``degradations.json`` lists every degradation with its frame range, so the
 explainability checks can compare policy weights on degraded and clean frames.
@@ -194,10 +195,13 @@ _APPLY = {
 
 
 def degrade_imu(
-    degs: list[Degradation], imu: NDArray[np.float64], seed: int, samples_per_frame: int = 10
+    degs: list[Degradation], imu: NDArray[np.float64], seed: int, samples_per_frame: float = 10
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """
     Apply IMU degradations to ``[N, 6]`` samples.
+
+    ``samples_per_frame`` is the IMU rate over the camera rate (10 at 10 Hz, 10/3 at 30 Hz);
+    frame ``i`` is sample ``round(i * samples_per_frame)`` and a spike falls on each frame's.
 
     Returns
     -------
@@ -207,13 +211,12 @@ def degrade_imu(
     out = imu.copy()
     keep = np.ones(imu.shape[0], dtype=bool)
     for deg in (d for d in degs if d.modality == 'imu'):
-        lo = deg.start_frame * samples_per_frame
-        hi = min(deg.end_frame * samples_per_frame, imu.shape[0] - 1)
+        at = np.round(np.arange(deg.start_frame, deg.end_frame + 1) * samples_per_frame)
+        idx = np.unique(np.minimum(at.astype(np.int64), imu.shape[0] - 1))
         if deg.kind == 'imu_dropout':
-            keep[slice(lo, hi + 1)] = False
+            keep[slice(idx[0], idx[-1] + 1)] = False
             continue
         rng = np.random.default_rng([seed, deg.start_frame, 7])
-        idx = np.arange(lo, hi + 1, samples_per_frame)
         axis = rng.integers(0, 6, size=idx.size)
         size = (
             np.where(axis < 3, 30.0, 3.0) * deg.strength * rng.choice([-1.0, 1.0], size=idx.size)

@@ -34,7 +34,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 from xirvio_ros.core.geometry import make_pose
 from xirvio_ros.core.imu import GRAVITY_W
-from xirvio_ros.synth.trajectory import Trajectory
+from xirvio_ros.synth.trajectory import poses_at, Trajectory
 
 
 #: IMU axes in camera axes: IMU x (forward) = camera z, y (left) = -camera x, z (up) = -camera y.
@@ -97,12 +97,23 @@ class ImuMotion:
         return np.einsum('nji,nj->ni', rot, self.accel_w_mps2 - GRAVITY_W)
 
 
-def imu_motion(traj: Trajectory, t_cam_imu: NDArray[np.float64] = T_CAM_IMU) -> ImuMotion:
-    """Exact velocity, acceleration and angular rate of the IMU mounted at ``t_cam_imu``."""
+def imu_motion(
+    traj: Trajectory,
+    t_cam_imu: NDArray[np.float64] = T_CAM_IMU,
+    at_t_ns: NDArray[np.int64] | None = None,
+) -> ImuMotion:
+    """
+    Exact pose, velocity, acceleration and angular rate of the IMU mounted at ``t_cam_imu``.
+
+    At the trajectory's samples, or at ``at_t_ns`` inside them (the image stamps of a camera
+    whose rate does not divide the IMU's: the poses are then :func:`poses_at` those stamps).
+    """
     poses = traj.poses_w_cam @ t_cam_imu
     t_s = traj.t_ns.astype(np.float64) * 1e-9
     spline = CubicSpline(t_s, poses[:, :3, 3])
     rot_spline = RotationSpline(t_s, Rotation.from_matrix(poses[:, :3, :3]))
+    if at_t_ns is not None:
+        poses, t_s = poses_at(traj, at_t_ns) @ t_cam_imu, at_t_ns.astype(np.float64) * 1e-9
     return ImuMotion(poses, spline(t_s, 1), spline(t_s, 2), rot_spline(t_s, 1))
 
 

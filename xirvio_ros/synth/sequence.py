@@ -22,7 +22,7 @@ give the same bytes. Output goes to a temporary folder renamed when complete (se
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime
 from pathlib import Path
 import re
@@ -39,7 +39,7 @@ from xirvio_ros.files.ownership import not_owned
 from xirvio_ros.kitti.calib import write_cam_to_cam, write_odometry_calib, write_rigid
 from xirvio_ros.kitti.imu_mat import read_vsvio_imu, write_vsvio_imu
 from xirvio_ros.kitti.odometry import IMU_CALIB_NAME
-from xirvio_ros.kitti.oxts import write_oxts
+from xirvio_ros.kitti.oxts import OxtsData, write_oxts
 from xirvio_ros.kitti.poses import read_poses, write_poses
 from xirvio_ros.kitti.timestamps import (
     DEFAULT_START_NS,
@@ -67,7 +67,13 @@ from xirvio_ros.synth.imu import (
 from xirvio_ros.synth.oxts_synth import oxts_from_motion
 from xirvio_ros.synth.render import Camera, Renderer
 from xirvio_ros.synth.trajectory import (
+    CAMERA_HZ,
+    CAMERA_HZ_RANGE,
+    camera_t_ns,
     FRAME_EVERY,
+    frames_in,
+    IMU_RATE_HZ,
+    poses_covering,
     procedural_trajectory,
     Trajectory,
     trajectory_from_poses,
@@ -94,7 +100,15 @@ class SynthConfig:
 
     Attributes
     ----------
-        frames: Number of images (10 Hz).
+        frames: Number of images (at ``camera_hz``).
+        camera_hz: Camera rate in Hz, 1-60 (default 10; the IMU stays at 100 Hz). Image ``k`` is
+            stamped ``round(k * 1e9 / camera_hz)`` ns after the start; the path depends on the
+            seed and the drive's length only, so one drive renders at any rate. Rates other
+            than 10 Hz need the raw layout (the odometry layout's ``.mat`` IMU is 10 samples
+            per 10 Hz frame).
+        seconds: The drive's length instead of ``frames``: the path lasts exactly this long
+            (rounded up to the 10 ms grid) and the images are every camera stamp inside it, so
+            the same ``seconds`` and seed give the same drive at every rate.
         height, width: Image size in pixels.
         camera: The camera that renders them (:func:`xirvio_ros.core.camera.parse_camera`; default
             ``square``, the shipped model's): ``kitti`` (KITTI 00's camera scaled to the size
@@ -124,6 +138,8 @@ class SynthConfig:
     """
 
     frames: int = 100
+    camera_hz: float = CAMERA_HZ
+    seconds: float | None = None
     height: int = 256
     width: int = 512
     camera: str = 'square'
@@ -160,15 +176,16 @@ class SynthSummary:
     degradations: int
     walls: int
     seconds: float
+    camera_hz: float = CAMERA_HZ
 
     def lines(self) -> list[str]:
         """Human-readable summary lines."""
         return [
             f'wrote {self.layout} layout to {self.out}',
             f'  frames      {self.frames} at {self.size_hw[0]}x{self.size_hw[1]}, '
-            f'{self.duration_s:.1f} s at 10 Hz',
+            f'{self.duration_s:.1f} s at {self.camera_hz:g} Hz',
             f'  path        {self.distance_m:.1f} m, top speed {self.max_speed_mps:.1f} m/s',
-            f'  imu         100 Hz, {self.imu_source}',
+            f'  imu         {IMU_RATE_HZ} Hz, {self.imu_source}',
             f'  world       {self.walls} building walls, {self.degradations} degradations',
             f'  took        {self.seconds:.1f} s '
             f'({self.frames / max(self.seconds, 1e-9):.1f} frames/s)',
@@ -195,6 +212,33 @@ def _check_names(cfg: SynthConfig) -> None:
         raise XirvioError(f'--date {cfg.date!r}: expected a date YYYY_MM_DD ({exc})') from exc
 
 
+def _span_ns(cfg: SynthConfig) -> int:
+    """Return the drive's length: ``seconds``, or up to the last image."""
+    if cfg.seconds is not None:
+        return round(cfg.seconds * 1e9)
+    return int(camera_t_ns(cfg.frames, cfg.camera_hz)[-1])
+
+
+def _resolved(cfg: SynthConfig) -> SynthConfig:
+    """Check the camera rate and the length; with ``seconds``, count the images inside it."""
+    lo, hi = CAMERA_HZ_RANGE
+    if not lo <= cfg.camera_hz <= hi:
+        raise XirvioError(f'--fps {cfg.camera_hz:g}: expected a camera rate of {lo:g}-{hi:g} Hz')
+    if cfg.camera_hz != CAMERA_HZ and cfg.layout == 'odometry':
+        raise XirvioError(
+            f'--fps {cfg.camera_hz:g}: the odometry layout holds 10 Hz images only (its '
+            'imus/NN.mat has 10 IMU samples per frame); use --layout raw for other camera rates'
+        )
+    if cfg.seconds is None:
+        return cfg
+    if not cfg.seconds > 0 or cfg.seconds * cfg.camera_hz < 1:
+        raise XirvioError(
+            f'--seconds {cfg.seconds:g} at {cfg.camera_hz:g} Hz holds fewer than 2 frames; '
+            'drive longer'
+        )
+    return replace(cfg, frames=frames_in(_span_ns(cfg), cfg.camera_hz))
+
+
 def _validate(cfg: SynthConfig) -> None:
     if cfg.frames < 2:
         raise XirvioError(f'--frames must be at least 2, got {cfg.frames}')
@@ -205,7 +249,7 @@ def _validate(cfg: SynthConfig) -> None:
             f'--random-degradations {cfg.random_degradations}: {cfg.frames} frames hold at most '
             f'{most} (each lasts {MIN_DEGRADATION_FRAMES} frames or more, none on frame 0)'
         )
-    end_s = cfg.start_ns // 1_000_000_000 + (cfg.frames - 1) // 10 + 1
+    end_s = (cfg.start_ns + _span_ns(cfg)) // 1_000_000_000 + 1
     if cfg.start_ns < 0 or end_s > ROS_MAX_S:
         raise XirvioError(
             '--start: the frames would end past 2038-01-19 03:14:07 UTC, the last ROS 2 stamp; '
@@ -228,10 +272,12 @@ def _validate(cfg: SynthConfig) -> None:
 
 
 def _trajectory(cfg: SynthConfig) -> tuple[Trajectory, NDArray[np.float64] | None]:
+    frame_t = camera_t_ns(cfg.frames, cfg.camera_hz)
+    span = None if cfg.seconds is None else _span_ns(cfg)
     if cfg.trajectory is None:
-        return procedural_trajectory(cfg.frames, cfg.seed), None
+        return procedural_trajectory(cfg.frames, cfg.seed, cfg.camera_hz, span), None
     poses = read_poses(cfg.trajectory)
-    last = cfg.first_frame + cfg.frames
+    last = cfg.first_frame + poses_covering(cfg.frames, cfg.camera_hz, span)
     if poses.indexed or poses.poses_w_cam.shape[0] < last:
         raise XirvioError(
             f'{cfg.trajectory}: need frames {cfg.first_frame}..{last - 1} as 12-number lines, '
@@ -244,7 +290,7 @@ def _trajectory(cfg: SynthConfig) -> tuple[Trajectory, NDArray[np.float64] | Non
     if cfg.imu_mat is not None:
         full = read_vsvio_imu(cfg.imu_mat, poses.poses_w_cam.shape[0])
         imu = full[slice(cfg.first_frame * FRAME_EVERY, (last - 1) * FRAME_EVERY + 1)]
-    return trajectory_from_poses(sel), imu
+    return trajectory_from_poses(sel, frame_t), imu
 
 
 class _Layout:
@@ -314,20 +360,36 @@ def _write_raw(
 ) -> None:
     cfg = lay.cfg
     stamps = cfg.start_ns + traj.t_ns
-    frame_stamps = [int(t) for t in stamps[::FRAME_EVERY]]
+    frame_stamps = [int(t) for t in cfg.start_ns + traj.frame_t_ns]
     for cam_dir in lay.cams.values():
         write_utc_stamps(cam_dir.parent / 'timestamps.txt', frame_stamps)
     write_cam_to_cam(lay.day / 'calib_cam_to_cam.txt', writer.cam_to_cam(k, cfg.width, cfg.height))
     write_rigid(lay.day / 'calib_imu_to_velo.txt', T_VELO_IMU)
     write_rigid(lay.day / 'calib_velo_to_cam.txt', T_CAM_IMU @ np.linalg.inv(T_VELO_IMU))
     oxts = oxts_from_motion(stamps, motion, imu)
-    write_oxts(
-        lay.seq_dir / 'oxts', type(oxts)(oxts.t_ns[::FRAME_EVERY], oxts.values[::FRAME_EVERY])
-    )
+    write_oxts(lay.seq_dir / 'oxts', _frame_oxts(traj, oxts, imu, cfg.start_ns))
     write_oxts(
         lay.day / f'{cfg.date}_drive_{cfg.drive}_extract' / 'oxts',
         type(oxts)(oxts.t_ns[keep], oxts.values[keep]),
     )
+
+
+def _frame_oxts(
+    traj: Trajectory, oxts: OxtsData, imu: NDArray[np.float64], start_ns: int
+) -> OxtsData:
+    """
+    Return the sync drive's packets, one at each image stamp.
+
+    An image on an IMU sample takes that sample's packet; one between samples takes the exact
+    motion at its stamp and the IMU readings interpolated there (image 0 sits on sample 0, so
+    both sets of packets share their origin).
+    """
+    idx = np.searchsorted(traj.t_ns, traj.frame_t_ns)
+    if np.array_equal(traj.t_ns[np.minimum(idx, traj.t_ns.size - 1)], traj.frame_t_ns):
+        return OxtsData(oxts.t_ns[idx], oxts.values[idx])
+    at = traj.frame_t_ns
+    readings = np.stack([np.interp(at, traj.t_ns, imu[:, c]) for c in range(imu.shape[1])], -1)
+    return oxts_from_motion(start_ns + at, imu_motion(traj, at_t_ns=at), readings)
 
 
 def synthesize(
@@ -343,6 +405,7 @@ def synthesize(
             or sits inside the trajectory or IMU file.
 
     """
+    cfg = _resolved(cfg)
     _validate(cfg)
     inputs = [p for p in (cfg.trajectory, cfg.imu_mat) if p is not None]
     check_output(out, overwrite, inputs, replaceable=earlier_output)  # before any rendering
@@ -371,7 +434,7 @@ def synthesize(
             lay.write_frame(i, shown, depth)
         motion = imu_motion(traj)  # one spline fit serves the IMU and the OXTS packets
         imu = real_imu if real_imu is not None else simulate_imu(motion, cfg.noise, cfg.seed)
-        imu, keep = degrade_imu(degs, imu, cfg.seed)
+        imu, keep = degrade_imu(degs, imu, cfg.seed, IMU_RATE_HZ / cfg.camera_hz)
         if cfg.layout == 'odometry':
             _write_odometry(lay, root, traj, camera.k, imu, keep)
         else:
@@ -384,11 +447,12 @@ def synthesize(
         cfg.layout,
         cfg.frames,
         (cfg.height, cfg.width),
-        (cfg.frames - 1) / 10.0,
+        int(traj.frame_t_ns[-1]) * 1e-9,
         float(speed.sum() * 0.01),
         float(speed.max()),
         f'real ({cfg.imu_mat})' if real_imu is not None else 'simulated',
         len(degs),
         world.walls.count,
         time.perf_counter() - began,
+        cfg.camera_hz,
     )

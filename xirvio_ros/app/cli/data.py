@@ -20,7 +20,16 @@ import argparse
 from pathlib import Path
 
 from xirvio_ros.app.cli.args import parse_frame_range, parse_size
-from xirvio_ros.core.options import IMAGE_SIZE, integers, non_empty, SEED, Size, UniqueList
+from xirvio_ros.core.errors import XirvioError
+from xirvio_ros.core.options import (
+    IMAGE_SIZE,
+    integers,
+    non_empty,
+    Number,
+    SEED,
+    Size,
+    UniqueList,
+)
 
 
 def add_synth(sub: argparse._SubParsersAction) -> None:
@@ -33,8 +42,20 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--frames',
         type=integers(2, 100_000),
-        default=100,
-        help='number of images at 10 Hz (default 100)',
+        help='number of images at --fps (default 100)',
+    )
+    p.add_argument(
+        '--seconds',
+        type=Number(float, 0.0, 10_000.0, lo_open=True),
+        help="the drive's length instead of --frames: the same --seconds and --seed give the "
+        'same drive (path, world, IMU) at every --fps',
+    )
+    p.add_argument(
+        '--fps',
+        type=Number(float, 1.0, 60.0),
+        default=10.0,
+        help='camera rate in Hz (default 10; the IMU stays at 100 Hz); rates other than 10 Hz '
+        'need --layout raw',
     )
     p.add_argument(
         '--out', type=Path, required=True, help='output folder (created whole, or not at all)'
@@ -106,8 +127,12 @@ def _run_synth(args: argparse.Namespace) -> int:
     from xirvio_ros.synth.sequence import SynthConfig, synthesize
 
     height, width = parse_size(args.size)
+    if args.frames is not None and args.seconds is not None:
+        raise XirvioError("--frames and --seconds both give the drive's length; give one")
     cfg = SynthConfig(
-        frames=args.frames,
+        frames=100 if args.frames is None else args.frames,
+        camera_hz=args.fps,
+        seconds=args.seconds,
         height=height,
         width=width,
         camera=args.camera,
