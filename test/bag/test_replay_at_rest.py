@@ -52,13 +52,15 @@ def test_a_robot_at_rest_stays_put_with_a_consistent_covariance(euroc_bag):
     # Before the rest detector: a 52.4 m path and 39.6 deg over these 4.7 s at rest.
     summary = replay(euroc_bag, SHIPPED, seed=0, progress=False)
     poses = _path(summary)
-    assert len(summary.estimates) >= 90
+    # The 20 Hz camera is used at the model's 10 Hz: 48 of the 95 frames, 45 estimates.
+    assert len(summary.estimates) == 45 and summary.stats.skipped_frames == 47
+    assert any('camera rate 20.0 Hz, used 10.0 Hz' in line for line in summary.lines())
     assert path_length_m(poses) < 0.10
     assert np.degrees(np.linalg.norm(so3_log(poses[-1][:3, :3]))) < 1.0
     assert np.abs(np.array([e.twist for e in summary.estimates])).max() < 1e-12  # zero twist
     assert summary.consistency['position'].mean_nees < 10
     s = summary.stats
-    assert s.stops == 1 and s.rest_steps >= 90 and s.at_rest
+    assert s.stops == 1 and s.rest_steps >= 45 and s.at_rest
     # The ADIS16448's bias, 0.08 rad/s about its z (base_link's x), learnt and shown.
     assert s.gyro_bias_rps is not None and abs(s.gyro_bias_rps[0] - 0.08) < 0.01
     assert any('at rest: ' in line and 'gyro bias' in line for line in summary.lines())

@@ -251,18 +251,52 @@ def test_imu_rotation_must_be_a_rotation(tiny_model):
         runtime.set_imu_rotation(np.diag([1.0, 1.0, -1.0]))
 
 
-def test_frame_rate_off_the_training_one_is_warned(tiny_model, events, clean_tiny):
+def _with_frames_between(events, per_frame):
+    """Return ``events`` with ``per_frame - 1`` other images between each two (a faster camera)."""
+    stamps = [t for k, t, _ in events if k == 'image']
+    step = (stamps[1] - stamps[0]) // per_frame
+    noise = np.random.default_rng(0)
+    extra = [
+        ('image', t + j * step, noise.integers(0, 255, v.shape, dtype=np.uint8))
+        for k, t, v in events
+        if k == 'image' and t != stamps[-1]
+        for j in range(1, per_frame)
+    ]
+    return sorted(events + extra, key=lambda e: (e[1], e[0] == 'image'))
+
+
+def test_a_30_hz_camera_uses_the_frames_at_the_trained_interval(tiny_model, events, clean_tiny):
+    # Every third frame is the 10 Hz drive's; the two between are noise that would wreck the
+    # flow: picked at the trained interval, the estimates are the 10 Hz run's, exactly.
+    runtime, got = _run(tiny_model, _with_frames_between(events, 3))
+    clean_runtime, clean = clean_tiny
+    np.testing.assert_allclose([e.pose for e in got], [e.pose for e in clean], atol=1e-9)
+    st = runtime.stats()
+    assert st.camera_interval_s == pytest.approx(0.1 / 3, rel=0.01)
+    assert st.frame_interval_s == pytest.approx(0.1) and st.trained_frame_interval_s == 0.1
+    assert st.skipped_frames == 2 * (clean_runtime.stats().released - 1)
+    assert st.processed == clean_runtime.stats().processed
+    assert not any('slower' in w for w in st.warnings) and st.degraded_steps == 0
+    _, every = _run(tiny_model, _with_frames_between(events, 3), frame_selection=False)
+    assert not np.allclose(every[-1].pose, clean[-1].pose, atol=1e-3)  # the noise, used
+
+
+def test_a_camera_slower_than_trained_degrades_every_step_and_says_both_rates(
+    tiny_model, events, clean_tiny
+):
     t0 = events[0][1]
-    fast = [(k, t0 + (t - t0) // 2, v) for k, t, v in events]  # a 20 Hz camera
-    runtime, _ = _run(tiny_model, fast)
+    slow = [(k, t0 + (t - t0) * 2, v) for k, t, v in events]  # a 5 Hz camera
+    runtime, got = _run(tiny_model, slow)
     st = runtime.stats()
     assert st.trained_frame_interval_s == pytest.approx(0.1)
-    assert st.frame_interval_s == pytest.approx(0.05, rel=0.01)
-    assert any('frame interval' in w for w in st.warnings)
+    assert st.frame_interval_s == pytest.approx(0.2, rel=0.01) and st.skipped_frames == 0
+    (warning,) = [w for w in st.warnings if 'slower' in w]
+    assert '0.200 s (5.0 Hz)' in warning and '0.100 s (10.0 Hz)' in warning
+    assert got and all(e.degraded for e in got[-3:])
     level, message, values = diagnostics_summary(st, 0.0, 0.0)
-    assert level == 'WARN' and 'frame interval' in message
+    assert level == 'WARN' and 'slower' in message
     assert values['trained frame interval [s]'] == '0.100'
-    assert not any('frame interval' in w for w in clean_tiny[0].stats().warnings)
+    assert not any('slower' in w for w in clean_tiny[0].stats().warnings)
 
 
 def test_flush_releases_the_last_image_without_imu():

@@ -65,8 +65,8 @@ class ReplaySummary:
 
     @property
     def possible_estimates(self) -> int:
-        """Return the estimates the images allow: one a frame after the first S."""
-        return max(0, self.images_read - self.window_steps)
+        """Return the estimates the images allow: one a picked frame after the first S."""
+        return max(0, self.images_read - self.stats.skipped_frames - self.window_steps)
 
     def shortfall(self) -> list[str]:
         """
@@ -120,6 +120,16 @@ class ReplaySummary:
         """Return the image span over the wall time (above 1: faster than real time)."""
         return self.bag_seconds / max(self.seconds, 1e-9)
 
+    def rate_line(self) -> str:
+        """Return the camera's rate, the rate used (the model's) and the frames skipped."""
+        s = self.stats
+        camera = f'{1.0 / s.camera_interval_s:.1f} Hz' if s.camera_interval_s > 0 else 'unknown'
+        used = f'{1.0 / s.frame_interval_s:.1f} Hz' if s.frame_interval_s > 0 else 'unknown'
+        return (
+            f"camera rate {camera}, used {used} (frames picked at the model's "
+            f'{s.trained_frame_interval_s:.3f} s interval): {s.skipped_frames} frame(s) skipped'
+        )
+
     def iterations_line(self) -> str:
         """Return the iterations the estimates ran, in words (adaptive: fewer than the cap)."""
         runs = np.array([e.iterations for e in self.estimates])
@@ -143,6 +153,8 @@ class ReplaySummary:
             f'{s.degraded_steps} degraded steps ({s.bridged_steps} bridged), {s.resets} resets, '
             f'{s.errors} errors',
         ]
+        if s.skipped_frames or s.camera_interval_s > 0:
+            out.append(f'  {self.rate_line()}')
         if s.stops:
             bias = ' '.join(f'{v:+.4f}' for v in s.gyro_bias_rps or ())
             out.append(

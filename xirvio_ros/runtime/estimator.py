@@ -100,8 +100,13 @@ LOG = logging.getLogger('xirvio_ros.runtime')
 GAP_INTERVALS = 3.0
 #: A step longer than this many frame intervals is estimated but degraded.
 LONG_STEP_INTERVALS = 1.5
-#: A frame interval this far off the training one (relative) is warned about.
+#: Steps (median of the last 20) longer than the trained interval by more than this share: a
+#: camera too slow for the model, every step degraded and one warning.
 RATE_TOLERANCE = 0.2
+#: The model has no time input and its steps are the trained interval: a step of another length
+#: (15 Hz: 133 and 67 ms in turn) gives the model its gyro scaled by dt / trained interval, so
+#: the rotation its start pose and gyro encoder read is the step's real one.
+GYRO_FOR_DT = True
 #: Bridge uncertainty growth (our choice): speed m/s, turn rate rad/s with and without gyro.
 BRIDGE_SPEED_STD_MPS = 1.0
 BRIDGE_TURN_STD_RPS = 0.02
@@ -168,6 +173,16 @@ class _Step:
     t_end_ns: int
     flow_px: float = 0.0
     still: bool = False  # the rest detector found the step still (runtime/rest.py)
+    gyro_scale: float = 1.0  # the step's dt over the trained interval (GYRO_FOR_DT)
+
+    @property
+    def model_imu(self) -> NDArray[np.float32]:
+        """Return the IMU the model sees ``[K, 6]``: the gyro scaled to the trained interval."""
+        if self.gyro_scale == 1.0:
+            return self.imu
+        out = self.imu.copy()
+        out[:, 3:] *= self.gyro_scale  # the rotation over dt, as over one trained interval
+        return out
 
 
 #: The covariance of one step at rest ``[6, 6]`` (camera step; 2 mm and 0.5 mrad a step): the
@@ -349,6 +364,13 @@ class Estimator:
         return int(np.median(intervals))
 
     @property
+    def camera_too_slow(self) -> bool:
+        """Return whether the steps are longer than the trained interval beyond the tolerance."""
+        if len(self._intervals) < 5:
+            return False
+        return self.frame_interval_ns > (1.0 + RATE_TOLERANCE) * self.engine.frame_interval_ns
+
+    @property
     def gap_interval_s(self) -> float:
         """Return the median of the last gaps' intervals [s] (0: no gap)."""
         gaps = list(self._gap_dt)  # a copy: stats() reads it from another thread
@@ -381,15 +403,16 @@ class Estimator:
         gap_warning = self._rate_gap_warning()
         if gap_warning is not None:
             out.append(gap_warning)
-        trained = self.engine.frame_interval_ns
-        if len(self._intervals) >= 5:
-            got = self.frame_interval_ns
-            if abs(got - trained) > RATE_TOLERANCE * trained:
-                out.append(
-                    f'camera frame interval {bounded_number(got * 1e-9, 3)} s is more than '
-                    f"{RATE_TOLERANCE:.0%} off the model's training interval "
-                    f'{bounded_number(trained * 1e-9, 3)} s: its steps will be biased'
-                )
+        if self.camera_too_slow:
+            got, trained = self.frame_interval_ns * 1e-9, self.engine.frame_interval_ns * 1e-9
+            out.append(
+                f'the camera gives a frame every {bounded_number(got, 3)} s '
+                f"({bounded_number(1.0 / got, 1)} Hz), slower than the model's trained "
+                f'{bounded_number(trained, 3)} s ({bounded_number(1.0 / trained, 1)} Hz) by more '
+                f'than {RATE_TOLERANCE:.0%}: every step is degraded, its covariance inflated; a '
+                "camera at the model's rate or faster (frames are picked at its interval), or "
+                'a model trained at this rate'
+            )
         if self._imu_count >= IMU_CHECK_SAMPLES:
             mean = self._imu_sum / self._imu_count
             sigma = np.abs(mean - self.engine.imu_mean[:3]) / self.engine.imu_std[:3]
@@ -490,6 +513,7 @@ class Estimator:
         imu, bad = self._step_imu(t_prev, item.t_ns, item.imu_missing)
         bad = bad or dt_ns > LONG_STEP_INTERVALS * self.frame_interval_ns
         self._intervals.append(dt_ns)
+        bad = bad or self.camera_too_slow
         enc = self.engine.encode_prepared(img_prev, prepared)
         still = False
         if self.rest is not None:  # the raw IMU decides; the model sees it without the bias
@@ -499,6 +523,7 @@ class Estimator:
             still = still and not bad
             imu = self.rest.bias.removed(imu)
         step = _Step(enc, imu, dt_ns * 1e-9, bad, item.t_ns, self.engine.last_flow_px, still)
+        step.gyro_scale = dt_ns / self.engine.frame_interval_ns if GYRO_FOR_DT else 1.0
         self._win.append(step)
         self._unintegrated += 1
         self._last = (item.t_ns, prepared)
@@ -544,7 +569,7 @@ class Estimator:
         steps = list(self._win)
         draws = self.engine.infer(
             torch.stack([s.enc for s in steps]),
-            np.stack([s.imu for s in steps]),
+            np.stack([s.model_imu for s in steps]),
             self.iterations,
             self.samples,
             self.adaptive if self.engine.adaptive_available else None,

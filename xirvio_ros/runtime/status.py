@@ -110,8 +110,10 @@ def diagnostics_summary(
         'bridged steps': str(stats.bridged_steps),
         'window restarts': str(stats.window_restarts),
         'non-finite estimates': str(stats.nonfinite_estimates),
+        'camera frame interval [s]': f'{stats.camera_interval_s:.3f}',
         'frame interval [s]': f'{stats.frame_interval_s:.3f}',
         'trained frame interval [s]': f'{stats.trained_frame_interval_s:.3f}',
+        'frames skipped (picked at the trained interval)': str(stats.skipped_frames),
         'degraded steps': str(stats.degraded_steps),
         'resets': str(stats.resets),
         'late or duplicate messages': str(

@@ -18,7 +18,15 @@ The runtime the node drives: synchroniser, bounded handoff, worker thread, stati
 
 :class:`VioRuntime` takes stamps and numpy arrays (``add_image``, ``add_imu``) from any thread.
 Released frames go to a worker thread through a short queue (or, with ``threaded=False``, are
-queued and all processed by :meth:`poll`, as ``xirvio replay`` does). The worker encodes every
+queued and all processed by :meth:`poll`, as ``xirvio replay`` does).
+
+Frames are picked at the model's trained interval before they are queued
+(:class:`~xirvio_ros.core.frames.FrameSelector`: from a 20 Hz camera every second frame, from
+30 Hz every third, from 15 Hz the nearest to each multiple of 0.1 s); a frame not picked costs
+nothing (no warp, no flow, no encoding), and its IMU samples go with the next picked frame. The
+counts are in :meth:`VioRuntime.stats` (camera interval, used interval, frames skipped).
+
+The worker encodes every picked
 frame, so windows are always made of consecutive frames, and skips only the inference of a frame
 while newer frames wait (the next inference integrates the skipped steps; see
 :mod:`~xirvio_ros.runtime.estimator`). Only when even encoding falls ``MAX_PENDING`` frames
@@ -58,6 +66,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from xirvio_ros.core.camera import Intrinsics
+from xirvio_ros.core.frames import FrameSelector
 from xirvio_ros.core.imu import DEFAULT_MAX_IMU_GAP_NS
 from xirvio_ros.core.options import Adaptive
 from xirvio_ros.runtime.engine import Engine
@@ -98,6 +107,9 @@ class RuntimeConfig:
     native_iterations: bool = True
     #: Hold the pose at rest and learn the gyro's bias there (:mod:`xirvio_ros.runtime.rest`).
     rest_detection: bool = True
+    #: Pick frames at the model's trained interval (:mod:`xirvio_ros.core.frames`); False: use
+    #: every frame as it comes (a camera at another rate then biases the steps).
+    frame_selection: bool = True
 
 
 @dataclass
@@ -165,6 +177,10 @@ class RuntimeStats:
     rest_steps: int = 0
     stops: int = 0
     gyro_bias_rps: tuple[float, float, float] | None = None
+    #: The camera's own frame interval (median of the last 20 frames) [s] (0: not known yet),
+    #: and the frames not picked at the model's trained interval (:mod:`xirvio_ros.core.frames`).
+    camera_interval_s: float = 0.0
+    skipped_frames: int = 0
 
     def as_dict(self) -> dict[str, object]:
         """Return the snapshot as plain values."""
@@ -177,6 +193,15 @@ def _merge(old: FrameItem, new: FrameItem) -> FrameItem:
     new.imu_t_ns, new.imu = t, v
     new.reset = new.reset or old.reset
     new.dropped_before = old.dropped_before + new.dropped_before + 1
+    return new
+
+
+def _carry_over(skipped: FrameItem, new: FrameItem) -> FrameItem:
+    """Give ``new`` the IMU samples (and reset) of a frame not picked before it."""
+    new.imu_t_ns = np.concatenate([skipped.imu_t_ns, new.imu_t_ns])
+    new.imu = np.concatenate([skipped.imu, new.imu])
+    new.reset = new.reset or skipped.reset
+    new.dropped_before += skipped.dropped_before
     return new
 
 
@@ -221,6 +246,9 @@ class VioRuntime:
             self.estimator.set_camera(cfg.camera)
         self.on_estimate = on_estimate
         self.sync = Synchronizer()
+        #: The frame selection at the trained interval (None: every frame is used).
+        self.selector = FrameSelector(engine.frame_interval_ns) if cfg.frame_selection else None
+        self._carry: FrameItem | None = None  # the IMU of frames not picked, for the next one
         self.drops = Drops() if drops is None else drops
         self._lock = threading.Lock()
         self._queue: deque[FrameItem] = deque()
@@ -337,6 +365,9 @@ class VioRuntime:
         with self._lock:
             self.sync.reset()
             self._queue.clear()
+            self._carry = None
+            if self.selector is not None:
+                self.selector.reset()
 
     def flush(self) -> None:
         """Release every buffered image now (the end of a bag: those without IMU, degraded)."""
@@ -344,7 +375,10 @@ class VioRuntime:
             self._release(flush=True)
 
     def _release(self, flush: bool = False) -> None:
-        for item in self.sync.ready(flush):
+        for ready in self.sync.ready(flush):
+            item = self._picked(ready)
+            if item is None:
+                continue
             if self.cfg.threaded and len(self._queue) >= MAX_PENDING:
                 self.dropped += len(self._queue)
                 while self._queue:
@@ -352,6 +386,19 @@ class VioRuntime:
             self._queue.append(item)
         if self._queue:
             self._wake.notify()
+
+    def _picked(self, item: FrameItem) -> FrameItem | None:
+        """Return ``item`` when it is used at the trained interval (with the IMU carried)."""
+        if self.selector is None:
+            return item
+        if item.reset:
+            self.selector.reset()
+        if self._carry is not None:
+            item, self._carry = _carry_over(self._carry, item), None
+        if self.selector.keep(item.t_ns):
+            return item
+        self._carry = item
+        return None
 
     @property
     def queued_frames(self) -> int:
@@ -478,7 +525,14 @@ class VioRuntime:
             gap_steps=e.gap_steps,
             gap_interval_s=e.gap_interval_s,
             **self._rest_stats(),
+            **self._selection_stats(),
         )
+
+    def _selection_stats(self) -> dict[str, Any]:
+        sel = self.selector
+        if sel is None:
+            return {}
+        return {'camera_interval_s': sel.camera_interval_ns * 1e-9, 'skipped_frames': sel.skipped}
 
     def _rest_stats(self) -> dict[str, Any]:
         rest = self.estimator.rest
