@@ -18,7 +18,7 @@ Writers of synthetic sequences in the KITTI odometry and raw layouts.
 Odometry layout (``ROOT`` = the output folder)::
 
     ROOT/sequences/SS/image_2/000000.png   colour camera (rgb), image_0/ too with gray=True
-    ROOT/sequences/SS/times.txt            seconds from the start, 9 decimals
+    ROOT/sequences/SS/times.txt            seconds from the start, 9 decimals (10 Hz only)
     ROOT/sequences/SS/calib.txt            P0..P3, Tr
     ROOT/sequences/SS/degradations.json    the sidecar
     ROOT/sequences/SS/depth/000000.png     optional, KITTI depth (uint16, metres * 256, 0 = sky)
@@ -29,7 +29,7 @@ Raw layout::
 
     ROOT/DATE/calib_cam_to_cam.txt, calib_imu_to_velo.txt, calib_velo_to_cam.txt
     ROOT/DATE/DATE_drive_NNNN_sync/image_02/{data/0000000000.png, timestamps.txt} (+ image_00)
-    ROOT/DATE/DATE_drive_NNNN_sync/oxts/   10 Hz packets at the image stamps
+    ROOT/DATE/DATE_drive_NNNN_sync/oxts/   one packet at each image stamp (10 Hz, or --fps)
     ROOT/DATE/DATE_drive_NNNN_sync/degradations.json
     ROOT/DATE/DATE_drive_NNNN_extract/oxts/  100 Hz packets (dropped samples are missing packets)
 
