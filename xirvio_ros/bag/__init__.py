@@ -19,6 +19,14 @@ from xirvio_ros import public_face
 
 #: The public API, by the module of this package that holds each name.
 _API = {
+    'bag2kitti': (
+        'Bag2KittiOptions',
+        'Bag2KittiSummary',
+        'bag_to_kitti',
+        'imu_rows',
+        'KITTI_OUTPUT',
+        'undistortion_maps',
+    ),
     'conversion': (
         'BAG_OUTPUT',
         'BagOptions',
@@ -78,6 +86,14 @@ _API = {
         'iter_raw',
         'read_topics',
         'require_topics',
+    ),
+    'references': (
+        'END_SLACK_NS',
+        'gap_reason',
+        'OUTSIDE',
+        'POSE_TYPES',
+        'reference_poses_at',
+        'ReferenceStream',
     ),
     'replay': (
         'replay',

@@ -60,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     data.add_synth(sub)
     data.add_kitti2bag(sub)
     data.add_euroc2bag(sub)
+    data.add_bag2kitti(sub)
     learn.add_model_info(sub)
     learn.add_train(sub)
     learn.add_export(sub)

@@ -296,3 +296,104 @@ def _run_euroc2bag(args: argparse.Namespace) -> int:
     summary = convert_euroc(source, args.out, options, args.overwrite, progress=not args.quiet)
     print('\n'.join(summary.lines()))
     return 0
+
+
+def add_bag2kitti(sub: argparse._SubParsersAction) -> None:
+    from xirvio_ros.core.options import Number, POSE_PART, positive
+
+    p = sub.add_parser(
+        'bag2kitti',
+        help='turn a rosbag2 into training data (KITTI odometry layout)',
+        description="Write the frames of a rosbag2 at the model's frame interval, their camera "
+        'poses from a reference pose topic or TF frame, the IMU in base_link and the '
+        'calibration, in the KITTI odometry layout that xirvio train --data reads.',
+    )
+    p.add_argument('bag', type=Path, help='a rosbag2 folder (mcap or sqlite3)')
+    p.add_argument('-o', '--out', type=Path, required=True, help='output folder to create')
+    every = p.add_mutually_exclusive_group()
+    every.add_argument('--model', type=Path, help='take the frame interval of this .ts model')
+    every.add_argument(
+        '--interval-s', type=positive(10.0), help='the frame interval [s] (default 0.1)'
+    )
+    p.add_argument(
+        '--image-topic', help='sensor_msgs/Image or CompressedImage (default: the only)'
+    )
+    p.add_argument('--imu-topic', help='sensor_msgs/Imu (default: the only one)')
+    p.add_argument(
+        '--camera-info-topic', help='CameraInfo of the images (default: beside the image topic)'
+    )
+    p.add_argument(
+        '--intrinsics', type=_intrinsics, metavar='FX,FY,CX,CY',
+        help='the camera intrinsics in pixels of the images (instead of a CameraInfo topic)',
+    )  # fmt: skip
+    truth = p.add_mutually_exclusive_group()
+    truth.add_argument(
+        '--gt-topic', help='reference poses: nav_msgs/Odometry, geometry_msgs/PoseStamped or '
+        'PoseWithCovarianceStamped (default: the only such topic)',
+    )  # fmt: skip
+    truth.add_argument('--gt-frame', help='reference poses: this child frame of /tf')
+    p.add_argument(
+        '--extrinsic', type=POSE_PART, nargs=7, metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
+        help='camera pose in base_link (default: from /tf_static)',
+    )  # fmt: skip
+    p.add_argument(
+        '--imu-extrinsic', type=POSE_PART, nargs=7,
+        metavar=('X', 'Y', 'Z', 'QX', 'QY', 'QZ', 'QW'),
+        help='IMU pose in base_link; its rotation turns the samples into x forward, y left, '
+        'z up (default: from /tf_static)',
+    )  # fmt: skip
+    p.add_argument(
+        '--max-gap-s', type=Number(float, 0.0, 60.0), default=0.2,
+        help='longest time between the reference poses a frame is interpolated between '
+        '(default 0.2); frames in longer gaps are dropped',
+    )  # fmt: skip
+    p.add_argument('--overwrite', action='store_true', help='replace an earlier bag2kitti output')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.set_defaults(func=_run_bag2kitti)
+
+
+def _intrinsics(text: str) -> tuple[float, float, float, float]:
+    """``fx,fy,cx,cy``: four finite numbers, the focal lengths > 0."""
+    from xirvio_ros.core.camera import pinhole_k
+    from xirvio_ros.core.errors import XirvioError
+
+    try:
+        return pinhole_k(text.split(','), 'intrinsics')
+    except XirvioError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _frame_interval_ns(args: argparse.Namespace) -> int:
+    """Return the frame interval of ``--model``'s metadata, or ``--interval-s`` (0.1 s)."""
+    if args.model is not None:
+        from xirvio_ros.modelfile.load import read_metadata
+
+        return int(round(float(read_metadata(args.model)[1]['frame_interval_s']) * 1e9))
+    return int(round((args.interval_s or 0.1) * 1e9))
+
+
+def _run_bag2kitti(args: argparse.Namespace) -> int:
+    from xirvio_ros.bag.bag2kitti import Bag2KittiOptions, bag_to_kitti, KITTI_OUTPUT, TOOL
+    from xirvio_ros.core.options import pose_option
+    from xirvio_ros.files.checks import check_output
+    from xirvio_ros.files.ownership import owned_by
+
+    check_output(args.out, args.overwrite, [args.bag], replaceable=owned_by(TOOL, KITTI_OUTPUT))
+    options = Bag2KittiOptions(
+        interval_ns=_frame_interval_ns(args),
+        image_topic=args.image_topic,
+        imu_topic=args.imu_topic,
+        camera_info_topic=args.camera_info_topic,
+        intrinsics=args.intrinsics,
+        gt_topic=args.gt_topic,
+        gt_frame=args.gt_frame,
+        t_base_cam=None if args.extrinsic is None else pose_option(args.extrinsic, '--extrinsic'),
+        t_base_imu=(
+            None if args.imu_extrinsic is None
+            else pose_option(args.imu_extrinsic, '--imu-extrinsic')
+        ),
+        max_gap_ns=int(round(args.max_gap_s * 1e9)),
+    )  # fmt: skip
+    summary = bag_to_kitti(args.bag, args.out, options, args.overwrite, progress=not args.quiet)
+    print('\n'.join(summary.lines()))
+    return 0
