@@ -353,3 +353,17 @@ def test_train_reads_what_bag2kitti_writes(capsys, synth_bag, tmp_path):
     assert (tmp_path / 'run' / 'ckpt.pt').is_file()
     log = (tmp_path / 'run' / 'log.csv').read_text().splitlines()
     assert len(log) >= 2, log
+
+
+def test_compressed_images_give_the_raw_images(capsys, synth_odometry, synth_bag, tmp_path):
+    rc, _, err = _run(capsys, 'kitti2bag', synth_odometry, '-o', tmp_path / 'png',
+                      '--compressed', 'png')  # fmt: skip
+    assert rc == 0, err
+    _bag2kitti(capsys, tmp_path / 'png', tmp_path / 'from_png')
+    _bag2kitti(capsys, synth_bag, tmp_path / 'from_raw')
+    names = sorted(p.name for p in (tmp_path / 'from_raw' / 'sequences/00/image_2').iterdir())
+    assert len(names) == 12
+    for name in names:
+        a = cv2.imread(str(tmp_path / 'from_png' / 'sequences/00/image_2' / name), -1)
+        b = cv2.imread(str(tmp_path / 'from_raw' / 'sequences/00/image_2' / name), -1)
+        assert a.shape == (64, 128, 3) and np.array_equal(a, b), name
