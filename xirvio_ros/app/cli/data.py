@@ -313,8 +313,9 @@ def add_bag2kitti(sub: argparse._SubParsersAction) -> None:
     every = p.add_mutually_exclusive_group()
     every.add_argument('--model', type=Path, help='take the frame interval of this .ts model')
     every.add_argument(
-        '--interval-s', type=positive(10.0), help='the frame interval [s] (default 0.1)'
-    )
+        '--interval-s', type=positive(10.0),
+        help='the frame interval [s] (default 0.1); > 0 and <= 10',  # groups add no range
+    )  # fmt: skip
     p.add_argument(
         '--image-topic', help='sensor_msgs/Image or CompressedImage (default: the only)'
     )
