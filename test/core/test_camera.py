@@ -22,6 +22,8 @@ import pytest
 from xirvio_ros.core.camera import (
     CameraWarp,
     canonical_camera,
+    fisheye_image,
+    fisheye_radius,
     Intrinsics,
     kitti_camera,
     parse_camera,
@@ -91,6 +93,50 @@ def test_distortion_is_undistorted_by_the_same_map():
     assert np.abs(c[inner] - b[inner]).mean() > 2 * np.abs(a[inner] - b[inner]).mean()
 
 
+#: A 320 x 240 fisheye of 120 deg across, k1..k4 as a RealSense T265's.
+FISHEYE = Intrinsics(150.0, 150.0, 159.5, 119.5, 320, 240, (-0.0078, 0.045, -0.042, 0.0078), True)
+
+
+def test_a_fisheye_image_warps_to_the_pinhole_view_of_the_same_scene():
+    """A fisheye's image (made from a wide pinhole's) reaches the view as the pinhole's does."""
+    wide = pinhole((180.0, 180.0, 339.5, 199.5), (400, 680))
+    clean = _texture(400, 680, seed=4)
+    seen = fisheye_image(clean, wide, FISHEYE)
+    view = canonical_camera((128, 256))
+    warp = CameraWarp(FISHEYE, view)
+    a = warp.warp(seen).astype(float)
+    b = CameraWarp(wide, view).warp(clean).astype(float)
+    assert warp.coverage == 1.0 and not warp.identity
+    assert np.abs(a - b).mean() < 3.0
+    # Read as a pinhole of the same K (its distortion ignored), the view is far off.
+    naive = CameraWarp(replace(FISHEYE, distortion=(), fisheye=False), view)
+    assert np.abs(naive.warp(seen).astype(float) - b).mean() > 5 * np.abs(a - b).mean()
+
+
+def test_a_narrow_fisheye_reports_the_share_of_the_view_it_sees():
+    """A fisheye narrower than the view: its coverage is that of the lens formula's rays."""
+    narrow = replace(FISHEYE, fx=400.0, fy=400.0)  # 46 x 34 deg: narrower than KITTI's 82 deg
+    view = canonical_camera((128, 256))
+    warp = CameraWarp(narrow, view)
+    v, u = np.mgrid[0:128, 0:256]
+    x, y = (u - view.cx) / view.fx, (v - view.cy) / view.fy
+    r = np.hypot(x, y)
+    scale = fisheye_radius(np.arctan(r), narrow.distortion) / np.maximum(r, 1e-12)
+    px, py = narrow.fx * x * scale + narrow.cx, narrow.fy * y * scale + narrow.cy
+    inside = (px >= -0.5) & (px <= 319.5) & (py >= -0.5) & (py <= 239.5)
+    assert 0.3 < warp.coverage < 0.7
+    assert warp.coverage == pytest.approx(inside.mean(), abs=0.005)
+    out = warp.warp(np.full((240, 320), 200, np.uint8))
+    assert (out > 0).mean() == pytest.approx(warp.coverage, abs=0.03)
+
+
+def test_a_fisheyes_field_of_view_follows_its_lens():
+    hfov, vfov = FISHEYE.fov_deg()
+    assert hfov == pytest.approx(np.degrees(2 * 160 / 150), abs=4.0)  # r = f theta, nearly
+    assert hfov > 120.0 and vfov > 90.0  # a pinhole of this K: 93 x 77 deg
+    assert replace(FISHEYE, fisheye=False, distortion=()).fov_deg()[0] < 95.0
+
+
 @pytest.mark.parametrize(
     ('spec', 'size', 'coverage'),
     [
@@ -127,6 +173,8 @@ def test_an_image_of_another_size_than_its_camera_is_refused():
         (Intrinsics(100.0, 100.0, 5000.0, 50.0, 100, 100), 'far outside'),
         (Intrinsics(100.0, 100.0, 50.0, 50.0, 0, 100), 'image size'),
         (Intrinsics(100.0, 100.0, 50.0, 50.0, 100, 100, (0.1, 0.2)), 'distortion coefficients'),
+        (replace(FISHEYE, distortion=(0.0,) * 5), '5 distortion coefficients of a fisheye'),
+        (replace(FISHEYE, distortion=(0.0, float('inf'), 0.0, 0.0)), 'must be finite'),
     ],
 )
 def test_intrinsics_that_are_not_a_camera_are_refused(cam, match):
@@ -137,6 +185,10 @@ def test_intrinsics_that_are_not_a_camera_are_refused(cam, match):
 def test_describe_round_trips():
     cam = replace(kitti_camera('05'), distortion=(0.1, -0.01, 0.0, 0.0, 0.001))
     assert Intrinsics.from_describe(cam.describe(), 'x') == cam
+    assert 'distortion_model' not in cam.describe()  # the metadata of pinhole cameras as before
+    assert Intrinsics.from_describe(FISHEYE.describe(), 'x') == FISHEYE
+    with pytest.raises(XirvioError, match="distortion_model 'fisheye'"):
+        Intrinsics.from_describe({**FISHEYE.describe(), 'distortion_model': 'fisheye'}, 'x')
     with pytest.raises(XirvioError, match='expected'):
         Intrinsics.from_describe({'k': [1, 2]}, 'metadata camera')
 

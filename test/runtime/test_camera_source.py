@@ -49,7 +49,7 @@ def test_camera_info_gives_k_d_and_size():
         (_info(k=[700, 5, 600, 0, 700, 180, 0, 0, 1]), 'not a pinhole matrix'),
         (_info(k=[700, 0, 600, 0, 700, 180, 0, 0, 2]), 'not a pinhole matrix'),
         (_info(k=[np.nan, 0, 600, 0, 700, 180, 0, 0, 1]), 'finite'),
-        (_info(d=[0.1, 0, 0, 0], model='equidistant'), "'equidistant' is not supported"),
+        (_info(d=[0.1, 0, 0, 0], model='fov'), "'fov' is not supported"),  # equidistant is
         (_info(width=0), 'image size'),
     ],
 )

@@ -33,6 +33,7 @@ folder and renamed when complete.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+import math
 from pathlib import Path
 import time
 from typing import Any
@@ -147,7 +148,10 @@ def _load(
 
 
 def _frame_events(
-    source: KittiSource, options: BagOptions, shape: list[tuple[int, int]]
+    source: KittiSource,
+    options: BagOptions,
+    shape: list[tuple[int, int]],
+    fisheye_k: tuple[float, float, float, float] | None = None,
 ) -> Iterator[Event]:
     f = source.frames
     frame_id = camera_frame(f.camera)
@@ -171,7 +175,8 @@ def _frame_events(
         else:
             msg = m.compressed_image(_TYPES, t, frame_id, pixels, fmt, options.jpeg_quality)
             yield t, 0, image_topic, msg
-        yield t, 0, info_topic, m.camera_info(_TYPES, t, frame_id, out_hw, projection)
+        info = m.camera_info(_TYPES, t, frame_id, out_hw, projection, fisheye_k)
+        yield t, 0, info_topic, info
 
 
 def _static_tf(source: KittiSource) -> Any:
@@ -266,9 +271,13 @@ def convert(
     options: BagOptions = BagOptions(),
     overwrite: bool = False,
     progress: bool = True,
+    fisheye_k: tuple[float, float, float, float] | None = None,
 ) -> BagSummary:
     """
     Write ``source`` as a rosbag2 at ``out``.
+
+    ``fisheye_k``: the source's images are a fisheye's (its calibration's ``K`` with these
+    ``k1 k2 k3 k4``, OpenCV's fisheye model); the CameraInfo says so (``equidistant``).
 
     Raises
     ------
@@ -280,11 +289,15 @@ def convert(
     options.check()
     check_finite(source)
     check_stamps(source)
+    if fisheye_k is not None and not (
+        len(fisheye_k) == 4 and all(math.isfinite(float(v)) for v in fisheye_k)
+    ):
+        raise XirvioError(f'fisheye coefficients {list(fisheye_k)}: expected 4 finite k1..k4')
     began = time.perf_counter()
     shape: list[tuple[int, int]] = []
     plan = _plan(source, options.image_format is not None)
     streams = [
-        _frame_events(source, options, shape),
+        _frame_events(source, options, shape, fisheye_k),
         _imu_events(source),
         _truth_events(source),
     ]

@@ -20,12 +20,18 @@ at the model's image size, i.e. KITTI's field of view (81.6 x 28.3 deg) on 256 x
 which are not square (fx 296.6, fy 489.4). A KITTI image resized to 256 x 512, as the paper feeds
 it, *is* that view, so KITTI input stays what it was; any other camera is warped into it.
 
-:class:`CameraWarp` maps an image of a real camera (:class:`Intrinsics`: ``K``, plumb-bob or
-rational distortion, size) into the canonical view at the size the flow runs on
+:class:`CameraWarp` maps an image of a real camera (:class:`Intrinsics`: ``K``, plumb-bob,
+rational or fisheye distortion, size) into the canonical view at the size the flow runs on
 (``view``): a source much finer than the view is first shrunk per axis with area averaging (no
 aliasing), then one ``cv2.remap`` (maps built once per camera by
-``cv2.initUndistortRectifyMap``) undistorts and re-projects it. Parts of the canonical view the
-camera does not see are black; :attr:`CameraWarp.coverage` is the share it does see.
+``cv2.initUndistortRectifyMap``, or ``cv2.fisheye.initUndistortRectifyMap`` for a fisheye)
+undistorts and re-projects it. Parts of the canonical view the camera does not see are black;
+:attr:`CameraWarp.coverage` is the share it does see, for a fisheye as for a pinhole camera.
+
+A fisheye (CameraInfo's ``equidistant``, OpenCV's fisheye model, Kannala-Brandt with four
+coefficients) maps a ray at ``theta`` from the optical axis to the radius
+``f theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)`` (in pixels along each
+axis's focal length); its ``K`` is the pinhole matrix of that formula.
 
 Pixel convention: pixel centres at integer coordinates, as OpenCV and ``sensor_msgs/CameraInfo``;
 scaling an image by ``s`` maps ``c`` to ``(c + 0.5) s - 0.5``.
@@ -39,7 +45,7 @@ from typing import Any
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from xirvio_ros.core.errors import XirvioError
 
 
@@ -55,8 +61,10 @@ KITTI_CAMERAS: dict[str, tuple[float, float, float, int, int]] = {
 CANONICAL_SOURCE = '00'
 #: Below this share of the canonical view covered, the runtime warns.
 COVERAGE_WARN = 0.8
+#: CameraInfo's name of the fisheye model (OpenCV's ``cv2.fisheye``: k1 k2 k3 k4).
+EQUIDISTANT = 'equidistant'
 #: Distortion models the warp undistorts (``sensor_msgs/CameraInfo`` names).
-DISTORTION_MODELS = ('plumb_bob', 'rational_polynomial')
+DISTORTION_MODELS = ('plumb_bob', 'rational_polynomial', EQUIDISTANT)
 #: The focal lengths a real camera can have [px]: below 1 px a pixel sees more than 90 deg,
 #: above 1e6 px less than a millidegree (a CameraInfo of 1e-300 px or 1e300 px is no camera).
 MIN_FOCAL_PX = 1.0
@@ -66,13 +74,16 @@ MAX_FOCAL_PX = 1e6
 @dataclass(frozen=True)
 class Intrinsics:
     """
-    A pinhole camera with optional distortion.
+    A pinhole camera with optional distortion, or a fisheye.
 
     Attributes
     ----------
         fx, fy, cx, cy: Focal lengths and principal point [px].
         width, height: Image size [px].
         distortion: OpenCV-ordered coefficients ``k1 k2 p1 p2 [k3 [k4 k5 k6]]``; empty: none.
+            For a fisheye: its four ``k1 k2 k3 k4``.
+        fisheye: The lens is a fisheye (``equidistant``; module doc), not a pinhole: four
+            coefficients, all zero meaning ``r = f theta``.
 
     """
 
@@ -83,6 +94,7 @@ class Intrinsics:
     width: int
     height: int
     distortion: tuple[float, ...] = ()
+    fisheye: bool = False
 
     @property
     def k(self) -> NDArray[np.float64]:
@@ -115,22 +127,30 @@ class Intrinsics:
         )
 
     def fov_deg(self) -> tuple[float, float]:
-        """Return the horizontal and vertical field of view of the pinhole part [deg]."""
-        h = math.atan((self.cx + 0.5) / self.fx) + math.atan(
-            (self.width - 0.5 - self.cx) / self.fx
-        )
-        v = math.atan((self.cy + 0.5) / self.fy) + math.atan(
-            (self.height - 0.5 - self.cy) / self.fy
-        )
+        """Return the horizontal and vertical field of view [deg] (a pinhole's: its K only)."""
+        angle = self._fisheye_angle if self.fisheye else math.atan
+        h = angle((self.cx + 0.5) / self.fx) + angle((self.width - 0.5 - self.cx) / self.fx)
+        v = angle((self.cy + 0.5) / self.fy) + angle((self.height - 0.5 - self.cy) / self.fy)
         return math.degrees(h), math.degrees(v)
 
+    def _fisheye_angle(self, r: float) -> float:
+        """Return the angle from the axis [rad] of the fisheye's normalised radius ``r``."""
+        theta = np.linspace(0.0, math.pi, 4097)
+        radius = fisheye_radius(theta, self.distortion)
+        falls = np.flatnonzero(np.diff(radius) <= 0)
+        end = len(theta) if falls.size == 0 else int(falls[0]) + 1  # the lens's rising part
+        return float(np.interp(r, radius[:end], theta[:end]))
+
     def describe(self) -> dict[str, Any]:
-        """Return plain types: ``k`` ``[fx, fy, cx, cy]``, ``size`` ``[h, w]``, ``distortion``."""
-        return {
+        """Return plain types: ``k``, ``size`` ``[h, w]``, ``distortion``, a fisheye's model."""
+        out: dict[str, Any] = {
             'k': [self.fx, self.fy, self.cx, self.cy],
             'size': [self.height, self.width],
             'distortion': list(self.distortion),
         }
+        if self.fisheye:
+            out['distortion_model'] = EQUIDISTANT
+        return out
 
     def check(self, where: str) -> Intrinsics:
         """Return ``self``; raise :class:`XirvioError` (naming ``where``) if not a camera."""
@@ -154,6 +174,11 @@ class Intrinsics:
                 f'{where}: principal point ({self.cx:.6g}, {self.cy:.6g}) is far outside the '
                 f'{self.width}x{self.height} image: are K and the image size of the same camera?'
             )
+        if self.fisheye and len(self.distortion) != 4:
+            raise XirvioError(
+                f'{where}: {len(self.distortion)} distortion coefficients of a fisheye; expected '
+                f'4 ({EQUIDISTANT}: k1 k2 k3 k4)'
+            )
         if len(self.distortion) not in (0, 4, 5, 8):
             raise XirvioError(
                 f'{where}: {len(self.distortion)} distortion coefficients; expected 0, 4, 5 '
@@ -168,11 +193,17 @@ class Intrinsics:
             fx, fy, cx, cy = (float(v) for v in data['k'])
             height, width = (int(v) for v in data['size'])
             dist = tuple(float(v) for v in data.get('distortion', ()))
-        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            model = data.get('distortion_model', '')
+        except (KeyError, TypeError, ValueError, OverflowError, AttributeError) as exc:
             raise XirvioError(
                 f"{where}: expected {{'k': [fx, fy, cx, cy], 'size': [h, w]}}, got {_short(data)}"
             ) from exc
-        return Intrinsics(fx, fy, cx, cy, width, height, dist).check(where)
+        if model not in ('', EQUIDISTANT):
+            raise XirvioError(
+                f'{where}: distortion_model {_short(model)}: expected {EQUIDISTANT!r} or none'
+            )
+        fisheye = model == EQUIDISTANT
+        return Intrinsics(fx, fy, cx, cy, width, height, dist, fisheye).check(where)
 
 
 def kitti_camera(sequence: str = CANONICAL_SOURCE) -> Intrinsics:
@@ -188,6 +219,14 @@ def kitti_camera(sequence: str = CANONICAL_SOURCE) -> Intrinsics:
 def canonical_camera(size_hw: tuple[int, int]) -> Intrinsics:
     """Return the canonical camera at ``size_hw``: KITTI 00's field of view on that many pixels."""
     return kitti_camera().resized(int(size_hw[0]), int(size_hw[1]))
+
+
+def fisheye_radius(theta_rad: ArrayLike, k: tuple[float, ...]) -> NDArray[np.float64]:
+    """Return the normalised radius of rays at ``theta_rad`` through a fisheye of ``k1..k4``."""
+    t = np.asarray(theta_rad, dtype=np.float64)
+    t2 = t * t
+    k1, k2, k3, k4 = (float(v) for v in k) if k else (0.0,) * 4
+    return t * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
 
 
 def plausible_focal(f_px: float) -> bool:
@@ -267,6 +306,19 @@ def _short(value: Any) -> str:
     return text if len(text) <= 120 else text[:117] + '...'
 
 
+def _undistort_maps(
+    source: Intrinsics, view: Intrinsics
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Return the ``[H, W]`` source x and y of each pixel of ``view`` (OpenCV's maps)."""
+    dist = np.asarray(source.distortion, dtype=np.float64)
+    size = (view.width, view.height)
+    if not source.fisheye:
+        return cv2.initUndistortRectifyMap(source.k, dist, None, view.k, size, cv2.CV_32FC1)
+    return cv2.fisheye.initUndistortRectifyMap(
+        source.k, dist.reshape(4, 1), np.eye(3), view.k, size, cv2.CV_32FC1
+    )
+
+
 class CameraWarp:
     """
     Warps images of one camera into a target (canonical) view; built once per camera.
@@ -287,9 +339,7 @@ class CameraWarp:
         self._pre_wh = (pre_w, pre_h) if (pre_w, pre_h) != (source.width, source.height) else None
         pre = source.scaled(pre_w / source.width, pre_h / source.height)
         pre = replace(pre, width=pre_w, height=pre_h)
-        dist = np.asarray(source.distortion, dtype=np.float64)
-        size = (view.width, view.height)
-        mx, my = cv2.initUndistortRectifyMap(pre.k, dist, None, view.k, size, cv2.CV_32FC1)
+        mx, my = _undistort_maps(pre, view)
         inside = (mx >= -0.5) & (mx <= pre_w - 0.5) & (my >= -0.5) & (my <= pre_h - 0.5)
         #: Share of the view that the camera sees (0..1).
         self.coverage = float(inside.mean())
@@ -317,3 +367,31 @@ class CameraWarp:
         return cv2.remap(
             img, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
         )
+
+
+def fisheye_image(
+    image: NDArray[np.uint8], pinhole_camera: Intrinsics, fisheye: Intrinsics
+) -> NDArray[np.uint8]:
+    """
+    Return what ``fisheye`` sees of a scene that ``pinhole_camera`` imaged as ``image``.
+
+    Synthetic fisheye data: each fisheye pixel's ray (the lens formula inverted on its rising
+    part, not OpenCV's) is looked up in the pinhole image, bilinearly; rays the pinhole does not
+    see (beyond its image, or 89 deg or more off its axis) are black. Both cameras share their
+    optical centre and axes.
+    """
+    if not fisheye.fisheye or pinhole_camera.fisheye:
+        raise XirvioError('fisheye_image: expected a pinhole camera and a fisheye')
+    v, u = np.indices((fisheye.height, fisheye.width), dtype=np.float64)
+    x, y = (u - fisheye.cx) / fisheye.fx, (v - fisheye.cy) / fisheye.fy
+    r = np.hypot(x, y)
+    theta = np.linspace(0.0, math.radians(89.0), 4097)
+    radius = fisheye_radius(theta, fisheye.distortion)
+    falls = np.flatnonzero(np.diff(radius) <= 0)
+    end = len(theta) if falls.size == 0 else int(falls[0]) + 1
+    t = np.interp(r, radius[:end], theta[:end], right=np.nan)
+    scale = np.divide(np.tan(t), r, out=np.ones_like(r), where=r > 0)  # pinhole over fisheye
+    mx = (pinhole_camera.fx * x * scale + pinhole_camera.cx).astype(np.float32)
+    my = (pinhole_camera.fy * y * scale + pinhole_camera.cy).astype(np.float32)
+    mx[~np.isfinite(mx)], my[~np.isfinite(my)] = -1e6, -1e6
+    return cv2.remap(image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)

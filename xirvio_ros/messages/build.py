@@ -199,9 +199,10 @@ def camera_info(
     frame_id: str,
     size_hw: tuple[int, int],
     projection: ArrayLike,
+    fisheye_k: ArrayLike | None = None,
 ) -> Any:
     """
-    Return a ``sensor_msgs/CameraInfo`` of a rectified monocular camera.
+    Return a ``sensor_msgs/CameraInfo`` of a rectified monocular camera (or of a fisheye).
 
     Parameters
     ----------
@@ -217,6 +218,9 @@ def camera_info(
         ``[3, 4]`` rectified projection; ``K`` is its left 3x3, ``R`` identity (the
         images are already rectified), distortion zero (plumb_bob). The monocular convention
         ``Tx = Ty = 0`` holds: each camera has its own frame in TF.
+    fisheye_k
+        ``k1 k2 k3 k4``: the images are a fisheye's of that ``K`` (``equidistant``, OpenCV's
+        fisheye model) and ``D`` is these four.
 
     """
     p = np.asarray(projection, dtype=np.float64).reshape(3, 4).copy()
@@ -225,8 +229,8 @@ def camera_info(
         header=header(types, t_ns, frame_id),
         height=size_hw[0],
         width=size_hw[1],
-        distortion_model='plumb_bob',
-        d=np.zeros(5),
+        distortion_model='plumb_bob' if fisheye_k is None else 'equidistant',
+        d=np.zeros(5) if fisheye_k is None else np.asarray(fisheye_k, np.float64).reshape(4),
         k=p[:, :3].reshape(-1).copy(),
         r=np.eye(3).reshape(-1),
         p=p.reshape(-1),

@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 from xirvio_ros.core.camera import (
     DISTORTION_MODELS,
+    EQUIDISTANT,
     Intrinsics,
     MAX_FOCAL_PX,
     MIN_FOCAL_PX,
@@ -313,7 +314,9 @@ def camera_info_intrinsics(msg: Any, where: str = 'camera_info') -> Intrinsics:
     The images are the ones ``K`` and ``D`` describe (``image_raw``, or rectified images with
     zero ``D``, as ``xirvio kitti2bag`` writes). ``K`` must be a pinhole matrix (no skew, last
     row ``0 0 1``) with focal lengths a camera can have (1 to 1e6 px); binning and a region of
-    interest are refused (not handled).
+    interest are refused (not handled). An ``equidistant`` camera is a fisheye whatever its
+    ``D``: ``D`` is its ``k1 k2 k3 k4`` (a fifth zero, as the RealSense driver writes, is
+    dropped).
 
     Raises
     ------
@@ -354,7 +357,10 @@ def camera_info_intrinsics(msg: Any, where: str = 'camera_info') -> Intrinsics:
         raise BadMessageError(
             'camera_info: D not finite', f'{where}: distortion D must be finite, got {_numbers(d)}'
         )
-    if np.any(d != 0.0) and model not in DISTORTION_MODELS:
+    fisheye = model == EQUIDISTANT
+    if fisheye:
+        d = _fisheye_coefficients(d, where)
+    elif np.any(d != 0.0) and model not in DISTORTION_MODELS:
         raise BadMessageError(
             'camera_info: distortion model not supported',
             f'{where}: distortion model {_short_text(model)!r} is not supported (expected '
@@ -371,18 +377,31 @@ def camera_info_intrinsics(msg: Any, where: str = 'camera_info') -> Intrinsics:
             'camera_info: region of interest not supported',
             f'{where}: a region of interest ({roi.width}x{roi.height}) is not supported',
         )
-    dist = tuple(float(v) for v in d) if np.any(d != 0.0) else ()
+    dist = tuple(float(v) for v in d) if fisheye or np.any(d != 0.0) else ()
     if dist and len(dist) not in (4, 5, 8):
         dist = (dist + (0.0,) * 8)[: 8 if len(dist) > 5 else 5]
     cam = Intrinsics(
         float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]),
-        int(msg.width), int(msg.height), dist,
+        int(msg.width), int(msg.height), dist, fisheye,
     )  # fmt: skip
     try:
         return cam.check(where)
     except XirvioError as exc:  # the size, or a principal point outside it
         reason = 'camera_info: size or principal point implausible'
         raise BadMessageError(reason, str(exc)) from exc
+
+
+def _fisheye_coefficients(d: NDArray[np.float64], where: str) -> NDArray[np.float64]:
+    """Return an ``equidistant`` D as its four ``k1 k2 k3 k4`` (refused if not four)."""
+    if d.size == 5 and d[4] == 0.0:
+        return d[:4]
+    if d.size != 4:
+        raise BadMessageError(
+            'camera_info: equidistant D not 4 numbers',
+            f'{where}: distortion model {EQUIDISTANT} needs D = [k1, k2, k3, k4] (OpenCV '
+            f'fisheye), got {d.size} numbers {_numbers(d)}',
+        )
+    return d
 
 
 def _short_text(text: str, most: int = 40) -> str:
