@@ -28,6 +28,7 @@ _API = {
     'checkpoint': (
         'checkpoint_config',
         'CKPT_FORMAT',
+        'init_checkpoint',
         'load_weights',
         'model_from_checkpoint',
         'read_checkpoint',

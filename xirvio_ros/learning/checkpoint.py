@@ -20,6 +20,12 @@ dict) written with ``torch.save``. It is read with ``torch.load(weights_only=Tru
 unpickler builds nothing else, so a file crafted to run code when it is unpickled is refused
 before any of it runs. Train (``--resume``), export and eval read checkpoints only through
 :func:`read_checkpoint`.
+
+A fine-tune (``xirvio train --init``) starts from a checkpoint or from an exported model file
+(:func:`init_checkpoint`): the file is loaded through the model file's checks (its operators,
+its metadata contract, a smoke test), and its networks and model configuration become a
+checkpoint's. Optimiser state and the training options are not in a model file and start
+afresh.
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.files.atomic import write_bytes_atomic
 from xirvio_ros.model.config import XirvioConfig
 from xirvio_ros.model.xirvio import Xirvio
-from xirvio_ros.modelfile.load import is_torchscript
+from xirvio_ros.modelfile.load import is_torchscript, load_exported
 
 
 CKPT_FORMAT = 1
@@ -169,3 +175,42 @@ def load_weights(model: torch.nn.Module, ckpt: dict[str, Any], path: str | Path)
             f'{path}: the weights do not fit this version of the model: {", ".join(parts)}; '
             f'written by xirvio {version}, so train again or use that version'
         )
+
+
+def init_checkpoint(path: str | Path) -> dict[str, Any]:
+    """
+    Return the checkpoint a fine-tune starts from: ``path``'s, or an exported model file's.
+
+    Raises
+    ------
+    XirvioError
+        For a file that is neither, fails the model file's checks, or whose networks do not
+        fit this version of the model.
+
+    """
+    p = Path(path)
+    if not p.is_file() or not is_torchscript(p):
+        return read_checkpoint(p)
+    module, meta = load_exported(p)  # the checks of every model file: it is untrusted input
+    cfg = checkpoint_config({'config': meta['config']}, p)
+    own = Xirvio(cfg).state_dict()
+    state = {k.removeprefix('model.'): v.detach().clone() for k, v in module.state_dict().items()}
+    ckpt = {
+        'format': CKPT_FORMAT,
+        'config': cfg.to_dict(),
+        'train': {'dis_preset': meta['flow_backend'].get('preset')},
+        'model': {k: state[k] for k in own if k in state},
+        'state': {'step': int(meta.get('training', {}).get('steps', 0))},
+        'frame_interval_s': float(meta['frame_interval_s']),
+        'package_version': meta.get('package_version', 'unknown'),
+    }
+    missing = sorted(set(own) - set(ckpt['model']))
+    if missing:
+        raise XirvioError(
+            f'{p}: the model file lacks {len(missing)} weight(s) of this version of the model '
+            f'(e.g. {missing[0]}); fine-tune from its training checkpoint, or train anew'
+        )
+    bad = _non_finite(ckpt['model'])
+    if bad is not None:
+        raise XirvioError(f'{p}: weight {bad} holds NaN or infinite values')
+    return ckpt

@@ -19,6 +19,7 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+import zipfile
 
 import numpy as np
 import pytest
@@ -113,6 +114,47 @@ def test_init_refuses_another_flow(synth_odometry, tmp_path):
     ):
         train(cfg)
     assert not (tmp_path / 'tune').exists()  # nothing written
+
+
+def test_finetune_starts_from_an_exported_model_file_and_takes_its_settings(
+    synth_odometry, tmp_path
+):
+    # A model file is all a user has (the shipped one): the fine-tune reads its networks and
+    # configuration through the model file's checks, and its flow grid (32x64 here, not the
+    # recipe's 64x128) without being told.
+    first = tmp_path / 'first'
+    train(_cfg(synth_odometry, first, tmp_path / 'c', max_steps=2, flow_hw=(32, 64),
+               imu_10hz_fraction=0.0))  # fmt: skip
+    model_file = tmp_path / 'model.ts'
+    assert main(['export', str(first / 'ckpt.pt'), '-o', str(model_file)]) == 0
+    base, base_ckpt = model_from_checkpoint(first / 'ckpt.pt')
+    tune = tmp_path / 'tune'
+    args = ['train', '--recipe', 'finetune', '--init', str(model_file), '--data',
+            str(synth_odometry), '--out', str(tune), '--max-steps', '2', '--batch', '4',
+            '--iterations', '3', '--lr', '1e-12', '--critic-stage', '0', '--cache',
+            str(tmp_path / 'c'), '--quiet', '--imu-10hz-fraction', '0']  # fmt: skip
+    assert main(args) == 0
+    tuned, ckpt = model_from_checkpoint(tune / 'ckpt.pt')
+    assert ckpt['config'] == base_ckpt['config'] and ckpt['train']['recipe'] == 'finetune'
+    assert ckpt['train']['flow_hw'] in ([32, 64], (32, 64))
+    for name, value in base.named_parameters():  # (BatchNorm's running statistics move)
+        torch.testing.assert_close(tuned.state_dict()[name], value, msg=name)
+
+
+def test_finetune_needs_a_model_and_refuses_a_file_that_is_not_one(
+    synth_odometry, tmp_path, capsys
+):
+    args = ['train', '--recipe', 'finetune', '--data', str(synth_odometry), '--out',
+            str(tmp_path / 'tune'), '--max-steps', '1', '--quiet']  # fmt: skip
+    assert main(args) == 1
+    assert 'give --init MODEL.ts' in capsys.readouterr().err
+    fake = tmp_path / 'fake.ts'
+    with zipfile.ZipFile(fake, 'w') as z:  # a zip, as a .ts is, holding no model
+        z.writestr('fake/data.txt', 'nothing')
+    assert main([*args, '--init', str(fake)]) == 1
+    err = capsys.readouterr().err
+    assert str(fake) in err and 'Traceback' not in err
+    assert not (tmp_path / 'tune').exists()
 
 
 def test_training_lowers_pose_loss(synth_odometry, tmp_path):

@@ -112,6 +112,18 @@ def test_the_shipped_recipe_is_ranked_with_four_changes():
     assert set(shipped) == set(ranked)
 
 
+def test_the_finetune_recipe_is_the_shipped_one_at_the_rate_of_its_fine_tunes():
+    shipped, tune = RECIPES['xirvio_ros'], RECIPES['finetune']
+    changed = {k: v for k, v in tune.items() if shipped[k] != v}
+    assert changed == {
+        'lr': 1e-4, 'gamma': 0.95, 'policy_loss': 1.0, 'patience': 4, 'critic_stage': 200,
+    }  # fmt: skip
+    with pytest.raises(XirvioError, match='give --init MODEL.ts'):
+        train_config('finetune', data=[Path('d')], out=Path('o'))
+    cfg = train_config('finetune', data=[Path('d')], out=Path('o'), init=Path('m.ts'))
+    assert (cfg.recipe, cfg.lr, cfg.init) == ('finetune', 1e-4, Path('m.ts'))
+
+
 def test_every_recipe_sets_the_same_fields_and_only_fields():
     names = {f.name for f in fields(TrainConfig)}
     for name, recipe in RECIPES.items():

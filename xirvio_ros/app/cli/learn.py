@@ -131,7 +131,9 @@ def add_train(sub: argparse._SubParsersAction) -> None:
         'critic; lr 1e-4, batch 64, I 16); ranked (the default, what xirvio train ran before '
         'recipes had names): XIRVIO-tiny, DIS flow, the gyro start pose, the centred critic that '
         'ranks the iterations; xirvio_ros (the shipped model, xirvio bench learn): ranked with '
-        '--pose-norm, --rotation-scale 100, --lr 1e-3, --critic-stage 400',
+        '--pose-norm, --rotation-scale 100, --lr 1e-3, --critic-stage 400; finetune (needs '
+        "--init): a user's fine-tune of a trained model, its variant, flow and view, at lr 1e-4 "
+        'with a 200-step critic stage (docs/training.md)',
     )
     p.add_argument(
         '--seqs',
@@ -271,8 +273,9 @@ def add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         '--init',
         type=Path,
-        help="a fine-tune: start a new run from this checkpoint's networks and model "
-        'configuration (optimisers and schedules start afresh)',
+        help='a fine-tune: start a new run from the networks and model configuration of this '
+        'checkpoint or exported model file (MODEL.ts, e.g. models/xirvio_synth.ts; checked as '
+        'every model file is); optimisers and schedules start afresh',
     )
     p.add_argument('--device', default='auto', help='auto (CUDA if any), cpu or cuda')
     p.add_argument('--quiet', action='store_true', help='no progress bars')

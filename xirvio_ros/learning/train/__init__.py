@@ -52,7 +52,7 @@ _API = {
         'STAGE_FIELDS',
         'StageLog',
     ),
-    'loop': ('train',),
+    'loop': ('adopt_model_settings', 'train'),
     'losses': (
         'adversarial_loss',
         'bias_losses',
@@ -67,6 +67,8 @@ _API = {
     'prior': ('fit_prior',),
     'recipes': (
         'DEFAULT_RECIPE',
+        'FINETUNE',
+        'FROM_MODEL',
         'RECIPES',
         'train_config',
     ),

@@ -38,20 +38,27 @@ writes it into the model file, where the runtime reads it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from pathlib import Path
 import time
+from typing import Any
 
 from tqdm import tqdm
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.files.lock import run_lock
 from xirvio_ros.files.ownership import not_owned, read_manifest, write_manifest
-from xirvio_ros.learning.checkpoint import checkpoint_config, load_weights, read_checkpoint
+from xirvio_ros.learning.checkpoint import (
+    checkpoint_config,
+    init_checkpoint,
+    load_weights,
+    read_checkpoint,
+)
 from xirvio_ros.learning.train.config import TrainConfig
 from xirvio_ros.learning.train.critic_stage import stage_changes, stage_reserve_s
 from xirvio_ros.learning.train.distributed import init_distributed, world
 from xirvio_ros.learning.train.logs import RunLog, StageLog
+from xirvio_ros.learning.train.recipes import FROM_MODEL
 from xirvio_ros.learning.train.trainer import load_data, model_config, Trainer
 from xirvio_ros.learning.windows import split_validation, WindowSet
 
@@ -109,6 +116,8 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
         raise XirvioError(f'{ckpt_path} exists; pass --resume to continue, or another --out')
     if not resume:
         _check_new_run(out)
+    if cfg.init is not None and cfg.recipe in FROM_MODEL and not resume:
+        cfg = adopt_model_settings(cfg, init_checkpoint(cfg.init))
     data, val = split_validation(load_data(cfg), cfg.val_fraction)
     _check_batch(cfg, len(data))
     if resume:
@@ -180,6 +189,20 @@ def _calibrate(cfg: TrainConfig, trainer: Trainer, ckpt_path: Path) -> str:
     )
 
 
+def adopt_model_settings(cfg: TrainConfig, ckpt: dict[str, Any]) -> TrainConfig:
+    """Return ``cfg`` with the variant, flow and view of the model it fine-tunes (``ckpt``)."""
+    model = ckpt['config']
+    view = tuple(model.get('view_hw') or (0, 0))
+    return replace(
+        cfg,
+        variant=str(model['variant']),
+        flow=str(model['flow_backend']),
+        flow_hw=tuple(model['flow_input_hw']),
+        view_hw=view if view != (0, 0) else None,
+        dis_preset=str(ckpt.get('train', {}).get('dis_preset') or cfg.dis_preset),
+    )
+
+
 def _initialised(cfg: TrainConfig, data: WindowSet, val: WindowSet | None, init: Path) -> Trainer:
     """
     Return a new run's trainer whose networks are those of the checkpoint ``init`` (a fine-tune).
@@ -188,7 +211,7 @@ def _initialised(cfg: TrainConfig, data: WindowSet, val: WindowSet | None, init:
     stay; ``rotation_iterations`` may be given anew); the flows of this run must be those it
     was trained on, so its flow settings must be this run's.
     """
-    ckpt = read_checkpoint(init)
+    ckpt = init_checkpoint(init)  # a checkpoint or an exported model file
     model_cfg = checkpoint_config(ckpt, init)
     mine = model_config(cfg, data)
     options = {'flow_backend': '--flow', 'flow_input_hw': '--flow-size', 'variant': '--variant'}

@@ -27,6 +27,12 @@ Named training recipes: :class:`~xirvio_ros.learning.train.config.TrainConfig` p
   the gyro start pose and the centred critic that also ranks each window's iterations.
 - ``xirvio_ros``: the shipped model's (``xirvio bench learn``): ``ranked`` with per-component
   pose normalisation, rotation entering the networks 100x, lr 1e-3 and a 400-step critic stage.
+- ``finetune``: a user's fine-tune of a trained model (``--init MODEL.ts`` or a checkpoint, which
+  it needs): the shipped model's settings at lr 1e-4 (its last fine-tunes': iteration weights'
+  base 0.95, the policy loss), with the variant, flow and view taken from the ``--init`` model,
+  a plateau patience of 4 validation rounds (200 steps), a 200-step critic stage, and the
+  uncertainty calibrated at the end on the held-out tail (10 %) of every sequence of the user's
+  data.
 
 Each departure from the paper is a flag of ``xirvio train``; ``docs/deviations.md`` says why
 each is there and what it measured.
@@ -100,10 +106,21 @@ XIRVIO_ROS: Mapping[str, Any] = MappingProxyType({
     'critic_stage': 400,
 })  # fmt: skip
 
+FINETUNE: Mapping[str, Any] = MappingProxyType({
+    **XIRVIO_ROS,
+    'lr': 1e-4,  # the shipped model's own fine-tunes' rate
+    'gamma': 0.95,  # as its last two fine-tunes: iterations that converge early
+    'policy_loss': 1.0,  # as its last fine-tune: the flow weight low on degraded frames
+    'patience': 4,  # a short run: the rate halves after 200 steps without a better validation
+    'critic_stage': 200,  # the critic refreshed on the fine-tuned generator, inside the time
+})  # fmt: skip
+
 #: Every recipe by name.
 RECIPES: Mapping[str, Mapping[str, Any]] = MappingProxyType(
-    {'paper': PAPER, 'ranked': RANKED, 'xirvio_ros': XIRVIO_ROS}
+    {'paper': PAPER, 'ranked': RANKED, 'xirvio_ros': XIRVIO_ROS, 'finetune': FINETUNE}
 )
+#: The recipes that start from a trained model (``--init``), and take its model settings.
+FROM_MODEL = ('finetune',)
 #: What ``xirvio train`` uses without ``--recipe``: the training it ran before recipes had names.
 DEFAULT_RECIPE = 'ranked'
 
@@ -123,4 +140,9 @@ def train_config(recipe: str, **values: Any) -> TrainConfig:
     """
     if recipe not in RECIPES:
         raise XirvioError(f'recipe {recipe!r}: expected one of {", ".join(RECIPES)}')
+    if recipe in FROM_MODEL and values.get('init') is None:
+        raise XirvioError(
+            f'--recipe {recipe} fine-tunes a trained model: give --init MODEL.ts (an exported '
+            'model file, such as models/xirvio_synth.ts) or --init RUN/ckpt.pt'
+        )
     return TrainConfig(**{**RECIPES[recipe], **values, 'recipe': recipe})
