@@ -389,6 +389,7 @@ def replay(
     adaptive: Adaptive | None = None,
     native_iterations: bool = True,
     rest_detection: bool = True,
+    frame_selection: bool = True,
 ) -> ReplaySummary:
     """
     Replay ``bag`` through the runtime with ``model``; write ``out`` when given.
@@ -399,8 +400,10 @@ def replay(
     many ran. ``native_iterations``: G_T's iterations by the compiled kernel where it can
     (:mod:`xirvio_ros.modelfile.native`; the summary says which ran them). ``rest_detection``:
     hold the pose at rest and learn the gyro's bias there (:mod:`xirvio_ros.runtime.rest`).
-    With the default ``truth_topic`` absent, the bag's one pose topic is the truth, if it has
-    exactly one (``xirvio euroc2bag``'s).
+    ``frame_selection``: use the frames at the model's trained interval (False: every frame, as
+    a step of that interval; :mod:`xirvio_ros.core.frames`). With the default ``truth_topic``
+    absent, the bag's one pose topic is the truth, if it has exactly one (``xirvio
+    euroc2bag``'s).
     """
     bag = Path(bag)
     if out is not None:  # before the pass: a refused output fails at once
@@ -451,6 +454,7 @@ def replay(
                 adaptive=adaptive,
                 native_iterations=native_iterations,
                 rest_detection=rest_detection,
+                frame_selection=frame_selection,
             )
             return VioRuntime(cfg, engine=engine, drops=drops)
 
