@@ -565,4 +565,6 @@ def _camera_words(cam: Intrinsics) -> str:
     text = (
         f'{cam.width}x{cam.height} fx {cam.fx:.1f} fy {cam.fy:.1f} cx {cam.cx:.1f} cy {cam.cy:.1f}'
     )
+    if cam.fisheye:
+        return text + ' fisheye (equidistant)'
     return text + (' with distortion' if any(cam.distortion) else '')
