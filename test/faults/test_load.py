@@ -100,17 +100,18 @@ def test_an_imu_flood_at_10_khz_with_images_at_10_hz_uses_every_sample(engine, s
 def test_images_faster_than_the_model_keep_the_queue_bounded_and_count_what_they_skip(
     engine, synth_camera
 ):
-    # 300 images at 1 kHz of stamps, pushed as fast as Python can: the worker cannot keep up.
+    # 300 images stamped at the trained 10 Hz (so the runtime picks every one), pushed as
+    # fast as Python can: the worker cannot keep up.
     runtime = _runtime(engine, synth_camera, threaded=True)
     most = 0
     try:
         for frame in range(300):
-            t = frame * 1_000_000
+            t = frame * FRAME_NS
             runtime.add_imu(t, GRAVITY)
-            runtime.add_imu(t + 500_000, GRAVITY)
+            runtime.add_imu(t + FRAME_NS // 2, GRAVITY)
             runtime.add_image(t, _image())
             most = max(most, runtime.queued_frames)
-        runtime.add_imu(300 * 1_000_000, GRAVITY)
+        runtime.add_imu(300 * FRAME_NS, GRAVITY)
         deadline = time.monotonic() + 20.0
         while runtime.queued_frames and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -119,7 +120,7 @@ def test_images_faster_than_the_model_keep_the_queue_bounded_and_count_what_they
     finally:
         runtime.close()
     assert most <= MAX_PENDING
-    assert stats.released == 300 and stats.errors == 0
+    assert stats.released == 300 and stats.errors == 0 and stats.skipped_frames == 0
     # every released frame was processed, or dropped behind the worker and counted
     lost = stats.released - stats.processed - stats.dropped_frames
     assert lost in (0, 1), stats  # one may still be in the worker's hands
@@ -127,11 +128,12 @@ def test_images_faster_than_the_model_keep_the_queue_bounded_and_count_what_they
 
 
 def test_an_image_flood_keeps_memory_bounded(engine, synth_camera):
+    # 400 images at the trained 10 Hz of stamps (every one picked), as fast as Python can
     runtime = _runtime(engine, synth_camera, threaded=True)
     tracemalloc.start()
     try:
         for frame in range(400):
-            t = frame * 1_000_000
+            t = frame * FRAME_NS
             runtime.add_imu(t, GRAVITY)
             runtime.add_image(t, _image())
         peak = tracemalloc.get_traced_memory()[1]
@@ -163,37 +165,65 @@ def test_the_count_bound_releases_the_oldest_image_flagged_without_imu():
     assert sync.stats.imu_missing == 1
 
 
+def _feed_frame(runtime: VioRuntime, frame: int) -> None:
+    """Give ``runtime`` frame ``frame``: its 10 IMU samples (100 Hz), then its image."""
+    t = frame * FRAME_NS
+    for i in range(10):
+        runtime.add_imu(t + i * 10_000_000, GRAVITY)
+    runtime.add_image(t, _image())
+
+
+def _worker_idle(runtime: VioRuntime, deadline: float) -> None:
+    """Wait until the worker has taken every released frame (or ``deadline`` passes)."""
+    while runtime.queued_frames and time.monotonic() < deadline:
+        time.sleep(0.005)
+
+
 def test_iterations_changed_many_times_under_load_never_raise(engine, synth_camera):
+    # A thread changes iterations and samples as fast as it can while 20 frames come 20 ms
+    # apart (faster than the worker takes them: a loaded machine may drop them all, counted),
+    # then while frames come at the worker's pace until it estimates again: no change ever
+    # raises, in the setter or in the worker, and the runtime goes on estimating.
     runtime = _runtime(engine, synth_camera, threaded=True)
     stop = threading.Event()
     changes = 0
+    raised: list[Exception] = []
 
     def change() -> None:
         nonlocal changes
-        while not stop.is_set():
-            runtime.set_iterations(1 + changes % 4)
-            runtime.set_samples(1 + changes % 2)
-            changes += 1
+        try:
+            while not stop.is_set():
+                runtime.set_iterations(1 + changes % 4)
+                runtime.set_samples(1 + changes % 2)
+                changes += 1
+        except Exception as exc:  # shown by the assertion below
+            raised.append(exc)
 
     setter = threading.Thread(target=change)
     setter.start()
     try:
         for frame in range(20):
-            t = frame * FRAME_NS
-            for i in range(10):
-                runtime.add_imu(t + i * 10_000_000, GRAVITY)
-            runtime.add_image(t, _image())
+            _feed_frame(runtime, frame)
             time.sleep(0.02)
-        runtime.add_imu(20 * FRAME_NS, GRAVITY)
-        time.sleep(1.0)
+        after_flood = runtime.stats().estimates
+        deadline = time.monotonic() + 60.0
+        frame = 20
+        while runtime.stats().estimates == after_flood and time.monotonic() < deadline:
+            _worker_idle(runtime, deadline)
+            _feed_frame(runtime, frame)
+            frame += 1
+        runtime.add_imu(frame * FRAME_NS, GRAVITY)
+        _worker_idle(runtime, deadline)
     finally:
         stop.set()
         setter.join()
         stats = runtime.stats()
         runtime.close()
+    assert not raised, raised
     assert changes > 100
     assert stats.errors == 0 and stats.last_error == '', stats.last_error
-    assert stats.estimates > 0 and stats.nonfinite_estimates == 0
+    assert stats.estimates > after_flood, stats  # it estimated again, with the setter busy
+    assert stats.nonfinite_estimates == 0
 
 
 @pytest.mark.parametrize('count', [1, 1000])
