@@ -56,11 +56,17 @@ def _ok(done) -> str:
     return out
 
 
-def test_home_unset_and_tmpdir_a_file(synth_bag, tiny_model, tmp_path):
+def test_home_unset_tmpdir_a_file_a_c_locale_and_a_non_ascii_output_name(
+    synth_bag, tiny_model, tmp_path
+):
+    # One child for three faults of separate paths (the cache folder, temporary files, the
+    # encoding of file names): any one of them failing fails the run.
     tmp = tmp_path / 'tmp'
     tmp.write_text('x')
-    env = {'HOME': None, 'XDG_CACHE_HOME': None, 'TMPDIR': str(tmp)}
-    _ok(_replay(synth_bag, tiny_model, tmp_path / 'o', env))
+    env = {'HOME': None, 'XDG_CACHE_HOME': None, 'TMPDIR': str(tmp), **C_LOCALE}
+    out = tmp_path / 'résultat'
+    _ok(_replay(synth_bag, tiny_model, out, env))
+    assert (out / 'metadata.yaml').is_file()
 
 
 def test_xirvio_cache_naming_a_file_falls_back_to_torchscript(synth_bag, tiny_model, tmp_path):
@@ -69,12 +75,6 @@ def test_xirvio_cache_naming_a_file_falls_back_to_torchscript(synth_bag, tiny_mo
     out = _ok(_replay(synth_bag, tiny_model, tmp_path / 'o', {'XIRVIO_CACHE': str(cache)}))
     assert 'torchscript' in out.lower() or 'TorchScript' in out, out
     assert cache.read_text() == 'not a folder'
-
-
-def test_a_c_locale_and_a_non_ascii_output_name(synth_bag, tiny_model, tmp_path):
-    out = tmp_path / 'résultat'
-    _ok(_replay(synth_bag, tiny_model, out, C_LOCALE))
-    assert (out / 'metadata.yaml').is_file()
 
 
 def test_a_c_locale_and_a_missing_non_ascii_bag_is_one_line(tiny_model, tmp_path):
