@@ -28,36 +28,47 @@ from xirvio_ros.core.names import ODOM_TOPIC as ODOM  # noqa: E402
 from xirvio_ros.ros.live import run_node_on_bag  # noqa: E402
 
 
-# Timing-sensitive (a node at 1x): one xdist worker runs all of these, one after another.
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group('realtime')]
+pytestmark = pytest.mark.slow
+
+#: Timing-sensitive (a node at 1x): one xdist worker runs all of these, one after another.
+#: A node that cannot start is not, and runs beside them.
+REALTIME = pytest.mark.xdist_group('realtime')
 
 
-def test_node_run_is_recorded_and_scored(live_bag: Path, live_model: Path, tmp_path: Path) -> None:
-    run = run_node_on_bag(live_bag, live_model, tmp_path / 'rec', rate=0.5, progress=False)
+def _bag_of_30_frames(live_drive: Path, bag: Path, *options: str) -> Path:
+    """Convert the first 30 frames of the live drive to ``bag`` (kitti2bag ``options``)."""
+    from xirvio_ros.app.cli import main
+
+    src = str(live_drive / 'sequences' / '00')
+    args = ['kitti2bag', src, '-o', str(bag), *options, '--frames', '0:30']
+    assert main([*args, '--quiet']) == 0
+    return bag
+
+
+@REALTIME
+def test_node_run_is_recorded_and_scored(live_drive, live_model: Path, tmp_path: Path) -> None:
+    bag = _bag_of_30_frames(live_drive, tmp_path / 'raw')  # no more frames needed
+    run = run_node_on_bag(bag, live_model, tmp_path / 'rec', rate=0.5, progress=False)
     # one per frame after the first window; the bag's last frame may lack the IMU after it
     # (best-effort delivery at the end of the bag)
-    assert run.images == 60 and run.estimates in (56, 57)
+    assert run.images == 30 and run.estimates in (26, 27)
     assert run.metrics is not None and np.isfinite(run.metrics.t_rmse)
     assert np.isfinite(run.ate_m)
     recorded = read_topics(tmp_path / 'rec', [ODOM])[ODOM]
     assert len(recorded) == run.estimates
-    assert f'vio_node published {run.estimates} estimates for 60 images' in run.lines()[0]
+    assert f'vio_node published {run.estimates} estimates for 30 images' in run.lines()[0]
 
 
-def test_a_node_that_cannot_start_is_one_error(live_bag: Path, tmp_path: Path) -> None:
+def test_a_node_that_cannot_start_is_one_error(synth_bag: Path, tmp_path: Path) -> None:
     with pytest.raises(XirvioError, match='model file not found'):
-        run_node_on_bag(live_bag, tmp_path / 'none.ts', progress=False)
+        run_node_on_bag(synth_bag, tmp_path / 'none.ts', progress=False)
 
 
+@REALTIME
 def test_a_compressed_bag_through_the_node(live_drive, live_model, tmp_path):
     # image_transport's compressed transport: vio_node -p image_transport:=compressed takes
     # sensor_msgs/CompressedImage on IMAGE/compressed, camera_info beside the raw topic.
-    from xirvio_ros.app.cli import main
-
-    bag = tmp_path / 'png'
-    src = str(live_drive / 'sequences' / '00')
-    args = ['kitti2bag', src, '-o', str(bag), '--compressed', 'png', '--frames', '0:30']
-    assert main([*args, '--quiet']) == 0
+    bag = _bag_of_30_frames(live_drive, tmp_path / 'png', '--compressed', 'png')
     run = run_node_on_bag(bag, live_model, tmp_path / 'rec', rate=0.5, progress=False)
     assert run.images == 30 and run.estimates in (26, 27)
     assert run.metrics is not None and np.isfinite(run.metrics.t_rmse)
