@@ -18,7 +18,13 @@ The ``vio_node`` entry point: signal handling first, then rclpy, torch and the n
 Importing rclpy and torch and loading the model take seconds. The stop signals (SIGINT, SIGTERM,
 SIGHUP) are handled from the first line on: until the node spins, a signal interrupts the
 start-up at once (exit 0, no traceback); once it spins, it ends the spin loop, and the node
-stops its worker before the context goes away. Without rclpy it says so in one line, before
+stops its worker before the context goes away.
+
+Python runs a signal's handler only between bytecodes, so a start-up inside one long C++ call
+(TorchScript loading or running a large model's smoke test) would hold a stop for as long as the
+call lasts. A watcher thread wakes on the signal itself (``signal.set_wakeup_fd``) and, if the
+start-up has not unwound within ``START_GRACE_S``, ends the process (exit 0: nothing has been
+published yet). Without rclpy it says so in one line, before
 torch is loaded.
 """
 
@@ -28,7 +34,14 @@ import os
 import signal
 import sys
 import threading
+import time
 from typing import Any
+
+
+#: Seconds a stop signal leaves a start-up to unwind before the process ends (module doc).
+START_GRACE_S = 1.0
+#: The stop signals.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 class StopRequest:
@@ -47,9 +60,27 @@ class StopRequest:
             raise KeyboardInterrupt
 
     def install(self) -> None:
-        """Handle SIGINT, SIGTERM and SIGHUP."""
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        """Handle SIGINT, SIGTERM and SIGHUP, and watch for them from a thread (module doc)."""
+        for sig in STOP_SIGNALS:
             signal.signal(sig, self.handle)
+        read_fd, write_fd = os.pipe()
+        os.set_blocking(write_fd, False)
+        signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+        threading.Thread(target=self._watch, args=(read_fd,), daemon=True).start()
+
+    def _watch(self, read_fd: int) -> None:
+        """End a start-up that a stop signal could not interrupt within ``START_GRACE_S``."""
+        stops = {int(s) for s in STOP_SIGNALS}
+        while True:
+            got = os.read(read_fd, 64)
+            if not got:
+                return
+            if not stops.intersection(got) or not self.interrupt:
+                continue
+            time.sleep(START_GRACE_S)
+            if self.interrupt:  # still in start-up: held in one long C++ call
+                sys.stderr.flush()
+                os._exit(0)
 
 
 def main(args: list[str] | None = None) -> int:
