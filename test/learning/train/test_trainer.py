@@ -86,9 +86,11 @@ def test_the_critic_stage_time_is_measured_on_the_joint_steps(synth_odometry, tm
     trainer = Trainer(timed, data, model_config(timed, data))
     assert trainer.stage_step_s is None  # no joint step timed yet
     began = time.perf_counter()
-    for _ in range(3):
+    for k in range(3):
         trainer.train_step()
         trainer.end_step(0.0)
+        if k == 0:  # the first step warms up: no estimate from it alone
+            assert trainer.stage_step_s is None
     joint_s = (time.perf_counter() - began) / 3
     # A stage step repeats a batch, a forward pass and one of the two critic updates.
     assert 0.0 < trainer.stage_step_s < joint_s

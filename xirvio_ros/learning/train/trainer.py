@@ -40,6 +40,7 @@ only with ``norm='group'``.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import asdict, dataclass, field
 import math
 from pathlib import Path
@@ -200,7 +201,7 @@ class Trainer:
         self.state = TrainState()
         self._stage_batches: SpeedBalancedBatches | None = None
         # Seconds of the joint steps' stage-like work in this process, and how many were timed.
-        self._stage_like_s = 0.0
+        self._stage_like_s: deque[float] = deque(maxlen=50)  # the last timed steps [s]
         self._timed_steps = 0
         self._time_stage = bool(cfg.minutes) and cfg.critic_stage > 0
         broadcast_parameters(self.model)
@@ -218,9 +219,13 @@ class Trainer:
 
         The joint steps' parts that a stage step repeats (the batch, the forward pass without
         gradients, one of the critic updates) are timed when the run has a time limit and a
-        critic stage; None before the first such step.
+        critic stage: the median of the last 50 after the first (which warms up: 29 s where the
+        later ones took 6 s on a loaded CPU, and the reserve took the whole time limit); None
+        before the second such step.
         """
-        return self._stage_like_s / self._timed_steps if self._timed_steps else None
+        if self._timed_steps < 2:
+            return None
+        return float(np.median(list(self._stage_like_s)))
 
     def _clock(self) -> float:
         if self.device.type == 'cuda':
@@ -301,7 +306,8 @@ class Trainer:
             terms = self._critic_update(fake, target, enc, cond, eps[k])
         if self._time_stage:
             critic_s = (self._clock() - generated) / max(cfg.critic_steps, 1)
-            self._stage_like_s += generated - began + critic_s
+            if self._timed_steps > 0:  # the first step warms up (module doc of stage_step_s)
+                self._stage_like_s.append(generated - began + critic_s)
             self._timed_steps += 1
         poses, weights, enc, cond = self._generate(flows, imu, z)
         loss_t, loss_r = pose_losses(
