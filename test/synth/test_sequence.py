@@ -188,6 +188,29 @@ def test_bad_rates_and_lengths_are_one_line(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_handheld_walk_at_20_hz_through_the_command(tmp_path, capsys):
+    from xirvio_ros.app.cli import main
+
+    src = tmp_path / 'walk'
+    walk = ['synth', '--motion', 'handheld', '--fps', '20', '--layout', 'raw', '--seconds', '3']
+    args = [*walk, '--size', '48x64', '--camera', 'hfov:65', '--seed', '4', '--quiet']
+    assert main([*args, '--out', str(src)]) == 0
+    said = capsys.readouterr().out
+    assert '61 at 48x64, 3.0 s at 20 Hz' in said, said
+    drive = read_raw_drive(src / '2011_09_26' / '2011_09_26_drive_0001_sync')
+    truth_m = oxts_poses_enu(drive.oxts)[:, :3, 3]
+    speed = np.linalg.norm(np.diff(truth_m[:, :2], axis=0), axis=1) * 20.0
+    assert speed.max() <= 1.5 and 0.2 <= speed.mean()  # a walk, not a drive
+    assert main([*args, '--out', str(tmp_path / 'car'), '--motion', 'car']) == 0
+    assert 'top speed 1.' not in capsys.readouterr().out  # the car drives at 3-14 m/s
+    poses = tmp_path / 'poses.txt'
+    poses.write_text('1 0 0 0 0 1 0 0 0 0 1 0\n' * 40)
+    assert main([*args, '--out', str(tmp_path / 'x'), '--trajectory', str(poses)]) == 1
+    err = capsys.readouterr().err
+    assert '--motion handheld shapes the procedural path; --trajectory gives its own' in err
+    assert err.count('\n') == 1 and not (tmp_path / 'x').exists()
+
+
 def test_ctrl_c_leaves_nothing(tmp_path):
     out = tmp_path / 'big'
     proc = subprocess.Popen(

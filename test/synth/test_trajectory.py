@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Camera rates: one drive, its images at 10, 15 or 30 Hz, the IMU the same."""
+"""Camera rates (one drive, its images at 10, 15 or 30 Hz, the IMU the same); the handheld walk."""
 
 import numpy as np
 import pytest
@@ -92,3 +92,73 @@ def test_a_pose_file_at_another_rate():
     assert np.array_equal(traj.frame_poses[::3], poses[:7])
     with pytest.raises(XirvioError, match='lie outside the samples'):
         trajectory_from_poses(poses[:2], camera_t_ns(20, 30.0))
+
+
+def _walk(seed: int, seconds: float = 180.0, hz: float = 10.0):
+    span = round(seconds * 1e9)
+    return procedural_trajectory(frames_in(span, hz), seed, hz, span, motion='handheld')
+
+
+def _speed_and_yaw_rate(traj):
+    """Horizontal speed [m/s] and heading rate [rad/s] between consecutive 10 ms samples."""
+    pos, fwd = traj.poses_w_cam[:, :3, 3], traj.poses_w_cam[:, :3, 2]
+    speed = np.linalg.norm(np.diff(pos[:, [0, 2]], axis=0), axis=1) / 0.01
+    heading = np.unwrap(np.arctan2(fwd[:, 0], fwd[:, 2]))
+    return speed, np.diff(heading) / 0.01
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_a_handheld_walk_is_slow_and_turns_often(seed):
+    speed, yaw_rate = _speed_and_yaw_rate(_walk(seed))
+    assert speed.max() <= 1.5 and 0.4 <= speed.mean() <= 1.0, (speed.max(), speed.mean())
+    walking = speed >= 0.3
+    radius_m = speed[walking] / np.maximum(np.abs(yaw_rate[walking]), 1e-12)
+    assert radius_m.min() >= 1.0, radius_m.min()  # no tighter turn while walking
+    assert np.mean(radius_m <= 5.0) >= 0.2  # a fifth of the walking or more is a turn of 1-5 m
+    in_place = (speed < 0.05) & (np.abs(yaw_rate) > 0.3)
+    assert np.mean(in_place) >= 0.02  # and it turns in place
+    assert np.mean(walking) >= 0.6  # most of the time it walks
+
+
+def test_a_handheld_camera_bobs_and_sways_within_bounds():
+    traj = _walk(3, seconds=60.0)
+    height_m = -traj.poses_w_cam[:, 1, 3]
+    assert 0.01 <= np.ptp(height_m) <= 0.03
+    # Pitch and roll of the camera against the level walker: a few degrees, never zero.
+    rot = traj.poses_w_cam[:, :3, :3]
+    pitch_deg = np.rad2deg(np.arcsin(np.clip(-rot[:, 1, 2], -1, 1)))
+    roll_deg = np.rad2deg(np.arctan2(rot[:, 1, 0], rot[:, 1, 1]))
+    for angle in (pitch_deg, roll_deg):
+        assert 0.5 <= np.abs(angle).max() <= 7.0, np.abs(angle).max()
+    motion = imu_motion(traj)
+    accel = np.linalg.norm(motion.accel_w_mps2, axis=1)
+    gyro = np.abs(motion.gyro_imu_radps)
+    assert np.percentile(accel, 99) < 3.5 and gyro.max() < 1.5
+    # Smooth to the second derivative: no jump of the acceleration from one sample to the next.
+    assert np.abs(np.diff(motion.accel_w_mps2, axis=0)).max() < 0.5
+
+
+def test_the_same_seed_gives_the_same_walk():
+    a, b, c = _walk(5, 20.0), _walk(5, 20.0, hz=20.0), _walk(6, 20.0)
+    assert np.array_equal(a.poses_w_cam, b.poses_w_cam)
+    assert not np.allclose(a.poses_w_cam[:, :3, 3], c.poses_w_cam[:, :3, 3])
+    assert np.array_equal(b.frame_poses[::2], a.frame_poses)
+
+
+def test_the_car_path_is_unchanged():
+    # The figures of the car-like path before the handheld walk was added (seed 0, 10 s).
+    traj = procedural_trajectory(100, seed=0)
+    assert np.array_equal(
+        procedural_trajectory(100, seed=0, motion='car').poses_w_cam, traj.poses_w_cam
+    )
+    end_m = [-8.627726512843584, -0.01162738629286652, 46.084872421378655]
+    np.testing.assert_allclose(traj.poses_w_cam[-1, :3, 3], end_m, rtol=1e-12, atol=1e-12)
+    assert traj.poses_w_cam[-1, 0, 2] == pytest.approx(-0.6992719973371774, abs=1e-12)
+    other = procedural_trajectory(301, seed=3, camera_hz=20.0)
+    end_m = [4.728804968252038, 0.061962368090375745, 68.60964276471786]
+    np.testing.assert_allclose(other.poses_w_cam[-1, :3, 3], end_m, rtol=1e-12, atol=1e-12)
+
+
+def test_an_unknown_motion_is_refused():
+    with pytest.raises(XirvioError, match="motion 'boat': expected one of car, handheld"):
+        procedural_trajectory(10, motion='boat')

@@ -73,6 +73,7 @@ from xirvio_ros.synth.trajectory import (
     FRAME_EVERY,
     frames_in,
     IMU_RATE_HZ,
+    MOTIONS,
     poses_covering,
     procedural_trajectory,
     Trajectory,
@@ -125,6 +126,9 @@ class SynthConfig:
         layout: ``"odometry"`` or ``"raw"``.
         sequence: Odometry sequence name.
         date, drive: Raw-layout date (``YYYY_MM_DD``) and four-digit drive number.
+        motion: The procedural path: ``car`` (a KITTI-like drive) or ``handheld`` (a walk with
+            the camera in the hand: 0.4-1.4 m/s, turns of 1.2-5 m radius and in place, the
+            camera bobbing and swaying; :func:`xirvio_ros.synth.trajectory.handheld_path`).
         trajectory: A KITTI pose file to drive along instead of a procedural path.
         imu_mat: The VSVIO ``.mat`` IMU of that trajectory (else the IMU is simulated).
         first_frame: First frame of ``trajectory`` (and of ``imu_mat``) to use.
@@ -150,6 +154,7 @@ class SynthConfig:
     sequence: str = '00'
     date: str = '2011_09_26'
     drive: str = '0001'
+    motion: str = 'car'
     trajectory: Path | None = None
     imu_mat: Path | None = None
     first_frame: int = 0
@@ -260,6 +265,12 @@ def _validate(cfg: SynthConfig) -> None:
     parse_camera(cfg.camera, (cfg.height, cfg.width))  # raises on a bad --camera
     if cfg.layout not in LAYOUTS:
         raise XirvioError(f'layout {cfg.layout!r}: expected one of {", ".join(LAYOUTS)}')
+    if cfg.motion not in MOTIONS:
+        raise XirvioError(f'--motion {cfg.motion!r}: expected one of {", ".join(MOTIONS)}')
+    if cfg.motion != 'car' and cfg.trajectory is not None:
+        raise XirvioError(
+            f'--motion {cfg.motion} shapes the procedural path; --trajectory gives its own'
+        )
     if cfg.imu_mat is not None and cfg.trajectory is None:
         raise XirvioError('--imu needs --trajectory: a real IMU only fits its own trajectory')
     for deg in cfg.degradations:
@@ -275,7 +286,7 @@ def _trajectory(cfg: SynthConfig) -> tuple[Trajectory, NDArray[np.float64] | Non
     frame_t = camera_t_ns(cfg.frames, cfg.camera_hz)
     span = None if cfg.seconds is None else _span_ns(cfg)
     if cfg.trajectory is None:
-        return procedural_trajectory(cfg.frames, cfg.seed, cfg.camera_hz, span), None
+        return procedural_trajectory(cfg.frames, cfg.seed, cfg.camera_hz, span, cfg.motion), None
     poses = read_poses(cfg.trajectory)
     last = cfg.first_frame + poses_covering(cfg.frames, cfg.camera_hz, span)
     if poses.indexed or poses.poses_w_cam.shape[0] < last:

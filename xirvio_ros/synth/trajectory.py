@@ -26,6 +26,9 @@ sources:
 
 - :func:`procedural_trajectory`: a car-like drive with speeds 0-15 m/s, turns of bounded
   curvature, stops and gentle slopes, smooth to the second derivative (so the IMU is well defined);
+  or, with ``motion='handheld'``, a walk with a camera in the hand: 0.4-1.4 m/s, turns of radius
+  1.2-5 m, turns in place and pauses, the camera bobbing up and down with the steps and swaying
+  in pitch and roll (:func:`handheld_path`);
 - :func:`trajectory_from_poses`: any KITTI pose file (10 Hz), made dense with a cubic spline for
   the positions and a rotation spline for the orientations.
 """
@@ -53,6 +56,11 @@ CAMERA_HZ = IMU_RATE_HZ / FRAME_EVERY
 CAMERA_HZ_RANGE = (1.0, 60.0)
 #: KITTI pose files are at 10 Hz: one pose every ``FRAME_EVERY`` samples.
 POSE_FILE_NS = FRAME_EVERY * SAMPLE_NS
+#: The procedural paths: ``car`` (KITTI-like driving, the default) and ``handheld`` (walking).
+MOTIONS = ('car', 'handheld')
+#: A walk's speeds [m/s] and turn radii [m] (the smallest while moving faster than 0.3 m/s).
+WALK_SPEED_MPS = (0.4, 1.4)
+WALK_RADIUS_M = (1.2, 5.0)
 
 
 def camera_t_ns(frames: int, camera_hz: float = CAMERA_HZ) -> NDArray[np.int64]:
@@ -160,21 +168,35 @@ def _curvature_profile(rng: np.random.Generator, n: int, dt: float) -> NDArray[n
 
 
 def procedural_trajectory(
-    frames: int, seed: int = 0, camera_hz: float = CAMERA_HZ, span_ns: int | None = None
+    frames: int,
+    seed: int = 0,
+    camera_hz: float = CAMERA_HZ,
+    span_ns: int | None = None,
+    motion: str = 'car',
 ) -> Trajectory:
     """
-    Return a car-like drive of ``frames`` images at ``camera_hz`` sampled at 100 Hz.
+    Return a procedural path of ``frames`` images at ``camera_hz`` sampled at 100 Hz.
 
     The path lasts ``span_ns`` (default: up to the last image), rounded up to the 10 ms grid; the
-    seed and that length fix it, whatever the camera rate. The camera sits level (no roll) and
-    pitches with the road grade (up to about 3 %).
+    seed and that length fix it, whatever the camera rate. ``motion`` is ``car`` (a drive: the
+    camera sits level, no roll, and pitches with the road grade, up to about 3 %) or
+    ``handheld`` (a walk, :func:`handheld_path`).
     """
     if frames < 2:
         raise XirvioError(f'a trajectory needs at least 2 frames, got {frames}')
+    if motion not in MOTIONS:
+        raise XirvioError(f'motion {motion!r}: expected one of {", ".join(MOTIONS)}')
     frame_t = camera_t_ns(frames, camera_hz)
     n = _grid_samples(int(frame_t[-1]) if span_ns is None else span_ns, SAMPLE_NS)
     rng = np.random.default_rng(seed)
-    dt = 1.0 / IMU_RATE_HZ
+    rot, pos = (_car_path if motion == 'car' else handheld_path)(rng, n, 1.0 / IMU_RATE_HZ)
+    return Trajectory(np.arange(n, dtype=np.int64) * SAMPLE_NS, make_pose(rot, pos), frame_t)
+
+
+def _car_path(
+    rng: np.random.Generator, n: int, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``[n, 3, 3]`` camera rotations and ``[n, 3]`` positions of a car-like drive."""
     speed = _speed_profile(rng, n, dt)
     kappa = _curvature_profile(rng, n, dt)
     grade = gaussian_filter1d(
@@ -191,7 +213,102 @@ def procedural_trajectory(
     pos = np.concatenate(
         [np.zeros((1, 3)), np.cumsum(forward[:-1] * (speed[:-1] * dt)[:, None], axis=0)]
     )
-    return Trajectory(np.arange(n, dtype=np.int64) * SAMPLE_NS, make_pose(rot, pos), frame_t)
+    return rot, pos
+
+
+def _turn_sign(rng: np.random.Generator, heading_rad: float) -> float:
+    """+1 (left) or -1 (right), more often back towards the walk's first direction."""
+    return 1.0 if rng.random() < 0.5 - 0.48 * math.tanh(heading_rad / (math.pi / 4)) else -1.0
+
+
+def _walk_targets(
+    rng: np.random.Generator, n: int, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """
+    Piecewise-constant speed [m/s], curvature [1/m] and turn-in-place rate [rad/s] targets.
+
+    Pieces of walking straight, walking a turn (radius in ``WALK_RADIUS_M``, 30-90 deg),
+    turning in place (45-120 deg at 0.5-1.2 rad/s, standing 1.5 s before and after) and
+    standing; the turns lean back towards the first direction, so the walk goes somewhere.
+    """
+    speed, kappa, spin = np.zeros(n), np.zeros(n), np.zeros(n)
+    heading, i = 0.0, 0
+    while i < n:
+        kind = rng.random() if i > 0 else 0.0  # a walk starts walking
+        if kind < 0.35:  # straight
+            length = int(rng.uniform(2.0, 6.0) / dt)
+            speed[slice(i, i + length)] = rng.uniform(*WALK_SPEED_MPS)
+        elif kind < 0.75:  # a turn while walking
+            v, radius = rng.uniform(0.5, WALK_SPEED_MPS[1]), rng.uniform(*WALK_RADIUS_M)
+            sign, angle = _turn_sign(rng, heading), np.deg2rad(rng.uniform(30.0, 90.0))
+            length = int(np.clip(angle * radius / v, 1.5, 10.0) / dt)
+            piece = slice(i, i + length)
+            speed[piece], kappa[piece] = v, sign / radius
+            heading += sign * v / radius * length * dt
+        elif kind < 0.9:  # a turn in place
+            rate, sign = rng.uniform(0.5, 1.2), _turn_sign(rng, heading)
+            turning = int(np.deg2rad(rng.uniform(45.0, 120.0)) / rate / dt)
+            pad = int(1.5 / dt)
+            length = turning + 2 * pad
+            spin[slice(i + pad, i + pad + turning)] = sign * rate
+            heading += sign * rate * turning * dt
+        else:  # standing
+            length = int(rng.uniform(1.0, 3.0) / dt)
+        i += length
+    return speed, kappa, spin
+
+
+def _sway(
+    rng: np.random.Generator, n: int, dt: float, amplitude: float, sigma_s: float
+) -> NDArray[np.float64]:
+    """Return a slow, smooth wander within about ``amplitude`` (held values, smoothed)."""
+    hold = int(1.0 / dt)
+    held = rng.uniform(-amplitude, amplitude, size=n // hold + 2).repeat(hold)[:n]
+    return gaussian_filter1d(held, sigma_s / dt, mode='nearest')
+
+
+def handheld_path(
+    rng: np.random.Generator, n: int, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """
+    ``[n, 3, 3]`` camera rotations and ``[n, 3]`` positions of a walk with a handheld camera.
+
+    Speed, curvature and turn-in-place targets (:func:`_walk_targets`) are smoothed (walking
+    accelerations within 1 m/s^2, then a 0.3 s Gaussian; curvature over 0.5 s), so the path
+    is smooth to the second derivative and the IMU well defined. A turn in place turns only
+    while the walker all but stands (its rate fades as ``exp(-(v / 0.1 m/s)^2)``), so every
+    turn at walking speed keeps its radius of 1.2 m or more. With the steps (1.6-2.0 Hz) the
+    camera bobs up and down by up to 1.2 cm and sways 1 deg in pitch and 1.5 deg in roll (both
+    growing with the speed), and it looks slowly about by a few degrees in pitch and roll.
+    """
+    target, kappa_t, spin_t = _walk_targets(rng, n, dt)
+    speed = np.empty(n)
+    speed[0] = target[0]
+    for k in range(1, n):
+        speed[k] = speed[k - 1] + np.clip(target[k] - speed[k - 1], -1.0 * dt, 1.0 * dt)
+    speed = np.clip(gaussian_filter1d(speed, 0.3 / dt, mode='nearest'), 0.0, None)
+    kappa = gaussian_filter1d(kappa_t, 0.5 / dt, mode='nearest')
+    spin = gaussian_filter1d(spin_t, 0.3 / dt, mode='nearest') * np.exp(-((speed / 0.1) ** 2))
+    yaw_rate = speed * kappa + spin
+    heading = np.concatenate([[0.0], np.cumsum(yaw_rate[:-1] * dt)])
+    step_phase = np.cumsum(2.0 * np.pi * (1.6 + 0.3 * speed) * dt)  # steps: 1.6-2.0 Hz
+    gait = speed / WALK_SPEED_MPS[1]
+    bob_up = 0.012 * gait * np.sin(step_phase)
+    pitch = np.deg2rad(1.0 * gait * np.sin(step_phase + 0.6) + _sway(rng, n, dt, 4.0, 1.0))
+    roll = np.deg2rad(1.5 * gait * np.sin(0.5 * step_phase) + _sway(rng, n, dt, 2.0, 1.0))
+    # Camera axes: yaw about up (-y), pitch about x (nose up), roll about the optical axis z.
+    yaw = Rotation.from_rotvec(np.outer(-heading, [0.0, 1.0, 0.0])).as_matrix()
+    rot = (
+        yaw
+        @ Rotation.from_rotvec(np.outer(pitch, [1.0, 0.0, 0.0])).as_matrix()
+        @ Rotation.from_rotvec(np.outer(roll, [0.0, 0.0, 1.0])).as_matrix()
+    )
+    forward = yaw[:, :, 2]  # the walker's, level: the camera's sway does not steer the walk
+    pos = np.concatenate(
+        [np.zeros((1, 3)), np.cumsum(forward[:-1] * (speed[:-1] * dt)[:, None], axis=0)]
+    )
+    pos[:, 1] -= bob_up  # up is -y
+    return rot, pos
 
 
 def poses_covering(frames: int, camera_hz: float = CAMERA_HZ, span_ns: int | None = None) -> int:

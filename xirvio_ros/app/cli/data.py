@@ -81,6 +81,14 @@ def add_synth(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--sequence', default='00', help='odometry sequence name (default 00)')
     p.add_argument('--date', default='2011_09_26', help='raw-layout date YYYY_MM_DD')
     p.add_argument('--drive', default='0001', help='raw-layout four-digit drive number')
+    p.add_argument(
+        '--motion',
+        choices=('car', 'handheld'),
+        default='car',
+        help='the procedural path: car (a KITTI-like drive, 0-15 m/s; default) or handheld (a '
+        'walk with the camera in the hand: 0.4-1.4 m/s, turns of 1.2-5 m radius and in place, '
+        'the camera bobbing and swaying with the steps)',
+    )
     p.add_argument('--trajectory', type=Path, help='drive along this KITTI pose file')
     p.add_argument('--imu', type=Path, help='the VSVIO .mat IMU of --trajectory (else simulated)')
     p.add_argument(
@@ -142,6 +150,7 @@ def _run_synth(args: argparse.Namespace) -> int:
         sequence=args.sequence,
         date=args.date,
         drive=args.drive,
+        motion=args.motion,
         trajectory=args.trajectory,
         imu_mat=args.imu,
         first_frame=args.first_frame,
