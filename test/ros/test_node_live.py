@@ -15,8 +15,9 @@
 """
 ``vio_node`` for real: a subprocess fed by ``xirvio play`` over DDS on loopback, recorded by rclpy.
 
-The bag is a kitti2bag-converted synthetic drive (60 frames, 128x256); the model a tiny one
-trained two steps and exported. The DDS settings come from ``conftest.py``.
+The bag is a kitti2bag-converted synthetic drive (60 frames, 128x256; its first 30 for the runs
+that need no more); the model a tiny one trained two steps and exported. The DDS settings come
+from ``conftest.py``.
 """
 
 import json
@@ -41,14 +42,31 @@ from xirvio_ros.ros.live import wait_until_settled  # noqa: E402
 from xirvio_ros.ros.recorder import Recorder  # noqa: E402
 
 
-# Timing-sensitive (a node in real time): one xdist worker runs all of these, one after another.
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group('realtime')]
+pytestmark = pytest.mark.slow
+
+#: Timing-sensitive (a node in real time): one xdist worker runs all of these, one after another.
+#: The nodes that fail at start (one FATAL line) are not, and run beside them.
+REALTIME = pytest.mark.xdist_group('realtime')
+
+#: A valid extrinsic (identity) for the nodes that fail at start before any image.
+IDENTITY = '[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]'
 
 
 @pytest.fixture(scope='module')
 def extrinsic(live_bag: Path) -> str:
     """Return the camera extrinsic kitti2bag stored in the bag, as vio_node takes it."""
     return bag_custom_data(live_bag)['xirvio.extrinsic']
+
+
+@pytest.fixture(scope='module')
+def short_bag(live_drive: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Return the first 30 frames of the live drive as a bag, for the runs that need no more."""
+    from xirvio_ros.app.cli import main
+
+    bag = tmp_path_factory.mktemp('short_bag') / 'bag'
+    src = str(live_drive / 'sequences' / '00')
+    assert main(['kitti2bag', src, '-o', str(bag), '--frames', '0:30', '--quiet']) == 0
+    return bag
 
 
 def _image_stamps(bag: Path) -> list[int]:
@@ -90,6 +108,7 @@ def live_run(live_bag: Path, live_model: Path, extrinsic: str) -> tuple[Recorder
     return _run(live_bag, live_model, extrinsic, ('seed:=0',), EVERY_FRAME_RATE)
 
 
+@REALTIME
 def test_one_estimate_per_frame_with_image_stamps(live_run, live_bag: Path) -> None:
     rec, _ = live_run
     stamps = _image_stamps(live_bag)
@@ -109,11 +128,17 @@ def _last_diagnostic(rec: Recorder, key: str) -> str:
     return {kv.key: kv.value for kv in msgs[-1].status[0].values}.get(key, '') if msgs else ''
 
 
-def test_node_equals_replay_with_the_same_seed(live_run, live_bag: Path, live_model: Path) -> None:
+@pytest.fixture(scope='module')
+def offline(live_bag: Path, live_model: Path):
+    """Return ``xirvio replay`` of the bag, seeded 0 (what the node's runs must equal)."""
     from xirvio_ros.bag.replay import replay
 
+    return replay(live_bag, live_model, seed=0, progress=False)
+
+
+@REALTIME
+def test_node_equals_replay_with_the_same_seed(live_run, offline) -> None:
     rec, _ = live_run
-    offline = replay(live_bag, live_model, seed=0, progress=False)
     node_xyz = np.array([
         [m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
         for m in rec.decoded('/xirvio/odom')
@@ -126,6 +151,7 @@ def test_node_equals_replay_with_the_same_seed(live_run, live_bag: Path, live_mo
     assert np.abs(rot - offline.estimates[-1].pose[:3, :3]).max() < 1e-6
 
 
+@REALTIME
 def test_diagnostics_say_tf_is_off(live_run) -> None:
     rec, out = live_run
     assert 'tf2_ros is not installed' in out
@@ -136,6 +162,7 @@ def test_diagnostics_say_tf_is_off(live_run) -> None:
     assert status.hardware_id == 'xirvio'
 
 
+@REALTIME
 def test_the_camera_comes_from_the_sibling_camera_info(live_run) -> None:
     rec, out = live_run
     info = '/kitti/camera_color_left/camera_info'
@@ -152,16 +179,16 @@ def _xyz(rec: Recorder) -> np.ndarray:
     ])  # fmt: skip
 
 
-def test_node_with_camera_k_equals_replay(live_bag: Path, live_model: Path, extrinsic: str):
+@REALTIME
+def test_node_with_camera_k_equals_replay(
+    live_bag: Path, live_model: Path, extrinsic: str, offline
+) -> None:
     """A camera that publishes no CameraInfo: the parameter gives the same estimates."""
-    from xirvio_ros.bag.replay import replay
-
     topic = '/kitti/camera_color_left/camera_info'
     k = read_topics(live_bag, [topic])[topic][0][1].k
     param = 'camera_k:=[' + ', '.join(repr(float(k[i])) for i in (0, 4, 2, 5)) + ']'
     rec, out = _run(live_bag, live_model, extrinsic, ('seed:=0', param), EVERY_FRAME_RATE)
     assert 'from camera_k parameter' in out
-    offline = replay(live_bag, live_model, seed=0, progress=False)
     node_xyz = _xyz(rec)
     assert node_xyz.shape == (len(offline.estimates), 3)
     assert np.abs(node_xyz - np.array([e.pose[:3, 3] for e in offline.estimates])).max() < 1e-6
@@ -194,65 +221,89 @@ def _set_parameter(name: str, value: int) -> tuple[bool, str]:
         rclpy.try_shutdown(context=context)
 
 
-def _diagnostic_value(rec: Recorder, key: str, timeout_s: float = 5.0) -> str:
+def _diagnostic_value(rec: Recorder, key: str, timeout_s: float = 10.0) -> str:
+    """
+    Return ``key`` of the second ``/diagnostics`` message after this call ('' if none came).
+
+    The node publishes them at 1 Hz: the second one was published after this call began, so
+    it shows what a parameter set just before it left (the first may have been on its way).
+    """
+    since = rec.count('/diagnostics')
     deadline = time.monotonic() + timeout_s
-    value = ''
-    while time.monotonic() < deadline:
-        for msg in reversed(rec.decoded('/diagnostics')):
-            value = {kv.key: kv.value for kv in msg.status[0].values}[key]
-            break
-        time.sleep(0.2)
-    return value
+    while rec.count('/diagnostics') < since + 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    msgs = rec.decoded('/diagnostics')
+    if len(msgs) < since + 2:
+        return ''
+    return {kv.key: kv.value for kv in msgs[-1].status[0].values}[key]
 
 
-def test_iterations_change_at_run_time(live_model: Path, extrinsic: str) -> None:
-    node = live_ros.start(live_ros.node_command(live_model, extrinsic))
+@pytest.fixture(scope='module')
+def parameter_run(live_model: Path, extrinsic: str) -> dict[str, object]:
+    """
+    Set the parameters of one node (adaptive iterations on, no bag) at run time.
+
+    Return, by step, the diagnostics value after it or the set's ``(ok, reason)``. One node for
+    the iterations and the adaptive settings: they are parameters of their own, and the node
+    is stopped (its exit checked) before the tests look at what it said.
+    """
+    seen: dict[str, object] = {}
+    node = live_ros.start(
+        live_ros.node_command(live_model, extrinsic, 'adaptive_iterations:=true')
+    )
     try:
         with Recorder(live_ros.OUTPUTS) as rec:
             live_ros.wait_matched(rec, '/diagnostics')
-            assert _diagnostic_value(rec, 'iterations') == '4'  # as trained
-            ok, _ = _set_parameter('iterations', 2)
-            assert ok
-            assert _diagnostic_value(rec, 'iterations') == '2'
-            ok, reason = _set_parameter('iterations', 999)
-            assert not ok and '64' in reason
-            assert _diagnostic_value(rec, 'iterations') == '2'
-            ok, _ = _set_parameter('iterations', 0)  # in the range too: back to as trained
-            assert ok
-            assert _diagnostic_value(rec, 'iterations') == '4'
+            seen['iterations at start'] = _diagnostic_value(rec, 'iterations')
+            seen['set iterations 2'] = _set_parameter('iterations', 2)
+            seen['iterations after 2'] = _diagnostic_value(rec, 'iterations')
+            seen['set iterations 999'] = _set_parameter('iterations', 999)
+            seen['iterations after 999'] = _diagnostic_value(rec, 'iterations')
+            seen['set iterations 0'] = _set_parameter('iterations', 0)
+            seen['iterations after 0'] = _diagnostic_value(rec, 'iterations')
+            seen['adaptive as started'] = _diagnostic_value(rec, 'adaptive iterations')
+            seen['set patience 3'] = _set_parameter('adaptive_patience', 3)
+            seen['adaptive after 3'] = _diagnostic_value(rec, 'adaptive iterations')
+            seen['set patience 0'] = _set_parameter('adaptive_patience', 0)
+            seen['load'] = _diagnostic_value(rec, 'load (processing / frame interval) mean / max')
     finally:
         status, out, _ = live_ros.stop(node)
     assert status == 0 and 'Traceback' not in out, out
+    return seen
 
 
+@REALTIME
+def test_iterations_change_at_run_time(parameter_run: dict[str, object]) -> None:
+    assert parameter_run['iterations at start'] == '4'  # as trained
+    assert parameter_run['set iterations 2'][0]
+    assert parameter_run['iterations after 2'] == '2'
+    ok, reason = parameter_run['set iterations 999']
+    assert not ok and '64' in reason
+    assert parameter_run['iterations after 999'] == '2'
+    assert parameter_run['set iterations 0'][0]  # in the range too: back to as trained
+    assert parameter_run['iterations after 0'] == '4'
+
+
+@REALTIME
 def test_adaptive_iterations_are_parameters_of_the_running_node(
-    live_model: Path, extrinsic: str
+    parameter_run: dict[str, object],
 ) -> None:
-    adaptive = 'adaptive_iterations:=true'
-    node = live_ros.start(live_ros.node_command(live_model, extrinsic, adaptive))
-    try:
-        with Recorder(live_ros.OUTPUTS) as rec:
-            live_ros.wait_matched(rec, '/diagnostics')
-            assert _diagnostic_value(rec, 'adaptive iterations') == 'threshold 1, patience 5'
-            ok, _ = _set_parameter('adaptive_patience', 3)
-            assert ok
-            assert _diagnostic_value(rec, 'adaptive iterations') == 'threshold 1, patience 3'
-            ok, reason = _set_parameter('adaptive_patience', 0)
-            assert not ok and '64' in reason  # the declared range
-            assert _diagnostic_value(rec, 'load (processing / frame interval) mean / max') == (
-                'unknown'  # no frame yet
-            )
-    finally:
-        status, out, _ = live_ros.stop(node)
-    assert status == 0 and 'Traceback' not in out, out
+    assert parameter_run['adaptive as started'] == 'threshold 1, patience 5'
+    assert parameter_run['set patience 3'][0]
+    assert parameter_run['adaptive after 3'] == 'threshold 1, patience 3'
+    ok, reason = parameter_run['set patience 0']
+    assert not ok and '64' in reason  # the declared range
+    assert parameter_run['load'] == 'unknown'  # no frame yet
 
 
-def test_sim_time_with_clock_gives_the_same_stamps(live_run, live_bag: Path, live_model: Path,
+@REALTIME
+def test_sim_time_with_clock_gives_the_same_stamps(live_run, short_bag: Path, live_model: Path,
                                                    extrinsic: str) -> None:  # fmt: skip
     params, play = ('use_sim_time:=true', 'seed:=0'), ('--clock', *EVERY_FRAME_RATE)
-    rec, _ = _run(live_bag, live_model, extrinsic, params, play)
+    rec, _ = _run(short_bag, live_model, extrinsic, params, play)
     stamps = [live_ros.stamp_ns(m.header) for m in rec.decoded('/xirvio/odom')]
-    images = _image_stamps(live_bag)
+    images = _image_stamps(short_bag)
+    assert len(images) == 30
     assert stamps == images[3:]
     # the node's own clock followed /clock: diagnostics carry bag time, not the wall clock
     diag = [live_ros.stamp_ns(m.header) for m in rec.decoded('/diagnostics')]
@@ -283,6 +334,7 @@ def _sigint_once(model: Path, bag: Path, extrinsic: str, when: str, delay_s: flo
     assert seconds < 2.0, f'{what}: took {seconds:.2f} s to exit'
 
 
+@REALTIME
 def test_sigint_at_random_moments_exits_cleanly(live_bag: Path, live_model: Path,
                                                 extrinsic: str) -> None:  # fmt: skip
     rng = random.Random()
@@ -301,31 +353,31 @@ def _fatal(cmd: list[str]) -> str:
     return fatal[0]
 
 
-def test_missing_model_is_one_fatal_line(tmp_path: Path, extrinsic: str) -> None:
-    line = _fatal(live_ros.node_command(tmp_path / 'none.ts', extrinsic))
+def test_missing_model_is_one_fatal_line(tmp_path: Path) -> None:
+    line = _fatal(live_ros.node_command(tmp_path / 'none.ts', IDENTITY))
     assert 'none.ts' in line
 
 
-def test_corrupt_model_is_one_fatal_line(tmp_path: Path, live_model: Path, extrinsic: str) -> None:
+def test_corrupt_model_is_one_fatal_line(tmp_path: Path, tiny_model: Path) -> None:
     bad = tmp_path / 'bad.ts'
-    data = bytearray(live_model.read_bytes())
+    data = bytearray(tiny_model.read_bytes())
     bad.write_bytes(bytes(data[: len(data) // 2]))
-    assert 'bad.ts' in _fatal(live_ros.node_command(bad, extrinsic))
+    assert 'bad.ts' in _fatal(live_ros.node_command(bad, IDENTITY))
 
 
-def test_no_extrinsic_without_tf2_is_fatal(live_model: Path) -> None:
+def test_no_extrinsic_without_tf2_is_fatal(tiny_model: Path) -> None:
     try:  # tf2_ros is not a wheel; with it installed, the node waits for TF instead
         import tf2_ros  # noqa: F401
     except ImportError:
         pass
     else:
         pytest.skip('tf2_ros is installed: the node waits for TF instead')
-    line = _fatal(live_ros.node_command(live_model, None))
+    line = _fatal(live_ros.node_command(tiny_model, None))
     assert 'extrinsic:=[x, y, z, qx, qy, qz, qw]' in line
 
 
-def test_invalid_parameter_at_start_is_one_fatal_line(live_model: Path, extrinsic: str) -> None:
-    line = _fatal(live_ros.node_command(live_model, extrinsic, 'iterations:=999'))
+def test_invalid_parameter_at_start_is_one_fatal_line(tiny_model: Path) -> None:
+    line = _fatal(live_ros.node_command(tiny_model, IDENTITY, 'iterations:=999'))
     assert 'iterations' in line and '64' in line
 
 
@@ -333,6 +385,7 @@ def test_invalid_parameter_at_start_is_one_fatal_line(live_model: Path, extrinsi
 RTPS_NOT_LOOPBACK = 'udp and udp[8:4] = 0x52545053 and not host 127.0.0.1'
 
 
+@REALTIME
 @pytest.mark.skipif(shutil.which('tcpdump') is None, reason='tcpdump is not installed')
 def test_no_dds_traffic_leaves_loopback(live_bag: Path, live_model: Path, extrinsic: str) -> None:
     capture = subprocess.Popen(
@@ -378,6 +431,7 @@ def _diagnostic_message(rec: Recorder, text: str, timeout_s: float) -> bool:
     return False
 
 
+@REALTIME
 def test_images_wait_for_tf_then_estimates_follow(
     monkeypatch: pytest.MonkeyPatch, live_bag: Path, live_model: Path, extrinsic: str,
     tmp_path: Path,
