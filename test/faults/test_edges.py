@@ -78,9 +78,6 @@ GRAVITY = np.array([0.0, 0.0, 9.81, 0.0, 0.0, 0.0])
 HOUR_NS = 3_600_000_000_000
 
 
-@pytest.mark.xfail(strict=True, reason='one IMU sample stamped an hour ahead makes every later '
-                   'sample a backward jump of more than 1 s: the synchroniser resets (the '
-                   'odometry restarts at identity), not dropping the one sample')  # fmt: skip
 def test_one_imu_sample_stamped_an_hour_ahead_does_not_reset():
     sync = Synchronizer()
     for i in range(20):
@@ -88,12 +85,24 @@ def test_one_imu_sample_stamped_an_hour_ahead_does_not_reset():
     sync.add_imu(HOUR_NS, GRAVITY)
     for i in range(20, 40):
         sync.add_imu(i * 10_000_000, GRAVITY)
-    assert sync.stats.resets == 0
+    assert sync.stats.resets == 0 and sync.stats.ahead_imu == 1
+    assert sync.buffered_imu <= 40 and sync.stats.duplicate_imu == 0
 
 
-@pytest.mark.xfail(strict=True, reason='one image stamped an hour ahead makes the next image a '
-                   'backward jump of more than 1 s: the synchroniser resets (the odometry '
-                   'restarts at identity) instead of dropping the one image')  # fmt: skip
+def test_a_stream_that_really_jumps_ahead_is_taken_whole():
+    sync = Synchronizer()
+    image = np.zeros((2, 2, 3), dtype=np.uint8)
+    for i in range(5):
+        sync.add_imu(i * 10_000_000, GRAVITY)
+        sync.add_image(i * 10_000_000, image)
+    for i in range(5):  # both streams paused for an hour, then go on
+        sync.add_imu(HOUR_NS + i * 10_000_000, GRAVITY)
+        sync.add_image(HOUR_NS + i * 10_000_000, image)
+    released = [f.t_ns for f in sync.ready(flush=True)]
+    assert HOUR_NS in released and HOUR_NS + 40_000_000 in released
+    assert sync.stats.ahead_imu == sync.stats.ahead_images == sync.stats.resets == 0
+
+
 def test_one_image_stamped_an_hour_ahead_does_not_reset():
     sync = Synchronizer()
     image = np.zeros((2, 2, 3), dtype=np.uint8)
@@ -101,7 +110,7 @@ def test_one_image_stamped_an_hour_ahead_does_not_reset():
         sync.add_image(i * 100_000_000, image)
     sync.add_image(HOUR_NS, image)
     sync.add_image(5 * 100_000_000, image)
-    assert sync.stats.resets == 0
+    assert sync.stats.resets == 0 and sync.stats.ahead_images == 1
 
 
 @pytest.mark.parametrize(

@@ -119,6 +119,7 @@ def diagnostics_summary(
         'late or duplicate messages': str(
             stats.late_images + stats.duplicate_images + stats.late_imu + stats.duplicate_imu
         ),
+        'messages stamped far ahead (dropped)': str(stats.ahead_images + stats.ahead_imu),
         'invalid IMU samples': str(stats.invalid_imu),
         'dropped messages': str(dropped),
         'gaps (steps over 3 frame intervals)': str(stats.gap_steps),

@@ -25,6 +25,10 @@ Synchronisation of images and IMU that arrive in any interleaving.
   (the gap it leaves is then measured).
 - A backward jump of more than ``reset_jump_ns`` (1 s; a bag that loops) resets everything and is
   counted; the caller resets its estimator too.
+- A message more than ``reset_jump_ns`` ahead of its stream is held until the next message of
+  that stream: if that one follows it (the stream did jump: a camera paused), both are taken;
+  if it comes back to the old time (one stamp far ahead: a clock glitch), the held one is
+  dropped and counted (``ahead_imu``, ``ahead_images``), and nothing resets.
 - When the IMU stops, a frame waits at most ``imu_wait_ns`` (1 s) behind the newest image, and
   at most :data:`MAX_BUFFERED_IMAGES` images wait (stamps packed closer than a camera's cannot
   fill memory within that second), then the oldest is released flagged ``imu_missing``.
@@ -182,6 +186,8 @@ class SyncStats:
     resets: int = 0
     released: int = 0
     imu_missing: int = 0
+    ahead_imu: int = 0  # lone samples stamped more than reset_jump_ns ahead (module doc)
+    ahead_images: int = 0
 
 
 @dataclass
@@ -212,6 +218,9 @@ class Synchronizer:
         self._newest_img: int | None = None
         self._newest_imu: int | None = None
         self._pending_reset = False
+        #: A message far ahead of its stream, held until the next one (module doc).
+        self._ahead_imu: tuple[int, NDArray[np.float64]] | None = None
+        self._ahead_img: tuple[int, NDArray[np.uint8]] | None = None
 
     @property
     def buffered_imu(self) -> int:
@@ -227,12 +236,27 @@ class Synchronizer:
     def _jumped_back(self, t_ns: int, newest: int | None) -> bool:
         return newest is not None and t_ns < newest - self.reset_jump_ns
 
+    def _far_ahead(self, t_ns: int, newest: int | None) -> bool:
+        return newest is not None and t_ns > newest + self.reset_jump_ns
+
     def add_imu(self, t_ns: int, sample: NDArray[np.float64]) -> None:
         """Buffer one IMU sample ``[ax, ay, az, wx, wy, wz]``."""
         self.stats.imu += 1
         if not physical_imu(sample, self.max_accel_mps2, self.max_gyro_rps):
             self.stats.invalid_imu += 1
             return
+        held, self._ahead_imu = self._ahead_imu, None
+        if held is not None:
+            if t_ns >= held[0] - self.reset_jump_ns:  # the stream did jump: take both
+                self._take_imu(*held)
+            else:  # one sample far ahead, and the stream goes on where it was
+                self.stats.ahead_imu += 1
+        elif self._far_ahead(t_ns, self._newest_imu):
+            self._ahead_imu = (t_ns, sample)
+            return
+        self._take_imu(t_ns, sample)
+
+    def _take_imu(self, t_ns: int, sample: NDArray[np.float64]) -> None:
         if self._jumped_back(t_ns, self._newest_imu):
             self.reset()
         i = bisect.bisect_left(self._imu_t, t_ns)
@@ -252,6 +276,18 @@ class Synchronizer:
     def add_image(self, t_ns: int, image: NDArray[np.uint8]) -> str | None:
         """Buffer one image; return why it was dropped (:data:`STAMP_NOT_AFTER`), else None."""
         self.stats.images += 1
+        held, self._ahead_img = self._ahead_img, None
+        if held is not None:
+            if t_ns >= held[0] - self.reset_jump_ns:  # the camera did jump: take both
+                self._take_image(*held)
+            else:  # one image far ahead, and the camera goes on where it was
+                self.stats.ahead_images += 1
+        elif self._far_ahead(t_ns, self._newest_img):
+            self._ahead_img = (t_ns, image)
+            return None
+        return self._take_image(t_ns, image)
+
+    def _take_image(self, t_ns: int, image: NDArray[np.uint8]) -> str | None:
         if self._jumped_back(t_ns, self._newest_img):
             self.reset()
         i = bisect.bisect_left(self._img_t, t_ns)

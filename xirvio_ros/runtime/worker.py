@@ -181,6 +181,9 @@ class RuntimeStats:
     #: and the frames not picked at the model's trained interval (:mod:`xirvio_ros.core.frames`).
     camera_interval_s: float = 0.0
     skipped_frames: int = 0
+    #: Lone messages stamped far ahead of their stream, dropped (:mod:`~xirvio_ros.runtime.sync`).
+    ahead_images: int = 0
+    ahead_imu: int = 0
 
     def as_dict(self) -> dict[str, object]:
         """Return the snapshot as plain values."""
@@ -492,6 +495,8 @@ class VioRuntime:
             duplicate_imu=s.duplicate_imu,
             late_imu=s.late_imu,
             invalid_imu=s.invalid_imu,
+            ahead_images=s.ahead_images,
+            ahead_imu=s.ahead_imu,
             resets=s.resets,
             degraded_steps=e.degraded_steps,
             errors=self.errors,
