@@ -25,10 +25,14 @@ _API = {
         'ConvertBench',
     ),
     'learn': (
+        'cut_sequence',
+        'OTHER_CAMERAS',
+        'piece_camera',
         'plan_learning_data',
         'RECIPE',
         'render_learning_data',
         'run_learning_benchmark',
+        'training_degradations',
     ),
     'runtime': (
         'BackendBench',
