@@ -26,8 +26,9 @@ from xirvio_ros.runtime.sync import IMU_KEEP_NS, Synchronizer
 from xirvio_ros.runtime.worker import RuntimeConfig, VioRuntime
 
 
-# Timing-sensitive (capacity, overload): on the same xdist worker as the live node tests.
-pytestmark = pytest.mark.xdist_group('realtime')
+#: The timing-sensitive tests (capacity, overload) run on the xdist worker of the live node
+#: tests; the rest are not timed and run anywhere.
+REALTIME = pytest.mark.xdist_group('realtime')
 
 
 IMAGE = '/kitti/camera_color_left/image_raw'
@@ -95,6 +96,7 @@ def _image_times(events):
     return [t for k, t, _ in events if k == 'image']
 
 
+@REALTIME
 def test_twice_the_capacity_keeps_the_replay_estimates(steady_model, events, clean_steady):
     _, reference = clean_steady  # every frame inferred, as xirvio replay does
     ref = _path(reference)
@@ -310,6 +312,7 @@ def test_flush_releases_the_last_image_without_imu():
     assert last.t_ns == 150_000_000 and last.imu_missing
 
 
+@REALTIME
 def test_sustained_overload_drops_in_blocks_and_keeps_making_windows(steady_model, events):
     span = 12 * 100_000_000  # the fixture twice in a row: 24 frames at 10 Hz
     long = events + [(k, t + span, v) for k, t, v in events]
