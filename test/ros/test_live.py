@@ -59,6 +59,22 @@ def test_node_run_is_recorded_and_scored(live_drive, live_model: Path, tmp_path:
     assert f'vio_node published {run.estimates} estimates for 30 images' in run.lines()[0]
 
 
+@REALTIME
+def test_a_30_hz_camera_through_the_node(live_model, tmp_path):
+    # A camera three times the model's rate: the node uses every third frame, one estimate
+    # each, as a 10 Hz camera gives.
+    from xirvio_ros.app.cli import main
+
+    root, bag = tmp_path / 'drive30', tmp_path / 'bag30'
+    args = ['synth', '--fps', '30', '--seconds', '3', '--layout', 'raw', '--size', '64x128',
+            '--seed', '5', '--out', str(root), '--quiet']  # fmt: skip
+    assert main(args) == 0
+    assert main(['kitti2bag', str(next(root.glob('*/*_sync'))), '-o', str(bag), '--quiet']) == 0
+    run = run_node_on_bag(bag, live_model, rate=0.5, progress=False)
+    assert run.images == 91 and run.estimates in (27, 28)  # 31 frames used, windows of 4
+    assert run.metrics is not None and np.isfinite(run.metrics.t_rmse)
+
+
 def test_a_node_that_cannot_start_is_one_error(synth_bag: Path, tmp_path: Path) -> None:
     with pytest.raises(XirvioError, match='model file not found'):
         run_node_on_bag(synth_bag, tmp_path / 'none.ts', progress=False)
