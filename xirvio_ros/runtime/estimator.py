@@ -105,8 +105,12 @@ LONG_STEP_INTERVALS = 1.5
 RATE_TOLERANCE = 0.2
 #: The model has no time input and its steps are the trained interval: a step of another length
 #: (15 Hz: 133 and 67 ms in turn) gives the model its gyro scaled by dt / trained interval, so
-#: the rotation its start pose and gyro encoder read is the step's real one.
+#: the rotation its start pose and gyro encoder read is the step's real one. Steps within
+#: ``GYRO_SCALE_BEYOND`` of the interval are not scaled: the model was trained on such (KITTI's
+#: frames come every 0.1036 s for a 0.1 s interval), and scaling them made the real drive 0001's
+#: r_rel 1.07 deg/100 m instead of 0.85 (experiments/README.md).
 GYRO_FOR_DT = True
+GYRO_SCALE_BEYOND = 0.1
 #: Bridge uncertainty growth (our choice): speed m/s, turn rate rad/s with and without gyro.
 BRIDGE_SPEED_STD_MPS = 1.0
 BRIDGE_TURN_STD_RPS = 0.02
@@ -523,7 +527,9 @@ class Estimator:
             still = still and not bad
             imu = self.rest.bias.removed(imu)
         step = _Step(enc, imu, dt_ns * 1e-9, bad, item.t_ns, self.engine.last_flow_px, still)
-        step.gyro_scale = dt_ns / self.engine.frame_interval_ns if GYRO_FOR_DT else 1.0
+        ratio = dt_ns / self.engine.frame_interval_ns
+        if GYRO_FOR_DT and abs(ratio - 1.0) > GYRO_SCALE_BEYOND:
+            step.gyro_scale = ratio
         self._win.append(step)
         self._unintegrated += 1
         self._last = (item.t_ns, prepared)
