@@ -130,3 +130,22 @@ def test_a_temporary_folder_in_use_or_of_another_tool_is_kept(tmp_path, caplog):
     (old / 'bag').mkdir(parents=True)
     assert remove_stale_partials(tmp_path / 'bag', 'kitti2bag') == [] and old.exists()
     assert f'{old} looks like the temporary folder' in caplog.text
+
+
+def test_eval_on_sigterm_exits_143_and_leaves_no_output(fault_ckpt, synth_odometry, tmp_path):
+    # Round 2's case: eval --model exited -15 and left its output folder.
+    out = tmp_path / 'out'
+    args = ['eval', '--model', fault_ckpt, '--data', synth_odometry, '--seqs', '00',
+            '--repeats', '100', '--iterations', '64', '--out', out, '--quiet']  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'xirvio_ros.app.cli', *map(str, args)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(4.0)  # imports, the model, the first repeats
+    assert proc.poll() is None, 'eval ended before the signal: give it more work'
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert 'SIGTERM' in err and 'Traceback' not in err
+    assert os.listdir(tmp_path) == []
