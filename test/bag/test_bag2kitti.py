@@ -276,21 +276,183 @@ def test_a_gap_over_the_limit_drops_the_frames_and_counts_them(capsys, synth_bag
     assert '12 kept' in printed and 'dropped' not in printed, printed
 
 
-def test_a_bad_quaternion_names_the_topic_and_stamp(capsys, synth_bag, tmp_path):
-    stamps = []
+def _t_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
-    def change(topic, index, raw):
-        if topic != TRUTH or index != 5:
+
+def _changing(topic, msgtype, edits, stamps):
+    """Return a ``_copy_bag`` change applying ``edits[index](msg)`` to ``topic``'s messages."""
+
+    def change(t, index, raw):
+        if t != topic or index not in edits:
             return raw
-        msg = ts.deserialize(raw, ts.ODOMETRY)
-        msg.pose.pose.orientation = TYPES.Quaternion(0.0, 0.0, 0.5, 0.5)
-        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-        return ts.serialize(msg, ts.ODOMETRY)
+        msg = ts.deserialize(raw, msgtype)
+        stamps[index] = _t_ns(msg)
+        edits[index](msg)
+        return ts.serialize(msg, msgtype)
 
+    return change
+
+
+IMAGES = '/kitti/camera_color_left/image_raw'
+IMU = '/kitti/oxts/imu'
+
+
+@pytest.fixture(scope='module')
+def whole(synth_bag, tmp_path_factory):
+    """Return the synthetic bag converted as it is (one sequence of 12 frames)."""
+    out = tmp_path_factory.mktemp('whole') / 'out'
+    assert main(['bag2kitti', str(synth_bag), '-o', str(out), '--quiet']) == 0
+    return out
+
+
+def _same_frames(out, name, whole, frames):
+    """Assert sequence ``name`` of ``out`` is ``whole``'s ``frames`` (poses from the first)."""
+    folder = out / 'sequences' / name / 'image_2'
+    assert len(list(folder.iterdir())) == len(frames)
+    for k, i in enumerate(frames):
+        got = cv2.imread(str(folder / f'{k:06d}.png'), -1)
+        expected = cv2.imread(str(whole / 'sequences' / '00' / 'image_2' / f'{i:06d}.png'), -1)
+        assert np.array_equal(got, expected), (name, k, i)
+    full = _poses(whole / 'poses' / '00.txt')[frames]
+    np.testing.assert_allclose(
+        _poses(out / 'poses' / f'{name}.txt'), se3_inverse(full[0]) @ full, atol=1e-8
+    )
+    first, last = frames[0] * 10, frames[-1] * 10 + 1
+    rows = _imu(whole / 'imus' / '00.mat')[first:last]
+    np.testing.assert_allclose(_imu(out / 'imus' / f'{name}.mat'), rows, atol=1e-12)
+
+
+def test_bad_images_drop_their_frames_and_split_the_sequence(capsys, synth_bag, whole, tmp_path):
+    def short_data(msg):
+        msg.data = msg.data[:-10]
+
+    def fewer_rows(msg):  # a valid image, but not of the camera's size
+        msg.height = 32
+        msg.data = msg.data[: 32 * msg.step]
+
+    stamps = {}
+    change = _changing(IMAGES, ts.IMAGE, {3: short_data, 8: fewer_rows}, stamps)
+    bag = _copy_bag(synth_bag, tmp_path / 'bag', change)
+    printed = _bag2kitti(capsys, bag, tmp_path / 'out')
+    assert '12 at the frame interval of 0.100 s, 10 kept' in printed, printed
+    assert (
+        'dropped 1 message: image: data 24566 bytes, expected step*height 24576; the first: '
+        f'{IMAGES} at stamp {stamps[3]} ns: rgb8 image of width 128' in printed
+    ), printed
+    assert (
+        'dropped 1 message: image: 128x32 px, the camera 128x64; the first: '
+        f'{IMAGES} at stamp {stamps[8]} ns: 128x32 pixels' in printed
+    ), printed
+    assert 'dropped 2: its image was dropped' in printed, printed
+    assert [ln.split(':')[0].strip() for ln in printed.splitlines() if 'sequence 0' in ln] == [
+        'sequence 00',
+        'sequence 01',
+        'sequence 02',
+    ], printed
+    _same_frames(tmp_path / 'out', '00', whole, [0, 1, 2])
+    _same_frames(tmp_path / 'out', '01', whole, [4, 5, 6, 7])
+    _same_frames(tmp_path / 'out', '02', whole, [9, 10, 11])
+
+
+def test_an_image_stamp_not_after_the_previous_splits_there(capsys, synth_bag, whole, tmp_path):
+    stamps, before = {}, {}
+
+    def repeat(msg):
+        msg.header.stamp = before['stamp']
+
+    def keep(topic, index, raw):
+        if topic == IMAGES and index == 5:
+            before['stamp'] = ts.deserialize(raw, ts.IMAGE).header.stamp
+        return _changing(IMAGES, ts.IMAGE, {6: repeat}, stamps)(topic, index, raw)
+
+    bag = _copy_bag(synth_bag, tmp_path / 'bag', keep)
+    printed = _bag2kitti(capsys, bag, tmp_path / 'out')
+    assert '12 on' in printed and '11 at the frame interval of 0.100 s, 11 kept' in printed
+    five = before['stamp'].sec * 1_000_000_000 + before['stamp'].nanosec  # image 5's stamp
+    assert (
+        'dropped 1 message: image: stamp not after the previous; the first: '
+        f'{IMAGES} at stamp {five} ns: the previous image is at {five} ns' in printed
+    ), printed
+    assert 'dropped 1:' not in printed, printed  # no frame lost its image: a split, no drop
+    _same_frames(tmp_path / 'out', '00', whole, [0, 1, 2, 3, 4, 5])
+    _same_frames(tmp_path / 'out', '01', whole, [7, 8, 9, 10, 11])
+
+
+def test_bad_imu_samples_are_dropped_and_the_gap_interpolated(capsys, synth_bag, whole, tmp_path):
+    def nan(msg):
+        msg.linear_acceleration.x = float('nan')
+
+    def huge(msg):
+        msg.angular_velocity.z = 5e3
+
+    stamps = {}
+    change = _changing(IMU, ts.IMU, {50: nan, 51: nan, 70: huge}, stamps)
+    bag = _copy_bag(synth_bag, tmp_path / 'bag', change)
+    printed = _bag2kitti(capsys, bag, tmp_path / 'out')
+    assert '12 kept' in printed and 'sequence 01' not in printed, printed
+    assert (
+        f'dropped 2 messages: imu: sample not finite; the first: {IMU} at stamp {stamps[50]} '
+        'ns: sample [nan, ' in printed
+    ), printed
+    assert (
+        'dropped 1 message: imu: sample beyond 10000 m/s^2 or 1000 rad/s; the first: '
+        f'{IMU} at stamp {stamps[70]} ns: sample [' in printed
+    ), printed
+    assert f'{IMU}, 108 samples' in printed, printed
+    got, full = _imu(tmp_path / 'out' / 'imus' / '00.mat'), _imu(whole / 'imus' / '00.mat')
+    assert got.shape == full.shape == (111, 6) and np.isfinite(got).all()
+    assert np.abs(got[:, 3:]).max() < 100.0  # the 5000 rad/s sample is not in
+    differ = np.flatnonzero(np.abs(got - full).max(axis=1) > 1e-9)
+    t0 = _t_ns(ts.deserialize(next(iter_raw(synth_bag, [IMAGES]))[3], ts.IMAGE))
+    near = {round((stamps[i] - t0) / 1e7) for i in (50, 51, 70)}
+    assert set(differ.tolist()) <= near, (differ, near)  # only where samples are missing
+
+
+def test_a_bad_quaternion_drops_the_frame_that_needs_it(capsys, synth_bag, whole, tmp_path):
+    def half_norm(msg):
+        msg.pose.pose.orientation = TYPES.Quaternion(0.0, 0.0, 0.5, 0.5)
+
+    stamps = {}
+    bag = _copy_bag(synth_bag, tmp_path / 'bag',
+                    _changing(TRUTH, ts.ODOMETRY, {5: half_norm}, stamps))  # fmt: skip
+    printed = _bag2kitti(capsys, bag, tmp_path / 'out')
+    assert (
+        'dropped 1 message: reference pose: quaternion norm not 1; the first: '
+        f'{TRUTH} at stamp {stamps[5]} ns: the pose: rotation quaternion (x, y, z, w) (0, 0, '
+        '0.5, 0.5) has norm 0.707107; expected a unit quaternion' in printed
+    ), printed
+    assert 'dropped 1: between the reference poses around a dropped one' in printed, printed
+    assert "reference: /kitti/ground_truth/odom (11 poses of 'base_link'" in printed, printed
+    _same_frames(tmp_path / 'out', '00', whole, [0, 1, 2, 3, 4])
+    _same_frames(tmp_path / 'out', '01', whole, [6, 7, 8, 9, 10, 11])
+
+
+def test_a_topic_mostly_bad_is_refused(capsys, synth_bag, tmp_path):
+    def nan(msg):
+        msg.angular_velocity.y = float('inf')
+
+    stamps = {}
+    change = _changing(IMU, ts.IMU, dict.fromkeys(range(40, 111), nan), stamps)
     bag = _copy_bag(synth_bag, tmp_path / 'bag', change)
     line = _refused(capsys, bag, tmp_path / 'out')
-    assert f'{bag}: {TRUTH} at stamp {stamps[0]} ns: rotation quaternion' in line, line
-    assert 'has norm 0.707107; expected a unit quaternion' in line, line
+    assert (
+        f'{bag}: 71 of the 111 messages checked on {IMU} are bad (more than 50%): 71 imu: '
+        f'sample not finite, the first at stamp {stamps[40]} ns: sample [' in line
+    ), line
+
+
+def test_every_frame_dropped_is_refused(capsys, synth_bag, tmp_path):
+    def short_data(msg):
+        msg.data = msg.data[:100]
+
+    change = _changing(IMAGES, ts.IMAGE, dict.fromkeys(range(0, 12, 2), short_data), {})
+    bag = _copy_bag(synth_bag, tmp_path / 'bag', change)
+    line = _refused(capsys, bag, tmp_path / 'out')
+    assert line.endswith(
+        f'{bag}: no two frames in a row to write (6 its image was dropped; 6 alone between '
+        'dropped frames (a sequence needs two))'
+    ), line
 
 
 def test_a_tf_child_frame_gives_the_pose_topic_s_poses(capsys, synth_bag, tmp_path):

@@ -31,11 +31,25 @@ topic or a ``/tf`` child frame (:mod:`~xirvio_ros.bag.references`). One pass rea
   and linearly interpolated, as the runtime does, on the VSVIO grid of ``imus/NN.mat``: ten rows
   per frame interval, row ``10 i`` at frame ``i``.
 
-A frame without a reference pose (none around it within ``max_gap_ns``) or outside the IMU's
-span is dropped and counted by reason; a run of frames between drops is a sequence of its own
-(``00``, ``01``, ...), so that no step spans a dropped frame. A message that cannot be used
-(a bad stamp, image, CameraInfo, IMU sample or reference pose) stops the conversion with one
-line naming the bag, the topic and the stamp.
+A message that cannot be used is dropped where it enters and counted by reason (the summary
+names the topic and the first stamp of each reason): a bad stamp, or one not after the previous
+on its topic; an image that does not decode or whose sizes lie (the checks of
+:func:`~xirvio_ros.messages.convert.any_image_to_numpy`, before any allocation), or of another
+size or channel count than the camera's; a CameraInfo that
+:func:`~xirvio_ros.messages.convert.camera_info_intrinsics` refuses; an IMU sample that is not
+:func:`~xirvio_ros.runtime.sync.physical_imu`; a reference pose that is not finite or whose
+quaternion is not of unit norm. Only the selected images are decoded (the others are not used).
+
+A frame whose image was dropped, without a reference pose (none around it within
+``max_gap_ns``, or a dropped pose between the two around it) or outside the IMU's span is
+dropped and counted by reason; a run of frames between drops is a sequence of its own (``00``,
+``01``, ...), so that no step spans a dropped frame; an image dropped for its stamp (it may
+have been a frame) starts a new sequence at the next frame. IMU samples dropped leave a gap that is
+interpolated across as any other (the summary counts the steps across one longer than the
+runtime's limit). What leaves nothing meaningful is refused, in one line, nothing written: a
+topic missing, no camera intrinsics or extrinsics, more than half the messages checked on a
+topic bad (:data:`MOST_BAD`; the topic and its reasons named), a camera or reference frame
+that changes mid-bag, or no two frames in a row left.
 
 The output is an atomic folder marked as bag2kitti's (``--overwrite`` replaces only such a
 folder): ``sequences/NN/{image_0 or image_2, times.txt, calib.txt, calib_imu_to_velo.txt}``,
@@ -59,6 +73,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 from xirvio_ros.bag.reader import BagReader
 from xirvio_ros.bag.references import (
+    NEXT_TO_DROPPED,
     OUTSIDE,
     POSE_TYPES,
     reference_poses_at,
@@ -88,6 +103,14 @@ from xirvio_ros.messages.convert import (
     matrix_from_transform,
 )
 from xirvio_ros.runtime.extrinsic import chain, ExtrinsicResolver, static_lookup
+from xirvio_ros.runtime.sync import (
+    Drops,
+    MAX_ACCEL_MPS2,
+    MAX_GYRO_RPS,
+    OTHER_REASONS,
+    physical_imu,
+    STAMP_NOT_AFTER,
+)
 
 
 #: The mark of bag2kitti's output folders (``--overwrite`` replaces only these).
@@ -102,6 +125,13 @@ MAX_HELD_IMAGES = 100
 #: Why a frame is dropped besides its reference (see also :mod:`~xirvio_ros.bag.references`).
 NO_IMU = "outside the IMU's span"
 ALONE = 'alone between dropped frames (a sequence needs two)'
+IMAGE_DROPPED = 'its image was dropped'
+#: The reasons an IMU sample is dropped for (besides its stamp's).
+IMU_STAMP_NOT_AFTER = 'imu: stamp not after the previous'
+IMU_NOT_FINITE = 'imu: sample not finite'
+IMU_BEYOND = f'imu: sample beyond {MAX_ACCEL_MPS2:g} m/s^2 or {MAX_GYRO_RPS:g} rad/s'
+#: A topic with more than this share of its messages checked dropped is refused.
+MOST_BAD = 0.5
 _FRAMES = '.frames'
 
 
@@ -109,6 +139,8 @@ def _hint(reason: str) -> str:
     """Return what the summary adds to a reason for drops."""
     if reason.startswith('between reference poses'):
         return ' (--max-gap-s takes longer gaps)'
+    if reason in (IMAGE_DROPPED, NEXT_TO_DROPPED):
+        return ' (the messages dropped are above)'
     return ' (the bag has no reference there)' if reason == OUTSIDE else ''
 
 
@@ -162,6 +194,10 @@ class Bag2KittiSummary:
     extrinsic: str
     seconds: float
     notes: tuple[str, ...] = ()
+    #: The messages dropped where they entered, by reason (the frames they cost are in
+    #: :attr:`dropped`), and the first of each reason: ``TOPIC at stamp N ns: why``.
+    messages_dropped: dict[str, int] = field(default_factory=dict)
+    first_dropped: dict[str, str] = field(default_factory=dict)
 
     @property
     def kept(self) -> int:
@@ -176,6 +212,11 @@ class Bag2KittiSummary:
             f'{"s" if count != 1 else ""}) from {self.bag} in {self.seconds:.1f} s',
             f'  frames: {self.seen} on {self.image_topic}, {self.selected} at the frame interval '
             f'of {self.interval_ns * 1e-9:.3f} s, {self.kept} kept',
+            *(
+                f'  dropped {n} message{"s" if n != 1 else ""}: {why}; the first: '
+                f'{self.first_dropped.get(why, "")}'
+                for why, n in self.messages_dropped.items()
+            ),
             *(f'  dropped {n}: {why}{_hint(why)}' for why, n in self.dropped.items()),
             *(f'  sequence {name}: {n} frames over {s:.2f} s' for name, n, s in self.sequences),
             f'  camera: {self.camera}',
@@ -263,6 +304,18 @@ class _Pass:
     imu_t_ns: list[int] = field(default_factory=list)
     imu_samples: list[NDArray[np.float64]] = field(default_factory=list)
     statics: dict[tuple[str, str], NDArray[np.float64]] = field(default_factory=dict)
+    #: Why each selected frame is dropped ('': kept so far), beside :attr:`selected_t_ns`.
+    frame_why: list[str] = field(default_factory=list)
+    #: The selected frames that start a sequence: the first after an image dropped for its
+    #: stamp (it may have been a frame), and whether the next one does.
+    breaks: list[int] = field(default_factory=list)
+    break_next: bool = False
+    #: The messages dropped by reason, the first of each reason in words, the messages checked
+    #: and dropped on each topic.
+    drops: Drops = field(default_factory=Drops)
+    first_dropped: dict[str, tuple[str, str]] = field(default_factory=dict)
+    checked: dict[str, int] = field(default_factory=dict)
+    bad: dict[str, int] = field(default_factory=dict)
     _maps: tuple[Any, Any] | None = None
     _last_image_ns: int | None = None
 
@@ -275,39 +328,64 @@ class _Pass:
         elif topic == t.info:
             self.camera_info(msg)
         if topic == t.reference:
-            self.reference.message(t.reference_type, msg)
+            before = len(self.reference.t_ns)
+            dropped = self.reference.message(t.reference_type, msg)
+            self._count(topic, len(self.reference.t_ns) - before + len(dropped))
+            for pose in dropped:
+                self._drop(topic, pose.reason, pose.t_ns, pose.detail)
         if topic == TF_STATIC_TOPIC:
             for tf in msg.transforms:
                 key = (str(tf.header.frame_id), str(tf.child_frame_id))
                 self.statics[key] = matrix_from_transform(tf.transform)
 
-    def _stamp(self, topic: str, header: Any, what: str) -> int:
-        try:
-            return check_stamp(header, what)
-        except BadMessageError as bad:
-            raise XirvioError(f'{self.bag}: {topic}: {what} {bad}') from None
+    def _count(self, topic: str, n: int = 1) -> None:
+        """Count ``n`` messages of ``topic`` checked."""
+        self.checked[topic] = self.checked.get(topic, 0) + n
+
+    def _drop(self, topic: str, reason: str, t_ns: int | None, detail: str) -> None:
+        """Count one message of ``topic`` dropped for ``reason``; keep the first in words."""
+        self.drops.add(reason, topic, t_ns, detail)
+        key = reason if reason in self.drops.counts else OTHER_REASONS
+        if key not in self.first_dropped:
+            stamp = '' if t_ns is None else f' at stamp {t_ns} ns'
+            self.first_dropped[key] = (topic, f'{topic}{stamp}: {detail}')
+        self.bad[topic] = self.bad.get(topic, 0) + 1
 
     def image(self, msg: Any) -> None:
         topic = self.topics.image
-        t_ns = self._stamp(topic, msg.header, 'the image')
         self.seen += 1
+        try:
+            t_ns = check_stamp(msg.header, 'image')
+        except BadMessageError as bad:
+            self._count(topic)
+            self._drop(topic, bad.reason, None, str(bad))
+            self.break_next = True
+            return
         if self._last_image_ns is not None and t_ns <= self._last_image_ns:
-            raise XirvioError(
-                f'{self.bag}: {topic} at stamp {t_ns} ns: not after the previous image '
-                f'({self._last_image_ns} ns); images must be in stamp order'
-            )
+            self._count(topic)
+            self._drop(topic, STAMP_NOT_AFTER, t_ns,
+                       f'the previous image is at {self._last_image_ns} ns')  # fmt: skip
+            self.break_next = True
+            return
         self._last_image_ns = t_ns
         if not self.selector.keep(t_ns):
             return
+        self._count(topic)
+        index = len(self.selected_t_ns)
+        self.selected_t_ns.append(t_ns)
+        self.frame_why.append('')
+        if self.break_next:
+            self.breaks.append(index)
+            self.break_next = False
         try:
             pixels = any_image_to_numpy(msg)
+            self._check_pixels(pixels, str(msg.header.frame_id))
         except BadMessageError as bad:
-            raise XirvioError(f'{self.bag}: {topic} at stamp {t_ns} ns: {bad}') from None
-        self._check_pixels(t_ns, pixels, str(msg.header.frame_id))
-        self.selected_t_ns.append(t_ns)
+            self._lose_image(index, bad)
+            return
         if self.camera is None and self.fixed_k is not None:
             self.camera = pinhole(self.fixed_k, pixels.shape[:2]).check('--intrinsics')
-        self.held.append((len(self.selected_t_ns) - 1, pixels))
+        self.held.append((index, pixels))
         if self.camera is not None:
             self._write_held()
         elif len(self.held) > MAX_HELD_IMAGES:
@@ -316,31 +394,50 @@ class _Pass:
                 f'of {topic}; pass --intrinsics FX,FY,CX,CY'
             )
 
-    def _check_pixels(self, t_ns: int, pixels: NDArray[np.uint8], frame: str) -> None:
+    def _lose_image(self, index: int, bad: BadMessageError) -> None:
+        """Drop selected frame ``index`` for its image (counted as a message dropped)."""
+        self.frame_why[index] = IMAGE_DROPPED
+        self._drop(self.topics.image, bad.reason, self.selected_t_ns[index], str(bad))
+
+    def _check_pixels(self, pixels: NDArray[np.uint8], frame: str) -> None:
+        """Refuse an image of other channels than the first one's, or another camera's size."""
         channels = 1 if pixels.ndim == 2 else 3
-        where = f'{self.bag}: {self.topics.image} at stamp {t_ns} ns'
         if self.channels is None:
             self.channels, self.camera_frame = channels, frame
         elif channels != self.channels:
-            raise XirvioError(
-                f'{where}: {channels} channels, the earlier images {self.channels}; a sequence '
-                'is all grey or all colour'
+            raise BadMessageError(
+                f'image: {channels} channels, the earlier images {self.channels}',
+                f'{channels} channels, the earlier images {self.channels}; a sequence is all '
+                'grey or all colour',
             )
         cam = self.camera
         if cam is not None and pixels.shape[:2] != cam.size_hw:
-            raise XirvioError(
-                f'{where}: {pixels.shape[1]}x{pixels.shape[0]} pixels (width x height), but its '
-                f'camera is {cam.width}x{cam.height}'
+            size = f'{pixels.shape[1]}x{pixels.shape[0]}'
+            raise BadMessageError(
+                f'image: {size} px, the camera {cam.width}x{cam.height}',
+                f'{size} pixels (width x height), but its camera is {cam.width}x{cam.height}',
             )
 
     def camera_info(self, msg: Any) -> None:
-        topic = self.topics.info
-        t_ns = self._stamp(str(topic), msg.header, 'the CameraInfo')
-        cam = camera_info_intrinsics(msg, f'{self.bag}: {topic} at stamp {t_ns} ns')
+        topic = str(self.topics.info)
+        self._count(topic)
+        t_ns = None
+        try:
+            t_ns = check_stamp(msg.header, 'camera_info')
+            cam = camera_info_intrinsics(msg, f'{self.bag}: {topic} at stamp {t_ns} ns')
+        except BadMessageError as bad:
+            self._drop(topic, bad.reason, t_ns, str(bad))
+            return
         if self.camera is None:
             self.camera = cam
-            for _, pixels in self.held:
-                self._check_pixels(t_ns, pixels, str(self.camera_frame))
+            held, self.held = self.held, []
+            for index, pixels in held:
+                try:
+                    self._check_pixels(pixels, str(self.camera_frame))
+                except BadMessageError as bad:
+                    self._lose_image(index, bad)
+                else:
+                    self.held.append((index, pixels))
             self._write_held()
         elif cam != self.camera:
             raise XirvioError(
@@ -367,16 +464,21 @@ class _Pass:
 
     def imu(self, msg: Any) -> None:
         topic = self.topics.imu
-        t_ns = self._stamp(topic, msg.header, 'the IMU sample')
+        self._count(topic)
+        try:
+            t_ns = check_stamp(msg.header, 'imu')
+        except BadMessageError as bad:
+            self._drop(topic, bad.reason, None, str(bad))
+            return
         sample = imu_to_numpy(msg)
-        where = f'{self.bag}: {topic} at stamp {t_ns} ns'
-        if not np.isfinite(sample).all():
-            raise XirvioError(f'{where}: IMU sample {sample.tolist()} is not finite')
+        if not physical_imu(sample):
+            reason = IMU_BEYOND if np.isfinite(sample).all() else IMU_NOT_FINITE
+            self._drop(topic, reason, t_ns, f'sample {sample.tolist()}')
+            return
         if self.imu_t_ns and t_ns <= self.imu_t_ns[-1]:
-            raise XirvioError(
-                f'{where}: not after the previous IMU sample ({self.imu_t_ns[-1]} ns); the IMU '
-                'must be in stamp order'
-            )
+            self._drop(topic, IMU_STAMP_NOT_AFTER, t_ns,
+                       f'the previous IMU sample is at {self.imu_t_ns[-1]} ns')  # fmt: skip
+            return
         if self.imu_frame is None:
             self.imu_frame = str(msg.header.frame_id)
         self.imu_t_ns.append(t_ns)
@@ -432,14 +534,18 @@ def _resolve(p: _Pass, options: Bag2KittiOptions) -> _Frames:
     )
 
 
-def _segments(ok: NDArray[np.bool_]) -> list[tuple[int, int]]:
-    """Return the ``[start, stop)`` runs of True in ``ok``."""
+def _segments(ok: NDArray[np.bool_], breaks: list[int]) -> list[tuple[int, int]]:
+    """Return the ``[start, stop)`` runs of True in ``ok``, split before each of ``breaks``."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    out = []
+    for a, b in zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True):
+        cuts = [a, *sorted(i for i in breaks if a < i < b), b]
+        out += list(zip(cuts[:-1], cuts[1:], strict=True))
+    return out
 
 
 def _drops(
-    why: list[str], frame_t: NDArray[np.int64], imu_t: NDArray[np.int64]
+    why: list[str], frame_t: NDArray[np.int64], imu_t: NDArray[np.int64], breaks: list[int]
 ) -> tuple[NDArray[np.bool_], dict[str, int]]:
     """Return which frames are kept, and the drops counted by reason."""
     reasons = list(why)
@@ -447,7 +553,7 @@ def _drops(
         if not reasons[i] and (imu_t.size < 2 or not imu_t[0] <= t <= imu_t[-1]):
             reasons[i] = NO_IMU
     ok = np.array([not r for r in reasons], dtype=bool)
-    for a, b in _segments(ok):
+    for a, b in _segments(ok, breaks):
         if b - a < 2:
             ok[a], reasons[a] = False, ALONE
     counts: dict[str, int] = {}
@@ -521,6 +627,8 @@ def _read(reader: BagReader, p: _Pass, progress: bool) -> None:
             p.message(topic, msg)
             if topic == t.image:
                 bar.update(1)
+    for topic in (t.image, t.info, t.imu, t.reference):
+        _refuse_mostly_bad(p, topic)
     if p.camera is None:
         raise XirvioError(
             f'{p.bag}: no CameraInfo on {t.info}; pass --intrinsics FX,FY,CX,CY'
@@ -533,6 +641,25 @@ def _read(reader: BagReader, p: _Pass, progress: bool) -> None:
         raise XirvioError(f'{p.bag}: no reference pose on {what}')
     if not p.imu_t_ns:
         raise XirvioError(f'{p.bag}: no IMU sample on {t.imu}')
+
+
+def _refuse_mostly_bad(p: _Pass, topic: str | None) -> None:
+    """Refuse the bag when more than :data:`MOST_BAD` of ``topic``'s messages were dropped."""
+    if topic is None:
+        return
+    bad, checked = p.bad.get(topic, 0), p.checked.get(topic, 0)
+    if bad == 0 or bad <= MOST_BAD * checked:
+        return
+    counts = p.drops.counts
+    why = '; '.join(
+        f'{counts[reason]} {reason}, the first {text.removeprefix(topic + " ")}'
+        for reason, (on, text) in p.first_dropped.items()
+        if on == topic
+    )
+    raise XirvioError(
+        f'{p.bag}: {bad} of the {checked} messages checked on {topic} are bad (more than '
+        f'{MOST_BAD:.0%}): {why}'
+    )
 
 
 def _camera_words(p: _Pass, info: str | None) -> str:
@@ -563,9 +690,10 @@ def bag_to_kitti(
     ------
     XirvioError
         On a bag without the topics needed (named), an ``out`` that exists without
-        ``overwrite`` (or was not written by bag2kitti), a message that cannot be used (the
-        topic and stamp named), extrinsics that are neither in ``/tf_static`` nor given, and a
-        bag that leaves no sequence of two frames; nothing is left behind.
+        ``overwrite`` (or was not written by bag2kitti), a topic with more than half its
+        messages bad (the topic and the reasons named), extrinsics that are neither in
+        ``/tf_static`` nor given, and a bag that leaves no sequence of two frames; nothing is
+        left behind.
 
     """
     began = time.perf_counter()
@@ -591,13 +719,15 @@ def _write(work: Path, p: _Pass, options: Bag2KittiOptions) -> dict[str, Any]:
     frames = _resolve(p, options)
     frame_t = np.array(p.selected_t_ns, dtype=np.int64)
     ref_t, ref_poses = p.reference.arrays()
-    t_ref_body, why = reference_poses_at(ref_t, ref_poses, frame_t, options.max_gap_ns)
+    holes_ns = np.array(p.reference.holes_ns, dtype=np.int64)
+    t_ref_body, why = reference_poses_at(ref_t, ref_poses, frame_t, options.max_gap_ns, holes_ns)
+    why = [lost or no_ref for lost, no_ref in zip(p.frame_why, why, strict=True)]
     imu_t = np.array(p.imu_t_ns, dtype=np.int64)
     rot = frames.r_base_imu
     raw = np.array(p.imu_samples)
     samples = np.concatenate([raw[:, :3] @ rot.T, raw[:, 3:] @ rot.T], axis=1)
-    ok, dropped = _drops(why, frame_t, imu_t)
-    segments = _segments(ok)
+    ok, dropped = _drops(why, frame_t, imu_t, p.breaks)
+    segments = _segments(ok, p.breaks)
     if not segments:
         reasons = '; '.join(f'{n} {r}' for r, n in dropped.items()) or 'no frame'
         raise XirvioError(f'{p.bag}: no two frames in a row to write ({reasons})')
@@ -630,4 +760,6 @@ def _write(work: Path, p: _Pass, options: Bag2KittiOptions) -> dict[str, Any]:
         f'{BASE_FRAME} by {frames.imu}; written at 10 rows per frame interval',
         'extrinsic': frames.extrinsic,
         'notes': notes,
+        'messages_dropped': dict(p.drops.counts),
+        'first_dropped': {reason: text for reason, (_, text) in p.first_dropped.items()},
     }

@@ -18,23 +18,25 @@ Reference poses of a bag (its ground truth), and the reference at any stamp.
 A reference is a stream of poses ``T_ref_body(t)``: a pose topic (``nav_msgs/Odometry``, whose
 body is its ``child_frame_id``; ``geometry_msgs/PoseStamped`` or ``PoseWithCovarianceStamped``,
 whose body is ``base_link``) or one child frame of ``/tf``. :class:`ReferenceStream` takes its
-messages in the order read and refuses, in one line naming the bag, the topic and the stamp, a
-pose that is not finite or whose quaternion is not of unit norm, a stamp not after the previous
-one and a change of the frames mid-bag.
+messages in the order read; it drops, and returns for the caller to count, a pose with a bad
+stamp, a stamp not after the previous one, or a pose that is not finite or whose quaternion is
+not of unit norm (its stamp is then a hole: :attr:`ReferenceStream.holes_ns`). It refuses, in
+one line naming the bag, the topic and the stamp, a change of the frames mid-bag.
 
 :func:`reference_poses_at` gives the reference at other stamps (the images'): between the two
 reference poses around a stamp on SE(3) (:func:`~xirvio_ros.core.geometry.se3_interpolate`),
-when they are at most ``max_gap_ns`` apart. A stamp within :data:`END_SLACK_NS` of a reference
-pose takes that pose, however far the next one is (files that round their stamps, such as TUM's
-10 us, put the first or last pose a few microseconds off the images); any other stamp outside
-the poses has no reference.
+when they are at most ``max_gap_ns`` apart and no dropped pose lay between them. A stamp
+within :data:`END_SLACK_NS` of a reference pose takes that pose, however far the next one is
+(files that round their stamps, such as TUM's 10 us, put the first or last pose a few
+microseconds off the images); any other stamp outside the poses has no reference.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from types import SimpleNamespace
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,7 +47,6 @@ from xirvio_ros.messages import typestore as ts
 from xirvio_ros.messages.convert import (
     BadMessageError,
     check_stamp,
-    matrix_from_transform,
     truth_pose,
 )
 
@@ -60,6 +61,18 @@ POSE_TYPES = {
 END_SLACK_NS = 100_000
 #: Why a stamp has no reference (:func:`reference_poses_at`).
 OUTSIDE = 'before the first or after the last reference pose'
+#: Why a stamp between the poses around a dropped one has none.
+NEXT_TO_DROPPED = 'between the reference poses around a dropped one'
+#: The reason a pose is dropped for when its stamp repeats or precedes the previous one.
+STAMP_NOT_AFTER = 'reference pose: stamp not after the previous'
+
+
+class DroppedPose(NamedTuple):
+    """A reference pose dropped: the reason it is counted under, its stamp, the full text."""
+
+    reason: str
+    t_ns: int | None
+    detail: str
 
 
 def gap_reason(max_gap_ns: int) -> str:
@@ -80,6 +93,7 @@ class ReferenceStream:
         poses: ``T_frame_body`` of each.
         frame: The poses' frame (their ``header.frame_id``).
         body: The frame they are the pose of.
+        holes_ns: The stamps of poses dropped for their values (not for their stamps).
 
     """
 
@@ -90,23 +104,33 @@ class ReferenceStream:
     poses: list[NDArray[np.float64]] = field(default_factory=list)
     frame: str | None = None
     body: str | None = None
+    holes_ns: list[int] = field(default_factory=list)
 
-    def message(self, msgtype: str, msg: Any) -> None:
-        """Take one message of the topic (a pose message, or a ``tf2_msgs/TFMessage``)."""
-        if self.child_frame is not None:
-            for tf in msg.transforms:
-                if tf.child_frame_id == self.child_frame:
-                    t_ns = self._stamp(tf.header)
-                    pose = matrix_from_transform(tf.transform, self._where(t_ns))
-                    self._add(t_ns, str(tf.header.frame_id), self.child_frame, pose)
-            return
-        t_ns = self._stamp(msg.header)
-        child = str(getattr(msg, 'child_frame_id', '') or BASE_FRAME)
-        try:
-            pose = truth_pose(POSE_TYPES[msgtype](msg), self._where(t_ns))
-        except BadMessageError as bad:
-            raise XirvioError(str(bad)) from None
-        self._add(t_ns, str(msg.header.frame_id), child, pose)
+    def message(self, msgtype: str, msg: Any) -> list[DroppedPose]:
+        """
+        Take one message of the topic (a pose message, or a ``tf2_msgs/TFMessage``).
+
+        Return the poses dropped (module doc); empty when every pose was taken.
+
+        Raises
+        ------
+        XirvioError
+            On a change of the frames (the bag, the topic and the stamp named).
+
+        """
+        if self.child_frame is None:
+            child = str(getattr(msg, 'child_frame_id', '') or BASE_FRAME)
+            dropped = self._take(msg.header, child, POSE_TYPES[msgtype](msg))
+            return [] if dropped is None else [dropped]
+        out = []
+        for tf in msg.transforms:
+            if tf.child_frame_id == self.child_frame:
+                pose = SimpleNamespace(
+                    position=tf.transform.translation, orientation=tf.transform.rotation
+                )
+                dropped = self._take(tf.header, self.child_frame, pose)
+                out += [] if dropped is None else [dropped]
+        return out
 
     def arrays(self) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """Return the stamps ``[G]`` and poses ``[G, 4, 4]`` taken."""
@@ -116,19 +140,26 @@ class ReferenceStream:
     def _where(self, t_ns: int) -> str:
         return f'{self.bag}: {self.topic} at stamp {t_ns} ns'
 
-    def _stamp(self, header: Any) -> int:
+    def _take(self, header: Any, body: str, pose_msg: Any) -> DroppedPose | None:
+        """Add the pose ``pose_msg`` of ``body`` stamped by ``header``; return it if dropped."""
         try:
-            return check_stamp(header, 'reference pose')
+            t_ns = check_stamp(header, 'reference pose')
         except BadMessageError as bad:
-            raise XirvioError(f'{self.bag}: {self.topic}: a reference pose {bad}') from None
+            return DroppedPose(bad.reason, None, str(bad))
+        if self.t_ns and t_ns <= self.t_ns[-1]:
+            return DroppedPose(
+                STAMP_NOT_AFTER, t_ns, f'the previous reference pose is at {self.t_ns[-1]} ns'
+            )
+        try:
+            pose = truth_pose(pose_msg, 'the pose')  # the caller names the bag and topic
+        except BadMessageError as bad:
+            self.holes_ns.append(t_ns)
+            return DroppedPose(bad.reason.replace('truth:', 'reference pose:'), t_ns, str(bad))
+        self._add(t_ns, str(header.frame_id), body, pose)
+        return None
 
     def _add(self, t_ns: int, frame: str, body: str, pose: NDArray[np.float64]) -> None:
         where = self._where(t_ns)
-        if self.t_ns and t_ns <= self.t_ns[-1]:
-            raise XirvioError(
-                f'{where}: not after the previous reference pose ({self.t_ns[-1]} ns); the '
-                'reference must be in stamp order, one pose per stamp'
-            )
         if self.frame is None:
             self.frame, self.body = frame, body
         elif (frame, body) != (self.frame, self.body):
@@ -145,13 +176,15 @@ def reference_poses_at(
     poses: NDArray[np.float64],
     at_ns: NDArray[np.int64],
     max_gap_ns: int,
+    holes_ns: NDArray[np.int64] | None = None,
 ) -> tuple[NDArray[np.float64], list[str]]:
     """
     Return the reference at each stamp of ``at_ns`` ``[Q, 4, 4]`` and why one has none.
 
-    ``t_ns`` ``[G]`` are increasing stamps of ``poses`` ``[G, 4, 4]``; a stamp without a
-    reference (module doc) gets NaN and its reason (:data:`OUTSIDE` or :func:`gap_reason`),
-    the others an empty reason.
+    ``t_ns`` ``[G]`` are increasing stamps of ``poses`` ``[G, 4, 4]``; ``holes_ns`` the stamps
+    of poses dropped (:attr:`ReferenceStream.holes_ns`). A stamp without a reference (module
+    doc) gets NaN and its reason (:data:`OUTSIDE`, :func:`gap_reason` or
+    :data:`NEXT_TO_DROPPED`), the others an empty reason.
     """
     t = np.asarray(t_ns, dtype=np.int64)
     q = np.asarray(at_ns, dtype=np.int64)
@@ -166,6 +199,12 @@ def reference_poses_at(
     inside = (q > t[0]) & (q < t[-1]) & ~on_a & ~on_b
     gap = t[b] - t[a]
     near = inside & (gap <= max_gap_ns)
+    holed = np.zeros(q.size, dtype=bool)
+    if holes_ns is not None and len(holes_ns):
+        h = np.asarray(holes_ns, dtype=np.int64)
+        h_b = np.searchsorted(t, h, side='left')  # the first good pose at or after each hole
+        holed = inside & ~(on_a | on_b) & np.isin(np.searchsorted(t, q, side='left'), h_b)
+        near &= ~holed
     if near.any():
         s = (q[near] - t[a[near]]) / gap[near].astype(np.float64)
         out[near] = se3_interpolate(poses[a[near]], poses[b[near]], s)
@@ -173,6 +212,8 @@ def reference_poses_at(
     for i in range(q.size):
         if on_a[i] or on_b[i] or near[i]:
             why[i] = ''
+        elif holed[i]:
+            why[i] = NEXT_TO_DROPPED
         elif inside[i]:
             why[i] = too_far
     return out, why
