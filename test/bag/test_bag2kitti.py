@@ -428,6 +428,31 @@ def test_a_bad_quaternion_drops_the_frame_that_needs_it(capsys, synth_bag, whole
     _same_frames(tmp_path / 'out', '01', whole, [6, 7, 8, 9, 10, 11])
 
 
+def test_a_bad_camera_info_and_a_negative_stamp_are_dropped(capsys, synth_bag, whole, tmp_path):
+    def no_k(msg):
+        msg.k = np.full(9, np.nan)
+
+    def negative(msg):
+        msg.header.stamp = TYPES.Time(-5, 0)
+
+    stamps = {}
+    info = _changing('/kitti/camera_color_left/camera_info', ts.CAMERA_INFO, {0: no_k}, stamps)
+    images = _changing(IMAGES, ts.IMAGE, {6: negative}, stamps)
+    bag = _copy_bag(synth_bag, tmp_path / 'bag', lambda t, i, raw: info(t, i, images(t, i, raw)))
+    printed = _bag2kitti(capsys, bag, tmp_path / 'out')
+    assert (
+        'dropped 1 message: camera_info: K not 9 finite numbers; the first: '
+        f'/kitti/camera_color_left/camera_info at stamp {stamps[0]} ns: ' in printed
+    ), printed
+    assert (
+        f'dropped 1 message: image: stamp negative; the first: {IMAGES}: stamp -5 s 0 ns is '
+        'before 1970 (negative)' in printed
+    ), printed
+    assert '11 at the frame interval of 0.100 s, 11 kept' in printed, printed
+    _same_frames(tmp_path / 'out', '00', whole, [0, 1, 2, 3, 4, 5])  # held until a camera came
+    _same_frames(tmp_path / 'out', '01', whole, [7, 8, 9, 10, 11])
+
+
 def test_a_topic_mostly_bad_is_refused(capsys, synth_bag, tmp_path):
     def nan(msg):
         msg.angular_velocity.y = float('inf')
