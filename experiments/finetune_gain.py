@@ -24,7 +24,9 @@ reused when the script is run again:
    training and ``--heldout-frames`` (140:200) held out; or ``--synthetic``: another robot,
    two drives of one rig (``xirvio synth --motion handheld``, a 4:3 ``hfov:65`` camera at
    192x256 and 20 Hz by default, seeds ``--train-seed`` and ``--heldout-seed``) through
-   ``xirvio kitti2bag``.
+   ``xirvio kitti2bag``: 240 s of walking (171 m) for training and 180 s (118 m) held out, long
+   enough for t_rel and r_rel (KITTI's shortest segment is 100 m; at 160 s seed 12 walks 105 m,
+   a handful of segments).
 2. The training bag through ``xirvio bag2kitti`` at the model's frame interval: the data's
    frames, minutes of driving and metres are printed.
 3. Before: the held-out bag replayed through ``--model`` (``xirvio replay``'s function, seed 0):
@@ -32,11 +34,12 @@ reused when the script is run again:
    the path-length error (%), the yaw error (deg: the estimate's heading change from the first
    to the last estimate less the truth's), ATE and the mean position NEES.
 4. ``xirvio train --recipe finetune --init MODEL --data DATA --minutes BUDGET --cache ...``
-   (``--checkpoint-every 10``); while it trains, its ``ckpt.pt`` is copied every
-   ``--snapshot-minutes`` of training into ``snapshots/``. A snapshot is the generator at that
-   moment with the joint stage's critic and no uncertainty calibration (the model publishes the
-   Monte-Carlo spread, so its NEES is not the final one's); the final checkpoint has the
-   critic stage and the calibration.
+   (``--checkpoint-every 10``; with ``--real`` ``--val-fraction 0.2``, so that the
+   calibration has the 20 held-out steps it needs; ``--train-arg`` adds options); while it
+   trains, its ``ckpt.pt`` is copied every ``--snapshot-minutes`` of training into
+   ``snapshots/``. A snapshot is the generator at that moment with the joint stage's critic and
+   no uncertainty calibration (the model publishes the Monte-Carlo spread, so its NEES is not
+   the final one's); the final checkpoint has the critic stage and the calibration.
 5. Every snapshot and the final checkpoint exported (``xirvio export``) and scored as in 3.
 
 Printed: a table of the scores against fine-tune minutes and one Markdown row (before and
@@ -109,7 +112,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument('--train-frames', type=frame_range, default=(0, 140), metavar='START:STOP')
     p.add_argument('--heldout-frames', type=frame_range, default=(140, 200), metavar='START:STOP')
     p.add_argument('--train-seconds', type=float, default=240.0, help='synthetic training drive')
-    p.add_argument('--heldout-seconds', type=float, default=160.0, help='synthetic held out')
+    p.add_argument('--heldout-seconds', type=float, default=180.0, help='synthetic held out')
     p.add_argument('--fps', type=float, default=20.0, help="the synthetic rig's camera rate")
     p.add_argument('--size', type=int, nargs=2, default=[192, 256], metavar=('H', 'W'))
     p.add_argument('--camera', default='hfov:65', help="the synthetic rig's camera")
@@ -225,12 +228,20 @@ def scores(bag: Path, model: Path) -> dict:
 
 
 def train_command(args: argparse.Namespace, data: Path, run: Path) -> list[str]:
-    """Return the ``xirvio train --recipe finetune`` command line."""
+    """
+    Return the ``xirvio train --recipe finetune`` command line.
+
+    With ``--real``, ``--val-fraction 0.2`` unless a ``--train-arg`` gives one: the last 10 %
+    of 140 frames are 12 held-out steps to calibrate on, 15 % are 19, and the calibration of the
+    uncertainty needs 20.
+    """
+    given = any(a.startswith('--val-fraction') for a in args.train_arg)
+    held_out = ['--val-fraction', '0.2'] if args.real is not None and not given else []
     return [
         sys.executable, '-m', 'xirvio_ros.app.cli', 'train', '--recipe', 'finetune',
         '--init', str(args.model), '--data', str(data), '--out', str(run),
         '--minutes', f'{args.minutes:g}', '--cache', str(args.out / 'flows'),
-        '--checkpoint-every', '10', '--quiet', *args.train_arg,
+        '--checkpoint-every', '10', '--quiet', *held_out, *args.train_arg,
     ]  # fmt: skip
 
 
@@ -238,7 +249,7 @@ def train_with_snapshots(cmd: list[str], run: Path, snaps: Path, every_s: float)
     """Run ``cmd``; copy ``run/ckpt.pt`` every ``every_s`` of training; return its wall time."""
     snaps.mkdir(parents=True, exist_ok=True)
     print('$ ' + ' '.join(cmd), flush=True)
-    began, last, count = time.perf_counter(), None, 0
+    began, last, count, copied = time.perf_counter(), None, 0, None
     proc = subprocess.Popen(cmd, cwd=ROOT)
     try:
         while proc.poll() is None:
@@ -246,9 +257,12 @@ def train_with_snapshots(cmd: list[str], run: Path, snaps: Path, every_s: float)
             if last is None and (run / 'log.csv').is_file():
                 last = time.perf_counter()  # the training clock starts with its first step
             ckpt = run / 'ckpt.pt'
-            if last is not None and time.perf_counter() - last >= every_s and ckpt.is_file():
-                count += 1
-                shutil.copyfile(ckpt, snaps / f'snap_{count:02d}.pt')  # written by a rename
+            if last is None or time.perf_counter() - last < every_s or not ckpt.is_file():
+                continue
+            written = ckpt.stat().st_mtime_ns
+            if written != copied:  # a checkpoint not copied yet (written whole, by a rename)
+                count, copied = count + 1, written
+                shutil.copyfile(ckpt, snaps / f'snap_{count:02d}.pt')
                 last = time.perf_counter()
     except BaseException:
         proc.terminate()
@@ -274,11 +288,11 @@ def checkpoints(run: Path, snaps: Path) -> list[dict]:
     final = read_checkpoint(run / 'ckpt.pt')['state']['step']
     out, seen = [], {final}
     for snap in sorted(snaps.glob('snap_*.pt')):
-        step = read_checkpoint(snap)['state']['step']
-        if step not in seen and step in seconds:
+        step = read_checkpoint(snap)['state']['step']  # log.csv's row of step k says k - 1
+        if step not in seen and step - 1 in seconds:
             seen.add(step)
             out.append({'label': snap.stem, 'ckpt': snap, 'step': step,
-                        'minutes': seconds[step] / 60.0})  # fmt: skip
+                        'minutes': seconds[step - 1] / 60.0})  # fmt: skip
     end_s = max([*seconds.values(), *stage.values(), 0.0])
     out.append({'label': 'final', 'ckpt': run / 'ckpt.pt', 'step': final, 'minutes': end_s / 60})
     return out
@@ -370,11 +384,12 @@ def figure(path: Path, name: str, data: dict, rows: list[dict]) -> None:
     x = np.array([r['minutes'] for r in rows])
     for ax, (key, label) in zip(axes[0], panels, strict=True):
         y = np.abs([r[key] for r in rows])
-        ax.plot(x[:-1], y[:-1], 'o-', color='tab:blue', label='snapshots')
+        ax.plot(x[:-1], y[:-1], 'o-', color='tab:blue', label='before (0 min), snapshots')
         ax.plot(x[-1], y[-1], '*', color='tab:red', markersize=12, label='final')
         ax.set_xlabel('fine-tune [min]')
         ax.set_ylabel(label)
-        ax.set_ylim(bottom=0)
+        top = np.nanmax(y) if np.isfinite(y).any() else 1.0
+        ax.set_ylim(0, 1.15 * top if top > 0 else 1.0)
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
     fig.suptitle(
