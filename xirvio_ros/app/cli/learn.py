@@ -98,6 +98,11 @@ class _NumberOrOff:
         return 'off' if text == 'off' else self.number(text)
 
 
+#: ``--epochs`` when none is given: 10, or (with ``--minutes``) as many as the time allows (a
+#: fine-tune of 140 frames stopped after 10 epochs, 10 steps, of its 15 minutes).
+DEFAULT_EPOCHS = 10
+EPOCHS_UNBOUNDED = 1_000_000
+
 #: The options that override the chosen recipe's values, by TrainConfig field (all default to
 #: None: the recipe's value).
 _RECIPE_OPTIONS = (
@@ -257,7 +262,12 @@ def add_train(sub: argparse._SubParsersAction) -> None:
         type=integers(1, 1_000_000),
         help='held-out windows a validation round scores at most (default 512)',
     )
-    p.add_argument('--epochs', type=integers(1, 1_000_000), default=10)
+    p.add_argument(
+        '--epochs',
+        type=integers(1, 1_000_000),
+        help='stop after this many epochs (default 10; with --minutes and no --epochs, the time '
+        'limit alone stops the run)',
+    )
     p.add_argument(
         '--max-steps', type=integers(1, 1_000_000_000), help='stop after this many steps'
     )
@@ -298,7 +308,7 @@ def _run_train(args: argparse.Namespace) -> int:
         out=args.out,
         dis_preset=args.dis_preset,
         flow_hw=parse_size(args.flow_size),
-        epochs=args.epochs,
+        epochs=_epochs(args.epochs, args.minutes),
         max_steps=args.max_steps,
         minutes=args.minutes,
         checkpoint_every=args.checkpoint_every,
@@ -319,6 +329,13 @@ def _run_train(args: argparse.Namespace) -> int:
     if int(os.environ.get('RANK', '0')) == 0:
         print('\n'.join(summary.lines()))
     return 0
+
+
+def _epochs(epochs: int | None, minutes: float | None) -> int:
+    """Return the epoch limit: the given one, else 10, else none with a time limit."""
+    if epochs is not None:
+        return epochs
+    return EPOCHS_UNBOUNDED if minutes else DEFAULT_EPOCHS
 
 
 def _check_resumed_variant(out: Path, variant: str) -> None:
