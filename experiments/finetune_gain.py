@@ -40,7 +40,10 @@ reused when the script is run again:
    ``snapshots/``. A snapshot is the generator at that moment with the joint stage's critic and
    no uncertainty calibration (the model publishes the Monte-Carlo spread, so its NEES is not
    the final one's); the final checkpoint has the critic stage and the calibration.
-5. Every snapshot and the final checkpoint exported (``xirvio export``) and scored as in 3.
+5. Every snapshot and the final checkpoint exported (``xirvio export``) and scored as in 3
+   (each model's scores kept in ``OUT/scores/``: the replay of the 180 s synthetic drive, 1798
+   estimates, took 10.6 min on this 2-core CPU while it was shared; a free one gave 58
+   estimates in 3-5 s).
 
 Printed: a table of the scores against fine-tune minutes and one Markdown row (before and
 after) for the README and models/README.md. Written: ``OUT/finetune_gain.json`` (every
@@ -227,6 +230,20 @@ def scores(bag: Path, model: Path) -> dict:
     }
 
 
+def cached_scores(out: Path, label: str, bag: Path, model: Path) -> dict:
+    """:func:`scores`, kept in ``OUT/scores/LABEL.json`` while the bag and the model file stay."""
+    path = out / 'scores' / f'{label}.json'
+    key = {'bag': str(bag), 'model': str(model), 'model_mtime_ns': model.stat().st_mtime_ns}
+    if path.is_file():
+        kept = json.loads(path.read_text())
+        if kept['key'] == key:
+            return kept['scores']
+    found = scores(bag, model)
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(json.dumps({'key': key, 'scores': found}))
+    return found
+
+
 def train_command(args: argparse.Namespace, data: Path, run: Path) -> list[str]:
     """
     Return the ``xirvio train --recipe finetune`` command line.
@@ -322,7 +339,7 @@ def scored_checkpoints(args: argparse.Namespace, found: list[dict], held: Path) 
         if not ts.is_file():
             export_checkpoint(c['ckpt'], ts)
         row = {'label': c['label'], 'step': c['step'], 'minutes': c['minutes'], 'model': str(ts)}
-        rows.append({**row, **scores(held, ts)})
+        rows.append({**row, **cached_scores(args.out, c['label'], held, ts)})
         print(table_line(rows[-1]), flush=True)
     return rows
 
@@ -414,7 +431,7 @@ def main() -> None:
     )  # fmt: skip
     print(TABLE_HEAD)
     before = {'label': 'before', 'step': 0, 'minutes': 0.0, 'model': str(args.model),
-              **scores(held, args.model)}  # fmt: skip
+              **cached_scores(args.out, 'before', held, args.model)}  # fmt: skip
     print(table_line(before), flush=True)
     found, wall_s = fine_tune(args, args.out / 'train_data')
     rows = [before, *scored_checkpoints(args, found, held)]
