@@ -293,11 +293,17 @@ def _joint_stage(
     return row
 
 
+#: The most of a time limit kept for the critic stage: a slow start (a loaded CPU) made the
+#: estimated stage longer than a 15-minute fine-tune, which then trained 2 joint steps.
+STAGE_SHARE_MAX = 0.25
+
+
 def _stage_reserve_s(cfg: TrainConfig, trainer: Trainer) -> float:
-    """Seconds the time limit keeps for what is left of the critic stage."""
+    """Seconds the time limit keeps for what is left of the critic stage (at most a quarter)."""
     if not cfg.minutes:
         return 0.0
-    return stage_reserve_s(cfg.critic_stage - trainer.state.stage_step, trainer.stage_step_s)
+    left = cfg.critic_stage - trainer.state.stage_step
+    return min(stage_reserve_s(left, trainer.stage_step_s), STAGE_SHARE_MAX * cfg.minutes * 60)
 
 
 def _critic_stage(
@@ -316,8 +322,9 @@ def _critic_stage(
         disable=not cfg.progress or not enabled,
     )
     log = StageLog(ckpt_path.parent / 'critic_stage.csv', trainer.state.stage_step, enabled)
+    deadline = began + cfg.minutes * 60 if cfg.minutes else math.inf  # the stage stops there too
     try:
-        while trainer.state.stage_step < cfg.critic_stage:
+        while trainer.state.stage_step < cfg.critic_stage and time.perf_counter() < deadline:
             terms = trainer.critic_stage_step()
             row = {
                 'stage_step': trainer.state.stage_step,
