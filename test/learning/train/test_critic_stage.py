@@ -155,3 +155,16 @@ def test_a_stage_cut_before_its_first_checkpoint_resumes_as_a_stage(synth_odomet
             torch.testing.assert_close(gen_a[name], value, rtol=0, atol=0, msg=name)
     rows = list(csv.DictReader((run / 'critic_stage.csv').open()))
     assert [int(r['stage_step']) for r in rows] == [1, 2, 3]  # the rows past the cut replaced
+
+
+def test_a_stage_longer_than_the_time_limit_takes_a_quarter_of_it(synth_odometry, tmp_path):
+    # A stage of 100,000 steps cannot fit 30 s: the joint stage keeps three quarters of the
+    # time (it trained 2 steps of a 15-minute fine-tune when the reserve had no cap), and the
+    # stage stops at the limit.
+    cfg = _stage_cfg(
+        synth_odometry, tmp_path / 'run', tmp_path / 'c', critic_stage=100_000, minutes=0.5,
+        epochs=1_000_000, max_steps=None,
+    )  # fmt: skip
+    summary = train(cfg)
+    assert summary.steps >= 3 and 0 < summary.stage_steps < 100_000
+    assert summary.seconds < 0.5 * 60 + 30  # the limit, and one step and a calibration over
