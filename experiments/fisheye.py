@@ -118,7 +118,7 @@ def main() -> None:
         summaries[name] = replay(bag, args.model, seed=0, progress=False)
         s = summaries[name]
         print(f'{name}: coverage {100 * s.stats.view_coverage:.1f} %, {len(s.estimates)} '
-              f'estimates, ATE {s.ate_m:.3f} m over {s.truth_length_m:.2f} m of truth')  # fmt: skip
+              f'estimates, ATE {s.ate_m:.3f} m over {s.truth_length_m:.2f} m')  # fmt: skip
     c = compare(summaries['pinhole'], summaries['fisheye'])
     print(
         f'paths: pinhole {c["pinhole_m"]:.2f} m, fisheye {c["fisheye_m"]:.2f} m over '

@@ -45,7 +45,7 @@ from xirvio_ros.app.bench.learn import (
     render_learning_data,
     training_degradations,
 )
-from xirvio_ros.synth.sequence import synthesize, SynthConfig
+from xirvio_ros.synth.sequence import SynthConfig, synthesize
 from xirvio_ros.synth.trajectory import procedural_trajectory
 
 

@@ -69,6 +69,7 @@ def test_the_same_drive_at_any_camera_rate_gives_the_same_path(drives):
         hz_turn = np.degrees(np.linalg.norm(so3_log(path[-1][:3, :3])))
         assert abs(hz_turn - turn) < turn_limit, hz
         assert not any('slower' in w for w in summary.warnings)
+        assert s.degraded_steps == 0, hz  # 15 Hz's 133 ms steps are not dropped frames
         assert any(f'camera rate {hz:.1f} Hz, used 10.0 Hz' in x for x in summary.lines())
 
 

@@ -124,7 +124,9 @@ class ReplaySummary:
         """Return the camera's rate, the rate used (the model's) and the frames skipped."""
         s = self.stats
         camera = f'{1.0 / s.camera_interval_s:.1f} Hz' if s.camera_interval_s > 0 else 'unknown'
-        used = f'{1.0 / s.frame_interval_s:.1f} Hz' if s.frame_interval_s > 0 else 'unknown'
+        # The rate the frames are picked at (the steps' median alternates at 15 Hz).
+        used_hz = 1.0 / max(s.camera_interval_s, s.trained_frame_interval_s, 1e-9)
+        used = f'{used_hz:.1f} Hz' if s.camera_interval_s > 0 else 'unknown'
         return (
             f"camera rate {camera}, used {used} (frames picked at the model's "
             f'{s.trained_frame_interval_s:.3f} s interval): {s.skipped_frames} frame(s) skipped'

@@ -43,5 +43,11 @@ _API = {
         'run_play',
     ),
     'recorder': ('Recorder',),
+    'vio_node': (
+        'entry_point',
+        'main',
+        'START_GRACE_S',
+        'StopRequest',
+    ),
 }
 __all__, __getattr__, __dir__ = public_face(__name__, _API)

@@ -263,6 +263,9 @@ class Estimator:
         self._imu_sum = np.zeros(3)
         self._imu_count = 0
         self._intervals: deque[int] = deque(maxlen=20)
+        #: The camera's own interval [ns] when frames are picked at the trained interval (set by
+        #: the runtime; 0: every frame is used, and the steps' median stands for it).
+        self.camera_interval_ns = 0
         self._imu_dt: deque[int] = deque(maxlen=IMU_RATE_SAMPLES)  # recent IMU intervals [ns]
         self.reset()
 
@@ -370,9 +373,26 @@ class Estimator:
     @property
     def camera_too_slow(self) -> bool:
         """Return whether the steps are longer than the trained interval beyond the tolerance."""
-        if len(self._intervals) < 5:
-            return False
-        return self.frame_interval_ns > (1.0 + RATE_TOLERANCE) * self.engine.frame_interval_ns
+        camera = self.camera_interval_ns
+        if camera <= 0:
+            if len(self._intervals) < 5:
+                return False
+            camera = self.frame_interval_ns
+        return camera > (1.0 + RATE_TOLERANCE) * self.engine.frame_interval_ns
+
+    @property
+    def long_step_ns(self) -> int:
+        """
+        Return the step length beyond which a step is degraded (a frame the camera dropped).
+
+        1.5 frame intervals; with frames picked from a faster camera, at least the trained
+        interval and one camera interval (15 Hz alternates 67 and 133 ms steps, 12 Hz has a
+        167 ms one in six: neither is a dropped frame).
+        """
+        trained, camera = self.engine.frame_interval_ns, self.camera_interval_ns
+        if camera <= 0:
+            return int(LONG_STEP_INTERVALS * self.frame_interval_ns)
+        return int(max(LONG_STEP_INTERVALS * max(trained, camera), trained + camera))
 
     @property
     def gap_interval_s(self) -> float:
@@ -515,7 +535,7 @@ class Estimator:
         t_prev, img_prev = self._last  # type: ignore[misc]
         dt_ns = item.t_ns - t_prev
         imu, bad = self._step_imu(t_prev, item.t_ns, item.imu_missing)
-        bad = bad or dt_ns > LONG_STEP_INTERVALS * self.frame_interval_ns
+        bad = bad or dt_ns > self.long_step_ns
         self._intervals.append(dt_ns)
         bad = bad or self.camera_too_slow
         enc = self.engine.encode_prepared(img_prev, prepared)

@@ -312,6 +312,12 @@ class Synchronizer:
 
     def ready(self, flush: bool = False) -> list[FrameItem]:
         """Return the frames that can be released now, oldest first (``flush``: all of them)."""
+        if flush:  # the end: a message held as far ahead is the stream's last, taken
+            if self._ahead_imu is not None:
+                self._take_imu(*self._ahead_imu)
+            if self._ahead_img is not None:
+                self._take_image(*self._ahead_img)
+            self._ahead_imu = self._ahead_img = None
         out = []
         while self._img_t:
             t = self._img_t[0]

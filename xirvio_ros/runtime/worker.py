@@ -394,11 +394,13 @@ class VioRuntime:
         """Return ``item`` when it is used at the trained interval (with the IMU carried)."""
         if self.selector is None:
             return item
-        if item.reset:
+        if item.reset:  # a jump back: what was carried belongs to the old stream
             self.selector.reset()
+            self._carry = None
         if self._carry is not None:
             item, self._carry = _carry_over(self._carry, item), None
         if self.selector.keep(item.t_ns):
+            self.estimator.camera_interval_ns = self.selector.camera_interval_ns
             return item
         self._carry = item
         return None
