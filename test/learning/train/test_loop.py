@@ -141,6 +141,21 @@ def test_finetune_starts_from_an_exported_model_file_and_takes_its_settings(
         torch.testing.assert_close(tuned.state_dict()[name], value, msg=name)
 
 
+def test_a_finetune_run_resumes_with_its_own_model_settings(synth_odometry, tmp_path):
+    first = tmp_path / 'first'
+    train(_cfg(synth_odometry, first, tmp_path / 'c', max_steps=1, flow_hw=(32, 64),
+               imu_10hz_fraction=0.0))  # fmt: skip
+    tune = tmp_path / 'tune'
+    args = ['train', '--recipe', 'finetune', '--data', str(synth_odometry), '--out', str(tune),
+            '--max-steps', '1', '--batch', '4', '--iterations', '3', '--critic-stage', '0',
+            '--cache', str(tmp_path / 'c'), '--quiet', '--imu-10hz-fraction', '0']  # fmt: skip
+    assert main([*args, '--init', str(first / 'ckpt.pt')]) == 0
+    resumed = [a if a != '1' else '2' for a in args]  # --max-steps 2, no --init
+    assert main([*resumed, '--resume']) == 0  # the flows at the run's 32x64, not the recipe's
+    _, ckpt = model_from_checkpoint(tune / 'ckpt.pt')
+    assert ckpt['state']['step'] == 2 and ckpt['train']['flow_hw'] in ([32, 64], (32, 64))
+
+
 def test_finetune_needs_a_model_and_refuses_a_file_that_is_not_one(
     synth_odometry, tmp_path, capsys
 ):

@@ -304,6 +304,7 @@ def _run_train(args: argparse.Namespace) -> int:
         given['critic_centre'] = None
     cfg = train_config(
         args.recipe,
+        resuming=args.resume,
         data=args.data,
         out=args.out,
         dis_preset=args.dis_preset,

@@ -118,6 +118,8 @@ def _train(cfg: TrainConfig, resume: bool) -> TrainSummary:
         _check_new_run(out)
     if cfg.init is not None and cfg.recipe in FROM_MODEL and not resume:
         cfg = adopt_model_settings(cfg, init_checkpoint(cfg.init))
+    elif resume and cfg.recipe in FROM_MODEL and ckpt_path.is_file():  # the run's own settings
+        cfg = adopt_model_settings(cfg, read_checkpoint(ckpt_path))
     data, val = split_validation(load_data(cfg), cfg.val_fraction)
     _check_batch(cfg, len(data))
     if resume:

@@ -125,10 +125,11 @@ FROM_MODEL = ('finetune',)
 DEFAULT_RECIPE = 'ranked'
 
 
-def train_config(recipe: str, **values: Any) -> TrainConfig:
+def train_config(recipe: str, resuming: bool = False, **values: Any) -> TrainConfig:
     """
     Return the :class:`TrainConfig` of ``recipe`` with ``values`` over it.
 
+    ``resuming``: the run continues (``--resume``), so a fine-tune needs no ``--init``.
     ``values`` give what a recipe leaves open (``data``, ``out``, the run's length, ...) and
     override the recipe's own values.
 
@@ -140,7 +141,7 @@ def train_config(recipe: str, **values: Any) -> TrainConfig:
     """
     if recipe not in RECIPES:
         raise XirvioError(f'recipe {recipe!r}: expected one of {", ".join(RECIPES)}')
-    if recipe in FROM_MODEL and values.get('init') is None:
+    if recipe in FROM_MODEL and values.get('init') is None and not resuming:
         raise XirvioError(
             f'--recipe {recipe} fine-tunes a trained model: give --init MODEL.ts (an exported '
             'model file, such as models/xirvio_synth.ts) or --init RUN/ckpt.pt'
