@@ -50,7 +50,9 @@ def test_png_replays_equal_to_raw_and_jpeg_within_a_percent(bags, tiny_model):
     runs = {k: replay(b, tiny_model, seed=0, progress=False) for k, b in bags.items()}
     poses = {k: np.array([e.pose for e in r.estimates]) for k, r in runs.items()}
     assert len(poses['png']) == len(poses['raw']) == len(poses['jpeg']) > 5
-    np.testing.assert_array_equal(poses['png'], poses['raw'])
+    # The same pixels: the same poses up to float noise (2.6e-8 once in a fresh clone, where
+    # one replay may run G_T's iterations before the native kernel is built, the other after).
+    np.testing.assert_allclose(poses['png'], poses['raw'], rtol=0, atol=1e-6)
     raw_len = path_length_m(poses['raw'])
     assert abs(path_length_m(poses['jpeg']) - raw_len) <= 0.01 * raw_len
 

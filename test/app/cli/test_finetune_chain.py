@@ -18,8 +18,9 @@ from xirvio_ros.app.cli import main
 from xirvio_ros.modelfile.load import read_metadata
 
 
-def test_a_recording_becomes_a_fine_tuned_model_that_replays(synth_bag, tiny_model, tmp_path,
-                                                            capsys):  # fmt: skip
+def test_a_recording_becomes_a_fine_tuned_model_that_replays(
+    synth_bag, tiny_model, tmp_path, capsys
+):
     data, run, model = tmp_path / 'data', tmp_path / 'run', tmp_path / 'mine.ts'
     assert main(['bag2kitti', str(synth_bag), '-o', str(data), '--model', str(tiny_model),
                  '--quiet']) == 0  # fmt: skip
