@@ -30,6 +30,7 @@ from xirvio_ros.app.cli import args as cliargs
 from xirvio_ros.app.cli import bench, data, learn, run
 from xirvio_ros.app.cli.args import (
     parse_frame_range,
+    parse_intrinsics,
     parse_size,
     Parser,
     run_command,
@@ -43,6 +44,7 @@ __all__ = [
     'build_parser',
     'main',
     'parse_frame_range',
+    'parse_intrinsics',
     'parse_size',
     'Parser',
     'run_command',

@@ -227,6 +227,16 @@ def run_command(args: argparse.Namespace) -> int:
     return 1
 
 
+def parse_intrinsics(text: str) -> tuple[float, float, float, float]:
+    """Parse ``fx,fy,cx,cy``: four finite numbers, the focal lengths > 0 (``--intrinsics``)."""
+    from xirvio_ros.core.camera import pinhole_k
+
+    try:
+        return pinhole_k(text.split(','), 'intrinsics')
+    except XirvioError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def parse_size(text: str) -> tuple[int, int]:
     """Parse ``HxW`` (e.g. ``256x512``) into ``(height, width)``."""
     parts = text.lower().split('x')

@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from xirvio_ros.app.cli.args import parse_frame_range, parse_size
+from xirvio_ros.app.cli.args import parse_frame_range, parse_intrinsics, parse_size
 from xirvio_ros.core.errors import XirvioError
 from xirvio_ros.core.options import (
     IMAGE_SIZE,
@@ -333,7 +333,7 @@ def add_bag2kitti(sub: argparse._SubParsersAction) -> None:
         '--camera-info-topic', help='CameraInfo of the images (default: beside the image topic)'
     )
     p.add_argument(
-        '--intrinsics', type=_intrinsics, metavar='FX,FY,CX,CY',
+        '--intrinsics', type=parse_intrinsics, metavar='FX,FY,CX,CY',
         help='the camera intrinsics in pixels of the images (instead of a CameraInfo topic)',
     )  # fmt: skip
     truth = p.add_mutually_exclusive_group()
@@ -360,17 +360,6 @@ def add_bag2kitti(sub: argparse._SubParsersAction) -> None:
     p.add_argument('--overwrite', action='store_true', help='replace an earlier bag2kitti output')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=_run_bag2kitti)
-
-
-def _intrinsics(text: str) -> tuple[float, float, float, float]:
-    """``fx,fy,cx,cy``: four finite numbers, the focal lengths > 0."""
-    from xirvio_ros.core.camera import pinhole_k
-    from xirvio_ros.core.errors import XirvioError
-
-    try:
-        return pinhole_k(text.split(','), 'intrinsics')
-    except XirvioError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _frame_interval_ns(args: argparse.Namespace) -> int:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from xirvio_ros.app.cli.args import parse_intrinsics
 from xirvio_ros.core.names import KITTI_TRUTH_TOPIC, ODOM_TOPIC, TF_TOPIC, WEIGHTS_TOPIC
 from xirvio_ros.core.options import (
     Adaptive,
@@ -83,7 +84,7 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         '--intrinsics',
-        type=_intrinsics,
+        type=parse_intrinsics,
         metavar='FX,FY,CX,CY',
         help='the camera intrinsics in pixels of the images (instead of a CameraInfo topic)',
     )
@@ -122,17 +123,6 @@ def add_replay(sub: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.set_defaults(func=_run_replay)
-
-
-def _intrinsics(text: str) -> tuple[float, float, float, float]:
-    """``fx,fy,cx,cy``: four finite numbers, the focal lengths > 0."""
-    from xirvio_ros.core.camera import pinhole_k
-    from xirvio_ros.core.errors import XirvioError
-
-    try:
-        return pinhole_k(text.split(','), 'intrinsics')
-    except XirvioError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _run_replay(args: argparse.Namespace) -> int:
